@@ -1,0 +1,22 @@
+"""Concrete domains: declaration files plus the few mechanisms they need.
+
+Each folder holds a ``domain.toml``; :func:`register` (the ``fmdp.plugins`` entry point) makes
+them available to :func:`fmdp.make` by folder name.
+"""
+
+from pathlib import Path
+
+import fmdp
+
+HERE = Path(__file__).parent
+
+DOMAINS = {
+    "sysadmin": "SysAdmin: a unidirectional ring of n computers (Guestrin et al. 2003)",
+    "coffee_robot": "The coffee robot (Boutilier, Dearden & Goldszmidt), as in SPUDD's coffee example",
+}
+
+
+def register() -> None:
+    """Register every domain of this package with fmdp's registry."""
+    for name, description in DOMAINS.items():
+        fmdp.register(name, HERE / name / "domain.toml", description)

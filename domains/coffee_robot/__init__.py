@@ -1,0 +1,1 @@
+"""The coffee robot (Boutilier, Dearden & Goldszmidt): see ``domain.toml``."""

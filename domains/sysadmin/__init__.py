@@ -1,0 +1,1 @@
+"""SysAdmin (Guestrin, Koller, Parr & Venkataraman, JAIR 2003): see ``domain.toml``."""

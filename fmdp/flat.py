@@ -1,0 +1,44 @@
+"""Explicit arrays P[A, S, S] and R[S, A] of a structured MDP small enough to enumerate."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .mdp import FlatMDP, StructuredMDP
+
+__all__ = ["flatten"]
+
+_CHUNK_PAIRS = 1 << 20  # transitions evaluated per batched call
+
+
+def flatten(mdp: StructuredMDP) -> FlatMDP:
+    """Enumerate eq. 2 for every (a, s, s'); terminal states become absorbing with R = 0."""
+    from .mdp import FlatMDP
+
+    n = mdp.space.size
+    states = mdp.space.all_values()
+    n_actions = len(mdp.actions)
+    P = np.empty((n_actions, n, n))
+    rows_per_chunk = max(1, _CHUNK_PAIRS // n)
+    for a in range(n_actions):
+        for start in range(0, n, rows_per_chunk):
+            block = states[start : start + rows_per_chunk]
+            s = np.repeat(block, n, axis=0)
+            s_next = np.tile(states, (len(block), 1))
+            P[a, start : start + len(block)] = mdp.probability_batch(s_next, s, a).reshape(len(block), n)
+    R = np.stack([mdp.reward_batch(states, a) for a in range(n_actions)], axis=1)
+    admissible = np.stack([mdp.admissible_batch(states, a) for a in range(n_actions)], axis=1)
+    terminal = mdp.terminal_batch(states)
+    if terminal.any():
+        P[:, terminal, :] = 0.0
+        P[:, terminal, np.flatnonzero(terminal)] = 1.0
+        R[terminal, :] = 0.0
+    initial = np.ones(n)
+    for position, dist in enumerate(mdp.initial):
+        initial *= dist[states[:, position]]
+    for arr in (P, R, admissible, terminal, initial):
+        arr.setflags(write=False)
+    return FlatMDP(P=P, R=R, admissible=admissible, terminal=terminal, initial=initial, discount=mdp.discount)

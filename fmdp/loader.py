@@ -1,0 +1,476 @@
+"""Declarative domain files (TOML) → :class:`~fmdp.mdp.StructuredMDP` (DESIGN §3).
+
+A domain file declares, in this order of dependence::
+
+    [domain]        name, description, source, discount, horizon, mechanisms (modules to import)
+    [parameters]    named numbers (and strings), referenced by name and overridable at load time
+    [index]         integer ranges for indexed families (see fmdp.templates)
+    [[variables]]   name, states                          (foreach allowed)
+    [[auxiliary]]   name, states: deterministic nodes between the slices
+    [[actions]]     name                                  (foreach allowed)
+    [[cpds]]        child, parents, actions | except, table | mechanism + args
+    [[reward]]      scope, table | value, actions | except  (R(s,a) is the sum of the terms)
+    [[admissible]]  actions | except, when = {var = state | [states]}   (ψ; default: everything)
+    [[terminal]]    when = {...}                          (a state is terminal if any matches)
+    [[initial]]     variable, state | distribution = {state = p}   (default: uniform over S)
+
+One ``[[cpds]]`` entry is one CPD object, shared by every action it applies to ("same CPD for
+these actions", said once).  Each (action, child) pair must be covered by exactly one entry.
+Parents use the prime notation of :mod:`fmdp.cpd`.  A string argument that equals a parameter's
+name stands for that parameter's value.  Nothing in a file is evaluated; mechanisms are Python
+functions registered with :func:`fmdp.mechanism`, and the modules listed in
+``domain.mechanisms`` are imported so that their mechanisms register.
+
+Every problem found is collected and raised at the end as :class:`~fmdp.errors.DomainErrors`,
+one line each, naming the file and field (e.g. ``cpds[2].parents``).
+"""
+
+from __future__ import annotations
+
+import importlib
+import tomllib
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .cpd import CPD
+from .errors import DomainError, DomainErrors, Problem, did_you_mean
+from .mdp import Condition, RewardTerm, StructuredMDP
+from .mechanisms import get_mechanism
+from .network import TwoSliceTBN, is_next
+from .templates import IndexRange, expand
+from .variables import StateSpace, Variable
+
+__all__ = ["load_toml", "parse_domain"]
+
+SECTIONS = ("domain", "parameters", "index", "variables", "auxiliary", "actions", "cpds", "reward", "admissible", "terminal", "initial")
+ENTRY_KEYS = {
+    "variables": {"name", "states", "foreach"},
+    "auxiliary": {"name", "states", "foreach"},
+    "actions": {"name", "foreach"},
+    "cpds": {"child", "parents", "actions", "except", "table", "mechanism", "args", "foreach", "note"},
+    "reward": {"scope", "table", "value", "actions", "except", "foreach", "note"},
+    "admissible": {"actions", "except", "when", "foreach", "note"},
+    "terminal": {"when", "foreach", "note"},
+    "initial": {"variable", "state", "distribution", "foreach"},
+}
+DOMAIN_KEYS = {"name", "description", "source", "discount", "horizon", "mechanisms"}
+
+
+class _Collector:
+    """Collects problems so that one pass reports all of them."""
+
+    def __init__(self) -> None:
+        self.problems: list[Problem] = []
+
+    @contextmanager
+    def attempt(self) -> Iterator[None]:
+        try:
+            yield
+        except DomainError as exc:
+            self.problems.extend(exc.problems)
+
+    def add(self, field: str, expected: str, found: str, hint: str | None = None) -> None:
+        self.problems.append(Problem(field, expected, found, hint))
+
+
+def load_toml(path: str | Path, **overrides: Any) -> StructuredMDP:
+    """Read, validate and compile a domain file; parameters may be overridden by keyword."""
+    path = Path(path)
+    source = str(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise DomainError("file", "a readable domain file", exc.strerror or str(exc), source=source) from None
+    except UnicodeDecodeError:
+        raise DomainError("file", "UTF-8 text", "undecodable bytes", source=source) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise DomainError("file", "valid TOML", str(exc), source=source) from None
+    try:
+        return parse_domain(data, source=source, overrides=overrides)
+    except DomainError as exc:
+        raise exc.located(source) from None
+
+
+def parse_domain(data: Mapping[str, Any], source: str = "", overrides: Mapping[str, Any] | None = None) -> StructuredMDP:
+    """Build a StructuredMDP from an already parsed declaration (a dict shaped like the TOML)."""
+    return _Builder(data, overrides or {}).build(source)
+
+
+class _Builder:
+    def __init__(self, data: Mapping[str, Any], overrides: Mapping[str, Any]) -> None:
+        self.data = data
+        self.overrides = dict(overrides)
+        self.out = _Collector()
+
+    # --- the passes ----------------------------------------------------------------------
+    def build(self, source: str) -> StructuredMDP:
+        self._check_sections()
+        domain = self._table("domain")
+        self._import_mechanisms(domain)
+        self.parameters = self._parameters()
+        self.ranges = self._ranges()
+        self.space = self._space("variables")
+        self._stop_if_problems()
+        aux_space = self._space("auxiliary", allow_empty=True)
+        self.auxiliary = aux_space.variables if aux_space else ()
+        self.actions = self._actions()
+        self._stop_if_problems()
+        networks = self._networks()
+        rewards = self._rewards()
+        admissible = self._admissible()
+        terminal = self._terminal()
+        initial = self._initial()
+        discount = self._number(domain.get("discount", 1.0), "domain.discount")
+        horizon = domain.get("horizon")
+        if horizon is not None:
+            horizon = self._resolve(horizon)
+            if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
+                self.out.add("domain.horizon", "a positive integer", repr(horizon))
+        self._stop_if_problems()
+        return StructuredMDP(
+            name=str(domain.get("name", Path(source).parent.name or "domain")),
+            space=self.space,
+            actions=self.actions,
+            networks=networks,
+            rewards=rewards,
+            admissible=admissible,
+            initial=initial,
+            terminal=terminal,
+            discount=discount,
+            horizon=horizon,
+            parameters=dict(self.parameters),
+            source=source,
+        )
+
+    def _stop_if_problems(self) -> None:
+        if self.out.problems:
+            raise DomainErrors(self.out.problems)
+
+    # --- generic readers --------------------------------------------------------------------
+    def _check_sections(self) -> None:
+        for key in self.data:
+            if key not in SECTIONS:
+                self.out.add(key, f"a section among {', '.join(SECTIONS)}", repr(key), did_you_mean(key, SECTIONS))
+        for key in ("variables", "actions", "cpds"):
+            if key not in self.data:
+                self.out.add(key, f"a [[{key}]] section", "none")
+        self._stop_if_problems()
+
+    def _table(self, key: str) -> Mapping[str, Any]:
+        value = self.data.get(key, {})
+        if not isinstance(value, Mapping):
+            raise DomainErrors([Problem(key, "a table", type(value).__name__)])
+        if key == "domain":
+            for k in value:
+                if k not in DOMAIN_KEYS:
+                    self.out.add(f"domain.{k}", f"a key among {', '.join(sorted(DOMAIN_KEYS))}", repr(k), did_you_mean(k, DOMAIN_KEYS))
+        return value
+
+    def _entries(self, key: str) -> Iterator[tuple[str, dict[str, Any]]]:
+        """Expanded entries of an array of tables, each with its field name."""
+        raw = self.data.get(key, [])
+        if not isinstance(raw, list) or not all(isinstance(e, Mapping) for e in raw):
+            self.out.add(key, f"an array of tables ([[{key}]])", type(raw).__name__)
+            return
+        for k, entry in enumerate(raw):
+            field = f"{key}[{k}]"
+            for name in entry:
+                if name not in ENTRY_KEYS[key]:
+                    self.out.add(f"{field}.{name}", f"a key among {', '.join(sorted(ENTRY_KEYS[key]))}", repr(name), did_you_mean(name, ENTRY_KEYS[key]))
+            try:
+                yield from expand(entry, self.ranges, field)
+            except DomainError as exc:
+                self.out.problems.extend(exc.problems)
+
+    def _resolve(self, value: Any) -> Any:
+        """A parameter's value for a string naming one, else the value itself."""
+        if isinstance(value, str) and value in self.parameters:
+            return self.parameters[value]
+        return value
+
+    def _number(self, value: Any, field: str) -> float:
+        value = self._resolve(value)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.out.add(field, "a number or the name of a parameter", repr(value), did_you_mean(str(value), self.parameters) if isinstance(value, str) else None)
+            return 0.0
+        return float(value)
+
+    def _required(self, entry: Mapping[str, Any], key: str, field: str, kind: type | tuple[type, ...]) -> Any:
+        if key not in entry:
+            raise DomainError(f"{field}.{key}", f"a {key!r} key", "none")
+        value = entry[key]
+        if not isinstance(value, kind):
+            names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
+            raise DomainError(f"{field}.{key}", f"a {names}", f"{type(value).__name__} {value!r}")
+        return value
+
+    # --- domain, parameters, indices -------------------------------------------------------
+    def _import_mechanisms(self, domain: Mapping[str, Any]) -> None:
+        modules = domain.get("mechanisms", [])
+        for k, module in enumerate([modules] if isinstance(modules, str) else modules):
+            try:
+                importlib.import_module(module)
+            except ImportError as exc:
+                self.out.add(f"domain.mechanisms[{k}]", "an importable Python module that registers mechanisms", repr(module), str(exc))
+
+    def _parameters(self) -> dict[str, Any]:
+        params = dict(self._table("parameters"))
+        for name, value in params.items():
+            if not isinstance(value, (int, float, str, bool)):
+                self.out.add(f"parameters.{name}", "a number, string or boolean", type(value).__name__)
+        for name, value in self.overrides.items():
+            if name not in params:
+                self.out.add(f"parameter override {name!r}", f"a declared parameter ({', '.join(params) or 'none'})", repr(name), did_you_mean(name, params))
+                continue
+            old = params[name]
+            if isinstance(old, bool) != isinstance(value, bool) or (isinstance(old, int) and not isinstance(old, bool) and not isinstance(value, int)) or (isinstance(old, float) and not isinstance(value, (int, float))) or (isinstance(old, str) and not isinstance(value, str)):
+                self.out.add(f"parameter override {name!r}", f"a {type(old).__name__} like the declared {old!r}", f"{type(value).__name__} {value!r}")
+                continue
+            params[name] = float(value) if isinstance(old, float) else value
+        return params
+
+    def _ranges(self) -> dict[str, IndexRange]:
+        ranges = {}
+        for name, spec in self._table("index").items():
+            field = f"index.{name}"
+            with self.out.attempt():
+                if not isinstance(spec, Mapping) or "from" not in spec or "to" not in spec:
+                    raise DomainError(field, "a table {from = ..., to = ..., cyclic = false}", repr(spec))
+                bounds = [self._resolve(spec[k]) for k in ("from", "to")]
+                for key, b in zip(("from", "to"), bounds):
+                    if isinstance(b, bool) or not isinstance(b, int):
+                        raise DomainError(f"{field}.{key}", "an integer or the name of an integer parameter", repr(spec[key]), did_you_mean(str(spec[key]), self.parameters))
+                ranges[name] = IndexRange(name, bounds[0], bounds[1], bool(spec.get("cyclic", False)))
+        return ranges
+
+    # --- variables and actions -------------------------------------------------------------
+    def _space(self, key: str, allow_empty: bool = False) -> StateSpace | None:
+        variables: list[Variable] = []
+        seen: dict[str, str] = {}
+        for field, entry in self._entries(key):
+            with self.out.attempt():
+                name = self._required(entry, "name", field, str)
+                states = self._required(entry, "states", field, list)
+                if name in seen or (key == "auxiliary" and name in self.space.names):
+                    raise DomainError(f"{field}.name", "a name not declared before", f"{name!r} again (first at {seen.get(name, 'variables')})")
+                seen[name] = field
+                if not all(isinstance(s, (str, int)) and not isinstance(s, bool) for s in states):
+                    raise DomainError(f"{field}.states", "a list of state names", repr(states))
+                try:
+                    variables.append(Variable(name, tuple(str(s) for s in states)))
+                except DomainError as exc:
+                    p = exc.problem
+                    raise DomainError(f"{field}: {p.field}", p.expected, p.found, p.hint) from None
+        if not variables:
+            if not allow_empty:
+                self.out.add(key, "at least one variable", "none")
+            return None
+        return StateSpace(tuple(variables))
+
+    def _actions(self) -> tuple[str, ...]:
+        actions: list[str] = []
+        for field, entry in self._entries("actions"):
+            with self.out.attempt():
+                name = self._required(entry, "name", field, str)
+                if name in actions:
+                    raise DomainError(f"{field}.name", "distinct action names", f"{name!r} twice")
+                actions.append(name)
+        if not actions:
+            self.out.add("actions", "at least one action", "none")
+        return tuple(actions)
+
+    def _action_set(self, entry: Mapping[str, Any], field: str) -> list[str]:
+        """The actions an entry applies to: ``actions`` (default all) minus ``except``."""
+        chosen = entry.get("actions", list(self.actions))
+        excluded = entry.get("except", [])
+        for key, names in (("actions", chosen), ("except", excluded)):
+            if not isinstance(names, list):
+                raise DomainError(f"{field}.{key}", "a list of action names", repr(names))
+            for a in names:
+                if a not in self.actions:
+                    raise DomainError(f"{field}.{key}", f"a declared action ({', '.join(self.actions)})", repr(a), did_you_mean(str(a), self.actions))
+        return [a for a in self.actions if a in chosen and a not in excluded]
+
+    # --- CPDs and networks -------------------------------------------------------------------
+    def _node_variable(self, ref: str, field: str) -> Variable:
+        aux = {a.name: a for a in self.auxiliary}
+        base = ref[:-1] if is_next(ref) else ref
+        if base in aux:
+            if is_next(ref):
+                raise DomainError(field, f"auxiliary node {base!r} named bare", repr(ref))
+            return aux[base]
+        if base in self.space.names:
+            return self.space.variable(base)
+        known = list(self.space.names) + [n + "'" for n in self.space.names] + list(aux)
+        raise DomainError(field, "a variable x, a next-slice variable x' or an auxiliary node", repr(ref), did_you_mean(ref, known))
+
+    def _cpd(self, entry: Mapping[str, Any], field: str) -> CPD:
+        child = self._required(entry, "child", field, str)
+        child_var = self._node_variable(child, f"{field}.child")
+        parents = entry.get("parents", [])
+        if not isinstance(parents, list) or not all(isinstance(p, str) for p in parents):
+            raise DomainError(f"{field}.parents", "a list of node names", repr(parents))
+        parent_vars = [self._node_variable(p, f"{field}.parents") for p in parents]
+        if "table" in entry and "mechanism" in entry:
+            raise DomainError(field, "either 'table' or 'mechanism', not both", "both")
+        if "table" in entry:
+            name, args = "table", {"values": entry["table"]}
+        elif "mechanism" in entry:
+            name = self._required(entry, "mechanism", field, str)
+            args = entry.get("args", {})
+            if not isinstance(args, Mapping):
+                raise DomainError(f"{field}.args", "a table of mechanism arguments", repr(args))
+            args = {k: self._resolve(v) for k, v in args.items()}
+        else:
+            raise DomainError(field, "a 'table' or a 'mechanism'", "neither")
+        mech = get_mechanism(name, f"{field}.mechanism")
+        where = f"{field}.table" if name == "table" else f"{field}.args"
+        try:
+            table = mech(child_var, parent_vars, args, where)
+        except DomainError as exc:
+            p = exc.problem
+            inner = p.field if p.field.startswith(field) else f"{where}: {p.field}"
+            raise DomainError(inner, p.expected, p.found, p.hint) from None
+        expected = (*(v.card for v in parent_vars), child_var.card)
+        if table.shape != expected:
+            what = "table" if name == "table" else f"mechanism {name!r} to return a table of"
+            raise DomainError(where if name == "table" else f"{field}.mechanism", f"{what} shape {list(expected)} ([*parents, child])", f"shape {list(table.shape)}")
+        return CPD(child, tuple(parents), table, origin=field)
+
+    def _networks(self) -> dict[str, TwoSliceTBN]:
+        per_action: dict[str, dict[str, CPD]] = {a: {} for a in self.actions}
+        for field, entry in self._entries("cpds"):
+            with self.out.attempt():
+                actions = self._action_set(entry, field)
+                cpd = self._cpd(entry, field)
+                for a in actions:
+                    if cpd.child in per_action[a]:
+                        first = per_action[a][cpd.child].origin
+                        raise DomainError(field, f"one CPD for {cpd.child!r} under action {a!r}", f"a second one (first at {first})")
+                    per_action[a][cpd.child] = cpd
+        self._stop_if_problems()
+        children = list(self.space.names) + [a.name for a in self.auxiliary]
+        for a, cpds in per_action.items():
+            missing = [c for c in children if c not in cpds]
+            if missing:
+                self.out.add("cpds", f"a CPD for every variable under action {a!r}", f"none for {missing}")
+        self._stop_if_problems()
+        networks = {}
+        for a, cpds in per_action.items():
+            with self.out.attempt():
+                networks[a] = TwoSliceTBN(a, self.space, {c: cpds[c] for c in children}, self.auxiliary)
+        return networks
+
+    # --- reward, ψ, termination, initial state -----------------------------------------------
+    def _scope(self, entry: Mapping[str, Any], field: str) -> tuple[int, ...]:
+        scope = entry.get("scope", [])
+        if not isinstance(scope, list):
+            raise DomainError(f"{field}.scope", "a list of variable names", repr(scope))
+        for name in scope:
+            if name not in self.space.names:
+                raise DomainError(f"{field}.scope", "a state variable", repr(name), did_you_mean(str(name), self.space.names))
+        return tuple(self.space.position(n) for n in scope)
+
+    def _rewards(self) -> tuple[RewardTerm, ...]:
+        terms = []
+        for field, entry in self._entries("reward"):
+            with self.out.attempt():
+                scope = self._scope(entry, field)
+                actions = self._action_set(entry, field)
+                shape = tuple(int(self.space.cards[i]) for i in scope)
+                if ("table" in entry) == ("value" in entry):
+                    raise DomainError(field, "exactly one of 'table' or 'value'", "both" if "table" in entry else "neither")
+                if "value" in entry:
+                    table = np.full(shape, self._number(entry["value"], f"{field}.value"))
+                else:
+                    try:
+                        table = np.array(entry["table"], dtype=np.float64)
+                    except (ValueError, TypeError):
+                        raise DomainError(f"{field}.table", "a rectangular array of numbers", "a ragged or non-numeric list") from None
+                    if table.shape != shape:
+                        raise DomainError(f"{field}.table", f"shape {list(shape)} (one axis per scope variable)", f"shape {list(table.shape)}")
+                    if not np.isfinite(table).all():
+                        raise DomainError(f"{field}.table", "finite rewards", "NaN or infinity")
+                idx = frozenset(self.actions.index(a) for a in actions)
+                terms.append(RewardTerm(scope, table, None if len(idx) == len(self.actions) else idx))
+        return tuple(terms)
+
+    def _condition(self, when: Any, field: str) -> Condition:
+        if not isinstance(when, Mapping) or not when:
+            raise DomainError(field, "a table {variable = state or [states]}", repr(when))
+        reqs = []
+        for name, states in when.items():
+            if name not in self.space.names:
+                raise DomainError(f"{field}.{name}", "a state variable", repr(name), did_you_mean(name, self.space.names))
+            var = self.space.variable(name)
+            states = states if isinstance(states, list) else [states]
+            allowed = []
+            for s in states:
+                if str(s) not in var.states:
+                    raise DomainError(f"{field}.{name}", f"a state of {name!r} ({', '.join(var.states)})", repr(s), did_you_mean(str(s), var.states))
+                allowed.append(var.states.index(str(s)))
+            reqs.append((self.space.position(name), frozenset(allowed)))
+        return Condition(tuple(reqs))
+
+    def _admissible(self) -> dict[str, tuple[Condition, ...]]:
+        rules: dict[str, list[Condition]] = {}
+        for field, entry in self._entries("admissible"):
+            with self.out.attempt():
+                cond = self._condition(entry.get("when"), f"{field}.when")
+                for a in self._action_set(entry, field):
+                    rules.setdefault(a, []).append(cond)
+        return {a: tuple(c) for a, c in rules.items()}
+
+    def _terminal(self) -> tuple[Condition, ...]:
+        conds = []
+        for field, entry in self._entries("terminal"):
+            with self.out.attempt():
+                conds.append(self._condition(entry.get("when"), f"{field}.when"))
+        return tuple(conds)
+
+    def _initial(self) -> tuple[np.ndarray, ...] | None:
+        """Per-variable initial distributions from ``[[initial]]`` entries (None: uniform)."""
+        if "initial" not in self.data:
+            return None
+        dists: dict[str, np.ndarray] = {}
+        for field, entry in self._entries("initial"):
+            with self.out.attempt():
+                name = self._required(entry, "variable", field, str)
+                if name not in self.space.names:
+                    raise DomainError(f"{field}.variable", "a state variable", repr(name), did_you_mean(name, self.space.names))
+                if name in dists:
+                    raise DomainError(f"{field}.variable", "one [[initial]] entry per variable", f"{name!r} again")
+                var = self.space.variable(name)
+                dists[name] = self._initial_distribution(var, entry, field)
+        missing = [n for n in self.space.names if n not in dists]
+        if missing and not self.out.problems:
+            self.out.add("initial", "an entry for every variable (or no [[initial]] for uniform)", f"none for {missing}")
+        return tuple(dists.get(v.name, np.full(v.card, 1.0 / v.card)) for v in self.space)
+
+    def _initial_distribution(self, var: Variable, entry: Mapping[str, Any], field: str) -> np.ndarray:
+        if ("state" in entry) == ("distribution" in entry):
+            raise DomainError(field, "exactly one of 'state' or 'distribution'", "both" if "state" in entry else "neither")
+        dist = np.zeros(var.card)
+        if "state" in entry:
+            try:
+                dist[var.index(entry["state"])] = 1.0
+            except DomainError as exc:
+                raise DomainError(f"{field}.state", exc.problem.expected, exc.problem.found, exc.problem.hint) from None
+            return dist
+        spec = entry["distribution"]
+        if not isinstance(spec, Mapping):
+            raise DomainError(f"{field}.distribution", "a table {state = probability}", repr(spec))
+        for state, p in spec.items():
+            try:
+                dist[var.index(state)] = self._number(p, f"{field}.distribution.{state}")
+            except DomainError as exc:
+                raise DomainError(f"{field}.distribution", exc.problem.expected, exc.problem.found, exc.problem.hint) from None
+        if abs(dist.sum() - 1.0) > 1e-12 or (dist < 0).any():
+            raise DomainError(f"{field}.distribution", "non-negative probabilities summing to 1", f"{dist.tolist()} summing to {dist.sum()!r}")
+        return dist

@@ -1,0 +1,101 @@
+"""Registries of domains and benchmarks, found through ``"module:function"`` strings.
+
+``fmdp.make("sysadmin", n=4)`` loads a registered domain with parameter overrides and
+``fmdp.load(path)`` any domain file.  Packages built on fmdp (``domains``) register their entries
+from an entry point in the group ``fmdp.plugins`` (the Gymnasium ``entry_point`` pattern), which
+is loaded on the first look-up, so fmdp never imports a higher layer.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib.metadata import entry_points
+from pathlib import Path
+from typing import Any
+
+from .errors import DomainError, did_you_mean
+from .mdp import StructuredMDP
+
+__all__ = ["register", "register_benchmark", "make", "load", "domain_names", "domain_path", "benchmark", "benchmark_names", "resolve"]
+
+PLUGIN_GROUP = "fmdp.plugins"
+
+
+@dataclass(frozen=True)
+class DomainEntry:
+    name: str
+    path: Path
+    description: str = ""
+
+
+_DOMAINS: dict[str, DomainEntry] = {}
+_BENCHMARKS: dict[str, str] = {"kernel": "fmdp.benchmarks:kernel"}
+_plugins_loaded = False
+
+
+def _load_plugins() -> None:
+    global _plugins_loaded
+    if _plugins_loaded:
+        return
+    _plugins_loaded = True
+    for ep in entry_points(group=PLUGIN_GROUP):
+        ep.load()()
+
+
+def resolve(target: str) -> Callable[..., Any]:
+    """The object named by ``"module:attribute"``."""
+    module, _, attr = target.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def register(name: str, path: str | Path, description: str = "") -> None:
+    """Register a domain file under ``name`` (re-registering the same path is harmless)."""
+    path = Path(path)
+    old = _DOMAINS.get(name)
+    if old is not None and old.path != path:
+        raise ValueError(f"domain {name!r} is already registered for {old.path}")
+    _DOMAINS[name] = DomainEntry(name, path, description)
+
+
+def register_benchmark(name: str, target: str) -> None:
+    """Register ``fmdp bench NAME`` as the function named by ``"module:function"``."""
+    _BENCHMARKS[name] = target
+
+
+def domain_names() -> list[str]:
+    _load_plugins()
+    return sorted(_DOMAINS)
+
+
+def domain_path(name: str) -> Path:
+    _load_plugins()
+    try:
+        return _DOMAINS[name].path
+    except KeyError:
+        raise DomainError("domain", f"a registered domain ({', '.join(sorted(_DOMAINS)) or 'none'}) or a file path", repr(name), did_you_mean(name, _DOMAINS)) from None
+
+
+def benchmark_names() -> list[str]:
+    _load_plugins()
+    return sorted(_BENCHMARKS)
+
+
+def benchmark(name: str) -> Callable[..., Any]:
+    _load_plugins()
+    if name not in _BENCHMARKS:
+        raise DomainError("benchmark", f"one of {', '.join(sorted(_BENCHMARKS))}", repr(name), did_you_mean(name, _BENCHMARKS))
+    return resolve(_BENCHMARKS[name])
+
+
+def load(path: str | Path, **overrides: Any) -> StructuredMDP:
+    """Load any domain file (TOML), overriding declared parameters by keyword."""
+    from .loader import load_toml
+
+    return load_toml(path, **overrides)
+
+
+def make(name: str, **overrides: Any) -> StructuredMDP:
+    """Load the registered domain ``name`` with parameter overrides (``make("sysadmin", n=4)``)."""
+    return load(domain_path(name), **overrides)

@@ -1,0 +1,87 @@
+"""Indexed families in declarations: ``foreach`` and ``{i}``, ``{i+1}``, ``{i-1}`` placeholders.
+
+A domain with n computers or k adversaries declares each family once.  Indices are declared in
+``[index]`` as inclusive integer ranges whose bounds may name parameters
+(``i = { from = 1, to = "n", cyclic = true }``).  An entry with ``foreach = "i"`` (or a list of
+indices, for their product) is repeated for every value, and every string in it has its
+placeholders replaced.  A placeholder is an index name with an optional integer offset; on a
+cyclic index the offset wraps around (a ring), otherwise leaving the range is an error.
+Nothing is evaluated: the grammar is the regular expression :data:`PLACEHOLDER`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import re
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from .errors import DomainError, did_you_mean
+
+__all__ = ["IndexRange", "PLACEHOLDER", "expand", "substitute"]
+
+PLACEHOLDER = re.compile(r"\{\s*([A-Za-z_]\w*)\s*(?:([+-])\s*(\d+))?\s*\}")
+
+
+@dataclass(frozen=True)
+class IndexRange:
+    """An inclusive integer range ``first..last``; cyclic ranges wrap offsets around."""
+
+    name: str
+    first: int
+    last: int
+    cyclic: bool = False
+
+    def __post_init__(self) -> None:
+        if self.last < self.first:
+            raise DomainError(f"index.{self.name}", "'to' at least 'from'", f"{self.first}..{self.last}")
+
+    def values(self) -> range:
+        return range(self.first, self.last + 1)
+
+    def offset(self, value: int, delta: int, field: str) -> int:
+        target = value + delta
+        if self.cyclic:
+            size = self.last - self.first + 1
+            return self.first + (target - self.first) % size
+        if not self.first <= target <= self.last:
+            raise DomainError(field, f"{{{self.name}{delta:+d}}} within {self.first}..{self.last} (declare the index cyclic to wrap)", str(target))
+        return target
+
+
+def substitute(text: str, binding: Mapping[str, int], ranges: Mapping[str, IndexRange], field: str) -> str:
+    """Replace every placeholder of ``text`` under ``binding`` (index name → value)."""
+
+    def replace(match: re.Match) -> str:
+        name, sign, digits = match.groups()
+        if name not in binding:
+            raise DomainError(field, f"a placeholder over this entry's foreach ({', '.join(binding) or 'none'})", f"{{{name}}}", did_you_mean(name, binding))
+        delta = int(digits) * (-1 if sign == "-" else 1) if digits else 0
+        return str(ranges[name].offset(binding[name], delta, field))
+
+    return PLACEHOLDER.sub(replace, text)
+
+
+def _substitute_all(value: Any, binding: Mapping[str, int], ranges: Mapping[str, IndexRange], field: str) -> Any:
+    if isinstance(value, str):
+        return substitute(value, binding, ranges, field)
+    if isinstance(value, list):
+        return [_substitute_all(v, binding, ranges, field) for v in value]
+    if isinstance(value, dict):
+        return {substitute(k, binding, ranges, field): _substitute_all(v, binding, ranges, field) for k, v in value.items()}
+    return value
+
+
+def expand(entry: Mapping[str, Any], ranges: Mapping[str, IndexRange], field: str) -> Iterator[tuple[str, dict[str, Any]]]:
+    """Yield ``(field, entry)`` for each value of the entry's ``foreach`` (once if it has none)."""
+    foreach = entry.get("foreach", [])
+    names = [foreach] if isinstance(foreach, str) else list(foreach)
+    for name in names:
+        if not isinstance(name, str) or name not in ranges:
+            raise DomainError(f"{field}.foreach", f"an index declared in [index] ({', '.join(ranges) or 'none'})", repr(name), did_you_mean(str(name), ranges))
+    body = {k: v for k, v in entry.items() if k != "foreach"}
+    for values in itertools.product(*(ranges[n].values() for n in names)):
+        binding = dict(zip(names, values))
+        where = field + ("{" + ",".join(f"{k}={v}" for k, v in binding.items()) + "}" if binding else "")
+        yield where, _substitute_all(body, binding, ranges, where)

@@ -1,0 +1,82 @@
+"""Shared helpers: a pgmpy oracle for eq. 2 and random 2-TBN generators."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import fmdp
+from fmdp.cpd import CPD
+from fmdp.mdp import StructuredMDP
+from fmdp.network import TwoSliceTBN, next_name
+from fmdp.pgmpy_face import pgmpy_node
+from fmdp.variables import StateSpace, Variable
+
+
+def pgmpy_conditional(mdp: StructuredMDP, state: np.ndarray, action: int) -> np.ndarray:
+    """P(· | s, a) over all next states (flat-index order) by pgmpy VariableElimination."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        from pgmpy.inference import VariableElimination
+    net = mdp.networks[mdp.actions[action]]
+    model = mdp.to_pgmpy(action)
+    evidence = {pgmpy_node(net, v.name): v.states[int(x)] for v, x in zip(mdp.space, state)}
+    targets = [pgmpy_node(net, next_name(v.name)) for v in mdp.space]
+    factor = VariableElimination(model).query(targets, evidence=evidence, show_progress=False)
+    # reorder the factor's axes to the state space's variable order
+    axes = [factor.variables.index(t) for t in targets]
+    values = np.transpose(factor.values, axes)
+    for t, v in zip(targets, mdp.space):
+        assert factor.state_names[t] == list(v.states)
+    return values.reshape(-1)
+
+
+def random_mdp(seed: int, n_features: int = 3, max_card: int = 3, n_aux: int = 1, n_actions: int = 2,
+               intra: float = 0.5, max_parents: int = 3) -> StructuredMDP:
+    """A random structured MDP with intra-slice arcs, deterministic auxiliary nodes and shared CPDs.
+
+    Each action orders its slice t+1 and auxiliary nodes at random; a node's parents are drawn
+    from slice t and from the nodes before it in that order, so the network is acyclic.
+    """
+    rng = np.random.default_rng(seed)
+    space = StateSpace(tuple(Variable(f"x{i}", tuple(f"v{k}" for k in range(rng.integers(2, max_card + 1)))) for i in range(n_features)))
+    aux = tuple(Variable(f"a{k}", tuple(f"w{j}" for j in range(rng.integers(2, max_card + 1)))) for k in range(n_aux))
+    shared: dict[str, CPD] = {}
+    networks = {}
+    for a in range(n_actions):
+        children = [v.name for v in space] + [x.name for x in aux]
+        order = list(rng.permutation(children))
+        cpds = {}
+        for pos, child in enumerate(order):
+            if child in shared and rng.random() < 0.5 and all(
+                (p in space.names) or (p.rstrip("'") in order[:pos]) or (p in order[:pos]) for p in shared[child].parents
+            ):
+                cpds[child] = shared[child]  # the same object under two actions
+                continue
+            earlier = [c if c.startswith("a") else next_name(c) for c in order[:pos]]
+            pool = list(space.names) + [e for e in earlier if rng.random() < intra]
+            k = int(rng.integers(0, min(max_parents, len(pool)) + 1))
+            parents = tuple(str(p) for p in rng.choice(pool, size=k, replace=False)) if k else ()
+            card_of = lambda ref: (aux[[x.name for x in aux].index(ref)] if ref.startswith("a") else space.variable(ref.rstrip("'"))).card
+            shape = (*(card_of(p) for p in parents), card_of(child if child.startswith("a") else child))
+            if child.startswith("a"):
+                table = np.eye(shape[-1])[rng.integers(0, shape[-1], size=shape[:-1])]
+            else:
+                table = rng.dirichlet(np.full(shape[-1], 0.7), size=shape[:-1])
+                table[rng.random(shape[:-1]) < 0.2] = np.eye(shape[-1])[0]  # some deterministic rows
+            cpds[child] = CPD(child, parents, table, origin=f"random[{a}].{child}")
+            shared.setdefault(child, cpds[child])
+        networks[f"act{a}"] = TwoSliceTBN(f"act{a}", space, cpds, aux)
+    return StructuredMDP(name=f"random{seed}", space=space, actions=tuple(networks), networks=networks)
+
+
+@pytest.fixture(scope="session")
+def coffee():
+    return fmdp.make("coffee_robot")
+
+
+@pytest.fixture(scope="session")
+def sysadmin3():
+    return fmdp.make("sysadmin", n=3)
