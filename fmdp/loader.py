@@ -332,16 +332,19 @@ class _Builder:
         mech = get_mechanism(name, f"{field}.mechanism")
         where = f"{field}.table" if name == "table" else f"{field}.args"
         try:
-            table = mech(child_var, parent_vars, args, where)
+            table = mech(child_var, parent_vars, args, where, tuple(self.parameters))
         except DomainError as exc:
             p = exc.problem
-            inner = p.field if p.field.startswith(field) else f"{where}: {p.field}"
+            inner = p.field if p.field.startswith(field) else where if name == "table" else f"{where}.{p.field}"
             raise DomainError(inner, p.expected, p.found, p.hint) from None
         expected = (*(v.card for v in parent_vars), child_var.card)
         if table.shape != expected:
             what = "table" if name == "table" else f"mechanism {name!r} to return a table of"
             raise DomainError(where if name == "table" else f"{field}.mechanism", f"{what} shape {list(expected)} ([*parents, child])", f"shape {list(table.shape)}")
-        return CPD(child, tuple(parents), table, origin=field)
+        cpd = CPD(child, tuple(parents), table, origin=field)
+        if child in {a.name for a in self.auxiliary} and not cpd.is_deterministic:
+            raise DomainError(where if name == "table" else f"{field}.mechanism", "a deterministic table (auxiliary nodes are functions of their parents)", "a row with no entry equal to 1")
+        return cpd
 
     def _networks(self) -> dict[str, TwoSliceTBN]:
         per_action: dict[str, dict[str, CPD]] = {a: {} for a in self.actions}

@@ -41,8 +41,11 @@ class Mechanism:
         params = list(inspect.signature(self.fn).parameters.values())[2:]
         return {p.name: p for p in params}
 
-    def check_arguments(self, args: Mapping[str, Any], field: str) -> None:
-        """Raise DomainError for an unknown, missing or mistyped argument."""
+    def check_arguments(self, args: Mapping[str, Any], field: str, parameters: Sequence[str] = ()) -> None:
+        """Raise DomainError for an unknown, missing or mistyped argument.
+
+        ``parameters`` (the declared parameter names) lets a mistyped reference get its near name.
+        """
         accepted = self.arguments
         hints = get_type_hints(self.fn)
         for key, value in args.items():
@@ -50,16 +53,17 @@ class Mechanism:
                 raise DomainError(f"{field}.{key}", f"an argument of mechanism {self.name!r} ({', '.join(accepted) or 'none'})", repr(key), did_you_mean(key, accepted))
             expected = hints.get(key)
             if expected in (float, int) and (isinstance(value, bool) or not isinstance(value, (int, float))):
-                raise DomainError(f"{field}.{key}", "a number or the name of a parameter", repr(value))
+                hint = did_you_mean(value, parameters) if isinstance(value, str) else None
+                raise DomainError(f"{field}.{key}", "a number or the name of a parameter", repr(value), hint)
             if expected is str and not isinstance(value, str):
                 raise DomainError(f"{field}.{key}", "a string", repr(value))
         for key, p in accepted.items():
             if p.default is inspect.Parameter.empty and key not in args:
                 raise DomainError(f"{field}", f"argument {key!r} of mechanism {self.name!r}", "none")
 
-    def __call__(self, child: Variable, parents: Sequence[Variable], args: Mapping[str, Any], field: str) -> np.ndarray:
+    def __call__(self, child: Variable, parents: Sequence[Variable], args: Mapping[str, Any], field: str, parameters: Sequence[str] = ()) -> np.ndarray:
         """The table of this mechanism for ``child`` given ``parents`` (shape checked by the caller)."""
-        self.check_arguments(args, field)
+        self.check_arguments(args, field, parameters)
         return np.asarray(self.fn(child, tuple(parents), **args), dtype=np.float64)
 
 
@@ -106,7 +110,7 @@ def table(child: Variable, parents: Sequence[Variable], values: list) -> np.ndar
     try:
         return np.array(values, dtype=np.float64)
     except (ValueError, TypeError):
-        raise DomainError("table", "a rectangular array of numbers", "a ragged or non-numeric list") from None
+        raise DomainError("values", "a rectangular array of numbers", "a ragged or non-numeric list") from None
 
 
 @mechanism("copy")
@@ -115,14 +119,14 @@ def copy(child: Variable, parents: Sequence[Variable], of: str = "") -> np.ndarr
     names = [p.name for p in parents]
     if not of:
         if len(parents) != 1:
-            raise DomainError("copy.of", "the parent to copy (needed with several parents)", f"parents {names}")
+            raise DomainError("of", "the parent to copy (needed with several parents)", f"parents {names}")
         of = names[0]
     if of not in names:
-        raise DomainError("copy.of", f"one of the parents {names}", repr(of), did_you_mean(of, names))
+        raise DomainError("of", f"one of the parents {names}", repr(of), did_you_mean(of, names))
     source = parents[names.index(of)]
     out = np.zeros(_shape(child, parents))
     for k, state in enumerate(source.states):
-        target = _state_index(child, state, "copy")
+        target = _state_index(child, state, "of")
         index = [slice(None)] * len(parents) + [target]
         index[names.index(of)] = k
         out[tuple(index)] = 1.0
@@ -133,7 +137,7 @@ def copy(child: Variable, parents: Sequence[Variable], of: str = "") -> np.ndarr
 def constant(child: Variable, parents: Sequence[Variable], state: str) -> np.ndarray:
     """The child is ``state`` with probability one, whatever the parents."""
     out = np.zeros(_shape(child, parents))
-    out[..., _state_index(child, state, "constant.state")] = 1.0
+    out[..., _state_index(child, state, "state")] = 1.0
     return out
 
 
@@ -142,7 +146,7 @@ def categorical(child: Variable, parents: Sequence[Variable], probs: list) -> np
     """The same distribution ``probs`` (one entry per child state) for every parent row."""
     p = np.asarray(probs, dtype=np.float64)
     if p.shape != (child.card,):
-        raise DomainError("categorical.probs", f"{child.card} probabilities (one per state of {child.name!r})", f"{p.size}")
+        raise DomainError("probs", f"{child.card} probabilities (one per state of {child.name!r})", f"{p.size}")
     return np.broadcast_to(p, _shape(child, parents)).copy()
 
 

@@ -21,5 +21,5 @@ def sysadmin_running(child: Variable, parents: Sequence[Variable], base: float, 
     up = np.indices([p.card for p in parents]).reshape(len(parents), -1).T  # rows in C order
     p_up = np.where(up[:, 0] == 1, base + span * (1 + up[:, 1:].sum(axis=1)) / (1 + n_neighbours), restart)
     if np.any((p_up < 0) | (p_up > 1)):
-        raise fmdp.DomainError("sysadmin_running", "base, span, restart giving probabilities in [0, 1]", f"{p_up.min()}..{p_up.max()}")
+        raise fmdp.DomainError("base", "base, span, restart giving probabilities in [0, 1]", f"{p_up.min()}..{p_up.max()}")
     return np.stack([1 - p_up, p_up], axis=1).reshape(*(p.card for p in parents), 2)

@@ -1,0 +1,45 @@
+"""Value iteration on the coffee robot's flat export against an independent computation.
+
+The independent side builds P(s' | s, a) from pgmpy VariableElimination queries (not from the
+compiled tables), R from the reward table of SPUDD's coffee.dat written out here, and solves the
+Bellman optimality equations by policy iteration with exact linear solves.
+"""
+
+import numpy as np
+
+from conftest import pgmpy_conditional
+from fmdp.planning import value_iteration
+
+
+def policy_iteration(P, R, gamma):
+    n = R.shape[0]
+    policy = np.zeros(n, dtype=int)
+    while True:
+        P_pi = P[policy, np.arange(n)]
+        v = np.linalg.solve(np.eye(n) - gamma * P_pi, R[np.arange(n), policy])
+        q = R + gamma * np.einsum("ast,t->sa", P, v)
+        better = q.argmax(axis=1)
+        if np.all(q[np.arange(n), better] <= q[np.arange(n), policy] + 1e-12):
+            return v, q
+        policy = better
+
+
+def test_coffee_robot_value_iteration(coffee):
+    flat = coffee.to_flat()
+    states = coffee.space.all_values()
+    P = np.stack([np.stack([pgmpy_conditional(coffee, s, a) for s in states]) for a in range(4)])
+    names = coffee.space.names
+    huc, w = states[:, names.index("huc")], states[:, names.index("w")]
+    reward = np.array([[1.0, 0.0], [10.0, 9.0]])[huc, w]  # coffee.dat: huc yes/no x w yes/no
+    R = np.repeat(reward[:, None], 4, axis=1)
+
+    np.testing.assert_allclose(flat.P, P, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(flat.R, R)
+    v_star, q_star = policy_iteration(P, R, 0.9)
+    v, greedy = value_iteration(flat, tolerance=1e-10)
+    np.testing.assert_allclose(v, v_star, rtol=0, atol=1e-9)
+    # the greedy policy is optimal: its action values are within the tolerance of the best
+    np.testing.assert_allclose(q_star[np.arange(len(v)), greedy], q_star.max(axis=1), atol=1e-8)
+    # sanity of the problem itself: the best states have the user's coffee and a dry robot
+    best = coffee.space.assignment(states[v_star.argmax()])
+    assert best["huc"] == "yes" and best["w"] == "no"
