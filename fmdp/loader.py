@@ -8,7 +8,7 @@ A domain file declares, in this order of dependence::
     [[variables]]   name, states                          (foreach allowed)
     [[auxiliary]]   name, states: deterministic nodes between the slices
     [[actions]]     name                                  (foreach allowed)
-    [[cpds]]        child, parents, actions | except, table | mechanism + args
+    [[cpds]]        child, parents, actions | except, table | table_file | mechanism + args
     [[reward]]      scope, table | value, actions | except  (R(s,a) is the sum of the terms)
     [[admissible]]  actions | except, when = {var = state | [states]}   (ψ; default: everything)
     [[terminal]]    when = {...}                          (a state is terminal if any matches)
@@ -16,7 +16,9 @@ A domain file declares, in this order of dependence::
 
 One ``[[cpds]]`` entry is one CPD object, shared by every action it applies to ("same CPD for
 these actions", said once).  Each (action, child) pair must be covered by exactly one entry.
-Parents use the prime notation of :mod:`fmdp.cpd`.  A string argument that equals a parameter's
+Parents use the prime notation of :mod:`fmdp.cpd`.  A large table may live in a ``.npy`` file
+beside the domain file (``table_file = "big.npy"``, read with ``allow_pickle=False``): parsing
+10^6 numbers as TOML text alone takes seconds.  A string argument that equals a parameter's
 name stands for that parameter's value.  Nothing in a file is evaluated; mechanisms are Python
 functions registered with :func:`fmdp.mechanism`, and the modules listed in
 ``domain.mechanisms`` are imported so that their mechanisms register.
@@ -51,7 +53,7 @@ ENTRY_KEYS = {
     "variables": {"name", "states", "foreach"},
     "auxiliary": {"name", "states", "foreach"},
     "actions": {"name", "foreach"},
-    "cpds": {"child", "parents", "actions", "except", "table", "mechanism", "args", "foreach", "note"},
+    "cpds": {"child", "parents", "actions", "except", "table", "table_file", "mechanism", "args", "foreach", "note"},
     "reward": {"scope", "table", "value", "actions", "except", "foreach", "note"},
     "admissible": {"actions", "except", "when", "foreach", "note"},
     "terminal": {"when", "foreach", "note"},
@@ -92,19 +94,23 @@ def load_toml(path: str | Path, **overrides: Any) -> StructuredMDP:
     except tomllib.TOMLDecodeError as exc:
         raise DomainError("file", "valid TOML", str(exc), source=source) from None
     try:
-        return parse_domain(data, source=source, overrides=overrides)
+        return parse_domain(data, source=source, overrides=overrides, base=path.parent)
     except DomainError as exc:
         raise exc.located(source) from None
 
 
-def parse_domain(data: Mapping[str, Any], source: str = "", overrides: Mapping[str, Any] | None = None) -> StructuredMDP:
-    """Build a StructuredMDP from an already parsed declaration (a dict shaped like the TOML)."""
-    return _Builder(data, overrides or {}).build(source)
+def parse_domain(data: Mapping[str, Any], source: str = "", overrides: Mapping[str, Any] | None = None, base: Path | None = None) -> StructuredMDP:
+    """Build a StructuredMDP from an already parsed declaration (a dict shaped like the TOML).
+
+    ``base`` is the folder that ``table_file`` paths are relative to (default: the working directory).
+    """
+    return _Builder(data, overrides or {}, base or Path.cwd()).build(source)
 
 
 class _Builder:
-    def __init__(self, data: Mapping[str, Any], overrides: Mapping[str, Any]) -> None:
+    def __init__(self, data: Mapping[str, Any], overrides: Mapping[str, Any], base: Path) -> None:
         self.data = data
+        self.base = base
         self.overrides = dict(overrides)
         self.out = _Collector()
 
@@ -317,10 +323,13 @@ class _Builder:
         if not isinstance(parents, list) or not all(isinstance(p, str) for p in parents):
             raise DomainError(f"{field}.parents", "a list of node names", repr(parents))
         parent_vars = [self._node_variable(p, f"{field}.parents") for p in parents]
-        if "table" in entry and "mechanism" in entry:
-            raise DomainError(field, "either 'table' or 'mechanism', not both", "both")
+        given = [k for k in ("table", "table_file", "mechanism") if k in entry]
+        if len(given) > 1:
+            raise DomainError(field, "one of 'table', 'table_file' or 'mechanism'", " and ".join(given))
         if "table" in entry:
             name, args = "table", {"values": entry["table"]}
+        elif "table_file" in entry:
+            name, args = "table", {"values": self._table_file(entry["table_file"], f"{field}.table_file")}
         elif "mechanism" in entry:
             name = self._required(entry, "mechanism", field, str)
             args = entry.get("args", {})
@@ -328,9 +337,9 @@ class _Builder:
                 raise DomainError(f"{field}.args", "a table of mechanism arguments", repr(args))
             args = {k: self._resolve(v) for k, v in args.items()}
         else:
-            raise DomainError(field, "a 'table' or a 'mechanism'", "neither")
+            raise DomainError(field, "a 'table', a 'table_file' or a 'mechanism'", "none of them")
         mech = get_mechanism(name, f"{field}.mechanism")
-        where = f"{field}.table" if name == "table" else f"{field}.args"
+        where = f"{field}.{given[0]}" if name == "table" else f"{field}.args"
         try:
             table = mech(child_var, parent_vars, args, where, tuple(self.parameters))
         except DomainError as exc:
@@ -345,6 +354,17 @@ class _Builder:
         if child in {a.name for a in self.auxiliary} and not cpd.is_deterministic:
             raise DomainError(where if name == "table" else f"{field}.mechanism", "a deterministic table (auxiliary nodes are functions of their parents)", "a row with no entry equal to 1")
         return cpd
+
+    def _table_file(self, name: Any, field: str) -> np.ndarray:
+        if not isinstance(name, str) or not name.endswith(".npy"):
+            raise DomainError(field, "the name of a .npy file (numpy.save)", repr(name))
+        path = self.base / name
+        try:
+            return np.load(path, allow_pickle=False)
+        except OSError as exc:
+            raise DomainError(field, "a readable .npy file", f"{path}: {exc.strerror or exc}") from None
+        except ValueError as exc:
+            raise DomainError(field, "a numeric .npy array (no pickled objects)", f"{path}: {exc}") from None
 
     def _networks(self) -> dict[str, TwoSliceTBN]:
         per_action: dict[str, dict[str, CPD]] = {a: {} for a in self.actions}

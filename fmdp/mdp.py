@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .compiled import CompiledCPD, CompiledTBN
+from .compiled import CompiledModel
 from .errors import DomainError, did_you_mean
 from .network import TwoSliceTBN
 from .variables import StateSpace
@@ -143,81 +143,101 @@ class StructuredMDP:
 
     # --- compiled face ---------------------------------------------------------------------
     @cached_property
-    def _compiled_cpds(self) -> dict[int, CompiledCPD]:
-        return {}
-
-    @cached_property
-    def compiled(self) -> tuple[CompiledTBN, ...]:
-        """One compiled 2-TBN per action (in action order); shared CPDs compile once."""
-        return tuple(CompiledTBN.build(self.networks[a], self._compiled_cpds) for a in self.actions)
+    def compiled(self) -> tuple[CompiledModel, ...]:
+        """The compiled face: one model for all actions (the action as one more root), or,
+        when the actions' arcs together are cyclic, one model per action (in action order)."""
+        networks = [self.networks[a] for a in self.actions]
+        cache: dict = {}
+        merged = CompiledModel.build(networks, cache)
+        if merged is not None:
+            return (merged,)
+        return tuple(CompiledModel.build([net], cache) for net in networks)
 
     def table_bytes(self) -> int:
-        """Bytes of all compiled tables, each shared CPD counted once."""
-        self.compiled
-        return sum(c.nbytes for c in self._compiled_cpds.values())
+        """Bytes of all compiled tables, each shared table counted once."""
+        arrays = {id(arr): arr.nbytes for model in self.compiled for node in model.nodes for arr in (node.prob, node.log_prob, node.cumulative, node.argmax)}
+        return sum(arrays.values())
 
     def unique_cpds(self) -> int:
         return len({id(cpd) for net in self.networks.values() for cpd in net.cpds.values()})
 
-    # --- eq. 2 ------------------------------------------------------------------------------
-    def probability(self, next_state: State, state: State, action: Action, features: Iterable[str] | None = None) -> float:
-        """P(s, a, s') = Π_i Prob(s'_i | Parents(s'_i, a)) (eq. 2); over ``features`` only if given."""
-        a = self.action_index(action)
-        p = self.compiled[a].probability(self.values(state)[None], self.values(next_state)[None], self.features(features))
-        return float(p[0])
-
-    def log_probability(self, next_state: State, state: State, action: Action, features: Iterable[str] | None = None) -> float:
-        """log P(s, a, s') as a sum of log CPD entries (-inf when impossible)."""
-        a = self.action_index(action)
-        lp = self.compiled[a].log_probability(self.values(state)[None], self.values(next_state)[None], self.features(features))
-        return float(lp[0])
-
-    def projected_probability(self, next_state: State, state: State, action: Action, features: Iterable[str]) -> float:
-        """Π_{j∈J} Prob(s'_j | Parents(s'_j, a)): the projected product used in eq. 3."""
-        return self.probability(next_state, state, action, features)
-
-    def _by_action(self, actions: Action | np.ndarray, n: int) -> list[tuple[int, np.ndarray | slice]]:
+    def _action_array(self, actions: Action | np.ndarray, n: int) -> np.ndarray | int:
+        """One action index, or an int64 array of n indices, after checking them."""
         if np.ndim(actions) == 0:
-            return [(self.action_index(actions.item() if isinstance(actions, np.ndarray) else actions), slice(None))]
+            return self.action_index(actions.item() if isinstance(actions, np.ndarray) else actions)
         acts = np.asarray(actions)
         if acts.shape != (n,):
             raise DomainError("actions", f"one action or {n} action indices", f"shape {acts.shape}")
         if not np.issubdtype(acts.dtype, np.integer):
-            acts = np.array([self.action_index(a) for a in acts.tolist()])
+            acts = np.array([self.action_index(a) for a in acts.tolist()], dtype=np.int64)
         if n and (acts.min() < 0 or acts.max() >= len(self.actions)):
             raise DomainError("actions", f"indices in 0..{len(self.actions) - 1}", f"{acts.min()}..{acts.max()}")
-        return [(int(a), np.flatnonzero(acts == a)) for a in np.unique(acts)]
+        return acts.astype(np.int64, copy=False)
+
+    def _run(self, method: str, actions: np.ndarray | int, n: int, *arrays, **kwargs) -> np.ndarray:
+        """Call a compiled-model method on the rows of each model's actions."""
+        models = self.compiled
+        if len(models) == 1:
+            return getattr(models[0], method)(*arrays, actions, **kwargs)
+        if np.ndim(actions) == 0:
+            return getattr(models[actions], method)(*arrays, 0, **kwargs)
+        first = None
+        for a in np.unique(actions).tolist():
+            rows = np.flatnonzero(actions == a)
+            part = getattr(models[a], method)(*(arr[rows] for arr in arrays), 0, **kwargs)
+            if first is None:
+                first = np.empty((n, *part.shape[1:]), dtype=part.dtype)
+            first[rows] = part
+        return first if first is not None else np.empty(0)
+
+    # --- eq. 2 ------------------------------------------------------------------------------
+    def _one(self, next_state: State, state: State, action: Action, features: Iterable[str] | None, log: bool) -> float:
+        a = self.action_index(action)
+        s, s_next = self.values(state).tolist(), self.values(next_state).tolist()
+        models = self.compiled
+        model, a = (models[0], a) if len(models) == 1 else (models[a], 0)
+        return model.transition(s, s_next, a, self.features(features), log)
+
+    def probability(self, next_state: State, state: State, action: Action, features: Iterable[str] | None = None) -> float:
+        """P(s, a, s') = Π_i Prob(s'_i | Parents(s'_i, a)) (eq. 2); over ``features`` only if given."""
+        return self._one(next_state, state, action, features, log=False)
+
+    def log_probability(self, next_state: State, state: State, action: Action, features: Iterable[str] | None = None) -> float:
+        """log P(s, a, s') as a sum of log CPD entries (-inf when impossible)."""
+        return self._one(next_state, state, action, features, log=True)
+
+    def projected_probability(self, next_state: State, state: State, action: Action, features: Iterable[str]) -> float:
+        """Π_{j∈J} Prob(s'_j | Parents(s'_j, a)): the projected product used in eq. 3."""
+        return self.probability(next_state, state, action, features)
 
     def _batch(self, method: str, next_states, states, actions, features) -> np.ndarray:
         states = self.space.check_values(np.atleast_2d(states))
         next_states = self.space.check_values(np.atleast_2d(next_states))
         if next_states.shape != states.shape:
             raise DomainError("next_states", f"shape {states.shape} like states", f"shape {next_states.shape}")
-        feats = self.features(features)
-        out = np.empty(len(states))
-        for a, rows in self._by_action(actions, len(states)):
-            out[rows] = getattr(self.compiled[a], method)(states[rows], next_states[rows], feats)
-        return out
+        acts = self._action_array(actions, len(states))
+        return self._run(method, acts, len(states), states, next_states, features=self.features(features))
 
     def probability_batch(self, next_states, states, actions, features: Iterable[str] | None = None) -> np.ndarray:
-        """Eq. 2 (or its projection on ``features``) for B transitions at once."""
+        """Eq. 2 (or its projection on ``features``) for B transitions at once.
+
+        ``next_states`` and ``states`` are (B, M) value matrices; ``actions`` one action or B indices.
+        """
         return self._batch("probability", next_states, states, actions, features)
 
     def log_probability_batch(self, next_states, states, actions, features: Iterable[str] | None = None) -> np.ndarray:
+        """log of :meth:`probability_batch`, summed from log CPD entries."""
         return self._batch("log_probability", next_states, states, actions, features)
 
     # --- sampling ---------------------------------------------------------------------------
     def sample(self, state: State, action: Action, rng: np.random.Generator) -> np.ndarray:
         """A next-state value vector drawn from the compiled 2-TBN of ``action``."""
-        return self.compiled[self.action_index(action)].sample(self.values(state)[None], rng)[0]
+        return self.sample_batch(self.values(state)[None], self.action_index(action), rng)[0]
 
     def sample_batch(self, states: np.ndarray, actions, rng: np.random.Generator) -> np.ndarray:
         """One next state per row of ``states`` (B, M); ``actions`` one action or (B,) indices."""
         states = self.space.check_values(np.atleast_2d(states))
-        out = np.empty_like(states)
-        for a, rows in self._by_action(actions, len(states)):
-            out[rows] = self.compiled[a].sample(states[rows], rng)
-        return out
+        return self._run("sample", self._action_array(actions, len(states)), len(states), states, rng=rng)
 
     def sample_initial(self, rng: np.random.Generator, size: int | None = None) -> np.ndarray:
         """Initial state(s) drawn from the product of the per-feature initial distributions."""
@@ -227,26 +247,35 @@ class StructuredMDP:
         return out[0] if size is None else out
 
     # --- ψ, R, terminal, initial ------------------------------------------------------------
+    def _applies(self, actions: np.ndarray | int, chosen: frozenset[int] | None, n: int) -> np.ndarray:
+        """Rows whose action is in ``chosen`` (None: every action)."""
+        if chosen is None:
+            return np.ones(n, dtype=bool)
+        if np.ndim(actions) == 0:
+            return np.full(n, actions in chosen)
+        return np.isin(actions, list(chosen))
+
     def reward_batch(self, states: np.ndarray, actions) -> np.ndarray:
         """R(s, a): the sum of the reward terms that apply to each action."""
         states = self.space.check_values(np.atleast_2d(states))
+        acts = self._action_array(actions, len(states))
         out = np.zeros(len(states))
-        for a, rows in self._by_action(actions, len(states)):
-            for term in self.rewards:
-                if term.actions is None or a in term.actions:
-                    out[rows] += term.values(states[rows])
+        for term in self.rewards:
+            out += np.where(self._applies(acts, term.actions, len(states)), term.values(states), 0.0)
         return out
 
     def reward(self, state: State, action: Action) -> float:
         return float(self.reward_batch(self.values(state)[None], self.action_index(action))[0])
 
     def admissible_batch(self, states: np.ndarray, actions) -> np.ndarray:
-        """(s, a) ∈ ψ for each row."""
+        """(s, a) ∈ ψ for each row: every condition declared for the row's action holds."""
         states = self.space.check_values(np.atleast_2d(states))
+        acts = self._action_array(actions, len(states))
         out = np.ones(len(states), dtype=bool)
-        for a, rows in self._by_action(actions, len(states)):
-            for cond in self.admissible.get(self.actions[a], ()):
-                out[rows] &= cond.holds(states[rows])
+        for name, conditions in self.admissible.items():
+            rows = self._applies(acts, frozenset([self.actions.index(name)]), len(states))
+            for cond in conditions:
+                out &= ~rows | cond.holds(states)
         return out
 
     def is_admissible(self, state: State, action: Action) -> bool:

@@ -143,7 +143,9 @@ class StateSpace:
         if not np.issubdtype(arr.dtype, np.integer):
             raise DomainError("state values", "integer state indices", f"dtype {arr.dtype}")
         arr = arr.astype(np.int64, copy=False)
-        if arr.size and (np.any(arr < 0) or np.any(arr >= self.cards)):
+        if not arr.size or (arr.min() >= 0 and arr.max() < self.cards.min()):  # the fast common case
+            return arr
+        if np.any(arr < 0) or np.any(arr >= self.cards):
             bad = np.argwhere((arr < 0) | (arr >= self.cards))[0]
             name = self.variables[bad[-1]].name
             raise DomainError(f"state values [{name}]", f"an index in 0..{self.variables[bad[-1]].card - 1}", str(arr[tuple(bad)]))

@@ -47,7 +47,7 @@ def random_mdp(seed: int, n_features: int = 3, max_card: int = 3, n_aux: int = 1
     networks = {}
     for a in range(n_actions):
         children = [v.name for v in space] + [x.name for x in aux]
-        order = list(rng.permutation(children))
+        order = [str(c) for c in rng.permutation(children)]
         cpds = {}
         for pos, child in enumerate(order):
             if child in shared and rng.random() < 0.5 and all(

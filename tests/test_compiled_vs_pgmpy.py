@@ -53,6 +53,26 @@ def test_random_networks_exercise_intra_slice_arcs_and_auxiliary_nodes():
     assert kinds == {"intra", "aux-parent", "shared"}
 
 
+def test_merged_and_per_action_models_agree():
+    """Both compiled layouts (all actions in one model, or one model per action) give eq. 2."""
+    from fmdp.compiled import CompiledModel
+
+    layouts = set()
+    for seed in range(30):
+        mdp = random_mdp(seed, n_features=3, n_aux=1, intra=1.0, n_actions=3)
+        layouts.add(len(mdp.compiled))
+        rng = np.random.default_rng(seed)
+        states = rng.integers(0, mdp.space.cards, size=(500, 3))
+        actions = rng.integers(0, 3, size=500)
+        next_states = mdp.sample_batch(states, actions, rng)
+        merged = mdp.probability_batch(next_states, states, actions)
+        for a in range(3):
+            alone = CompiledModel.build([mdp.networks[mdp.actions[a]]])
+            rows = actions == a
+            np.testing.assert_allclose(alone.probability(states[rows], next_states[rows], 0), merged[rows], rtol=1e-14, atol=0)
+    assert layouts == {1, 3}, "the generator should produce both mergeable and cyclic unions of arcs"
+
+
 def test_single_transition_api_agrees_with_batch(coffee):
     rng = np.random.default_rng(3)
     for _ in range(50):

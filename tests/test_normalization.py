@@ -25,9 +25,9 @@ def test_flat_rows_sum_to_one(mdp):
 
 
 def test_compiled_tables_are_frozen(coffee):
-    for compiled in coffee.compiled:
-        for node in compiled.nodes:
-            for arr in (node.cpd.prob, node.cpd.log_prob, node.cpd.cumulative, node.parent_columns):
+    for model in coffee.compiled:
+        for node in model.nodes:
+            for arr in (node.prob, node.log_prob, node.cumulative, node.argmax, node.parents, node.strides, node.block):
                 assert not arr.flags.writeable
 
 

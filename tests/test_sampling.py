@@ -65,10 +65,9 @@ def test_same_seed_same_samples(coffee):
 
 def test_zero_probability_states_are_never_sampled():
     """Rows ending in zeros: rounding in the cumulative sum cannot reach the impossible states."""
-    from fmdp.compiled import compile_cpd
-    from fmdp.cpd import CPD
+    from fmdp.compiled import _cumulative
 
-    cpd = compile_cpd(CPD("x", (), np.array([0.1, 0.2, 0.7, 0.0, 0.0])))
-    assert cpd.cumulative[0, 2] == 1.0 and cpd.cumulative[0, 3] == 1.0
+    cumulative = _cumulative(np.array([[0.1, 0.2, 0.7, 0.0, 0.0]]))
+    assert cumulative[0, 2] == 1.0 and cumulative[0, 3] == 1.0
     u = np.nextafter(1.0, 0.0)
-    assert (u >= cpd.cumulative[0]).sum() == 2
+    assert (u >= cumulative[0]).sum() == 2
