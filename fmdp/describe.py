@@ -3,26 +3,26 @@
 from __future__ import annotations
 
 from .mdp import StructuredMDP
-from .network import next_name
 
 __all__ = ["describe", "cpd_table"]
 
 
 def _bytes(n: int) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB"):
-        if n < 1024 or unit == "GiB":
-            return f"{n:,} {unit}" if unit == "B" else f"{n:,.1f} {unit}"
-        n /= 1024
-    raise AssertionError
+    """Exact bytes, with a binary unit beside them from 1 KiB up."""
+    exact = f"{n:,} B"
+    for unit, size in (("GiB", 1024**3), ("MiB", 1024**2), ("KiB", 1024)):
+        if n >= size:
+            return f"{exact} ({n / size:.1f} {unit})"
+    return exact
 
 
 def cpd_table(mdp: StructuredMDP) -> list[tuple[str, str, tuple[str, ...], list[str], int, int]]:
-    """Unique CPDs: (origin, child, parents, actions using it, entries, compiled bytes)."""
-    mdp.compiled
+    """Unique CPDs: (origin, node, parents, actions using it, entries, bytes of its table)."""
     rows: dict[int, list] = {}
     for a in mdp.actions:
-        for child, cpd in mdp.networks[a].cpds.items():
-            entry = rows.setdefault(id(cpd), [cpd.origin, child, cpd.parents, [], cpd.table.size, mdp._compiled_cpds[id(cpd)].nbytes])
+        net = mdp.networks[a]
+        for child, cpd in net.cpds.items():
+            entry = rows.setdefault(id(cpd), [cpd.origin, net.node(child), cpd.parents, [], cpd.table.size, cpd.nbytes])
             entry[3].append(a)
     return [tuple(r) for r in rows.values()]
 
@@ -52,13 +52,12 @@ def describe(mdp: StructuredMDP) -> str:
     table = cpd_table(mdp)
     refs = sum(len(net.cpds) for net in mdp.networks.values())
     total_entries = sum(r[4] for r in table)
-    lines.append(
-        f"CPDs: {len(table)} unique for {refs} (action, node) pairs; {total_entries:,} table entries; "
-        f"compiled tables {_bytes(mdp.table_bytes())} (shared CPDs counted once)"
-    )
-    for origin, child, parents, actions, entries, nbytes in sorted(table, key=lambda r: -r[5])[:12]:
+    layout = "one model, the action as a root" if len(mdp.compiled) == 1 else "one model per action (their arcs together are cyclic)"
+    lines.append(f"CPDs: {len(table)} unique for {refs} (action, node) pairs; {total_entries:,} entries, {_bytes(sum(r[5] for r in table))}")
+    lines.append(f"compiled tables: {_bytes(mdp.table_bytes())} with log and cumulative tables ({layout}; shared CPDs counted once)")
+    for origin, node, parents, actions, entries, nbytes in sorted(table, key=lambda r: -r[5])[:12]:
         used = "all actions" if len(actions) == len(mdp.actions) else (", ".join(actions) if len(actions) <= 3 else f"{len(actions)} actions")
-        lines.append(f"  {origin or next_name(child)}: P({child}' | {', '.join(parents) or '-'})  {entries:,} entries, {_bytes(nbytes)}  [{used}]")
+        lines.append(f"  {origin or node}: P({node} | {', '.join(parents) or '-'})  {entries:,} entries, {_bytes(nbytes)}  [{used}]")
     if len(table) > 12:
         lines.append(f"  ... and {len(table) - 12} smaller")
     flat = mdp.flat_bytes()

@@ -1,0 +1,86 @@
+"""The fmdp command line: exit codes, one-line errors, and the figures it prints."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import fmdp
+
+ROOT = Path(__file__).resolve().parents[1]
+COFFEE = ROOT / "domains" / "coffee_robot" / "domain.toml"
+STATE = "huc=no,hrc=yes,w=no,r=yes,u=no,l=office"
+NEXT = "huc=yes,hrc=no,w=no,r=yes,u=no,l=office"
+
+
+def fmdp_cli(*args):
+    return subprocess.run([sys.executable, "-m", "fmdp", *map(str, args)], capture_output=True, text=True, cwd=ROOT)
+
+
+def assert_user_error(run, *fragments):
+    assert run.returncode == 2, run
+    assert "Traceback" not in run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1, run.stderr
+    for fragment in fragments:
+        assert fragment in lines[0], lines[0]
+
+
+def test_check_valid_file():
+    run = fmdp_cli("check", COFFEE)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.count("\n") == 1 and "ok" in run.stdout and "64 states" in run.stdout and "pgmpy models checked" in run.stdout
+
+
+def test_check_missing_file():
+    assert_user_error(fmdp_cli("check", "nowhere/domain.toml"), "nowhere/domain.toml: file", "readable")
+
+
+def test_info_lists_variables_parents_and_bytes():
+    run = fmdp_cli("info", "sysadmin", "--param", "n=3")
+    assert run.returncode == 0, run.stderr
+    out = run.stdout
+    assert "3 variables, 8 states; 4 actions" in out
+    assert "noop: c1' <- c1, c3; c2' <- c2, c1; c3' <- c3, c2" in out
+    mdp = fmdp.make("sysadmin", n=3)
+    assert "6 unique for 12 (action, node) pairs" in out
+    assert f"compiled tables: {mdp.table_bytes():,} B" in out
+    assert "cpds[0]{i=1}: P(c1' | c1, c3)  8 entries, 64 B  [noop, reboot2, reboot3]" in out
+
+
+def test_prob_prints_p_and_log_p():
+    run = fmdp_cli("prob", "coffee_robot", "--state", STATE, "--action", "delc", "--next", NEXT)
+    assert run.returncode == 0, run.stderr
+    expected = 0.75 * 0.9 * 0.63  # huc' (delivered), hrc' (handed over), r' (rain persists)
+    p_line, logp_line = run.stdout.strip().splitlines()
+    assert float(p_line.split("=")[1]) == pytest.approx(expected, abs=1e-15)
+    assert logp_line.startswith("log P = ")
+
+
+def test_prob_projected_on_features():
+    run = fmdp_cli("prob", COFFEE, "--state", STATE, "--action", "delc", "--next", NEXT, "--features", "huc,hrc")
+    assert run.returncode == 0, run.stderr
+    assert float(run.stdout.splitlines()[0].split("=")[-1]) == pytest.approx(0.75 * 0.9, abs=1e-15)
+
+
+def test_prob_bad_state_value_names_the_near_state():
+    assert_user_error(fmdp_cli("prob", "coffee_robot", "--state", STATE.replace("office", "offce"), "--action", "delc", "--next", NEXT), "'offce'", "did you mean 'office'?")
+
+
+def test_prob_invalid_action():
+    assert_user_error(fmdp_cli("prob", "coffee_robot", "--state", STATE, "--action", "fly", "--next", NEXT), "action", "'fly'")
+
+
+def test_unknown_domain_name():
+    assert_user_error(fmdp_cli("info", "sysadmn"), "did you mean 'sysadmin'?")
+
+
+def test_bad_parameter_argument():
+    assert_user_error(fmdp_cli("info", "sysadmin", "--param", "n"), "NAME=VALUE")
+    assert_user_error(fmdp_cli("info", "sysadmin", "--param", "nn=3"), "did you mean 'n'?")
+
+
+def test_unknown_command_and_benchmark():
+    assert fmdp_cli("frobnicate").returncode == 2
+    assert_user_error(fmdp_cli("bench", "kernal"), "did you mean 'kernel'?")

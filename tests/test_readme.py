@@ -1,0 +1,27 @@
+"""The README's domain example loads and its Python example computes what it says."""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fmdp
+
+README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+
+
+def block(language):
+    return re.search(rf"```{language}\n(.*?)```", README, re.S).group(1)
+
+
+def test_readme_domain_and_example(tmp_path, monkeypatch):
+    (tmp_path / "robot.toml").write_text(block("toml"))
+    monkeypatch.chdir(tmp_path)
+    namespace = {}
+    exec(block("python"), namespace)
+    mdp = namespace["mdp"]
+    assert mdp.probability({"speed": "fast", "lane": "right"}, {"speed": "slow", "lane": "mid"}, "go") == pytest.approx(0.4, abs=1e-15)
+    assert mdp.networks["go"].cpds["lane"] is mdp.networks["wait"].cpds["lane"]
+    assert mdp.reward({"speed": "slow", "lane": "right"}, "wait") == 1.0
+    assert len(block("toml").strip().splitlines()) <= 40
