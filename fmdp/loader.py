@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import importlib
 import tomllib
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -105,6 +105,15 @@ def parse_domain(data: Mapping[str, Any], source: str = "", overrides: Mapping[s
     ``base`` is the folder that ``table_file`` paths are relative to (default: the working directory).
     """
     return _Builder(data, overrides or {}, base or Path.cwd()).build(source)
+
+
+def _same_kind(declared: Any, value: Any) -> bool:
+    """May ``value`` override a parameter declared as ``declared``? (an int may replace a float)"""
+    if isinstance(declared, bool) or isinstance(value, bool):
+        return isinstance(declared, bool) and isinstance(value, bool)
+    if isinstance(declared, float):
+        return isinstance(value, (int, float))
+    return type(value) is type(declared)
 
 
 class _Builder:
@@ -235,7 +244,7 @@ class _Builder:
                 self.out.add(f"parameter override {name!r}", f"a declared parameter ({', '.join(params) or 'none'})", repr(name), did_you_mean(name, params))
                 continue
             old = params[name]
-            if isinstance(old, bool) != isinstance(value, bool) or (isinstance(old, int) and not isinstance(old, bool) and not isinstance(value, int)) or (isinstance(old, float) and not isinstance(value, (int, float))) or (isinstance(old, str) and not isinstance(value, str)):
+            if not _same_kind(old, value):
                 self.out.add(f"parameter override {name!r}", f"a {type(old).__name__} like the declared {old!r}", f"{type(value).__name__} {value!r}")
                 continue
             params[name] = float(value) if isinstance(old, float) else value

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -101,20 +102,30 @@ class StructuredMDP:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "actions", tuple(self.actions))
+        for name in ("networks", "admissible", "parameters"):
+            object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))
         if len(set(self.actions)) != len(self.actions):
             dup = next(a for a in self.actions if self.actions.count(a) > 1)
             raise DomainError("actions", "distinct action names", f"{dup!r} twice")
         missing = [a for a in self.actions if a not in self.networks]
         if missing:
             raise DomainError("networks", "a 2-TBN for every action", f"none for {missing}")
+        foreign = [a for a, net in self.networks.items() if net.space != self.space]
+        if foreign:
+            raise DomainError("networks", "2-TBNs over the MDP's state space", f"another state space for {foreign}")
         if not 0.0 <= self.discount <= 1.0:
             raise DomainError("discount", "a number in [0, 1]", repr(self.discount))
         if self.initial is None:
             uniform = tuple(np.full(v.card, 1.0 / v.card) for v in self.space)
             object.__setattr__(self, "initial", uniform)
-        for v, dist in zip(self.space, self.initial):
+        initial = tuple(np.array(d, dtype=np.float64) for d in self.initial)
+        if len(initial) != len(self.space):
+            raise DomainError("initial", f"one distribution per variable ({len(self.space)})", str(len(initial)))
+        for v, dist in zip(self.space, initial, strict=True):
             if dist.shape != (v.card,) or abs(dist.sum() - 1.0) > 1e-12 or (dist < 0).any():
                 raise DomainError(f"initial.{v.name}", f"a distribution over {v.card} states", str(dist.tolist()))
+            dist.setflags(write=False)
+        object.__setattr__(self, "initial", initial)
 
     # --- names and indices ------------------------------------------------------------------
     def action_index(self, action: Action) -> int:
@@ -318,7 +329,10 @@ class StructuredMDP:
         from .pgmpy_face import to_pgmpy
 
         name = self.actions[self.action_index(action)]
-        cache = self.__dict__.setdefault("_pgmpy_models", {})
-        if name not in cache:
-            cache[name] = to_pgmpy(self.networks[name])
-        return cache[name]
+        if name not in self._pgmpy_models:
+            self._pgmpy_models[name] = to_pgmpy(self.networks[name])
+        return self._pgmpy_models[name]
+
+    @cached_property
+    def _pgmpy_models(self) -> dict[str, Any]:
+        return {}

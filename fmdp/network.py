@@ -13,15 +13,15 @@ Because auxiliary nodes are deterministic, eq. 2 keeps its product form:
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
+from types import MappingProxyType
 
 import networkx as nx
-import numpy as np
 
 from .cpd import CPD
-from .errors import DomainError, DomainErrors, Problem, did_you_mean
+from .errors import DomainErrors, Problem, did_you_mean
 from .variables import StateSpace, Variable
 
 __all__ = ["TwoSliceTBN", "next_name", "is_next"]
@@ -52,7 +52,7 @@ class TwoSliceTBN:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "auxiliary", tuple(self.auxiliary))
-        object.__setattr__(self, "cpds", dict(self.cpds))
+        object.__setattr__(self, "cpds", MappingProxyType(dict(self.cpds)))
         m = len(self.space)
         columns = {v.name: i for i, v in enumerate(self.space)}
         columns.update({next_name(v.name): m + i for i, v in enumerate(self.space)})

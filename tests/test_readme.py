@@ -3,10 +3,8 @@
 import re
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-import fmdp
 
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
 
