@@ -13,6 +13,11 @@ A domain file declares, in this order of dependence::
     [[admissible]]  actions | except, when = {var = state | [states]}   (ψ; default: everything)
     [[terminal]]    when = {...}                          (a state is terminal if any matches)
     [[initial]]     variable, state | distribution = {state = p}   (default: uniform over S)
+    [[schemas]]     deictic option schemas over this world: name, option (an option-MDP file
+                    relative to this one, or a registered name), background = {option feature =
+                    world feature}, actions = {option action = world action}, subproblem, and
+                    [[schemas.pointers]] name, slots, configurations (lists of world features, or
+                    {foreach, features, label} families)
 
 One ``[[cpds]]`` entry is one CPD object, shared by every action it applies to ("same CPD for
 these actions", said once).  Each (action, child) pair must be covered by exactly one entry.
@@ -39,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from .cpd import CPD
+from .deixis import DeicticOptionSchema, Pointer
 from .errors import DomainError, DomainErrors, Problem, did_you_mean
 from .mdp import Condition, RewardTerm, StructuredMDP
 from .mechanisms import get_mechanism
@@ -48,17 +54,19 @@ from .variables import StateSpace, Variable
 
 __all__ = ["load_toml", "parse_domain"]
 
-SECTIONS = ("domain", "parameters", "index", "variables", "auxiliary", "actions", "cpds", "reward", "admissible", "terminal", "initial")
+SECTIONS = ("domain", "parameters", "index", "variables", "auxiliary", "actions", "cpds", "reward", "admissible", "terminal", "initial", "schemas")
 ENTRY_KEYS = {
     "variables": {"name", "states", "foreach"},
     "auxiliary": {"name", "states", "foreach"},
     "actions": {"name", "foreach"},
     "cpds": {"child", "parents", "actions", "except", "table", "table_file", "mechanism", "args", "foreach", "note"},
-    "reward": {"scope", "table", "value", "actions", "except", "foreach", "note"},
+    "reward": {"scope", "table", "value", "when", "actions", "except", "foreach", "note"},
     "admissible": {"actions", "except", "when", "foreach", "note"},
     "terminal": {"when", "foreach", "note"},
     "initial": {"variable", "state", "distribution", "foreach"},
+    "schemas": {"name", "option", "background", "actions", "pointers", "subproblem", "note"},  # no foreach
 }
+POINTER_KEYS = {"name", "slots", "configurations", "note"}
 DOMAIN_KEYS = {"name", "description", "source", "discount", "horizon", "mechanisms"}
 
 
@@ -79,10 +87,12 @@ class _Collector:
         self.problems.append(Problem(field, expected, found, hint))
 
 
-def load_toml(path: str | Path, **overrides: Any) -> StructuredMDP:
+def load_toml(path: str | Path, _ancestors: tuple[Path, ...] = (), **overrides: Any) -> StructuredMDP:
     """Read, validate and compile a domain file; parameters may be overridden by keyword."""
     path = Path(path)
     source = str(path)
+    if path.resolve() in _ancestors:
+        raise DomainError("schemas.option", "an option MDP that is not one of the files loading it", f"the cycle {' -> '.join(map(str, (*_ancestors, path.resolve())))}", source=source)
     try:
         text = path.read_bytes().decode("utf-8")
     except OSError as exc:
@@ -94,7 +104,7 @@ def load_toml(path: str | Path, **overrides: Any) -> StructuredMDP:
     except tomllib.TOMLDecodeError as exc:
         raise DomainError("file", "valid TOML", str(exc), source=source) from None
     try:
-        return parse_domain(data, source=source, overrides=overrides, base=path.parent)
+        return _Builder(data, overrides, path.parent, (*_ancestors, path.resolve())).build(source)
     except DomainError as exc:
         raise exc.located(source) from None
 
@@ -117,9 +127,10 @@ def _same_kind(declared: Any, value: Any) -> bool:
 
 
 class _Builder:
-    def __init__(self, data: Mapping[str, Any], overrides: Mapping[str, Any], base: Path) -> None:
+    def __init__(self, data: Mapping[str, Any], overrides: Mapping[str, Any], base: Path, ancestors: tuple[Path, ...] = ()) -> None:
         self.data = data
         self.base = base
+        self.ancestors = ancestors
         self.overrides = dict(overrides)
         self.out = _Collector()
 
@@ -129,6 +140,7 @@ class _Builder:
         domain = self._table("domain")
         self._import_mechanisms(domain)
         self.parameters = self._parameters()
+        self.constants = {k: v for k, v in self.parameters.items() if isinstance(v, int) and not isinstance(v, bool)}
         self.ranges = self._ranges()
         self.space = self._space("variables")
         self._stop_if_problems()
@@ -148,6 +160,8 @@ class _Builder:
             if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
                 self.out.add("domain.horizon", "a positive integer", repr(horizon))
         self._stop_if_problems()
+        schemas = self._schemas()
+        self._stop_if_problems()
         return StructuredMDP(
             name=str(domain.get("name", Path(source).parent.name or "domain")),
             space=self.space,
@@ -161,6 +175,7 @@ class _Builder:
             horizon=horizon,
             parameters=dict(self.parameters),
             source=source,
+            schemas=schemas,
         )
 
     def _stop_if_problems(self) -> None:
@@ -187,8 +202,8 @@ class _Builder:
                     self.out.add(f"domain.{k}", f"a key among {', '.join(sorted(DOMAIN_KEYS))}", repr(k), did_you_mean(k, DOMAIN_KEYS))
         return value
 
-    def _entries(self, key: str) -> Iterator[tuple[str, dict[str, Any]]]:
-        """Expanded entries of an array of tables, each with its field name."""
+    def _raw_entries(self, key: str) -> Iterator[tuple[str, Mapping[str, Any]]]:
+        """Entries of an array of tables as written, each with its field name, keys checked."""
         raw = self.data.get(key, [])
         if not isinstance(raw, list) or not all(isinstance(e, Mapping) for e in raw):
             self.out.add(key, f"an array of tables ([[{key}]])", type(raw).__name__)
@@ -198,8 +213,13 @@ class _Builder:
             for name in entry:
                 if name not in ENTRY_KEYS[key]:
                     self.out.add(f"{field}.{name}", f"a key among {', '.join(sorted(ENTRY_KEYS[key]))}", repr(name), did_you_mean(name, ENTRY_KEYS[key]))
+            yield field, entry
+
+    def _entries(self, key: str) -> Iterator[tuple[str, dict[str, Any]]]:
+        """Entries of an array of tables with their ``foreach`` families expanded."""
+        for field, entry in self._raw_entries(key):
             try:
-                yield from expand(entry, self.ranges, field)
+                yield from expand(entry, self.ranges, field, self.constants)
             except DomainError as exc:
                 self.out.problems.extend(exc.problems)
 
@@ -261,7 +281,10 @@ class _Builder:
                 for key, b in zip(("from", "to"), bounds):
                     if isinstance(b, bool) or not isinstance(b, int):
                         raise DomainError(f"{field}.{key}", "an integer or the name of an integer parameter", repr(spec[key]), did_you_mean(str(spec[key]), self.parameters))
-                ranges[name] = IndexRange(name, bounds[0], bounds[1], bool(spec.get("cyclic", False)))
+                skip = [self._resolve(v) for v in spec.get("skip", [])]
+                if not all(isinstance(v, int) and not isinstance(v, bool) for v in skip):
+                    raise DomainError(f"{field}.skip", "a list of integers or integer parameters", repr(spec.get("skip")))
+                ranges[name] = IndexRange(name, bounds[0], bounds[1], bool(spec.get("cyclic", False)), frozenset(skip))
         return ranges
 
     # --- variables and actions -------------------------------------------------------------
@@ -271,7 +294,7 @@ class _Builder:
         for field, entry in self._entries(key):
             with self.out.attempt():
                 name = self._required(entry, "name", field, str)
-                states = self._required(entry, "states", field, list)
+                states = self._states(self._required(entry, "states", field, (list, Mapping)), f"{field}.states")
                 if name in seen or (key == "auxiliary" and name in self.space.names):
                     raise DomainError(f"{field}.name", "a name not declared before", f"{name!r} again (first at {seen.get(name, 'variables')})")
                 seen[name] = field
@@ -287,6 +310,18 @@ class _Builder:
                 self.out.add(key, "at least one variable", "none")
             return None
         return StateSpace(tuple(variables))
+
+    def _states(self, spec: list | Mapping[str, Any], field: str) -> list:
+        """A list of state names, or ``{count = n, prefix = ""}`` for the names prefix0..prefix{n-1}."""
+        if isinstance(spec, list):
+            return spec
+        unknown = [k for k in spec if k not in ("count", "prefix")]
+        if unknown:
+            raise DomainError(f"{field}.{unknown[0]}", "'count' and an optional 'prefix'", repr(unknown[0]), did_you_mean(unknown[0], ("count", "prefix")))
+        count = self._resolve(spec.get("count"))
+        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+            raise DomainError(f"{field}.count", "a positive integer or integer parameter", repr(spec.get("count")))
+        return [f"{spec.get('prefix', '')}{k}" for k in range(count)]
 
     def _actions(self) -> tuple[str, ...]:
         actions: list[str] = []
@@ -413,11 +448,23 @@ class _Builder:
         terms = []
         for field, entry in self._entries("reward"):
             with self.out.attempt():
-                scope = self._scope(entry, field)
                 actions = self._action_set(entry, field)
-                shape = tuple(int(self.space.cards[i]) for i in scope)
                 if ("table" in entry) == ("value" in entry):
                     raise DomainError(field, "exactly one of 'table' or 'value'", "both" if "table" in entry else "neither")
+                if "when" in entry:
+                    if "value" not in entry or "scope" in entry:
+                        raise DomainError(f"{field}.when", "a 'value' (and no 'scope') with a condition", "a table or a scope")
+                    cond = self._condition(entry["when"], f"{field}.when")
+                    scope = tuple(position for position, _ in cond.requirements)
+                    grid = np.indices([int(self.space.cards[i]) for i in scope]).reshape(len(scope), -1).T
+                    full = np.zeros((len(grid), len(self.space)), dtype=np.int64)
+                    full[:, scope] = grid
+                    value = self._number(entry["value"], f"{field}.value")
+                    table = np.where(cond.holds(full), value, 0.0).reshape([int(self.space.cards[i]) for i in scope])
+                    terms.append(RewardTerm(scope, table, self._action_indices(actions)))
+                    continue
+                scope = self._scope(entry, field)
+                shape = tuple(int(self.space.cards[i]) for i in scope)
                 if "value" in entry:
                     table = np.full(shape, self._number(entry["value"], f"{field}.value"))
                 else:
@@ -429,9 +476,12 @@ class _Builder:
                         raise DomainError(f"{field}.table", f"shape {list(shape)} (one axis per scope variable)", f"shape {list(table.shape)}")
                     if not np.isfinite(table).all():
                         raise DomainError(f"{field}.table", "finite rewards", "NaN or infinity")
-                idx = frozenset(self.actions.index(a) for a in actions)
-                terms.append(RewardTerm(scope, table, None if len(idx) == len(self.actions) else idx))
+                terms.append(RewardTerm(scope, table, self._action_indices(actions)))
         return tuple(terms)
+
+    def _action_indices(self, actions: list[str]) -> frozenset[int] | None:
+        """Action indices of a subset, None when it is every action."""
+        return None if len(actions) == len(self.actions) else frozenset(self.actions.index(a) for a in actions)
 
     def _condition(self, when: Any, field: str) -> Condition:
         if not isinstance(when, Mapping) or not when:
@@ -465,6 +515,59 @@ class _Builder:
             with self.out.attempt():
                 conds.append(self._condition(entry.get("when"), f"{field}.when"))
         return tuple(conds)
+
+    # --- deictic option schemas --------------------------------------------------------------
+    def _schemas(self) -> dict[str, DeicticOptionSchema]:
+        schemas: dict[str, DeicticOptionSchema] = {}
+        for field, entry in self._raw_entries("schemas"):  # families expand inside, per configuration
+            with self.out.attempt():
+                name = self._required(entry, "name", field, str)
+                if name in schemas:
+                    raise DomainError(f"{field}.name", "distinct schema names", f"{name!r} twice")
+                option = self._option_mdp(self._required(entry, "option", field, str), f"{field}.option")
+                background = self._required(entry, "background", field, Mapping) if "background" in entry else {}
+                actions = self._required(entry, "actions", field, Mapping) if "actions" in entry else {}
+                subproblem = self._required(entry, "subproblem", field, list) if "subproblem" in entry else []
+                raw = self._required(entry, "pointers", field, list)
+                pointers = [self._pointer(p, f"{field}.pointers[{k}]") for k, p in enumerate(raw)]
+                try:
+                    schemas[name] = DeicticOptionSchema(name, option, self.space, self.actions, tuple(pointers), background, actions, tuple(subproblem))
+                except DomainError as exc:
+                    raise DomainErrors([Problem(f"{field}: {p.field}", p.expected, p.found, p.hint) for p in exc.problems]) from None
+        return schemas
+
+    def _option_mdp(self, target: str, field: str) -> StructuredMDP:
+        if target.endswith(".toml"):
+            path = self.base / target
+            if not path.exists():
+                raise DomainError(field, "an option-MDP file (relative to this file) or a registered domain", f"no file {path}")
+            return load_toml(path, self.ancestors)
+        from .registry import domain_path
+
+        return load_toml(domain_path(target), self.ancestors)
+
+    def _pointer(self, entry: Any, field: str) -> Pointer:
+        if not isinstance(entry, Mapping):
+            raise DomainError(field, "a table (name, slots, configurations)", type(entry).__name__)
+        for key in entry:
+            if key not in POINTER_KEYS:
+                raise DomainError(f"{field}.{key}", f"a key among {', '.join(sorted(POINTER_KEYS))}", repr(key), did_you_mean(key, POINTER_KEYS))
+        name = self._required(entry, "name", field, str)
+        slots = self._required(entry, "slots", field, list)
+        configurations, labels = [], []
+        for k, item in enumerate(self._required(entry, "configurations", field, list)):
+            where = f"{field}.configurations[{k}]"
+            if isinstance(item, list):
+                configurations.append(tuple(item))
+                labels.append("+".join(map(str, item)))
+                continue
+            if not isinstance(item, Mapping):
+                raise DomainError(where, "a list of world features or a {foreach, features, label} table", type(item).__name__)
+            for sub_field, sub in expand(item, self.ranges, where, self.constants):
+                features = self._required(sub, "features", sub_field, list)
+                configurations.append(tuple(features))
+                labels.append(str(sub.get("label", "+".join(map(str, features)))))
+        return Pointer(name, tuple(slots), tuple(configurations), tuple(labels))
 
     def _initial(self) -> tuple[np.ndarray, ...] | None:
         """Per-variable initial distributions from ``[[initial]]`` entries (None: uniform)."""

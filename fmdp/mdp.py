@@ -99,10 +99,11 @@ class StructuredMDP:
     horizon: int | None = None
     parameters: Mapping[str, Any] = field(default_factory=dict)
     source: str = ""
+    schemas: Mapping[str, Any] = field(default_factory=dict)  # name -> DeicticOptionSchema over this world
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "actions", tuple(self.actions))
-        for name in ("networks", "admissible", "parameters"):
+        for name in ("networks", "admissible", "parameters", "schemas"):
             object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))
         if len(set(self.actions)) != len(self.actions):
             dup = next(a for a in self.actions if self.actions.count(a) > 1)

@@ -2,10 +2,12 @@
 
 A domain with n computers or k adversaries declares each family once.  Indices are declared in
 ``[index]`` as inclusive integer ranges whose bounds may name parameters
-(``i = { from = 1, to = "n", cyclic = true }``).  An entry with ``foreach = "i"`` (or a list of
+(``i = { from = 1, to = "n", cyclic = true }``), optionally skipping some values
+(``skip = ["DELAYER"]``).  An entry with ``foreach = "i"`` (or a list of
 indices, for their product) is repeated for every value, and every string in it has its
 placeholders replaced.  A placeholder is an index name with an optional integer offset; on a
-cyclic index the offset wraps around (a ring), otherwise leaving the range is an error.
+cyclic index the offset wraps around (a ring), otherwise leaving the range is an error.  An
+integer parameter may stand in a placeholder too (``"o{CHASER}"``), with plain offsets.
 Nothing is evaluated: the grammar is the regular expression :data:`PLACEHOLDER`.
 """
 
@@ -32,13 +34,14 @@ class IndexRange:
     first: int
     last: int
     cyclic: bool = False
+    skip: frozenset[int] = frozenset()
 
     def __post_init__(self) -> None:
         if self.last < self.first:
             raise DomainError(f"index.{self.name}", "'to' at least 'from'", f"{self.first}..{self.last}")
 
-    def values(self) -> range:
-        return range(self.first, self.last + 1)
+    def values(self) -> list[int]:
+        return [v for v in range(self.first, self.last + 1) if v not in self.skip]
 
     def offset(self, value: int, delta: int, field: str) -> int:
         target = value + delta
@@ -50,31 +53,38 @@ class IndexRange:
         return target
 
 
-def substitute(text: str, binding: Mapping[str, int], ranges: Mapping[str, IndexRange], field: str) -> str:
-    """Replace every placeholder of ``text`` under ``binding`` (index name → value)."""
+def substitute(text: str, binding: Mapping[str, int], ranges: Mapping[str, IndexRange], field: str, constants: Mapping[str, int] | None = None) -> str:
+    """Replace every placeholder of ``text`` under ``binding`` (index name → value) and ``constants``."""
+    constants = constants or {}
 
     def replace(match: re.Match) -> str:
         name, sign, digits = match.groups()
-        if name not in binding:
-            raise DomainError(field, f"a placeholder over this entry's foreach ({', '.join(binding) or 'none'})", f"{{{name}}}", did_you_mean(name, binding))
         delta = int(digits) * (-1 if sign == "-" else 1) if digits else 0
-        return str(ranges[name].offset(binding[name], delta, field))
+        if name in binding:
+            return str(ranges[name].offset(binding[name], delta, field))
+        if name in constants:
+            return str(constants[name] + delta)
+        known = [*binding, *constants]
+        raise DomainError(field, f"a placeholder over this entry's foreach or an integer parameter ({', '.join(known) or 'none'})", f"{{{name}}}", did_you_mean(name, known))
 
     return PLACEHOLDER.sub(replace, text)
 
 
-def _substitute_all(value: Any, binding: Mapping[str, int], ranges: Mapping[str, IndexRange], field: str) -> Any:
+def _substitute_all(value: Any, binding: Mapping[str, int], ranges: Mapping[str, IndexRange], field: str, constants: Mapping[str, int]) -> Any:
     if isinstance(value, str):
-        return substitute(value, binding, ranges, field)
+        return substitute(value, binding, ranges, field, constants)
     if isinstance(value, list):
-        return [_substitute_all(v, binding, ranges, field) for v in value]
+        return [_substitute_all(v, binding, ranges, field, constants) for v in value]
     if isinstance(value, dict):
-        return {substitute(k, binding, ranges, field): _substitute_all(v, binding, ranges, field) for k, v in value.items()}
+        return {substitute(k, binding, ranges, field, constants): _substitute_all(v, binding, ranges, field, constants) for k, v in value.items()}
     return value
 
 
-def expand(entry: Mapping[str, Any], ranges: Mapping[str, IndexRange], field: str) -> Iterator[tuple[str, dict[str, Any]]]:
-    """Yield ``(field, entry)`` for each value of the entry's ``foreach`` (once if it has none)."""
+def expand(entry: Mapping[str, Any], ranges: Mapping[str, IndexRange], field: str, constants: Mapping[str, int] | None = None) -> Iterator[tuple[str, dict[str, Any]]]:
+    """Yield ``(field, entry)`` for each value of the entry's ``foreach`` (once if it has none).
+
+    ``constants`` (integer parameters) may appear in placeholders as well.
+    """
     foreach = entry.get("foreach", [])
     names = [foreach] if isinstance(foreach, str) else list(foreach)
     for name in names:
@@ -84,4 +94,4 @@ def expand(entry: Mapping[str, Any], ranges: Mapping[str, IndexRange], field: st
     for values in itertools.product(*(ranges[n].values() for n in names)):
         binding = dict(zip(names, values))
         where = field + ("{" + ",".join(f"{k}={v}" for k, v in binding.items()) + "}" if binding else "")
-        yield where, _substitute_all(body, binding, ranges, where)
+        yield where, _substitute_all(body, binding, ranges, where, constants or {})

@@ -31,3 +31,12 @@ def test_unknown_index_and_placeholder():
         list(expand({"foreach": "ii", "name": "x"}, RANGES, "f"))
     with pytest.raises(DomainError, match="placeholder"):
         list(expand({"foreach": "i", "name": "x{j}"}, RANGES, "f"))
+
+
+def test_skipped_values_and_parameter_placeholders():
+    ranges = {"k": IndexRange("k", 1, 5, skip=frozenset({2, 4}))}
+    out = [entry["name"] for _, entry in expand({"foreach": "k", "name": "o{k}", "after": "o{CHASER+1}"}, ranges, "f", {"CHASER": 2})]
+    assert out == ["o1", "o3", "o5"]
+    assert substitute("o{CHASER}", {}, ranges, "f", {"CHASER": 2}) == "o2"
+    with pytest.raises(DomainError, match="did you mean 'CHASER'"):
+        substitute("o{CHASR}", {}, ranges, "f", {"CHASER": 2})
