@@ -62,4 +62,21 @@ def describe(mdp: StructuredMDP) -> str:
         lines.append(f"  ... and {len(table) - 12} smaller")
     flat = mdp.flat_bytes()
     lines.append(f"flat export P[A,S,S] + R[S,A]: {_bytes(flat)}")
+    for schema in mdp.schemas.values():
+        lines.extend(describe_schema(schema))
     return "\n".join(lines)
+
+
+def describe_schema(schema) -> list[str]:
+    """A deictic option schema: pointers, their configurations, and the dependency analysis."""
+    option = schema.option_mdp
+    lines = [f"schema {schema.name!r} over option MDP {option.name!r} ({option.source or 'in memory'}): |H| = {schema.n_candidates:,} bindings"]
+    if schema.background:
+        lines.append("  background: " + ", ".join(f"{o} <- {w}" for o, w in schema.background.items()))
+    for p in schema.pointers:
+        shown = ", ".join(p.labels[:8]) + (", ..." if len(p) > 8 else "")
+        lines.append(f"  pointer {p.name}: slots {', '.join(p.slots)}; {len(p)} configurations ({shown})")
+    lines.append(f"  weight components (L = {len(schema.components)}, from the option MDP's 2-TBNs):")
+    for c in schema.components:
+        lines.append(f"    {c.describe()}; P^l_O = product of {len(c.features)} CPD(s) per action")
+    return lines
