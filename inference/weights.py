@@ -239,9 +239,12 @@ class FactoredPosterior:
                 if i in pinned or i in sub.confirmed:
                     before[i] = np.full(n, pinned.get(i, sub.confirmed.get(i)), dtype=np.int64)
                     continue
-                w = np.exp(prior)
-                marg = np.stack([np.bincount(lk.candidates[:, k], weights=row, minlength=len(self.schema.pointers[i])) for row in w]) if len(lk.members) > 1 else w
-                before[i] = marg.argmax(axis=1)
+                if len(lk.members) == 1:
+                    before[i] = prior.argmax(axis=1)
+                else:  # candidates are the C-order product of the members' configurations
+                    joint = np.exp(prior).reshape(n, *(len(self.schema.pointers[j]) for j in lk.members))
+                    others = tuple(1 + j for j in range(len(lk.members)) if j != k)
+                    before[i] = joint.sum(axis=others).argmax(axis=1)
             sub.log_w[l] = traj[-1].copy()
             sub.updates[l] += n
             trajectories[l] = traj

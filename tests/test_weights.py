@@ -77,7 +77,7 @@ def test_first_identification():
 
 
 # --- factored vs joint ---------------------------------------------------------------------------
-def positive_schema(seed, dependent):
+def positive_schema(seed, dependent, mutual=False):
     """Option MDP (b, x, y) with all-positive CPDs; pointer p fills x, q fills y; q needs x if dependent.
     World: b and four objects o1..o4 of the option's card."""
     rng = np.random.default_rng(seed)
@@ -86,10 +86,11 @@ def positive_schema(seed, dependent):
     option_space = StateSpace((var("b"), var("x"), var("y")))
     networks = {}
     for a in ("u", "v"):
-        y_parents = ("y", "x") if dependent else ("y", "b")
+        y_parents = ("y", "x") if dependent or mutual else ("y", "b")
+        x_parents = ("x", "y") if mutual else ("x", "b")
         cpds = {
             "b": CPD("b", ("b",), rng.dirichlet(np.ones(card), size=card)),
-            "x": CPD("x", ("x", "b"), rng.dirichlet(np.ones(card), size=(card, card))),
+            "x": CPD("x", x_parents, rng.dirichlet(np.ones(card), size=(card, card))),
             "y": CPD("y", y_parents, rng.dirichlet(np.ones(card), size=(card, card))),
         }
         networks[a] = TwoSliceTBN(a, option_space, cpds)
@@ -178,3 +179,42 @@ def test_projected_likelihood_by_hand_on_pursuit():
     # bound to o2 (at 1, the follower's own cell): the step to 2 is a walk only, 0.25/3
     q = follower(s[None], np.array([1]), n[None], context=np.array([[1]]))[0]
     assert q[0] == pytest.approx(0.25 / 3, abs=1e-15)
+
+
+def test_a_mutually_dependent_set_is_the_monolithic_joint_update():
+    schema = positive_schema(11, dependent=False, mutual=True)
+    assert len(schema.components) == 1 and schema.components[0].pointers == ("p", "q")
+    S, A, N = random_transitions(schema, 11, n=50)
+    step, batch = FactoredPosterior(schema, nu=1e-300), FactoredPosterior(schema, nu=1e-300)
+    for s, a, n in zip(S, A, N):
+        step.update(s, a, n)
+    batch.update_batch(S, A, N)
+    joint = joint_posterior(schema, S, A, N)
+    np.testing.assert_allclose(np.exp(step.log_weights(0)).reshape(4, 4), joint, atol=1e-12)
+    np.testing.assert_allclose(batch.log_weights(0), step.log_weights(0), atol=1e-9)
+    np.testing.assert_allclose(step.weights("q"), joint.sum(axis=0), atol=1e-12)
+    assert step.binding(S[0]) == tuple(int(np.argmax(m)) for m in (joint.sum(axis=1), joint.sum(axis=0)))
+
+
+def test_batched_updates_of_a_dependent_on_a_mutually_dependent_set():
+    """p and q need each other, r needs q: the batch reads r's context off the joint's marginal."""
+    rng = np.random.default_rng(21)
+    card = 3
+    var = lambda n: Variable(n, tuple(map(str, range(card))))
+    space = StateSpace(tuple(var(f) for f in ("b", "x", "y", "z")))
+    parents = {"b": ("b",), "x": ("x", "y"), "y": ("y", "x"), "z": ("z", "y")}
+    networks = {a: TwoSliceTBN(a, space, {f: CPD(f, ps, rng.dirichlet(np.ones(card), size=(card,) * len(ps))) for f, ps in parents.items()}) for a in ("u", "v")}
+    option = StructuredMDP("opt3", space, ("u", "v"), networks)
+    world = StateSpace((var("b"),) + tuple(var(f"o{k}") for k in range(1, 4)))
+    configs = tuple((f"o{k}",) for k in range(1, 4))
+    schema = DeicticOptionSchema("s3", option, world, ("u", "v"), tuple(Pointer(n, (f,), configs) for n, f in (("p", "x"), ("q", "y"), ("r", "z"))), {"b": "b"})
+    assert [c.pointers for c in schema.components] == [("p", "q"), ("r",)]
+    S = rng.integers(0, 3, size=(150, 4))
+    N = rng.integers(0, 3, size=(150, 4))
+    A = rng.integers(0, 2, size=150)
+    step, batch = FactoredPosterior(schema), FactoredPosterior(schema)
+    for s, a, n in zip(S, A, N):
+        step.update(s, a, n)
+    batch.update_batch(S, A, N)
+    for l in range(2):
+        np.testing.assert_allclose(batch.log_weights(l), step.log_weights(l), atol=1e-9)
