@@ -20,6 +20,7 @@ import itertools
 
 import numpy as np
 
+from fmdp.compiled import CHUNK
 from fmdp.dependencies import WeightComponent
 from fmdp.deixis import DeicticOptionSchema
 
@@ -70,11 +71,22 @@ class ProjectedLikelihood:
 
         ``context[t, d]`` is the configuration bound to the d-th pointer this component depends
         on (``component.depends_on``) at transition t; None for a component that depends on none.
+        Long batches run in chunks whose work arrays stay in cache.
         """
         states, next_states = np.atleast_2d(states), np.atleast_2d(next_states)
         actions = np.broadcast_to(np.asarray(actions, dtype=np.int64), (len(states),))
+        context = None if context is None else np.asarray(context, dtype=np.int64)
+        step = max(1, CHUNK // self.n_candidates)
+        if len(states) <= step:
+            return self._chunk(states, actions, next_states, context)
+        return np.concatenate([
+            self._chunk(states[lo : lo + step], actions[lo : lo + step], next_states[lo : lo + step], None if context is None else context[lo : lo + step])
+            for lo in range(0, len(states), step)
+        ])
+
+    def _chunk(self, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray, context: np.ndarray | None) -> np.ndarray:
         n, c = len(states), self.n_candidates
-        index = self._index(None if context is None else np.asarray(context, dtype=np.int64), n)
+        index = self._index(context, n)
         option_s = np.take_along_axis(states[:, None, :], index, axis=2).reshape(n * c, -1)
         option_next = np.take_along_axis(next_states[:, None, :], index, axis=2).reshape(n * c, -1)
         option_a = self.schema.option_action_of[actions]

@@ -218,3 +218,15 @@ def test_batched_updates_of_a_dependent_on_a_mutually_dependent_set():
     batch.update_batch(S, A, N)
     for l in range(2):
         np.testing.assert_allclose(batch.log_weights(l), step.log_weights(l), atol=1e-9)
+
+
+def test_chunked_likelihoods_equal_one_big_chunk():
+    world = fmdp.make("pursuit")
+    schema = world.schemas["evade"]
+    rng = np.random.default_rng(2)
+    S = world.sample_initial(rng, size=5000)
+    A = rng.integers(0, 2, size=5000)
+    N = world.sample_batch(S, A, rng)
+    ctx = rng.integers(0, 4, size=(5000, 1))
+    lk = ProjectedLikelihood(schema, schema.components[1])
+    np.testing.assert_array_equal(lk(S, A, N, ctx), lk._chunk(S, A, N, ctx))
