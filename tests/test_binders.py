@@ -78,3 +78,22 @@ def test_confirmation_and_reset():
     np.testing.assert_allclose(posterior.weights("follower"), 0.25)
     with pytest.raises(fmdp.DomainError, match="did you mean 'o3'"):
         posterior.confirm("chaser", "o33")
+
+
+def test_weight_vectors_are_indexed_by_the_subproblem(tmp_path):
+    """ψ(s) = the agent's cell: transitions from one cell leave the other cells' weights alone."""
+    from pathlib import Path
+
+    folder = Path(fmdp.registry.domain_path("pursuit")).parent
+    (tmp_path / "option.toml").write_text((folder / "option.toml").read_text())
+    text = (folder / "domain.toml").read_text().replace('background = { a = "a" }', 'background = { a = "a" }\nsubproblem = ["a"]')
+    (tmp_path / "domain.toml").write_text(text)
+    world = fmdp.load(tmp_path / "domain.toml")
+    posterior = FactoredPosterior(world.schemas["evade"])
+    s = world.space.values({"a": "2", "o1": "0", "o2": "1", "o3": "3", "o4": "4"})
+    n = world.space.values({"a": "3", "o1": "0", "o2": "1", "o3": "3", "o4": "4"})
+    posterior.update(s, 1, n)
+    assert posterior.updates((2,)) == {("chaser",): 1, ("follower",): 1}
+    assert posterior.updates((0,)) == {("chaser",): 0, ("follower",): 0}
+    assert not np.allclose(posterior.weights("chaser", (2,)), 0.25)
+    np.testing.assert_allclose(posterior.weights("chaser", (0,)), 0.25)

@@ -23,3 +23,11 @@ def test_readme_domain_and_example(tmp_path, monkeypatch):
     assert mdp.networks["go"].cpds["lane"] is mdp.networks["wait"].cpds["lane"]
     assert mdp.reward({"speed": "slow", "lane": "right"}, "wait") == 1.0
     assert len(block("toml").strip().splitlines()) <= 40
+
+
+def test_readme_weights_example():
+    code = re.findall(r"```python\n(.*?)```", README, re.S)[1]
+    namespace = {}
+    exec(code, namespace)
+    posterior = namespace["posterior"]
+    assert (posterior.identified("chaser"), posterior.identified("follower")) == (1, 3)
