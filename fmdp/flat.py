@@ -22,14 +22,20 @@ def flatten(mdp: StructuredMDP) -> FlatMDP:
     states = mdp.space.all_values()
     n_actions = len(mdp.actions)
     P = np.empty((n_actions, n, n))
+    R = np.empty((n, n_actions))
     rows_per_chunk = max(1, _CHUNK_PAIRS // n)
     for a in range(n_actions):
         for start in range(0, n, rows_per_chunk):
             block = states[start : start + rows_per_chunk]
             s = np.repeat(block, n, axis=0)
             s_next = np.tile(states, (len(block), 1))
-            P[a, start : start + len(block)] = mdp.probability_batch(s_next, s, a).reshape(len(block), n)
-    R = np.stack([mdp.reward_batch(states, a) for a in range(n_actions)], axis=1)
+            p = mdp.probability_batch(s_next, s, a).reshape(len(block), n)
+            P[a, start : start + len(block)] = p
+            if mdp.reward_reads_next_state:  # the expected reward Σ_s' P(s'|s,a) R(s, a, s')
+                r = mdp.reward_batch(s, a, s_next).reshape(len(block), n)
+                R[start : start + len(block), a] = (p * r).sum(axis=1)
+        if not mdp.reward_reads_next_state:
+            R[:, a] = mdp.reward_batch(states, a)
     admissible = np.stack([mdp.admissible_batch(states, a) for a in range(n_actions)], axis=1)
     terminal = mdp.terminal_batch(states)
     if terminal.any():

@@ -9,7 +9,9 @@ A domain file declares, in this order of dependence::
     [[auxiliary]]   name, states: deterministic nodes between the slices
     [[actions]]     name                                  (foreach allowed)
     [[cpds]]        child, parents, actions | except, table | table_file | mechanism + args
-    [[reward]]      scope, table | value, actions | except  (R(s,a) is the sum of the terms)
+    [[reward]]      scope, table | value | value + when, actions | except: additive terms of
+                    R(s, a, s'); a scope or condition may name next-state variables x'
+                    (the expected R(s, a) is then Σ_s' P(s'|s,a) R(s, a, s'))
     [[admissible]]  actions | except, when = {var = state | [states]}   (ψ; default: everything)
     [[terminal]]    when = {...}                          (a state is terminal if any matches)
     [[initial]]     variable, state | distribution = {state = p}   (default: uniform over S)
@@ -435,36 +437,47 @@ class _Builder:
         return networks
 
     # --- reward, ψ, termination, initial state -----------------------------------------------
-    def _scope(self, entry: Mapping[str, Any], field: str) -> tuple[int, ...]:
-        scope = entry.get("scope", [])
-        if not isinstance(scope, list):
-            raise DomainError(f"{field}.scope", "a list of variable names", repr(scope))
-        for name in scope:
-            if name not in self.space.names:
-                raise DomainError(f"{field}.scope", "a state variable", repr(name), did_you_mean(str(name), self.space.names))
-        return tuple(self.space.position(n) for n in scope)
+    def _reward_position(self, name: Any, field: str) -> int:
+        """Position of a reward variable in the transition (s, s'): ``x`` in slice t, ``x'`` in t+1."""
+        base = name[:-1] if isinstance(name, str) and is_next(name) else name
+        if base not in self.space.names:
+            known = [*self.space.names, *(n + "'" for n in self.space.names)]
+            raise DomainError(field, "a state variable x or a next-state variable x'", repr(name), did_you_mean(str(name), known))
+        return self.space.position(base) + (len(self.space) if base != name else 0)
 
     def _rewards(self) -> tuple[RewardTerm, ...]:
+        """Additive terms of R(s, a, s'): a table over a scope, a constant, or a value ``when`` a condition holds."""
         terms = []
+        m = len(self.space)
         for field, entry in self._entries("reward"):
             with self.out.attempt():
-                actions = self._action_set(entry, field)
+                actions = self._action_indices(self._action_set(entry, field))
                 if ("table" in entry) == ("value" in entry):
                     raise DomainError(field, "exactly one of 'table' or 'value'", "both" if "table" in entry else "neither")
+                if "when" in entry and ("value" not in entry or "scope" in entry):
+                    raise DomainError(f"{field}.when", "a 'value' (and no 'scope') with a condition", "a table or a scope")
                 if "when" in entry:
-                    if "value" not in entry or "scope" in entry:
-                        raise DomainError(f"{field}.when", "a 'value' (and no 'scope') with a condition", "a table or a scope")
-                    cond = self._condition(entry["when"], f"{field}.when")
-                    scope = tuple(position for position, _ in cond.requirements)
-                    grid = np.indices([int(self.space.cards[i]) for i in scope]).reshape(len(scope), -1).T
-                    full = np.zeros((len(grid), len(self.space)), dtype=np.int64)
-                    full[:, scope] = grid
-                    value = self._number(entry["value"], f"{field}.value")
-                    table = np.where(cond.holds(full), value, 0.0).reshape([int(self.space.cards[i]) for i in scope])
-                    terms.append(RewardTerm(scope, table, self._action_indices(actions)))
+                    when = entry["when"]
+                    if not isinstance(when, Mapping) or not when:
+                        raise DomainError(f"{field}.when", "a table {variable = state or [states]}", repr(when))
+                    scope = tuple(self._reward_position(n, f"{field}.when") for n in when)
+                    table = np.full((), self._number(entry["value"], f"{field}.value"))
+                    for (name, states), position in zip(when.items(), scope):
+                        var = self.space.variables[position % m]
+                        allowed = np.zeros(var.card)
+                        for state in states if isinstance(states, list) else [states]:
+                            try:
+                                allowed[var.index(str(state))] = 1.0
+                            except DomainError as exc:
+                                raise DomainError(f"{field}.when.{name}", exc.problem.expected, exc.problem.found, exc.problem.hint) from None
+                        table = np.multiply.outer(table, allowed)
+                    terms.append(RewardTerm(scope, table, actions))
                     continue
-                scope = self._scope(entry, field)
-                shape = tuple(int(self.space.cards[i]) for i in scope)
+                names = entry.get("scope", [])
+                if not isinstance(names, list):
+                    raise DomainError(f"{field}.scope", "a list of variable names", repr(names))
+                scope = tuple(self._reward_position(n, f"{field}.scope") for n in names)
+                shape = tuple(int(self.space.cards[i % m]) for i in scope)
                 if "value" in entry:
                     table = np.full(shape, self._number(entry["value"], f"{field}.value"))
                 else:
@@ -476,7 +489,7 @@ class _Builder:
                         raise DomainError(f"{field}.table", f"shape {list(shape)} (one axis per scope variable)", f"shape {list(table.shape)}")
                     if not np.isfinite(table).all():
                         raise DomainError(f"{field}.table", "finite rewards", "NaN or infinity")
-                terms.append(RewardTerm(scope, table, self._action_indices(actions)))
+                terms.append(RewardTerm(scope, table, actions))
         return tuple(terms)
 
     def _action_indices(self, actions: list[str]) -> frozenset[int] | None:

@@ -47,9 +47,10 @@ class Condition:
 
 @dataclass(frozen=True, eq=False)
 class RewardTerm:
-    """One additive term of R(s, a): ``table[s[scope]]`` for the actions it applies to.
+    """One additive term of R(s, a, s'): ``table[(s, s')[scope]]`` for the actions it applies to.
 
-    ``actions`` is None for every action.  R(s, a) is the sum of the terms that apply to a.
+    ``scope`` holds positions in the transition (s, s'): i < M is feature i of s, M + i feature
+    i of s'.  ``actions`` is None for every action.  R is the sum of the terms that apply to a.
     """
 
     scope: tuple[int, ...]
@@ -61,10 +62,14 @@ class RewardTerm:
         table.setflags(write=False)
         object.__setattr__(self, "table", table)
 
-    def values(self, states: np.ndarray) -> np.ndarray:
+    def reads_next_state(self, n_features: int) -> bool:
+        return any(i >= n_features for i in self.scope)
+
+    def values(self, transitions: np.ndarray) -> np.ndarray:
+        """The term for each row of ``transitions`` ((B, M) states, or (B, 2M) states and next states)."""
         if not self.scope:
-            return np.full(len(states), float(self.table))
-        return self.table[tuple(states[:, i] for i in self.scope)]
+            return np.full(len(transitions), float(self.table))
+        return self.table[tuple(transitions[:, i] for i in self.scope)]
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,7 +77,8 @@ class FlatMDP:
     """Explicit arrays of a small structured MDP.
 
     ``P[a, s, s']`` follows eq. 2 except that terminal states are absorbing (P[a, s, s] = 1,
-    R[s, a] = 0); ``admissible[s, a]`` is ψ; states are flat indices of the state space.
+    R[s, a] = 0); ``R[s, a]`` is the expected reward Σ_s' P R(s, a, s') when the reward reads
+    s'; ``admissible[s, a]`` is ψ; states are flat indices of the state space.
     """
 
     P: np.ndarray
@@ -267,17 +273,32 @@ class StructuredMDP:
             return np.full(n, actions in chosen)
         return np.isin(actions, list(chosen))
 
-    def reward_batch(self, states: np.ndarray, actions) -> np.ndarray:
-        """R(s, a): the sum of the reward terms that apply to each action."""
+    @property
+    def reward_reads_next_state(self) -> bool:
+        """True when some reward term reads s' (then R needs the next state, or an expectation)."""
+        return any(t.reads_next_state(len(self.space)) for t in self.rewards)
+
+    def reward_batch(self, states: np.ndarray, actions, next_states: np.ndarray | None = None) -> np.ndarray:
+        """R(s, a, s'): the sum of the reward terms that apply to each row's action.
+
+        ``next_states`` is needed only when a term reads the next state.
+        """
         states = self.space.check_values(np.atleast_2d(states))
         acts = self._action_array(actions, len(states))
+        rows = states
+        if self.reward_reads_next_state:
+            if next_states is None:
+                raise DomainError("reward", "next states (a reward term reads x')", "none")
+            rows = np.hstack([states, self.space.check_values(np.atleast_2d(next_states))])
         out = np.zeros(len(states))
         for term in self.rewards:
-            out += np.where(self._applies(acts, term.actions, len(states)), term.values(states), 0.0)
+            out += np.where(self._applies(acts, term.actions, len(states)), term.values(rows), 0.0)
         return out
 
-    def reward(self, state: State, action: Action) -> float:
-        return float(self.reward_batch(self.values(state)[None], self.action_index(action))[0])
+    def reward(self, state: State, action: Action, next_state: State | None = None) -> float:
+        """R(s, a) or, when the reward reads the next state, R(s, a, s')."""
+        next_values = None if next_state is None else self.values(next_state)[None]
+        return float(self.reward_batch(self.values(state)[None], self.action_index(action), next_values)[0])
 
     def admissible_batch(self, states: np.ndarray, actions) -> np.ndarray:
         """(s, a) ∈ ψ for each row: every condition declared for the row's action holds."""

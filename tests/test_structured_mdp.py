@@ -158,3 +158,19 @@ def test_a_user_mechanism_registered_by_decorator(tmp_path):
     path.write_text(text)
     mdp = fmdp.load(path)
     assert mdp.networks["step"].cpds["key"].table[1, 1] == 0.9
+
+
+def test_a_reward_on_the_next_state_and_its_expectation(tmp_path):
+    """R(s, a, s') = 5 on arriving out; the flat R[s, a] is its expectation under P."""
+    path = tmp_path / "door.toml"
+    path.write_text(DOOR + '\n[[reward]]\nwhen = { "pos\'" = "out", key = "yes" }\nvalue = 5.0\n')
+    door = fmdp.load(path)
+    assert door.reward_reads_next_state
+    s = {"pos": "door", "key": "yes"}
+    assert door.reward(s, "step", {"pos": "out", "key": "yes"}) == 5.0
+    assert door.reward(s, "step", {"pos": "door", "key": "yes"}) == 0.0
+    with pytest.raises(fmdp.DomainError, match="next states"):
+        door.reward(s, "step")
+    flat = door.to_flat()
+    i = door.space.encode(door.space.values(s))
+    assert flat.R[i, 0] == pytest.approx(0.8 * 5.0, abs=1e-14)  # P(out | door, key, step) = 0.8
