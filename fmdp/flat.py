@@ -43,8 +43,8 @@ def flatten(mdp: StructuredMDP) -> FlatMDP:
         P[:, terminal, np.flatnonzero(terminal)] = 1.0
         R[terminal, :] = 0.0
     initial = np.ones(n)
-    for position, dist in enumerate(mdp.initial):
-        initial *= dist[states[:, position]]
+    for factor in mdp.initial:
+        initial *= factor.probability(states)
     for arr in (P, R, admissible, terminal, initial):
         arr.setflags(write=False)
     return FlatMDP(P=P, R=R, admissible=admissible, terminal=terminal, initial=initial, discount=mdp.discount)

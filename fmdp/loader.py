@@ -14,7 +14,9 @@ A domain file declares, in this order of dependence::
                     (the expected R(s, a) is then Σ_s' P(s'|s,a) R(s, a, s'))
     [[admissible]]  actions | except, when = {var = state | [states]}   (ψ; default: everything)
     [[terminal]]    when = {...}                          (a state is terminal if any matches)
-    [[initial]]     variable, state | distribution = {state = p}   (default: uniform over S)
+    [[initial]]     variable, state | distribution = {state = p}; or variables = [...] with a joint
+                    table | mechanism + args (the initial distribution is the product of the
+                    entries; default: uniform over S)
     [[schemas]]     deictic option schemas over this world: name, option (an option-MDP file
                     relative to this one, or a registered name), background = {option feature =
                     world feature}, actions = {option action = world action}, subproblem, and
@@ -48,7 +50,7 @@ import numpy as np
 from .cpd import CPD
 from .deixis import DeicticOptionSchema, Pointer
 from .errors import DomainError, DomainErrors, Problem, did_you_mean
-from .mdp import Condition, RewardTerm, StructuredMDP
+from .mdp import Condition, InitialFactor, RewardTerm, StructuredMDP
 from .mechanisms import get_mechanism
 from .network import TwoSliceTBN, is_next
 from .templates import IndexRange, expand
@@ -65,7 +67,7 @@ ENTRY_KEYS = {
     "reward": {"scope", "table", "value", "when", "actions", "except", "foreach", "note"},
     "admissible": {"actions", "except", "when", "foreach", "note"},
     "terminal": {"when", "foreach", "note"},
-    "initial": {"variable", "state", "distribution", "foreach"},
+    "initial": {"variable", "variables", "state", "distribution", "table", "mechanism", "args", "foreach"},
     "schemas": {"name", "option", "background", "actions", "pointers", "subproblem", "note"},  # no foreach
 }
 POINTER_KEYS = {"name", "slots", "configurations", "note"}
@@ -582,24 +584,48 @@ class _Builder:
                 labels.append(str(sub.get("label", "+".join(map(str, features)))))
         return Pointer(name, tuple(slots), tuple(configurations), tuple(labels))
 
-    def _initial(self) -> tuple[np.ndarray, ...] | None:
-        """Per-variable initial distributions from ``[[initial]]`` entries (None: uniform)."""
+    def _initial(self) -> tuple[InitialFactor, ...] | None:
+        """Initial factors from ``[[initial]]`` entries (None: uniform over S).
+
+        An entry names one ``variable`` with a ``state`` or a ``distribution``, or several
+        ``variables`` with a joint ``table`` or a ``mechanism`` returning one (the mechanism is
+        called with the last variable as the child and the others as parents, and its table
+        must sum to one as a whole).
+        """
         if "initial" not in self.data:
             return None
-        dists: dict[str, np.ndarray] = {}
+        factors: list[InitialFactor] = []
+        seen: set[str] = set()
         for field, entry in self._entries("initial"):
             with self.out.attempt():
-                name = self._required(entry, "variable", field, str)
-                if name not in self.space.names:
-                    raise DomainError(f"{field}.variable", "a state variable", repr(name), did_you_mean(name, self.space.names))
-                if name in dists:
-                    raise DomainError(f"{field}.variable", "one [[initial]] entry per variable", f"{name!r} again")
-                var = self.space.variable(name)
-                dists[name] = self._initial_distribution(var, entry, field)
-        missing = [n for n in self.space.names if n not in dists]
+                names = [self._required(entry, "variable", field, str)] if "variable" in entry else self._required(entry, "variables", field, list)
+                for name in names:
+                    if name not in self.space.names:
+                        raise DomainError(f"{field}.variable", "a state variable", repr(name), did_you_mean(str(name), self.space.names))
+                    if name in seen:
+                        raise DomainError(f"{field}.variable", "one [[initial]] entry per variable", f"{name!r} again")
+                seen.update(names)
+                variables = [self.space.variable(n) for n in names]
+                table = self._initial_distribution(variables[0], entry, field) if "variable" in entry else self._initial_joint(variables, entry, field)
+                factors.append(InitialFactor(tuple(self.space.position(n) for n in names), table))
+        missing = [n for n in self.space.names if n not in seen]
         if missing and not self.out.problems:
             self.out.add("initial", "an entry for every variable (or no [[initial]] for uniform)", f"none for {missing}")
-        return tuple(dists.get(v.name, np.full(v.card, 1.0 / v.card)) for v in self.space)
+        return tuple(factors)
+
+    def _initial_joint(self, variables: list[Variable], entry: Mapping[str, Any], field: str) -> np.ndarray:
+        shape = tuple(v.card for v in variables)
+        if "table" in entry:
+            table = get_mechanism("table")(variables[-1], variables[:-1], {"values": entry["table"]}, f"{field}.table")
+        elif "mechanism" in entry:
+            mech = get_mechanism(self._required(entry, "mechanism", field, str), f"{field}.mechanism")
+            args = {k: self._resolve(v) for k, v in entry.get("args", {}).items()}
+            table = mech(variables[-1], variables[:-1], args, f"{field}.args", tuple(self.parameters))
+        else:
+            raise DomainError(field, "a joint 'table' or a 'mechanism' for several variables", "neither")
+        if table.shape != shape or not np.isfinite(table).all() or (table < 0).any() or abs(table.sum() - 1.0) > 1e-12:
+            raise DomainError(field, f"a joint distribution of shape {list(shape)} summing to 1", f"shape {list(table.shape)} summing to {table.sum()!r}")
+        return table
 
     def _initial_distribution(self, var: Variable, entry: Mapping[str, Any], field: str) -> np.ndarray:
         if ("state" in entry) == ("distribution" in entry):

@@ -22,7 +22,7 @@ from .errors import DomainError, did_you_mean
 from .network import TwoSliceTBN
 from .variables import StateSpace
 
-__all__ = ["Condition", "RewardTerm", "StructuredMDP", "FlatMDP", "FLAT_LIMIT_BYTES"]
+__all__ = ["Condition", "InitialFactor", "RewardTerm", "StructuredMDP", "FlatMDP", "FLAT_LIMIT_BYTES"]
 
 #: Default ceiling on the memory of :meth:`StructuredMDP.to_flat` (P[A,S,S] plus R[S,A]).
 FLAT_LIMIT_BYTES = 2 * 1024**3
@@ -73,6 +73,31 @@ class RewardTerm:
 
 
 @dataclass(frozen=True, eq=False)
+class InitialFactor:
+    """One factor of the initial distribution: a joint table over the features at ``scope``.
+
+    The initial distribution is the product of its factors, whose scopes partition the features.
+    """
+
+    scope: tuple[int, ...]
+    table: np.ndarray
+
+    def __post_init__(self) -> None:
+        table = np.array(self.table, dtype=np.float64)
+        table.setflags(write=False)
+        object.__setattr__(self, "scope", tuple(self.scope))
+        object.__setattr__(self, "table", table)
+
+    def probability(self, states: np.ndarray) -> np.ndarray:
+        return self.table[tuple(states[:, i] for i in self.scope)]
+
+    def sample(self, rng: np.random.Generator, size: int) -> np.ndarray:
+        """(size, len(scope)) draws."""
+        flat = rng.choice(self.table.size, size=size, p=self.table.reshape(-1))
+        return np.stack(np.unravel_index(flat, self.table.shape), axis=1)
+
+
+@dataclass(frozen=True, eq=False)
 class FlatMDP:
     """Explicit arrays of a small structured MDP.
 
@@ -99,7 +124,7 @@ class StructuredMDP:
     networks: Mapping[str, TwoSliceTBN]
     rewards: tuple[RewardTerm, ...] = ()
     admissible: Mapping[str, tuple[Condition, ...]] = field(default_factory=dict)
-    initial: tuple[np.ndarray, ...] | None = None
+    initial: tuple[InitialFactor, ...] | None = None  # None: uniform over S
     terminal: tuple[Condition, ...] = ()
     discount: float = 1.0
     horizon: int | None = None
@@ -123,16 +148,15 @@ class StructuredMDP:
         if not 0.0 <= self.discount <= 1.0:
             raise DomainError("discount", "a number in [0, 1]", repr(self.discount))
         if self.initial is None:
-            uniform = tuple(np.full(v.card, 1.0 / v.card) for v in self.space)
-            object.__setattr__(self, "initial", uniform)
-        initial = tuple(np.array(d, dtype=np.float64) for d in self.initial)
-        if len(initial) != len(self.space):
-            raise DomainError("initial", f"one distribution per variable ({len(self.space)})", str(len(initial)))
-        for v, dist in zip(self.space, initial, strict=True):
-            if dist.shape != (v.card,) or abs(dist.sum() - 1.0) > 1e-12 or (dist < 0).any():
-                raise DomainError(f"initial.{v.name}", f"a distribution over {v.card} states", str(dist.tolist()))
-            dist.setflags(write=False)
-        object.__setattr__(self, "initial", initial)
+            object.__setattr__(self, "initial", tuple(InitialFactor((i,), np.full(v.card, 1.0 / v.card)) for i, v in enumerate(self.space)))
+        covered = sorted(i for f in self.initial for i in f.scope)
+        if covered != list(range(len(self.space))):
+            raise DomainError("initial", "factors whose scopes cover every feature exactly once", f"positions {covered}")
+        for f in self.initial:
+            names = [self.space.variables[i].name for i in f.scope]
+            shape = tuple(int(self.space.cards[i]) for i in f.scope)
+            if f.table.shape != shape or (f.table < 0).any() or abs(f.table.sum() - 1.0) > 1e-12:
+                raise DomainError(f"initial {names}", f"a distribution of shape {list(shape)} summing to 1", f"shape {list(f.table.shape)} summing to {f.table.sum()!r}")
 
     # --- names and indices ------------------------------------------------------------------
     def action_index(self, action: Action) -> int:
@@ -260,8 +284,9 @@ class StructuredMDP:
     def sample_initial(self, rng: np.random.Generator, size: int | None = None) -> np.ndarray:
         """Initial state(s) drawn from the product of the per-feature initial distributions."""
         n = 1 if size is None else size
-        cols = [rng.choice(len(d), size=n, p=d) for d in self.initial]
-        out = np.stack(cols, axis=1).astype(np.int64)
+        out = np.empty((n, len(self.space)), dtype=np.int64)
+        for factor in self.initial:
+            out[:, list(factor.scope)] = factor.sample(rng, n)
         return out[0] if size is None else out
 
     # --- ψ, R, terminal, initial ------------------------------------------------------------
@@ -325,8 +350,8 @@ class StructuredMDP:
         return bool(self.terminal_batch(self.values(state)[None])[0])
 
     def initial_probability(self, state: State) -> float:
-        v = self.values(state)
-        return float(np.prod([d[x] for d, x in zip(self.initial, v)]))
+        v = self.values(state)[None]
+        return float(np.prod([f.probability(v)[0] for f in self.initial]))
 
     # --- the other faces --------------------------------------------------------------------
     def flat_bytes(self) -> int:
