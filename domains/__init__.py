@@ -14,6 +14,7 @@ DOMAINS = {
     "sysadmin": "SysAdmin: a unidirectional ring of n computers (Guestrin et al. 2003)",
     "coffee_robot": "The coffee robot (Boutilier, Dearden & Goldszmidt), as in SPUDD's coffee example",
     "pursuit": "Look-alike objects on a corridor, a chaser and a follower among them (a deictic schema)",
+    "deictic_game": "The deictic game of Korupolu & Ravindran / Ravindran, Barto & Mathew (world and schema)",
 }
 
 
