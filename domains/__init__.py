@@ -18,7 +18,28 @@ DOMAINS = {
 }
 
 
+RENDERERS = {"deictic_game": "domains.deictic_game.env:render_png"}
+BENCHMARKS = {"game": "domains.deictic_game.bench:game"}
+
+
 def register() -> None:
-    """Register every domain of this package with fmdp's registry."""
+    """Register every domain, renderer and benchmark of this package with fmdp's registry."""
     for name, description in DOMAINS.items():
         fmdp.register(name, HERE / name / "domain.toml", description)
+    for name, target in RENDERERS.items():
+        fmdp.register_renderer(name, target)
+    for name, target in BENCHMARKS.items():
+        fmdp.register_benchmark(name, target)
+
+
+def _register_gymnasium() -> None:
+    """``gymnasium.make("fmdp/DeicticGame-v0")`` once ``domains`` is imported."""
+    import gymnasium
+
+    from .deictic_game.env import ENV_ID
+
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID, entry_point="domains.deictic_game.env:DeicticGameEnv")
+
+
+_register_gymnasium()

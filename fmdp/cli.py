@@ -1,4 +1,4 @@
-"""The ``fmdp`` command line: check, info, prob, bench.
+"""The ``fmdp`` command line: check, info, prob, render, bench.
 
 Every user error (a malformed file, an unknown name, a bad argument) is printed as one line per
 problem on stderr, naming the file and field, with exit status 2 and never a traceback.
@@ -93,6 +93,19 @@ def cmd_prob(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_render(args: argparse.Namespace) -> int:
+    from .registry import renderer
+
+    render = renderer(args.domain)
+    if args.steps < 0:
+        raise DomainError("--steps", "a number of steps >= 0", str(args.steps))
+    out = Path(args.out)
+    if not out.parent.exists():
+        raise DomainError("--out", "a path in an existing folder", str(out))
+    print(f"wrote {render(str(out), seed=args.seed, steps=args.steps)}")
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     return int(benchmark(args.name)(quick=args.quick) or 0)
 
@@ -121,6 +134,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--features", metavar="VAR,...", help="project the product onto these next-slice features")
     p.add_argument("--param", **param)
     p.set_defaults(run=cmd_prob)
+
+    p = sub.add_parser("render", help="write a PNG picture of a domain's state")
+    p.add_argument("domain")
+    p.add_argument("--out", required=True, help="the PNG file to write")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--steps", type=int, default=20, help="random steps before the picture")
+    p.set_defaults(run=cmd_render)
 
     p = sub.add_parser("bench", help="run a benchmark and print its figures")
     p.add_argument("name", help=f"one of: {', '.join(benchmark_names())}")

@@ -13,6 +13,7 @@ the compiled loop (numpy's generators cost about three times as much there, DESI
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numba
@@ -20,7 +21,7 @@ import numpy as np
 
 from .compiled import CompiledModel
 
-__all__ = ["FlatModel", "FastRandom", "flatten_model", "step_with_uniforms", "step", "n_stochastic", "random_rollout"]
+__all__ = ["FlatModel", "FastRandom", "flatten_model", "flat_model", "flat_episodes", "step_with_uniforms", "step", "n_stochastic", "random_rollout"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -270,10 +271,27 @@ def _random_rollout(n_steps, n_actions, step_limit, rng_state, m, n_columns, n_u
     return finished
 
 
+_FLAT_MODELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_FLAT_EPISODES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def flat_model(mdp) -> FlatModel:
+    """The flat kernel arrays of an MDP's compiled model (built once per MDP)."""
+    if mdp not in _FLAT_MODELS:
+        _FLAT_MODELS[mdp] = flatten_model(_single_model(mdp))
+    return _FLAT_MODELS[mdp]
+
+
+def flat_episodes(mdp) -> FlatEpisodes:
+    if mdp not in _FLAT_EPISODES:
+        _FLAT_EPISODES[mdp] = flatten_episodes(mdp)
+    return _FLAT_EPISODES[mdp]
+
+
 def random_rollout(mdp, n_steps: int, rng: FastRandom, step_limit: int = 1_000_000) -> int:
     """Run ``n_steps`` random-action world steps in one compiled loop; the episodes finished."""
-    flat = flatten_model(_single_model(mdp))
-    ep = flatten_episodes(mdp)
+    flat = flat_model(mdp)
+    ep = flat_episodes(mdp)
     episodes = (ep.init_scope_start, ep.init_scope, ep.init_cards, ep.init_table_start, ep.init_cumulative,
                 ep.term_start, ep.term_position, ep.term_mask_start, ep.term_mask)
     return int(_random_rollout(n_steps, len(mdp.actions), step_limit, rng.state, flat.n_features, flat.n_columns, flat.n_stochastic, flat.arrays, episodes))

@@ -18,7 +18,7 @@ from typing import Any
 from .errors import DomainError, did_you_mean
 from .mdp import StructuredMDP
 
-__all__ = ["register", "register_benchmark", "make", "load", "domain_names", "domain_path", "benchmark", "benchmark_names", "resolve"]
+__all__ = ["register", "register_benchmark", "register_renderer", "renderer", "make", "load", "domain_names", "domain_path", "benchmark", "benchmark_names", "resolve"]
 
 PLUGIN_GROUP = "fmdp.plugins"
 
@@ -32,6 +32,7 @@ class DomainEntry:
 
 _DOMAINS: dict[str, DomainEntry] = {}
 _BENCHMARKS: dict[str, str] = {"kernel": "fmdp.benchmarks:kernel"}
+_RENDERERS: dict[str, str] = {}
 _plugins_loaded = False
 
 
@@ -62,6 +63,18 @@ def register(name: str, path: str | Path, description: str = "") -> None:
 def register_benchmark(name: str, target: str) -> None:
     """Register ``fmdp bench NAME`` as the function named by ``"module:function"``."""
     _BENCHMARKS[name] = target
+
+
+def register_renderer(name: str, target: str) -> None:
+    """Register ``fmdp render NAME`` as ``"module:function"`` taking (out, seed, steps)."""
+    _RENDERERS[name] = target
+
+
+def renderer(name: str) -> Callable[..., Any]:
+    _load_plugins()
+    if name not in _RENDERERS:
+        raise DomainError("render", f"a domain with a renderer ({', '.join(sorted(_RENDERERS)) or 'none'})", repr(name), did_you_mean(name, _RENDERERS))
+    return resolve(_RENDERERS[name])
 
 
 def domain_names() -> list[str]:

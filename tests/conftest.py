@@ -80,3 +80,27 @@ def coffee():
 @pytest.fixture(scope="session")
 def sysadmin3():
     return fmdp.make("sysadmin", n=3)
+
+
+def pgmpy_local_conditional(mdp, action, state, next_state, feature):
+    """pgmpy's P(f' | slice t, every next-slice feature that is not a descendant of f').
+
+    By the local Markov property this is the CPD entry Prob(f' | Parents(f')) — computed by
+    VariableElimination on the pgmpy model, auxiliary nodes summed out.
+    """
+    import networkx as nx
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        from pgmpy.inference import VariableElimination
+    net = mdp.networks[mdp.actions[action]]
+    model = mdp.to_pgmpy(action)
+    target = pgmpy_node(net, next_name(feature))
+    descendants = nx.descendants(nx.DiGraph(model.edges), target)
+    evidence = {pgmpy_node(net, v.name): v.states[int(x)] for v, x in zip(mdp.space, state)}
+    for v, x in zip(mdp.space, next_state):
+        node = pgmpy_node(net, next_name(v.name))
+        if node != target and node not in descendants:
+            evidence[node] = v.states[int(x)]
+    factor = VariableElimination(model).query([target], evidence=evidence, show_progress=False)
+    return float(factor.values[int(next_state[mdp.space.position(feature)])])

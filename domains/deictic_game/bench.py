@@ -1,0 +1,66 @@
+"""``fmdp bench game``: the deictic game simulated from its compiled 2-TBNs, against pgmpy."""
+
+from __future__ import annotations
+
+import resource
+import time
+import tracemalloc
+import warnings
+
+import numpy as np
+
+import fmdp
+from fmdp.benchmarks import median_seconds
+from fmdp.jit import FastRandom, random_rollout
+
+
+def _row(label: str, value: str, note: str = "") -> None:
+    print(f"  {label:<62} {value:>16}  {note}")
+
+
+def game(quick: bool = False) -> int:
+    """Print world steps per second (compiled loop, batched numpy, pgmpy) and the memory used."""
+    tracemalloc.start()
+    start = time.perf_counter()
+    world = fmdp.make("deictic_game")
+    option = world.schemas["fetch"].option_mdp
+    world.compiled, option.compiled
+    build_seconds = time.perf_counter() - start
+    _, peak_build = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    n_adv = world.parameters["N_ADVERSARIES"]
+    print(f"fmdp bench game — deictic game world: {len(world.space)} features ({n_adv} adversaries), "
+          f"{sum(len(n.auxiliary) for n in world.networks.values()) // len(world.actions)} auxiliary nodes, one core")
+    steps = 1_000_000 if quick else 5_000_000
+    fast = FastRandom(np.random.default_rng(0))
+    random_rollout(world, 1000, fast, 1000)  # compile (cached on disk after the first run)
+    t_jit = median_seconds(lambda: random_rollout(world, steps, fast, 1000), 3)
+    jit_rate = steps / t_jit
+    _row("world steps, compiled loop over the compiled 2-TBN (random policy)", f"{jit_rate:,.0f} /s", "(target >= 2,000,000)")
+
+    rng = np.random.default_rng(1)
+    games = 10_000
+    states = world.sample_initial(rng, size=games)
+    actions = rng.integers(0, 4, size=games)
+    t_batch = median_seconds(lambda: world.sample_batch(states, actions, rng), 3 if quick else 7)
+    _row(f"world steps, {games:,} games at once (numpy, batched)", f"{games / t_batch:,.0f} /s")
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        from pgmpy.sampling import BayesianModelSampling
+    start = time.perf_counter()
+    model = world.to_pgmpy("N")
+    t_model = time.perf_counter() - start
+    sampler = BayesianModelSampling(model)
+    t_pgmpy = median_seconds(lambda: sampler.forward_sample(size=1, show_progress=False, seed=1), 3 if quick else 5)
+    _row("pgmpy forward_sample(size=1) of the same 2-TBN (action N)", f"{1 / t_pgmpy:,.1f} /s", f"compiled/pgmpy = {jit_rate * t_pgmpy:,.0f}x (target >= 10,000x)")
+    _row("building that pgmpy model", f"{t_model:.2f} s")
+
+    q_bytes = option.space.size * len(option.actions) * 4
+    _row("load + compile world and option MDP", f"{build_seconds:.2f} s")
+    _row("peak Python memory while building them (tracemalloc)", f"{peak_build / 2**20:,.0f} MiB")
+    _row("compiled tables: world / option MDP", f"{world.table_bytes() / 2**20:,.1f} / {option.table_bytes() / 2**20:,.1f} MiB")
+    _row(f"option-MDP Q-table ({option.space.size:,} states x {len(option.actions)} actions, float32)", f"{q_bytes / 2**20:,.0f} MiB",
+         f"total {(world.table_bytes() + option.table_bytes() + q_bytes) / 2**30:.2f} GiB (limit 2 GiB)")
+    _row("peak resident memory of this process", f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:,.0f} MiB")
+    return 0

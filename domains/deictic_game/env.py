@@ -1,0 +1,193 @@
+"""The deictic game as a Gymnasium environment, simulated from its compiled 2-TBNs.
+
+``gymnasium.make("fmdp/DeicticGame-v0")`` (registered when ``domains`` is imported).  The
+observation is the factored world state as a ``MultiDiscrete`` (the features of
+``domains/deictic_game/domain.toml`` in order: ax, ay, held, has, x1..xN, y1..yN); actions are
+N, S, E, W.  ``reset(seed=...)`` seeds the environment's one ``numpy.random.Generator``.
+
+Roles: every ``ROLE_BLOCK`` episodes the delayer and the retriever are redrawn uniformly (two
+distinct adversaries).  The world is compiled once, with the delayer as adversary 1 and the
+retriever as adversary 2, and the environment relabels adversaries so that adversary i of the
+observation is the canonical adversary ``order[i]``: that is exactly the world declared with
+``DELAYER`` and ``RETRIEVER`` set to the drawn roles (a relabelling; ``tests/test_deictic_game.py``
+checks the probabilities agree), without recompiling it every block.  The roles appear in
+``info`` only when the environment is made with ``debug=True``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+import fmdp
+from fmdp.jit import FastRandom, flat_model, step
+
+from .mechanisms import parse_map
+
+__all__ = ["DeicticGameEnv", "ENV_ID", "role_permutation"]
+
+ENV_ID = "fmdp/DeicticGame-v0"
+
+
+def role_permutation(n: int, delayer: int, retriever: int) -> np.ndarray:
+    """``order[i]`` = the canonical adversary (0-based; 0 delays, 1 retrieves) shown as adversary i."""
+    order = np.empty(n, dtype=np.int64)
+    order[delayer] = 0
+    order[retriever] = 1
+    order[[i for i in range(n) if i not in (delayer, retriever)]] = np.arange(2, n)
+    return order
+
+
+class DeicticGameEnv(gymnasium.Env):
+    """The game world of the deictic game (paper §3.3, §4; DESIGN §5)."""
+
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 8}
+
+    def __init__(self, render_mode: str | None = None, debug: bool = False, **parameters: Any) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise fmdp.DomainError("render_mode", f"one of {self.metadata['render_modes']} or None", repr(render_mode))
+        self.render_mode = render_mode
+        self.debug = debug
+        self.world = fmdp.make("deictic_game", **{**parameters, "DELAYER": 1, "RETRIEVER": 2})
+        p = self.world.parameters
+        self.n_adversaries = int(p["N_ADVERSARIES"])
+        self.step_limit = int(p["STEP_LIMIT"])
+        self.role_block = int(p["ROLE_BLOCK"])
+        self.map = parse_map(p["MAP"])
+        self._flat = flat_model(self.world)
+        names = self.world.space.names
+        self._x = np.array([names.index(f"x{k}") for k in range(1, self.n_adversaries + 1)])
+        self._y = np.array([names.index(f"y{k}") for k in range(1, self.n_adversaries + 1)])
+        self.observation_space = spaces.MultiDiscrete(np.array(self.world.space.cards, dtype=np.int64))
+        self.action_space = spaces.Discrete(len(self.world.actions))
+        self._episodes = 0
+        self._order = np.arange(self.n_adversaries)
+        self._state: np.ndarray | None = None  # canonical
+        self._fast: FastRandom | None = None
+        self._t = 0
+
+    # --- roles ----------------------------------------------------------------------------------
+    @property
+    def roles(self) -> dict[str, int]:
+        """The current delayer and retriever as 1-based adversary indices of the observation."""
+        return {"delayer": int(np.flatnonzero(self._order == 0)[0]) + 1, "retriever": int(np.flatnonzero(self._order == 1)[0]) + 1}
+
+    def _draw_roles(self) -> None:
+        delayer, retriever = self.np_random.choice(self.n_adversaries, size=2, replace=False)
+        self._order = role_permutation(self.n_adversaries, int(delayer), int(retriever))
+
+    def observe(self, canonical: np.ndarray) -> np.ndarray:
+        """The observation of a canonical state: adversary i shows canonical adversary order[i]."""
+        obs = canonical.copy()
+        obs[self._x] = canonical[self._x[self._order]]
+        obs[self._y] = canonical[self._y[self._order]]
+        return obs
+
+    # --- the Gymnasium API -------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self._episodes = 0
+        if self._episodes % self.role_block == 0:
+            self._draw_roles()
+        self._episodes += 1
+        self._fast = FastRandom(self.np_random)
+        self._state = self.world.sample_initial(self.np_random)
+        self._t = 0
+        return self.observe(self._state), self._info()
+
+    def step(self, action):
+        if self._state is None:
+            raise gymnasium.error.ResetNeeded("call reset() before step()")
+        if not self.action_space.contains(action):
+            raise fmdp.DomainError("action", f"an action in 0..{self.action_space.n - 1} ({', '.join(self.world.actions)})", repr(action))
+        s = self._state
+        s_next = step(self._flat, s, int(action), self._fast)
+        reward = self.world.reward(s, int(action), s_next)
+        self._state = s_next
+        self._t += 1
+        terminated = self.world.is_terminal(s_next)
+        truncated = not terminated and self._t >= self.step_limit
+        return self.observe(s_next), float(reward), bool(terminated), bool(truncated), self._info()
+
+    def _info(self) -> dict[str, Any]:
+        return {"roles": self.roles} if self.debug else {}
+
+    # --- rendering ------------------------------------------------------------------------------------
+    def render(self):
+        if self.render_mode == "ansi":
+            return self.ansi()
+        if self.render_mode == "rgb_array":
+            return self.rgb_array()
+        return None
+
+    def _positions(self) -> tuple[tuple[int, int], list[tuple[int, int]], bool, bool]:
+        obs = self.observe(self._state)
+        names = self.world.space.names
+        agent = (int(obs[names.index("ax")]), int(obs[names.index("ay")]))
+        adversaries = [(int(obs[self._x[i]]), int(obs[self._y[i]])) for i in range(self.n_adversaries)]
+        return agent, adversaries, bool(obs[names.index("has")]), bool(obs[names.index("held")])
+
+    def ansi(self) -> str:
+        """The map with the agent (A, or @ when held), adversaries (1-8) and the diamond (*)."""
+        grid = self.map.grid.copy()
+        grid[grid == "*"] = "."
+        agent, adversaries, has, held = self._positions()
+        if not has:
+            grid[self.map.diamond[1], self.map.diamond[0]] = "*"
+        for i, (x, y) in enumerate(adversaries):
+            grid[y, x] = str(i + 1) if i < 9 else "+"
+        grid[agent[1], agent[0]] = "@" if held else "A"
+        roles = self.roles
+        legend = f"t={self._t} has={'yes' if has else 'no'} held={'yes' if held else 'no'}"
+        if self.debug:
+            legend += f" delayer={roles['delayer']} retriever={roles['retriever']}"
+        return "\n".join("".join(row) for row in grid) + "\n" + legend + "\n"
+
+    def rgb_array(self, cell: int = 24) -> np.ndarray:
+        """An image: walls dark, room white, corridor grey; the agent green (red when held), the
+        diamond blue; benign adversaries shaded, the retriever white, the delayer black (paper Fig. 1)."""
+        colors = {"#": (60, 60, 60), ".": (250, 250, 250), "*": (250, 250, 250), "D": (200, 170, 120), "c": (215, 215, 215), "E": (150, 220, 150)}
+        h, w = self.map.grid.shape
+        image = np.zeros((h * cell, w * cell, 3), dtype=np.uint8)
+        for y in range(h):
+            for x in range(w):
+                image[y * cell : (y + 1) * cell, x * cell : (x + 1) * cell] = colors[self.map.grid[y, x]]
+        agent, adversaries, has, held = self._positions()
+
+        def disc(x: int, y: int, color: tuple[int, int, int], radius: float, outline: bool = False) -> None:
+            yy, xx = np.mgrid[0:cell, 0:cell]
+            r = np.hypot(xx - cell / 2 + 0.5, yy - cell / 2 + 0.5)
+            block = image[y * cell : (y + 1) * cell, x * cell : (x + 1) * cell]
+            block[r <= radius * cell] = color
+            if outline:
+                block[(r <= radius * cell) & (r > radius * cell - 2)] = (0, 0, 0)
+
+        if not has:
+            disc(*self.map.diamond, (40, 90, 230), 0.3)
+        roles = self.roles
+        for i, (x, y) in enumerate(adversaries):
+            if i + 1 == roles["delayer"]:
+                disc(x, y, (0, 0, 0), 0.42)
+            elif i + 1 == roles["retriever"]:
+                disc(x, y, (255, 255, 255), 0.42, outline=True)
+            else:
+                disc(x, y, (150, 150, 150), 0.42)
+        disc(*agent, (220, 40, 40) if held else (30, 170, 60), 0.3)
+        return image
+
+
+def render_png(out: str, seed: int = 0, steps: int = 20) -> str:
+    """``fmdp render deictic_game``: a picture of the state after ``steps`` random steps."""
+    from fmdp.png import write_png
+
+    env = DeicticGameEnv(render_mode="rgb_array")
+    env.reset(seed=seed)
+    for _ in range(steps):
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            env.reset()
+    return str(write_png(out, env.render()))
