@@ -1,0 +1,117 @@
+"""The deictic game's Gymnasium environment."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from scipy import stats
+
+import domains  # noqa: F401  (registers fmdp/DeicticGame-v0)
+import fmdp
+from domains.deictic_game.env import ENV_ID, DeicticGameEnv
+
+
+def test_registered_and_passes_the_env_checker():
+    env = gymnasium.make(ENV_ID)
+    check_env(env.unwrapped, skip_render_check=True)
+    assert env.observation_space.shape == (20,) and env.action_space.n == 4
+
+
+def test_seeded_runs_are_identical():
+    def run(seed):
+        env = DeicticGameEnv()
+        obs, _ = env.reset(seed=seed)
+        trace = [obs]
+        actions = np.random.default_rng(0).integers(0, 4, size=300)
+        for a in actions:
+            obs, r, term, trunc, _ = env.step(int(a))
+            trace.append(np.append(obs, [r, term, trunc]))
+            if term or trunc:
+                trace.append(env.reset()[0])
+        return np.concatenate(trace)
+
+    np.testing.assert_array_equal(run(5), run(5))
+    assert not np.array_equal(run(5), run(6))
+
+
+def test_truncation_at_the_step_limit():
+    env = DeicticGameEnv(STEP_LIMIT=5)
+    env.reset(seed=0)
+    flags = [env.step(3)[2:4] for _ in range(5)]  # W: away from the door, no exit possible
+    assert flags[:4] == [(False, False)] * 4 and flags[4] == (False, True)
+
+
+def test_exit_reward_through_the_env():
+    env = DeicticGameEnv(SLIP=0.0)
+    env.reset(seed=1)
+    _, r1, t1, _, _ = env.step(2)  # E: door -> corridor
+    _, r2, t2, _, _ = env.step(2)  # E: corridor -> exit, without the diamond
+    assert (t1, t2, r1, r2) == (False, True, 0.0, 0.0)
+
+
+def test_roles_are_redrawn_every_block_and_never_repeat_an_adversary():
+    env = DeicticGameEnv(debug=True)
+    env.reset(seed=2)
+    blocks, delayers = [], []
+    for episode in range(10 * 400):
+        _, info = env.reset() if episode else env.reset(seed=2)
+        roles = info["roles"]
+        assert roles["delayer"] != roles["retriever"]
+        if episode % 10 == 0:
+            blocks.append((roles["delayer"], roles["retriever"]))
+            delayers.append(roles["delayer"])
+        else:
+            assert (roles["delayer"], roles["retriever"]) == blocks[-1]
+    assert len(set(blocks)) > 30
+    assert stats.chisquare(np.bincount(delayers, minlength=9)[1:]).pvalue > 1e-3
+
+
+def test_roles_only_in_debug_info():
+    env = DeicticGameEnv()
+    _, info = env.reset(seed=0)
+    assert info == {} and env.step(0)[4] == {}
+
+
+def test_observation_relabels_the_canonical_adversaries():
+    env = DeicticGameEnv(debug=True)
+    _, info = env.reset(seed=4)
+    names = env.world.space.names
+    canonical = env._state
+    obs = env.observe(canonical)
+    d = info["roles"]["delayer"]
+    assert obs[names.index(f"x{d}")] == canonical[names.index("x1")] and obs[names.index(f"y{d}")] == canonical[names.index("y1")]
+
+
+def test_invalid_action():
+    env = DeicticGameEnv()
+    env.reset(seed=0)
+    with pytest.raises(fmdp.DomainError, match="an action in 0..3"):
+        env.step(7)
+
+
+def test_render_modes():
+    env = DeicticGameEnv(render_mode="ansi")
+    env.reset(seed=0)
+    text = env.render()
+    assert text.count("\n") == 11 and "A" in text and "*" in text
+    env = DeicticGameEnv(render_mode="rgb_array")
+    env.reset(seed=0)
+    image = env.render()
+    assert image.shape == (240, 312, 3) and image.dtype == np.uint8
+    assert (image == (30, 170, 60)).all(axis=2).any()  # the agent is drawn
+    with pytest.raises(fmdp.DomainError):
+        DeicticGameEnv(render_mode="human")
+
+
+def test_cli_render_writes_a_png(tmp_path):
+    out = tmp_path / "game.png"
+    run = subprocess.run([sys.executable, "-m", "fmdp", "render", "deictic_game", "--out", str(out)], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 500
+    bad = subprocess.run([sys.executable, "-m", "fmdp", "render", "deictic_gam", "--out", str(out)], capture_output=True, text=True)
+    assert bad.returncode == 2 and "did you mean 'deictic_game'?" in bad.stderr and "Traceback" not in bad.stderr

@@ -1,0 +1,85 @@
+"""The compiled (numba) sampler against the numpy reference and against eq. 2."""
+
+import numpy as np
+import pytest
+from scipy import stats
+
+import fmdp
+from conftest import random_mdp
+from fmdp.jit import FastRandom, flat_model, flatten_model, random_rollout, step, step_with_uniforms
+
+
+class ScriptedUniforms:
+    """A stand-in Generator whose random() returns given uniforms in order."""
+
+    def __init__(self, uniforms):
+        self.uniforms = list(uniforms)
+
+    def random(self, n):
+        return np.array([self.uniforms.pop(0) for _ in range(n)])
+
+
+def assert_same_as_numpy(mdp, steps, seed):
+    flat = flatten_model(mdp.compiled[0])
+    rng = np.random.default_rng(seed)
+    s = mdp.sample_initial(rng)
+    for _ in range(steps):
+        u = rng.random(flat.n_stochastic)
+        a = int(rng.integers(len(mdp.actions)))
+        ours = step_with_uniforms(flat, s, a, u)
+        reference = mdp.compiled[0].sample(s[None], a, ScriptedUniforms(u))[0]
+        np.testing.assert_array_equal(ours, reference)
+        s = mdp.sample_initial(rng) if mdp.is_terminal(ours) else ours
+
+
+def test_same_uniforms_same_next_states_on_the_game():
+    assert_same_as_numpy(fmdp.make("deictic_game"), 500, seed=0)
+
+
+def mergeable_random_mdps(count):
+    """The first ``count`` random MDPs (seeds 0, 1, ...) whose actions compile into one model."""
+    found = []
+    for seed in range(500):
+        mdp = random_mdp(seed, n_features=4, n_aux=2, intra=0.5, n_actions=2)
+        if len(mdp.compiled) == 1:
+            found.append((seed, mdp))
+        if len(found) == count:
+            return found
+    raise AssertionError("the generator should produce mergeable MDPs")
+
+
+def test_same_uniforms_same_next_states_on_random_networks():
+    """Intra-slice arcs, auxiliary nodes and several actions merged into one model."""
+    chosen = mergeable_random_mdps(4)
+    parents = [p for _, mdp in chosen for net in mdp.networks.values() for c in net.cpds.values() for p in c.parents]
+    assert any(p.endswith("'") for p in parents) and any(p.startswith("a") for p in parents)
+    for seed, mdp in chosen:
+        assert_same_as_numpy(mdp, 300, seed)
+
+
+def test_compiled_sampler_matches_probability(coffee):
+    flat = flat_model(coffee)
+    fast = FastRandom(np.random.default_rng(7))
+    s = coffee.space.values({"huc": "no", "hrc": "yes", "w": "no", "r": "yes", "u": "no", "l": "office"})
+    draws = np.array([coffee.space.encode(step(flat, s, 0, fast)) for _ in range(20_000)])
+    all_next = coffee.space.all_values()
+    expected = coffee.probability_batch(all_next, np.tile(s, (len(all_next), 1)), 0) * len(draws)
+    observed = np.bincount(draws, minlength=coffee.space.size)
+    assert observed[expected == 0].sum() == 0
+    keep = expected > 0
+    assert stats.chisquare(observed[keep], expected[keep]).pvalue > 1e-3
+
+
+def test_fast_random_is_seeded_by_its_generator():
+    a, b = FastRandom(np.random.default_rng(3)), FastRandom(np.random.default_rng(3))
+    np.testing.assert_array_equal(a.uniforms(100), b.uniforms(100))
+    u = FastRandom(np.random.default_rng(4)).uniforms(200_000)
+    assert u.min() >= 0 and u.max() < 1
+    assert stats.kstest(u, "uniform").pvalue > 1e-3
+
+
+def test_rollouts_are_deterministic_given_the_seed():
+    world = fmdp.make("deictic_game")
+    first = random_rollout(world, 50_000, FastRandom(np.random.default_rng(11)), 1000)
+    again = random_rollout(world, 50_000, FastRandom(np.random.default_rng(11)), 1000)
+    assert first == again and first > 0
