@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .mdp import StructuredMDP
+from .mdp import FLAT_LIMIT_BYTES, StructuredMDP
 
 __all__ = ["describe", "cpd_table"]
 
@@ -61,7 +61,10 @@ def describe(mdp: StructuredMDP) -> str:
     if len(table) > 12:
         lines.append(f"  ... and {len(table) - 12} smaller")
     flat = mdp.flat_bytes()
-    lines.append(f"flat export P[A,S,S] + R[S,A]: {_bytes(flat)}")
+    if flat <= FLAT_LIMIT_BYTES:
+        lines.append(f"flat export P[A,S,S] + R[S,A]: {_bytes(flat)}")
+    else:
+        lines.append(f"flat export P[A,S,S] + R[S,A]: would need {flat:.2e} B, past the {FLAT_LIMIT_BYTES / 2**30:g} GiB limit")
     for schema in mdp.schemas.values():
         lines.extend(describe_schema(schema))
     return "\n".join(lines)

@@ -31,3 +31,11 @@ def test_readme_weights_example():
     exec(code, namespace)
     posterior = namespace["posterior"]
     assert (posterior.identified("chaser"), posterior.identified("follower")) == (1, 3)
+
+
+def test_readme_game_example(capsys):
+    code = re.findall(r"```python\n(.*?)```", README, re.S)[2]
+    namespace = {}
+    exec(code, namespace)
+    assert namespace["obs"].shape == (20,) and "delayer" in namespace["info"]["roles"]
+    assert "A" in capsys.readouterr().out
