@@ -233,3 +233,13 @@ def test_malformed_map_is_reported(tmp_path):
     with pytest.raises(fmdp.DomainError) as err:
         fmdp.load(tmp_path / "domain.toml")
     assert "MAP" in str(err.value) and "'?'" in str(err.value)
+
+
+def test_fmdp_info_deictic_game_prints_the_dependency_types():
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-m", "fmdp", "info", "deictic_game"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert "delayer: independent; J = {dx, dy}" in run.stdout
+    assert "retriever: dependent on delayer; J = {rx, ry}" in run.stdout
