@@ -19,7 +19,8 @@ DOMAINS = {
 
 
 RENDERERS = {"deictic_game": "domains.deictic_game.env:render_png"}
-BENCHMARKS = {"game": "domains.deictic_game.bench:game"}
+BENCHMARKS = {"game": "domains.deictic_game.bench:game", "agents": "domains.deictic_game.bench:agents"}
+EXPERIMENTS = {"figure2": "domains.deictic_game.figure2:main"}
 
 
 def register() -> None:
@@ -30,6 +31,8 @@ def register() -> None:
         fmdp.register_renderer(name, target)
     for name, target in BENCHMARKS.items():
         fmdp.register_benchmark(name, target)
+    for name, target in EXPERIMENTS.items():
+        fmdp.register_experiment(name, target)
 
 
 def _register_gymnasium() -> None:

@@ -11,7 +11,7 @@ from .errors import DomainError, DomainErrors
 from .mdp import FlatMDP, StructuredMDP
 from .mechanisms import mechanism
 from .network import TwoSliceTBN
-from .registry import domain_names, load, make, register, register_benchmark, register_renderer
+from .registry import domain_names, load, make, register, register_benchmark, register_experiment, register_renderer
 from .variables import StateSpace, Variable
 
 __all__ = [
@@ -29,6 +29,7 @@ __all__ = [
     "mechanism",
     "register",
     "register_benchmark",
+    "register_experiment",
     "register_renderer",
 ]
 __version__ = "0.1.0"

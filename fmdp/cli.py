@@ -1,4 +1,4 @@
-"""The ``fmdp`` command line: check, info, prob, render, bench.
+"""The ``fmdp`` command line: check, info, prob, render, reproduce, bench.
 
 Every user error (a malformed file, an unknown name, a bad argument) is printed as one line per
 problem on stderr, naming the file and field, with exit status 2 and never a traceback.
@@ -106,6 +106,12 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .registry import experiment
+
+    return int(experiment(args.name)(args.arguments) or 0)
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     return int(benchmark(args.name)(quick=args.quick) or 0)
 
@@ -141,6 +147,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=int, default=20, help="random steps before the picture")
     p.set_defaults(run=cmd_render)
+
+    p = sub.add_parser("reproduce", help="run a registered experiment (e.g. figure2 --quick)", add_help=False)
+    p.add_argument("name")
+    p.add_argument("arguments", nargs=argparse.REMAINDER, help="the experiment's own options (see NAME --help)")
+    p.set_defaults(run=cmd_reproduce)
 
     p = sub.add_parser("bench", help="run a benchmark and print its figures")
     p.add_argument("name", help=f"one of: {', '.join(benchmark_names())}")

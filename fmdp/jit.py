@@ -39,10 +39,11 @@ class FlatModel:
 
     n_features: int
     n_columns: int
-    meta: np.ndarray  # (nodes, 8) int64
+    meta: np.ndarray  # (nodes, 10) int64
     block: np.ndarray  # (nodes, actions) int64
     parents: np.ndarray  # (parents, 2) int64
     cumulative: np.ndarray  # every node's (rows, width) cumulative table over its support, flat
+    prob: np.ndarray  # every node's (rows, card) probability table, flat
     argmax: np.ndarray  # per row: the state of a deterministic row (int16)
     first: np.ndarray  # per row: the first state with non-zero probability (int16)
 
@@ -53,10 +54,20 @@ class FlatModel:
 
     @property
     def arrays(self) -> tuple:
+        """The sampler's arrays, in the order the kernels take them."""
         return (self.meta, self.block, self.parents, self.cumulative, self.argmax, self.first)
 
+    @property
+    def probability_arrays(self) -> tuple:
+        """The arrays :func:`projected_probability` takes after ``mask``."""
+        return (self.meta, self.block, self.parents, self.argmax, self.prob)
 
-COLUMN, AUXILIARY, CARD, PARENT_START, PARENT_END, BLOCK_ROWS, CUMULATIVE_START, ROW_START = range(8)
+    def node_mask(self, model: CompiledModel, features) -> np.ndarray:
+        """1 for the nodes of ``features`` (next-slice features), 0 elsewhere."""
+        return np.array([int(n.name in set(features) and not n.auxiliary) for n in model.nodes], dtype=np.int64)
+
+
+COLUMN, AUXILIARY, WIDTH, PARENT_START, PARENT_END, BLOCK_ROWS, CUMULATIVE_START, ROW_START, CARD, PROB_START = range(10)
 
 
 def _support_window(node) -> tuple[np.ndarray, np.ndarray, int]:
@@ -86,6 +97,8 @@ def flatten_model(model: CompiledModel) -> FlatModel:
         [n.block_size // n.card for n in nodes],
         np.cumsum([0] + cumulative_sizes[:-1]),
         np.cumsum([0] + row_sizes[:-1]),
+        [n.card for n in nodes],
+        np.cumsum([0] + [n.prob.size for n in nodes][:-1]),
     ], axis=1).astype(np.int64)
     parents = np.stack([np.concatenate([n.parents for n in nodes]), np.concatenate([n.strides // n.card for n in nodes])], axis=1).astype(np.int64)
     return FlatModel(
@@ -95,6 +108,7 @@ def flatten_model(model: CompiledModel) -> FlatModel:
         block=np.stack([n.block for n in nodes]).astype(np.int64),
         parents=np.ascontiguousarray(parents),
         cumulative=np.concatenate([w[1].reshape(-1) for w in windows]),
+        prob=np.concatenate([n.prob for n in nodes]),
         argmax=np.concatenate([n.argmax for n in nodes]).astype(np.int16),
         first=np.concatenate([w[0] for w in windows]).astype(np.int16),
     )
@@ -124,6 +138,22 @@ def _step(x, action, uniforms, meta, block, parents, cumulative, argmax, first):
         for c in range(width):  # cumulative is non-decreasing: count the entries u passes, branch-free
             step += u >= cumulative[base + c]
         x[meta[i, 0]] = first[meta[i, 7] + row] + step
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def projected_probability(x, action, mask, meta, block, parents, argmax, prob):  # pragma: no cover - compiled
+    """Π over the nodes with mask[i] = 1 of Prob(x[node] | parents) for the transition in ``x``
+    (slice t and t+1 filled; auxiliary columns are computed here): eq. 2, or its projection."""
+    total = 1.0
+    for i in range(meta.shape[0]):
+        row = block[i, action] * meta[i, 5]
+        for j in range(meta[i, 3], meta[i, 4]):
+            row += x[parents[j, 0]] * parents[j, 1]
+        if meta[i, 1]:
+            x[meta[i, 0]] = argmax[meta[i, 7] + row]
+        elif mask[i]:
+            total *= prob[meta[i, 9] + row * meta[i, 8] + x[meta[i, 0]]]
+    return total
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -301,3 +331,50 @@ def _single_model(mdp) -> CompiledModel:
     if len(mdp.compiled) != 1:
         raise ValueError(f"{mdp.name}: the compiled kernel needs the actions' arcs to merge into one model")
     return mdp.compiled[0]
+
+
+# --- rewards as flat arrays ------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class FlatRewards:
+    """An MDP's reward terms: R = Σ_terms applies[term, a] · table[Σ x[scope] · stride], with x
+    the transition work vector (slice t features, then slice t+1 features)."""
+
+    scope_start: np.ndarray  # (terms + 1,)
+    scope: np.ndarray  # positions in the transition
+    stride: np.ndarray
+    table_start: np.ndarray  # (terms,)
+    table: np.ndarray
+    applies: np.ndarray  # (terms, actions) 0/1
+
+    @property
+    def arrays(self) -> tuple:
+        return (self.scope_start, self.scope, self.stride, self.table_start, self.table, self.applies)
+
+
+def flatten_rewards(mdp) -> FlatRewards:
+    scope_start, scope, stride, table_start, tables, applies = [0], [], [], [], [], []
+    for term in mdp.rewards:
+        shape = term.table.shape
+        strides = np.cumprod((1,) + shape[::-1])[:-1][::-1] if shape else np.zeros(0, dtype=np.int64)
+        scope.extend(term.scope)
+        stride.extend(int(v) for v in strides)
+        scope_start.append(len(scope))
+        table_start.append(sum(t.size for t in tables))
+        tables.append(term.table.reshape(-1))
+        applies.append([int(term.actions is None or a in term.actions) for a in range(len(mdp.actions))])
+    as_int = lambda a: np.array(a, dtype=np.int64)
+    return FlatRewards(as_int(scope_start), as_int(scope), as_int(stride), as_int(table_start),
+                       np.concatenate(tables) if tables else np.zeros(0), as_int(applies).reshape(len(mdp.rewards), len(mdp.actions)))
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def transition_reward(x, action, scope_start, scope, stride, table_start, table, applies):  # pragma: no cover - compiled
+    """R(s, a, s') of the transition in the work vector ``x``."""
+    total = 0.0
+    for t in range(len(table_start)):
+        if applies[t, action]:
+            index = 0
+            for j in range(scope_start[t], scope_start[t + 1]):
+                index += x[scope[j]] * stride[j]
+            total += table[table_start[t] + index]
+    return total

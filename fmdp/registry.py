@@ -18,7 +18,7 @@ from typing import Any
 from .errors import DomainError, did_you_mean
 from .mdp import StructuredMDP
 
-__all__ = ["register", "register_benchmark", "register_renderer", "renderer", "make", "load", "domain_names", "domain_path", "benchmark", "benchmark_names", "resolve"]
+__all__ = ["register", "register_benchmark", "register_renderer", "register_experiment", "renderer", "experiment", "make", "load", "domain_names", "domain_path", "benchmark", "benchmark_names", "resolve"]
 
 PLUGIN_GROUP = "fmdp.plugins"
 
@@ -33,6 +33,7 @@ class DomainEntry:
 _DOMAINS: dict[str, DomainEntry] = {}
 _BENCHMARKS: dict[str, str] = {"kernel": "fmdp.benchmarks:kernel"}
 _RENDERERS: dict[str, str] = {}
+_EXPERIMENTS: dict[str, str] = {}
 _plugins_loaded = False
 
 
@@ -75,6 +76,18 @@ def renderer(name: str) -> Callable[..., Any]:
     if name not in _RENDERERS:
         raise DomainError("render", f"a domain with a renderer ({', '.join(sorted(_RENDERERS)) or 'none'})", repr(name), did_you_mean(name, _RENDERERS))
     return resolve(_RENDERERS[name])
+
+
+def register_experiment(name: str, target: str) -> None:
+    """Register ``fmdp reproduce NAME [ARGS...]`` as ``"module:function"`` taking the argument list."""
+    _EXPERIMENTS[name] = target
+
+
+def experiment(name: str) -> Callable[..., Any]:
+    _load_plugins()
+    if name not in _EXPERIMENTS:
+        raise DomainError("reproduce", f"an experiment ({', '.join(sorted(_EXPERIMENTS)) or 'none'})", repr(name), did_you_mean(name, _EXPERIMENTS))
+    return resolve(_EXPERIMENTS[name])
 
 
 def domain_names() -> list[str]:

@@ -64,3 +64,24 @@ def game(quick: bool = False) -> int:
          f"total {(world.table_bytes() + option.table_bytes() + q_bytes) / 2**30:.2f} GiB (limit 2 GiB)")
     _row("peak resident memory of this process", f"{resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:,.0f} MiB")
     return 0
+
+
+def agents(quick: bool = False) -> int:
+    """The full agent loop (world step, projection, Q update, 16 weight updates) per second."""
+    from .agents import AgentConfig, GameKernels, run_dos, run_if
+
+    kernels = GameKernels()
+    run_if(kernels, AgentConfig(episodes=20, nlearn=10), 0)  # compile
+    run_dos(kernels, AgentConfig(episodes=20, nlearn=10), 0)
+    episodes = 300 if quick else 1500
+    print("fmdp bench agents — the deictic game, one core")
+    start = time.perf_counter()
+    out = run_if(kernels, AgentConfig(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9), 1)
+    t = time.perf_counter() - start
+    _row("IF agent loop: world step, projection, Q update, 2x8 weight updates", f"{out['steps'].sum() / t:,.0f} /s", "(target >= 1,000,000)")
+    nlearn = 5000 if quick else 20000
+    start = time.perf_counter()
+    out = run_dos(kernels, AgentConfig(episodes=1, nlearn=nlearn), 2)
+    t = time.perf_counter() - start
+    _row(f"DOS learning phase in the option MDP ({nlearn:,} episodes)", f"{t:.2f} s", f"{nlearn / t:,.0f} episodes/s")
+    return 0
