@@ -63,8 +63,18 @@ class FlatModel:
         return (self.meta, self.block, self.parents, self.argmax, self.prob)
 
     def node_mask(self, model: CompiledModel, features) -> np.ndarray:
-        """1 for the nodes of ``features`` (next-slice features), 0 elsewhere."""
-        return np.array([int(n.name in set(features) and not n.auxiliary) for n in model.nodes], dtype=np.int64)
+        """1 for the nodes of ``features`` (next-slice features), 2 for the auxiliary nodes their
+        parents reach through auxiliary nodes (computed, not multiplied), 0 elsewhere."""
+        features = set(features)
+        by_column = {n.column: n for n in model.nodes}
+        needed, stack = set(), [n for n in model.nodes if n.name in features and not n.auxiliary]
+        while stack:
+            for column in stack.pop().parents.tolist():
+                parent = by_column.get(column)
+                if parent is not None and parent.auxiliary and parent.name not in needed:
+                    needed.add(parent.name)
+                    stack.append(parent)
+        return np.array([1 if n.name in features and not n.auxiliary else 2 if n.name in needed else 0 for n in model.nodes], dtype=np.int64)
 
 
 COLUMN, AUXILIARY, WIDTH, PARENT_START, PARENT_END, BLOCK_ROWS, CUMULATIVE_START, ROW_START, CARD, PROB_START = range(10)
@@ -143,9 +153,12 @@ def _step(x, action, uniforms, meta, block, parents, cumulative, argmax, first):
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def projected_probability(x, action, mask, meta, block, parents, argmax, prob):  # pragma: no cover - compiled
     """Π over the nodes with mask[i] = 1 of Prob(x[node] | parents) for the transition in ``x``
-    (slice t and t+1 filled; auxiliary columns are computed here): eq. 2, or its projection."""
+    (slice t and t+1 filled): eq. 2, or its projection.  Auxiliary nodes with mask[i] = 2 are
+    computed on the way (:meth:`FlatModel.node_mask` marks those the product needs); others are skipped."""
     total = 1.0
     for i in range(meta.shape[0]):
+        if mask[i] == 0:
+            continue
         row = block[i, action] * meta[i, 5]
         for j in range(meta[i, 3], meta[i, 4]):
             row += x[parents[j, 0]] * parents[j, 1]

@@ -19,10 +19,11 @@ delayer, of ``rx, ry`` for the retriever — as :mod:`fmdp.dependencies` found t
 
 Identification (DESIGN §5): a pointer is identified when its weight reaches ``threshold`` or by
 domain knowledge — the one adversary on the agent's cell when it is caught is the delayer, the
-one on its cell when the diamond is taken is the retriever. An identified pointer keeps its
-binding, and its weights stop, until the roles are redrawn (every ``ROLE_BLOCK`` episodes; the
-agent knows the block length, as the paper's agent does). An instruction identifies both for
-the rest of its block. The number of eq. 3 updates before identification is counted per block.
+one on its cell when the diamond is taken is the retriever (which overrides a binding the
+weights chose). An identified pointer keeps its binding, and its weights stop (unless
+``keep_updating``), until the roles are redrawn (every ``ROLE_BLOCK`` episodes; the agent knows
+the block length, as the paper's agent does). An instruction identifies both for the rest of its
+block. The number of eq. 3 updates before identification is counted per block.
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ class AgentConfig:
     epsilon: float = 0.1
     instruction_prob: float = 0.1
     greedy_every: int = 10  # IFgreedy: every k-th IF episode
+    keep_updating: bool = False  # go on updating a pointer's weights once its weight reached the threshold
     nu: float | None = None  # default: the world's NU
     threshold: float | None = None  # default: the world's IDENTIFY_AT
     world_parameters: dict = field(default_factory=dict)
@@ -214,15 +216,16 @@ def _identify(p, config, cause, identified, how, confirmed):  # pragma: no cover
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _game_episode(q, order, identified, how, confirmed, updates, log_w, learn, schedule, greedy, alpha, gamma, epsilon, nu, threshold,
+def _game_episode(q, order, identified, how, confirmed, updates, log_w, learn, schedule, greedy, keep_updating, alpha, gamma, epsilon, nu, threshold,
                   step_limit, rng_state, n_adv, option_strides, mw, world_columns, option_columns, world_model, world_episodes,
                   world_rewards, option_model, delayer_mask, retriever_mask, stats):  # pragma: no cover
     """One game-world episode of the deictic agent (mw world features). ``stats`` gets (return, steps).
 
     Per pointer p: ``confirmed[p]`` fixes its binding (domain knowledge, instruction), else the
-    binding is the argmax of its weights, which keep being updated; ``identified[p]`` is set the
-    first time the weight reaches the threshold or a confirmation comes, with ``how[p]`` the cause
-    and ``updates[p]`` counting the eq. 3 updates until then.
+    binding is the argmax of its weights; ``identified[p]`` is set the first time the weight
+    reaches the threshold or a confirmation comes, with ``how[p]`` the cause and ``updates[p]``
+    counting the eq. 3 updates until then. The weights stop at identification (the paper's
+    reading) unless ``keep_updating``; domain knowledge can still correct the binding.
     """
     meta, block, parents, cumulative, argmax, first = world_model
     scope_start, scope, stride, table_start, table, applies = world_rewards
@@ -247,7 +250,7 @@ def _game_episode(q, order, identified, how, confirmed, updates, log_w, learn, s
         reward = transition_reward(xw, a, scope_start, scope, stride, table_start, table, applies)
         done = _terminal(xw[mw:], world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8])
         for p in range(2):
-            if confirmed[p] < 0:
+            if confirmed[p] < 0 and (keep_updating or identified[p] < 0):
                 _weights_step(p, xw, mw, order, d, r, n_adv, a, xo, mo, masks[p], option_model, log_w, nu)
                 if identified[p] < 0:
                     updates[p] += 1
@@ -335,7 +338,7 @@ def _game_phase(kernels: GameKernels, config: AgentConfig, q: np.ndarray, rng: n
                     block.identified[p], block.how[p] = block.truth[p], INSTRUCTION
                 block.confirmed[p] = block.truth[p]
         _game_episode(q, block.order, block.identified, block.how, block.confirmed, block.updates, block.log_w,
-                      learn and not greedy, schedule, greedy or not learn, config.alpha, kernels.gamma, config.epsilon, nu, threshold,
+                      learn and not greedy, schedule, greedy or not learn, config.keep_updating, config.alpha, kernels.gamma, config.epsilon, nu, threshold,
                       kernels.step_limit, fast.state, kernels.n_adversaries, kernels.option_strides, kernels.world_flat.n_features,
                       kernels.world_flat.n_columns, kernels.option_flat.n_columns, world_model, world_episodes,
                       kernels.world_rewards.arrays, option_model, kernels.delayer_mask, kernels.retriever_mask, stats)

@@ -43,6 +43,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--nlearn", type=int, default=60_000, help="DOS learning-phase episodes (default 60000)")
     p.add_argument("--instruction-prob", type=float, default=0.1, help="IF: probability that an episode is instructed")
     p.add_argument("--greedy-every", type=int, default=10, help="IFgreedy: every k-th IF episode")
+    p.add_argument("--keep-updating", action="store_true", help="go on updating weights after the threshold is reached")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     p.add_argument("--out", default="results/figure2", help="output folder (default results/figure2)")
@@ -56,7 +57,8 @@ def _config(args: argparse.Namespace) -> tuple[int, AgentConfig]:
         raise fmdp.DomainError("--runs", "at least 1 run", str(runs))
     if args.workers < 1:
         raise fmdp.DomainError("--workers", "at least 1 worker", str(args.workers))
-    config = AgentConfig(episodes=episodes, nlearn=nlearn, instruction_prob=args.instruction_prob, greedy_every=args.greedy_every)
+    config = AgentConfig(episodes=episodes, nlearn=nlearn, instruction_prob=args.instruction_prob, greedy_every=args.greedy_every,
+                         keep_updating=args.keep_updating)
     return runs, config
 
 
