@@ -30,10 +30,30 @@ class DomainEntry:
     description: str = ""
 
 
+class _Targets:
+    """Named ``"module:function"`` targets of one kind (benchmarks, renderers, experiments)."""
+
+    def __init__(self, kind: str, described: str, initial: dict[str, str] | None = None) -> None:
+        self.kind, self.described, self.targets = kind, described, dict(initial or {})
+
+    def register(self, name: str, target: str) -> None:
+        self.targets[name] = target
+
+    def names(self) -> list[str]:
+        _load_plugins()
+        return sorted(self.targets)
+
+    def get(self, name: str) -> Callable[..., Any]:
+        _load_plugins()
+        if name not in self.targets:
+            raise DomainError(self.kind, f"{self.described} ({', '.join(sorted(self.targets)) or 'none'})", repr(name), did_you_mean(name, self.targets))
+        return resolve(self.targets[name])
+
+
 _DOMAINS: dict[str, DomainEntry] = {}
-_BENCHMARKS: dict[str, str] = {"kernel": "fmdp.benchmarks:kernel"}
-_RENDERERS: dict[str, str] = {}
-_EXPERIMENTS: dict[str, str] = {}
+_BENCHMARKS = _Targets("benchmark", "a benchmark", {"kernel": "fmdp.benchmarks:kernel"})
+_RENDERERS = _Targets("render", "a domain with a renderer")
+_EXPERIMENTS = _Targets("reproduce", "an experiment")
 _plugins_loaded = False
 
 
@@ -62,32 +82,22 @@ def register(name: str, path: str | Path, description: str = "") -> None:
 
 
 def register_benchmark(name: str, target: str) -> None:
-    """Register ``fmdp bench NAME`` as the function named by ``"module:function"``."""
-    _BENCHMARKS[name] = target
+    """Register ``fmdp bench NAME`` as the function named by ``"module:function"`` (taking quick=)."""
+    _BENCHMARKS.register(name, target)
 
 
 def register_renderer(name: str, target: str) -> None:
     """Register ``fmdp render NAME`` as ``"module:function"`` taking (out, seed, steps)."""
-    _RENDERERS[name] = target
-
-
-def renderer(name: str) -> Callable[..., Any]:
-    _load_plugins()
-    if name not in _RENDERERS:
-        raise DomainError("render", f"a domain with a renderer ({', '.join(sorted(_RENDERERS)) or 'none'})", repr(name), did_you_mean(name, _RENDERERS))
-    return resolve(_RENDERERS[name])
+    _RENDERERS.register(name, target)
 
 
 def register_experiment(name: str, target: str) -> None:
     """Register ``fmdp reproduce NAME [ARGS...]`` as ``"module:function"`` taking the argument list."""
-    _EXPERIMENTS[name] = target
+    _EXPERIMENTS.register(name, target)
 
 
-def experiment(name: str) -> Callable[..., Any]:
-    _load_plugins()
-    if name not in _EXPERIMENTS:
-        raise DomainError("reproduce", f"an experiment ({', '.join(sorted(_EXPERIMENTS)) or 'none'})", repr(name), did_you_mean(name, _EXPERIMENTS))
-    return resolve(_EXPERIMENTS[name])
+benchmark, benchmark_names = _BENCHMARKS.get, _BENCHMARKS.names
+renderer, experiment = _RENDERERS.get, _EXPERIMENTS.get
 
 
 def domain_names() -> list[str]:
@@ -101,18 +111,6 @@ def domain_path(name: str) -> Path:
         return _DOMAINS[name].path
     except KeyError:
         raise DomainError("domain", f"a registered domain ({', '.join(sorted(_DOMAINS)) or 'none'}) or a file path", repr(name), did_you_mean(name, _DOMAINS)) from None
-
-
-def benchmark_names() -> list[str]:
-    _load_plugins()
-    return sorted(_BENCHMARKS)
-
-
-def benchmark(name: str) -> Callable[..., Any]:
-    _load_plugins()
-    if name not in _BENCHMARKS:
-        raise DomainError("benchmark", f"one of {', '.join(sorted(_BENCHMARKS))}", repr(name), did_you_mean(name, _BENCHMARKS))
-    return resolve(_BENCHMARKS[name])
 
 
 def load(path: str | Path, **overrides: Any) -> StructuredMDP:
