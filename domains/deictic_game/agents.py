@@ -58,7 +58,6 @@ class AgentConfig:
     keep_updating: bool = False  # go on updating a pointer's weights once its weight reached the threshold
     nu: float | None = None  # default: the world's NU
     threshold: float | None = None  # default: the world's IDENTIFY_AT
-    world_parameters: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         checks = [("episodes", self.episodes >= 1), ("nlearn", self.nlearn >= 0), ("alpha", 0 < self.alpha <= 1),

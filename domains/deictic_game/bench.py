@@ -75,10 +75,11 @@ def agents(quick: bool = False) -> int:
     run_dos(kernels, AgentConfig(episodes=20, nlearn=10), 0)
     episodes = 300 if quick else 1500
     print("fmdp bench agents — the deictic game, one core")
-    start = time.perf_counter()
-    out = run_if(kernels, AgentConfig(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9), 1)
-    t = time.perf_counter() - start
-    _row("IF agent loop: world step, projection, Q update, 2x8 weight updates", f"{out['steps'].sum() / t:,.0f} /s", "(target >= 1,000,000)")
+    for keep, label in ((True, "2x8 weight updates every step"), (False, "weights until identification")):
+        start = time.perf_counter()
+        out = run_if(kernels, AgentConfig(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9, keep_updating=keep), 1)
+        t = time.perf_counter() - start
+        _row(f"IF loop: world step, projection, Q update, {label}", f"{out['steps'].sum() / t:,.0f} /s", "(target >= 1,000,000)")
     nlearn = 5000 if quick else 20000
     start = time.perf_counter()
     out = run_dos(kernels, AgentConfig(episodes=1, nlearn=nlearn), 2)

@@ -108,7 +108,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     runs, config = _config(args)
     out = Path(args.out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
-    settings = {"runs": runs, "seed": args.seed, **{k: v for k, v in asdict(config).items() if k != "world_parameters"}}
+    settings = {"runs": runs, "seed": args.seed, **asdict(config)}
     _check_settings(out, settings)
     tasks = [(a, r, args.seed, asdict(config), str(out)) for r in range(runs) for a in ALGORITHMS
              if not (out / "runs" / f"{a}-{r:03d}.npz").exists()]
