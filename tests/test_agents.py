@@ -114,7 +114,7 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path):
 
 def test_an_interrupted_reproduction_resumes(tmp_path):
     out = tmp_path / "resume"
-    command = reproduce(out, "--workers", "1", "--episodes", "60", "--nlearn", "3000")
+    command = reproduce(out, "--workers", "1", "--episodes", "60", "--nlearn", "20000")  # ~3 s a DOS run: time to kill between runs
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     runs = out / "runs"
     deadline = time.time() + 120
@@ -130,7 +130,7 @@ def test_an_interrupted_reproduction_resumes(tmp_path):
     for name, mtime in finished.items():
         assert (runs / name).stat().st_mtime_ns == mtime  # kept, not recomputed
     fresh = tmp_path / "fresh"
-    assert subprocess.run(reproduce(fresh, "--workers", "1", "--episodes", "60", "--nlearn", "3000"), capture_output=True).returncode == 0
+    assert subprocess.run(reproduce(fresh, "--workers", "2", "--episodes", "60", "--nlearn", "20000"), capture_output=True).returncode == 0
     a, b = run_files(out), run_files(fresh)
     for name in b:
         for key in b[name]:

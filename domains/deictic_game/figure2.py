@@ -17,6 +17,7 @@ import json
 import os
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict
@@ -166,8 +167,10 @@ def identification_updates(runs: list[dict], pointer: str, exclude_instructed: b
 def mean_band(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Mean over runs (axis 0, NaNs ignored) and the half-width of its 95% normal band."""
     n = np.sum(~np.isnan(values), axis=0)
-    mean = np.nanmean(values, axis=0) if values.size else np.zeros(0)
-    sd = np.nanstd(values, axis=0, ddof=1) if values.shape[0] > 1 else np.zeros(values.shape[1:])
+    with warnings.catch_warnings():  # columns with fewer than two values have no band: NaN, said here once
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(values, axis=0)
+        sd = np.nanstd(values, axis=0, ddof=1)
     return mean, 1.96 * np.divide(sd, np.sqrt(n), out=np.full_like(mean, np.nan), where=n > 1)
 
 
