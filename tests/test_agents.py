@@ -149,3 +149,48 @@ def test_bad_arguments(tmp_path):
     assert bad.returncode == 2 and "--runs" in bad.stderr and "Traceback" not in bad.stderr
     bad = subprocess.run([sys.executable, "-m", "fmdp", "reproduce", "figure3"], capture_output=True, text=True)
     assert bad.returncode == 2 and "did you mean 'figure2'?" in bad.stderr
+
+
+def test_compiled_weight_update_is_eq3_of_the_library(kernels):
+    """The agents' compiled eq. 3 equals inference's ProjectedLikelihood + eq3_log_update, on
+    observed (relabelled) states, for both pointers, the retriever conditioned on a delayer."""
+    from domains.deictic_game.agents import _weights_step
+    from domains.deictic_game.env import role_permutation
+    from inference import ProjectedLikelihood, eq3_log_update
+
+    world = kernels.world
+    schema = world.schemas["fetch"]
+    likelihoods = [ProjectedLikelihood(schema, c) for c in schema.components]
+    names = world.space.names
+    xs = np.array([names.index(f"x{k}") for k in range(1, 9)])
+    ys = np.array([names.index(f"y{k}") for k in range(1, 9)])
+    rng = np.random.default_rng(5)
+    mw, mo = kernels.world_flat.n_features, len(kernels.option_strides)
+    checked = 0
+    for trial in range(40):
+        order = role_permutation(8, *rng.choice(8, size=2, replace=False))
+        s = world.sample_initial(rng)
+        s[names.index("ax")], s[names.index("ay")] = rng.integers(0, 10), rng.integers(0, 10)
+        s[names.index("has")] = trial % 2
+        a = int(rng.integers(4))
+        s_next = world.sample(s, a, rng)
+
+        def observe(v):
+            out = v.copy()
+            out[xs], out[ys] = v[xs[order]], v[ys[order]]
+            return out
+
+        xw = np.zeros(kernels.world_flat.n_columns, dtype=np.int64)
+        xw[:mw], xw[mw : 2 * mw] = s, s_next
+        d = int(rng.integers(8))
+        for pointer, mask in ((0, kernels.delayer_mask), (1, kernels.retriever_mask)):
+            log_w = np.log(rng.dirichlet(np.ones(8), size=2))
+            expected = log_w[pointer].copy()
+            context = None if pointer == 0 else np.array([[d]])
+            p = likelihoods[pointer](observe(s)[None], np.array([a]), observe(s_next)[None], context)[0]
+            expected = eq3_log_update(expected, p, 0.01)
+            xo = np.zeros(kernels.option_flat.n_columns, dtype=np.int64)
+            _weights_step(pointer, xw, mw, order, d, 0, 8, a, xo, mo, mask, kernels.option_flat.probability_arrays, log_w, 0.01)
+            np.testing.assert_allclose(log_w[pointer], expected, atol=1e-12)
+            checked += 1
+    assert checked == 80
