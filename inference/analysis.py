@@ -1,0 +1,73 @@
+"""Tracing a posterior over a simulated run, for notebooks: weights, entropy, identification
+moments, and where in the world the evidence came from."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from fmdp.deixis import DeicticOptionSchema
+from fmdp.mdp import StructuredMDP
+
+from .weights import FactoredPosterior, first_identification
+
+__all__ = ["PosteriorTrace", "entropy", "simulate", "trace_posterior", "evidence_map"]
+
+
+@dataclass(frozen=True)
+class PosteriorTrace:
+    """Weights after each update: ``log_weights[l]`` is (T, C_l); ``identified_at[l]`` the first
+    update at which component l's top weight reached the threshold (-1 if never)."""
+
+    states: np.ndarray  # (T, M) world states before each update
+    actions: np.ndarray
+    next_states: np.ndarray
+    log_weights: tuple[np.ndarray | None, ...]
+    identified_at: tuple[int, ...]
+
+    def weights(self, component: int) -> np.ndarray:
+        return np.exp(self.log_weights[component])
+
+
+def entropy(weights: np.ndarray) -> np.ndarray:
+    """Shannon entropy in bits along the last axis."""
+    w = np.clip(weights, 1e-300, 1.0)
+    return -(w * np.log2(w)).sum(axis=-1)
+
+
+def simulate(world: StructuredMDP, steps: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Random actions in ``world`` (restarting at terminal states): (states, actions, next_states)."""
+    states, actions, nexts = [], [], []
+    s = world.sample_initial(rng)
+    for _ in range(steps):
+        a = int(rng.integers(len(world.actions)))
+        n = world.sample(s, a, rng)
+        states.append(s)
+        actions.append(a)
+        nexts.append(n)
+        s = world.sample_initial(rng) if world.is_terminal(n) else n
+    return np.array(states), np.array(actions), np.array(nexts)
+
+
+def trace_posterior(schema: DeicticOptionSchema, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray,
+                    nu: float = 0.01, threshold: float = 0.9, instructions: Mapping[str, int | str] | None = None) -> PosteriorTrace:
+    """Run eq. 3 over a recorded run (batched) and keep every intermediate weight vector."""
+    posterior = FactoredPosterior(schema, nu=nu, threshold=threshold)
+    logs = posterior.update_batch(states, actions, next_states, fixed=instructions)
+    identified = tuple(first_identification(lw, threshold) if lw is not None else -1 for lw in logs)
+    return PosteriorTrace(states, actions, next_states, tuple(logs), identified)
+
+
+def evidence_map(trace: PosteriorTrace, component: int, truth: int, x: int, y: int | None, shape: tuple[int, int]) -> np.ndarray:
+    """(height, width): per agent cell (state features x and y; y None for a single row), the total
+    log-weight the true candidate gained on the transitions made from that cell — where the
+    identifying evidence came from."""
+    log_w = trace.log_weights[component]
+    prior = np.vstack([np.full((1, log_w.shape[1]), -np.log(log_w.shape[1])), log_w[:-1]])
+    gain = log_w[:, truth] - prior[:, truth]
+    out = np.zeros(shape)
+    rows = np.zeros(len(gain), dtype=np.int64) if y is None else trace.states[:, y]
+    np.add.at(out, (rows, trace.states[:, x]), gain)
+    return out
