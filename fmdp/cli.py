@@ -1,4 +1,4 @@
-"""The ``fmdp`` command line: check, info, prob, render, reproduce, bench.
+"""The ``fmdp`` command line: check, info, prob, solve, export, render, reproduce, bench.
 
 Every user error (a malformed file, an unknown name, a bad argument) is printed as one line per
 problem on stderr, naming the file and field, with exit status 2 and never a traceback.
@@ -44,7 +44,7 @@ def open_domain(target: str, parameters: Sequence[tuple[str, object]] = ()) -> S
     """A domain from a file path or a registered name, with ``NAME=VALUE`` overrides."""
     overrides = dict(parameters)
     path = Path(target)
-    if path.suffix == ".toml" or path.exists():
+    if path.suffix in (".toml", ".spudd", ".dat") or path.exists():
         return load(path, **overrides)
     return make(target, **overrides)
 
@@ -112,6 +112,42 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return int(experiment(args.name)(args.arguments) or 0)
 
 
+def cmd_solve(args: argparse.Namespace) -> int:
+    import time
+
+    from .solve import solve
+
+    mdp = open_domain(args.domain, args.param)
+    if args.horizon is not None and args.horizon < 1:
+        raise DomainError("--horizon", "a positive number of steps", str(args.horizon))
+    if args.discount is not None and not 0 <= args.discount < 1:
+        raise DomainError("--discount", "a discount in [0, 1)", str(args.discount))
+    fixed = args.fixed_action or ("noop" if "noop" in mdp.actions else None)
+    start = time.perf_counter()
+    sol = solve(mdp, horizon=args.horizon, discount=args.discount, fixed_action=fixed)
+    seconds = time.perf_counter() - start
+    how = f"horizon {sol.horizon}" if sol.horizon else f"discount {sol.discount:g}, {sol.iterations} iterations"
+    print(f"{mdp.name}: {mdp.space.size:,} states, {len(mdp.actions)} actions; {how}; {sol.method} backups; {seconds:.2f} s")
+    print(f"V*(s0) = {sol.value!r}")
+    print(f"first greedy action: {sol.first_action}")
+    print(f"V(s0), uniform-random policy = {sol.random_value!r}")
+    if sol.fixed_action is not None:
+        print(f"V(s0), always {sol.fixed_action} = {sol.fixed_value!r}")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from .spudd import write_spudd
+
+    text = write_spudd(open_domain(args.domain, args.param))
+    if args.out:
+        Path(args.out).write_text(text)
+        print(f"wrote {args.out}")
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     return int(benchmark(args.name)(quick=args.quick) or 0)
 
@@ -140,6 +176,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--features", metavar="VAR,...", help="project the product onto these next-slice features")
     p.add_argument("--param", **param)
     p.set_defaults(run=cmd_prob)
+
+    p = sub.add_parser("solve", help="exact V*(s0) by backward induction or value iteration")
+    p.add_argument("domain")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--horizon", type=int, help="finite horizon (default: the model's, if any)")
+    group.add_argument("--discount", type=float, help="discounted value iteration with this discount")
+    p.add_argument("--fixed-action", help="also evaluate always taking this action (default: noop, if there is one)")
+    p.add_argument("--param", **param)
+    p.set_defaults(run=cmd_solve)
+
+    p = sub.add_parser("export", help="write a domain in another format")
+    p.add_argument("domain")
+    p.add_argument("--format", choices=["spudd"], default="spudd")
+    p.add_argument("--out", help="the file to write (default: standard output)")
+    p.add_argument("--param", **param)
+    p.set_defaults(run=cmd_export)
 
     p = sub.add_parser("render", help="write a PNG picture of a domain's state")
     p.add_argument("domain")

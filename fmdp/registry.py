@@ -114,7 +114,13 @@ def domain_path(name: str) -> Path:
 
 
 def load(path: str | Path, **overrides: Any) -> StructuredMDP:
-    """Load any domain file (TOML), overriding declared parameters by keyword."""
+    """Load any domain file: TOML (parameters may be overridden by keyword) or SPUDD (.spudd, .dat)."""
+    if Path(path).suffix in (".spudd", ".dat"):
+        from .spudd import load_spudd
+
+        if overrides:
+            raise DomainError(str(path), "no parameter overrides (a SPUDD file has no parameters)", ", ".join(overrides))
+        return load_spudd(path)
     from .loader import load_toml
 
     return load_toml(path, **overrides)
