@@ -114,3 +114,35 @@ def kernel(quick: bool = False) -> int:
         _row("compiled table bytes of that domain", f"{big.table_bytes():,} B")
     _row("compiled table bytes, SysAdmin n = 10 (shared CPDs once)", f"{mdp.table_bytes():,} B", f"{mdp.unique_cpds()} unique CPDs")
     return 0
+
+
+def spudd(quick: bool = False) -> int:
+    """Parse/compile the largest IPPC file, solve sysadmin, and V*(s0) of every instance that fits."""
+    import os
+
+    from .solve import MAX_STATES, solve
+
+    folder = Path(os.environ.get("FMDP_SPUDD_DATA", Path(__file__).resolve().parents[2] / "shared" / "data" / "spudd"))
+    ippc = folder / "ippc2011"
+    if not ippc.exists():
+        print(f"fmdp bench spudd: no SPUDD files in {folder} (set FMDP_SPUDD_DATA)")
+        return 2
+    print(f"fmdp bench spudd — files in {folder}, one core")
+    life = ippc / "game_of_life_inst_mdp__1.spudd"
+    t = median_seconds(lambda: load(life).compiled, 1 if quick else 3)
+    _row(f"parse + compile {life.name} ({life.stat().st_size / 1e6:.1f} MB)", f"{t:.2f} s", "(target < 2 s)")
+    sysadmin = load(ippc / "sysadmin_inst_mdp__1.spudd")
+    start = time.perf_counter()
+    solve(sysadmin, fixed_action="noop")
+    _row("fmdp solve sysadmin_inst_mdp__1 (1024 states, 11 actions, horizon 40)", f"{time.perf_counter() - start:.2f} s", "(target < 5 s)")
+    print(f"  {'instance':34} {'states':>14} {'V*(s0)':>12} {'random':>12} {'noop':>12} {'first action':>28} {'time':>8}")
+    for path in sorted(ippc.glob("*.spudd")):
+        mdp = load(path)
+        if mdp.space.size > MAX_STATES:
+            print(f"  {path.stem:34} {mdp.space.size:>14,}  not solved: |S| past {MAX_STATES:,} (V alone would need {mdp.space.size * 8 / 2**30:.0f} GiB)")
+            continue
+        start = time.perf_counter()
+        sol = solve(mdp, fixed_action="noop" if "noop" in mdp.actions else None)
+        noop = f"{sol.fixed_value:12.4f}" if sol.fixed_value is not None else f"{'-':>12}"
+        print(f"  {path.stem:34} {mdp.space.size:>14,} {sol.value:12.4f} {sol.random_value:12.4f} {noop} {sol.first_action:>28} {time.perf_counter() - start:7.1f}s")
+    return 0

@@ -51,7 +51,7 @@ class _Targets:
 
 
 _DOMAINS: dict[str, DomainEntry] = {}
-_BENCHMARKS = _Targets("benchmark", "a benchmark", {"kernel": "fmdp.benchmarks:kernel"})
+_BENCHMARKS = _Targets("benchmark", "a benchmark", {"kernel": "fmdp.benchmarks:kernel", "spudd": "fmdp.benchmarks:spudd"})
 _RENDERERS = _Targets("render", "a domain with a renderer")
 _EXPERIMENTS = _Targets("reproduce", "an experiment")
 _plugins_loaded = False

@@ -181,3 +181,13 @@ def test_cli_solve_and_export(tmp_path):
     assert run.returncode == 0 and out.exists()
     bad = subprocess.run([sys.executable, "-m", "fmdp", "solve", "coffee_robot", "--horizon", "0"], capture_output=True, text=True)
     assert bad.returncode == 2 and "--horizon" in bad.stderr
+
+
+def test_flat_and_factored_agree_on_the_ippc_sysadmin():
+    if not SHARED_FILES:
+        pytest.skip("../shared/data/spudd is not present")
+    mdp = fmdp.load(SHARED / "ippc2011" / "sysadmin_inst_mdp__1.spudd")
+    flat, factored = solve(mdp, horizon=10, fixed_action="noop"), solve(mdp, horizon=10, fixed_action="noop", max_bytes=0)
+    assert (flat.method, factored.method) == ("flat", "factored")
+    for a, b in ((flat.value, factored.value), (flat.random_value, factored.random_value), (flat.fixed_value, factored.fixed_value)):
+        assert a == pytest.approx(b, abs=1e-9)
