@@ -1,7 +1,6 @@
 """The compiled (numba) sampler against the numpy reference and against eq. 2."""
 
 import numpy as np
-import pytest
 from scipy import stats
 
 import fmdp

@@ -10,7 +10,7 @@ from scipy import stats
 
 import fmdp
 from fmdp.solve import solve
-from fmdp.spudd import parse_spudd, write_spudd
+from fmdp.spudd import write_spudd
 
 DATA = Path(__file__).parent / "data"
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "spudd"

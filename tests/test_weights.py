@@ -1,6 +1,5 @@
 """Eq. 3 and the factored posterior: hand computations, the joint posterior, floors, stability."""
 
-import itertools
 
 import numpy as np
 import pytest

@@ -34,7 +34,7 @@ import numba
 import numpy as np
 
 import fmdp
-from fmdp.jit import (FastRandom, _fill_uniforms, _next_uniform, _reset, _step_rng, _terminal, flat_episodes, flat_model,
+from fmdp.jit import (FastRandom, _next_uniform, _reset, _step_rng, _terminal, flat_episodes, flat_model,
                       flatten_rewards, projected_probability, transition_reward)
 from fmdp.learning import greedy_action, q_learning
 
