@@ -38,6 +38,8 @@ class Solution:
     horizon: int | None
     discount: float
     iterations: int
+    values: np.ndarray  # V* of every state (flat-index order)
+    q: np.ndarray  # (A, S) action values of the last backup (-inf where (s, a) is not in ψ)
 
 
 def _initial(mdp: StructuredMDP, states: np.ndarray) -> np.ndarray:
@@ -138,5 +140,5 @@ def solve(mdp: StructuredMDP, horizon: int | None = None, discount: float | None
     return Solution(
         value=float(init @ v_opt), first_action=mdp.actions[first], random_value=float(init @ v_rand),
         fixed_action=None if fixed is None else mdp.actions[fixed], fixed_value=None if fixed is None else float(init @ v_fixed),
-        method=method, horizon=h, discount=gamma, iterations=done,
+        method=method, horizon=h, discount=gamma, iterations=done, values=v_opt, q=q,
     )

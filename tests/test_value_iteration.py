@@ -8,7 +8,7 @@ Bellman optimality equations by policy iteration with exact linear solves.
 import numpy as np
 
 from conftest import pgmpy_conditional
-from fmdp.planning import value_iteration
+from fmdp.solve import solve
 
 
 def policy_iteration(P, R, gamma):
@@ -36,7 +36,8 @@ def test_coffee_robot_value_iteration(coffee):
     np.testing.assert_allclose(flat.P, P, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(flat.R, R)
     v_star, q_star = policy_iteration(P, R, 0.9)
-    v, greedy = value_iteration(flat, tolerance=1e-10)
+    solution = solve(coffee, discount=0.9, tolerance=1e-10)
+    v, greedy = solution.values, solution.q.argmax(axis=0)
     np.testing.assert_allclose(v, v_star, rtol=0, atol=1e-9)
     # the greedy policy is optimal: its action values are within the tolerance of the best
     np.testing.assert_allclose(q_star[np.arange(len(v)), greedy], q_star.max(axis=1), atol=1e-8)
