@@ -21,7 +21,7 @@ import numpy as np
 
 from .compiled import CompiledModel
 
-__all__ = ["FlatModel", "FastRandom", "flatten_model", "flat_model", "flat_episodes", "step_with_uniforms", "step", "n_stochastic", "random_rollout"]
+__all__ = ["FlatModel", "FastRandom", "flatten_model", "flat_model", "flat_episodes", "step_with_uniforms", "step", "random_rollout"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,10 +122,6 @@ def flatten_model(model: CompiledModel) -> FlatModel:
         argmax=np.concatenate([n.argmax for n in nodes]).astype(np.int16),
         first=np.concatenate([w[0] for w in windows]).astype(np.int16),
     )
-
-
-def n_stochastic(flat: FlatModel) -> int:
-    return flat.n_stochastic
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")

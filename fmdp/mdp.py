@@ -223,14 +223,14 @@ class StructuredMDP:
             return getattr(models[0], method)(*arrays, actions, **kwargs)
         if np.ndim(actions) == 0:
             return getattr(models[actions], method)(*arrays, 0, **kwargs)
-        first = None
+        out = None  # allocated from the first part, whose shape and dtype the method decides
         for a in np.unique(actions).tolist():
             rows = np.flatnonzero(actions == a)
             part = getattr(models[a], method)(*(arr[rows] for arr in arrays), 0, **kwargs)
-            if first is None:
-                first = np.empty((n, *part.shape[1:]), dtype=part.dtype)
-            first[rows] = part
-        return first if first is not None else np.empty(0)
+            if out is None:
+                out = np.empty((n, *part.shape[1:]), dtype=part.dtype)
+            out[rows] = part
+        return out if out is not None else np.empty(0)
 
     # --- eq. 2 ------------------------------------------------------------------------------
     def _one(self, next_state: State, state: State, action: Action, features: Iterable[str] | None, log: bool) -> float:
