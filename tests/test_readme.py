@@ -22,7 +22,7 @@ def test_readme_domain_and_example(tmp_path, monkeypatch):
     assert mdp.probability({"speed": "fast", "lane": "right"}, {"speed": "slow", "lane": "mid"}, "go") == pytest.approx(0.4, abs=1e-15)
     assert mdp.networks["go"].cpds["lane"] is mdp.networks["wait"].cpds["lane"]
     assert mdp.reward({"speed": "slow", "lane": "right"}, "wait") == 1.0
-    assert len(block("toml").strip().splitlines()) <= 40
+    assert len(block("toml").strip().splitlines()) <= 28
 
 
 def test_readme_weights_example():
