@@ -34,8 +34,13 @@ def describe(mdp: StructuredMDP) -> str:
     lines.append(
         f"  {len(mdp.space)} variables, {mdp.space.size:,} states; {len(mdp.actions)} actions; discount {mdp.discount:g}{horizon}"
     )
-    if mdp.parameters:
-        lines.append("parameters: " + ", ".join(f"{k}={v!r}" for k, v in mdp.parameters.items()))
+    blocks = {k: v for k, v in mdp.parameters.items() if isinstance(v, str) and "\n" in v.strip("\n")}
+    inline = {k: v for k, v in mdp.parameters.items() if k not in blocks}
+    if inline:
+        lines.append("parameters: " + ", ".join(f"{k}={v!r}" for k, v in inline.items()))
+    for name, text in blocks.items():  # multi-line parameters (maps) as they are written
+        lines.append(f"{name}:")
+        lines.extend(f"  {row}" for row in text.strip("\n").splitlines())
     lines.append("variables:")
     width = max(len(v.name) for v in mdp.space)
     for v in mdp.space:
