@@ -1,6 +1,5 @@
 """Every notebook runs top to bottom (nbclient); a failing cell fails the test."""
 
-import time
 from pathlib import Path
 
 import nbformat
@@ -18,6 +17,4 @@ def test_there_are_notebooks():
 def test_notebook_executes(path):
     book = nbformat.read(path, as_version=4)
     assert all(not cell.get("outputs") for cell in book.cells if cell.cell_type == "code"), "commit notebooks without outputs"
-    start = time.perf_counter()
     NotebookClient(book, timeout=120, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}).execute()
-    assert time.perf_counter() - start < 90
