@@ -17,7 +17,7 @@ import numpy as np
 
 from .registry import load, make
 
-__all__ = ["kernel", "median_seconds"]
+__all__ = ["kernel", "spudd", "median_seconds", "print_row"]
 
 
 def median_seconds(fn: Callable[[], object], repeats: int) -> float:
@@ -31,8 +31,10 @@ def median_seconds(fn: Callable[[], object], repeats: int) -> float:
     return statistics.median(times)
 
 
-def _row(label: str, value: str, note: str = "") -> None:
-    print(f"  {label:<58} {value:>16}  {note}")
+def print_row(label: str, value: str, note: str = "", width: int = 62) -> None:
+    """One figure of a benchmark: label, value, and the target or ratio it is read against."""
+    print(f"  {label:<{width}} {value:>16}  {note}")
+
 
 
 def _big_table_domain(folder: Path, how: str) -> Path:
@@ -74,11 +76,11 @@ def kernel(quick: bool = False) -> int:
     t_samp = median_seconds(lambda: mdp.sample_batch(states, actions, rng), repeats)
     t_single = median_seconds(lambda: mdp.probability(next_states[0], states[0], 0), 200)
     prob_rate, samp_rate = batch / t_prob, batch / t_samp
-    _row("exact P(s'|s,a), batched, mixed actions", f"{prob_rate:,.0f} /s", "(target >= 5,000,000)")
-    _row("exact log P(s'|s,a), batched, mixed actions", f"{batch / t_logp:,.0f} /s")
-    _row("exact P(s'|s,a), batched, one action", f"{batch / t_one:,.0f} /s")
-    _row("samples s' ~ P(.|s,a), batched, mixed actions", f"{samp_rate:,.0f} /s", "(target >= 1,000,000)")
-    _row("exact P(s'|s,a), one call per transition", f"{1 / t_single:,.0f} /s")
+    print_row("exact P(s'|s,a), batched, mixed actions", f"{prob_rate:,.0f} /s", "(target >= 5,000,000)")
+    print_row("exact log P(s'|s,a), batched, mixed actions", f"{batch / t_logp:,.0f} /s")
+    print_row("exact P(s'|s,a), batched, one action", f"{batch / t_one:,.0f} /s")
+    print_row("samples s' ~ P(.|s,a), batched, mixed actions", f"{samp_rate:,.0f} /s", "(target >= 1,000,000)")
+    print_row("exact P(s'|s,a), one call per transition", f"{1 / t_single:,.0f} /s")
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FutureWarning)
@@ -99,9 +101,9 @@ def kernel(quick: bool = False) -> int:
     t_fs1 = median_seconds(lambda: sampler.forward_sample(size=1, show_progress=False, seed=1), 5 if quick else 20)
     n_fs = 10_000
     t_fsn = median_seconds(lambda: sampler.forward_sample(size=n_fs, show_progress=False, seed=1), 3)
-    _row("pgmpy VariableElimination, one query per transition", f"{1 / t_ve:,.0f} /s", f"compiled/pgmpy = {prob_rate * t_ve:,.0f}x")
-    _row("pgmpy forward_sample(size=1), per call", f"{1 / t_fs1:,.0f} /s", f"compiled/pgmpy = {samp_rate * t_fs1:,.0f}x")
-    _row(f"pgmpy forward_sample(size={n_fs:,}), batched", f"{n_fs / t_fsn:,.0f} /s", f"compiled/pgmpy = {samp_rate * t_fsn / n_fs:,.1f}x")
+    print_row("pgmpy VariableElimination, one query per transition", f"{1 / t_ve:,.0f} /s", f"compiled/pgmpy = {prob_rate * t_ve:,.0f}x")
+    print_row("pgmpy forward_sample(size=1), per call", f"{1 / t_fs1:,.0f} /s", f"compiled/pgmpy = {samp_rate * t_fs1:,.0f}x")
+    print_row(f"pgmpy forward_sample(size={n_fs:,}), batched", f"{n_fs / t_fsn:,.0f} /s", f"compiled/pgmpy = {samp_rate * t_fsn / n_fs:,.1f}x")
 
     print("loading and compiling a domain whose largest table has 10^6 entries (in-process)")
     with tempfile.TemporaryDirectory() as tmp:
@@ -110,9 +112,9 @@ def kernel(quick: bool = False) -> int:
             runs = 1 if how == "toml" else repeats
             t = median_seconds(lambda: load(path).compiled, runs)
             big = load(path)
-            _row(f"load + compile, {label}", f"{t:.3f} s", "(target < 2 s)" if how != "toml" else "(tomllib parsing dominates)")
-        _row("compiled table bytes of that domain", f"{big.table_bytes():,} B")
-    _row("compiled table bytes, SysAdmin n = 10 (shared CPDs once)", f"{mdp.table_bytes():,} B", f"{mdp.unique_cpds()} unique CPDs")
+            print_row(f"load + compile, {label}", f"{t:.3f} s", "(target < 2 s)" if how != "toml" else "(tomllib parsing dominates)")
+        print_row("compiled table bytes of that domain", f"{big.table_bytes():,} B")
+    print_row("compiled table bytes, SysAdmin n = 10 (shared CPDs once)", f"{mdp.table_bytes():,} B", f"{mdp.unique_cpds()} unique CPDs")
     return 0
 
 
@@ -130,11 +132,11 @@ def spudd(quick: bool = False) -> int:
     print(f"fmdp bench spudd — files in {folder}, one core")
     life = ippc / "game_of_life_inst_mdp__1.spudd"
     t = median_seconds(lambda: load(life).compiled, 1 if quick else 3)
-    _row(f"parse + compile {life.name} ({life.stat().st_size / 1e6:.1f} MB)", f"{t:.2f} s", "(target < 2 s)")
+    print_row(f"parse + compile {life.name} ({life.stat().st_size / 1e6:.1f} MB)", f"{t:.2f} s", "(target < 2 s)")
     sysadmin = load(ippc / "sysadmin_inst_mdp__1.spudd")
     start = time.perf_counter()
     solve(sysadmin, fixed_action="noop")
-    _row("fmdp solve sysadmin_inst_mdp__1 (1024 states, 11 actions, horizon 40)", f"{time.perf_counter() - start:.2f} s", "(target < 5 s)")
+    print_row("fmdp solve sysadmin_inst_mdp__1 (1024 states, 11 actions, horizon 40)", f"{time.perf_counter() - start:.2f} s", "(target < 5 s)")
     print(f"  {'instance':34} {'states':>14} {'V*(s0)':>12} {'random':>12} {'noop':>12} {'first action':>28} {'time':>8}")
     for path in sorted(ippc.glob("*.spudd")):
         mdp = load(path)

@@ -234,6 +234,12 @@ class FlatEpisodes:
     term_mask_start: np.ndarray
     term_mask: np.ndarray  # 1 where the state is allowed
 
+    @property
+    def arrays(self) -> tuple:
+        """The arrays the compiled loops take, in their order."""
+        return (self.init_scope_start, self.init_scope, self.init_cards, self.init_table_start, self.init_cumulative,
+                self.term_start, self.term_position, self.term_mask_start, self.term_mask)
+
 
 def flatten_episodes(mdp) -> FlatEpisodes:
     scope_start, scope, cards, table_start, cumul = [0], [], [], [], []
@@ -330,9 +336,7 @@ def flat_episodes(mdp) -> FlatEpisodes:
 def random_rollout(mdp, n_steps: int, rng: FastRandom, step_limit: int = 1_000_000) -> int:
     """Run ``n_steps`` random-action world steps in one compiled loop; the episodes finished."""
     flat = flat_model(mdp)
-    ep = flat_episodes(mdp)
-    episodes = (ep.init_scope_start, ep.init_scope, ep.init_cards, ep.init_table_start, ep.init_cumulative,
-                ep.term_start, ep.term_position, ep.term_mask_start, ep.term_mask)
+    episodes = flat_episodes(mdp).arrays
     return int(_random_rollout(n_steps, len(mdp.actions), step_limit, rng.state, flat.n_features, flat.n_columns, flat.n_stochastic, flat.arrays, episodes))
 
 

@@ -5,16 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 from fmdp.benchmarks import median_seconds
+from fmdp.benchmarks import print_row as _row
 from fmdp.registry import make
 
 from .likelihood import ProjectedLikelihood
 from .weights import FactoredPosterior
 
 __all__ = ["weights"]
-
-
-def _row(label: str, value: str, note: str = "") -> None:
-    print(f"  {label:<62} {value:>16}  {note}")
 
 
 def weights(quick: bool = False) -> int:

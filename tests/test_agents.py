@@ -28,7 +28,7 @@ def one_step(kernels, q, identified, alpha=0.2):
     _game_episode(q, order, identified.copy(), np.full(2, -1), confirmed, np.zeros(2, dtype=np.int64), log_w,
                   True, True, False, False, alpha, kernels.gamma, 0.1, 0.01, 2.0, 1, FastRandom(np.random.default_rng(0)).state,
                   8, kernels.option_strides, kernels.world_flat.n_features, kernels.world_flat.n_columns, kernels.option_flat.n_columns,
-                  kernels.world_flat.arrays, kernels.episodes_tuple(kernels.world_episodes), kernels.world_rewards.arrays,
+                  kernels.world_flat.arrays, kernels.world_episodes.arrays, kernels.world_rewards.arrays,
                   kernels.option_flat.probability_arrays, kernels.delayer_mask, kernels.retriever_mask, stats)
     assert stats[1] == 1 and stats[0] == 0.0
     return q

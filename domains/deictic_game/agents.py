@@ -94,10 +94,6 @@ class GameKernels:
         if self.world.actions != self.option.actions:
             raise fmdp.DomainError("actions", f"the option MDP's actions {self.option.actions}", str(self.world.actions))
 
-    def episodes_tuple(self, ep) -> tuple:
-        return (ep.init_scope_start, ep.init_scope, ep.init_cards, ep.init_table_start, ep.init_cumulative,
-                ep.term_start, ep.term_position, ep.term_mask_start, ep.term_mask)
-
     def new_q(self) -> np.ndarray:
         return np.zeros((self.option.space.size, len(self.option.actions)), dtype=np.float32)
 
@@ -323,7 +319,7 @@ def _game_phase(kernels: GameKernels, config: AgentConfig, q: np.ndarray, rng: n
         out[f"{name}_how"] = np.full(n_blocks, -1, dtype=np.int64)
     stats = np.zeros(2)
     world_model, option_model = kernels.world_flat.arrays, kernels.option_flat.probability_arrays
-    world_episodes = kernels.episodes_tuple(kernels.world_episodes)
+    world_episodes = kernels.world_episodes.arrays
     block = None
     for e in range(config.episodes):
         b = e // kernels.role_block
@@ -359,7 +355,7 @@ def run_dos(kernels: GameKernels, config: AgentConfig, seed: int) -> dict[str, n
     learning = np.zeros(config.nlearn)
     _option_learning(config.nlearn, q, config.alpha, kernels.gamma, config.epsilon, kernels.step_limit, fast.state,
                      kernels.option_strides, kernels.option_flat.n_columns, kernels.option_flat.arrays,
-                     kernels.episodes_tuple(kernels.option_episodes), kernels.option_rewards.arrays, learning)
+                     kernels.option_episodes.arrays, kernels.option_rewards.arrays, learning)
     out = _game_phase(kernels, config, q, rng, fast, learn=False, schedule=False, instruct=False, greedy_every=None)
     out["learning_returns"] = learning
     return out

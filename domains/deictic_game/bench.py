@@ -11,11 +11,8 @@ import numpy as np
 
 import fmdp
 from fmdp.benchmarks import median_seconds
+from fmdp.benchmarks import print_row as _row
 from fmdp.jit import FastRandom, random_rollout
-
-
-def _row(label: str, value: str, note: str = "") -> None:
-    print(f"  {label:<62} {value:>16}  {note}")
 
 
 def game(quick: bool = False) -> int:

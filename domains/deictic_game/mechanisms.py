@@ -249,22 +249,23 @@ def _adversary_parents(parents: Sequence[Variable], game_map: GameMap, with_x: b
     return n == 4
 
 
+def _adversary(child: Variable, parents: Sequence[Variable], map: str, chase: float, axis: int) -> np.ndarray:
+    game_map = parse_map(map)
+    with_mode = _adversary_parents(parents, game_map, with_x=axis == 1)
+    _check_card(child, game_map.room_size[axis], "the room's " + "xy"[axis])
+    return _adversary_tables(map, float(chase), with_mode)[axis]
+
+
 @fmdp.mechanism("adversary_x")
 def adversary_x(child: Variable, parents: Sequence[Variable], map: str, chase: float = 0.0) -> np.ndarray:
     """P(x' | x, y[, direction, mode]) of an adversary: walk, chase with probability ``chase``, or hold."""
-    game_map = parse_map(map)
-    with_mode = _adversary_parents(parents, game_map, with_x=False)
-    _check_card(child, game_map.room_size[0], "the room's x")
-    return _adversary_tables(map, float(chase), with_mode)[0]
+    return _adversary(child, parents, map, chase, axis=0)
 
 
 @fmdp.mechanism("adversary_y")
 def adversary_y(child: Variable, parents: Sequence[Variable], map: str, chase: float = 0.0) -> np.ndarray:
     """P(y' | x, y[, direction, mode], x') of an adversary (see :func:`adversary_x`)."""
-    game_map = parse_map(map)
-    with_mode = _adversary_parents(parents, game_map, with_x=True)
-    _check_card(child, game_map.room_size[1], "the room's y")
-    return _adversary_tables(map, float(chase), with_mode)[1]
+    return _adversary(child, parents, map, chase, axis=1)
 
 
 # --- the agent -------------------------------------------------------------------------------------
@@ -291,20 +292,22 @@ def _agent_checks(child: Variable, parents: Sequence[Variable], game_map: GameMa
     _check_card(child, (game_map.width, game_map.height)[axis], "the agent's coordinate")
 
 
+def _agent(child: Variable, parents: Sequence[Variable], map: str, action: str, slip: float, axis: int) -> np.ndarray:
+    game_map = parse_map(map)
+    _agent_checks(child, parents, game_map, action, 3 + axis, axis)
+    return _agent_tables(map, action, float(slip))[axis]
+
+
 @fmdp.mechanism("agent_x")
 def agent_x(child: Variable, parents: Sequence[Variable], map: str, action: str, slip: float) -> np.ndarray:
     """P(ax' | ax, ay, held) under ``action``: slips with probability ``slip``; no move while held."""
-    game_map = parse_map(map)
-    _agent_checks(child, parents, game_map, action, 3, 0)
-    return _agent_tables(map, action, float(slip))[0]
+    return _agent(child, parents, map, action, slip, axis=0)
 
 
 @fmdp.mechanism("agent_y")
 def agent_y(child: Variable, parents: Sequence[Variable], map: str, action: str, slip: float) -> np.ndarray:
     """P(ay' | ax, ay, held, ax') under ``action`` (see :func:`agent_x`)."""
-    game_map = parse_map(map)
-    _agent_checks(child, parents, game_map, action, 4, 1)
-    return _agent_tables(map, action, float(slip))[1]
+    return _agent(child, parents, map, action, slip, axis=1)
 
 
 # --- hold and diamond --------------------------------------------------------------------------------
