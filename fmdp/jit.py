@@ -243,22 +243,26 @@ class FlatEpisodes:
 
 def flatten_episodes(mdp) -> FlatEpisodes:
     scope_start, scope, cards, table_start, cumul = [0], [], [], [], []
+    offset = 0
     for f in mdp.initial:
         scope.extend(f.scope)
         cards.extend(int(mdp.space.cards[i]) for i in f.scope)
         scope_start.append(len(scope))
-        table_start.append(sum(len(c) for c in cumul))
+        table_start.append(offset)
         c = np.cumsum(f.table.reshape(-1))
-        c[np.flatnonzero(f.table.reshape(-1) > 0).max():] = 1.0
+        c[np.flatnonzero(f.table.reshape(-1) > 0).max():] = 1.0  # exactly 1 past the last possible state
         cumul.append(c)
+        offset += len(c)
     term_start, term_position, mask_start, masks = [0], [], [], []
+    offset = 0
     for cond in mdp.terminal:
         for position, allowed in cond.requirements:
             term_position.append(position)
-            mask_start.append(sum(len(m) for m in masks))
+            mask_start.append(offset)
             mask = np.zeros(int(mdp.space.cards[position]), dtype=np.int64)
             mask[list(allowed)] = 1
             masks.append(mask)
+            offset += len(mask)
         term_start.append(len(term_position))
     as_int = lambda a: np.array(a, dtype=np.int64)
     return FlatEpisodes(as_int(scope_start), as_int(scope), as_int(cards), as_int(table_start),
