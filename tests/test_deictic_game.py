@@ -243,3 +243,99 @@ def test_fmdp_info_deictic_game_prints_the_dependency_types():
     assert run.returncode == 0, run.stderr
     assert "delayer: independent; J = {dx, dy}" in run.stdout
     assert "retriever: dependent on delayer; J = {rx, ry}" in run.stdout
+
+
+# --- the chase rule among free moves, and mobile obstacles (exact, by hand and against pgmpy) ------
+def move_distribution(world, s, action, xname, yname):
+    """Exact P(x', y' | s, a) of one mover over its five possible cells, from the compiled 2-TBN."""
+    names = world.space.names
+    x, y = int(s[names.index(xname)]), int(s[names.index(yname)])
+    out = {}
+    for move, (dx, dy) in zip("NSEWs", ((0, -1), (0, 1), (1, 0), (-1, 0), (0, 0))):
+        nxt = s.copy()
+        nxt[names.index(xname)], nxt[names.index(yname)] = x + dx, y + dy
+        if 0 <= x + dx < world.space.variable(xname).card and 0 <= y + dy < world.space.variable(yname).card:
+            out[move] = world.probability(nxt, s, action, [xname, yname])
+    return out
+
+
+def test_chase_is_uniform_among_the_free_reducing_moves(world):
+    """Delayer at (2, 2), agent at (5, 5): E and S reduce the distance, but (3, 2) is an obstacle.
+    By hand: S = CHASE + (1 − CHASE)/5 = 0.84; stay = (1 − CHASE)/5 + the blocked walk step E
+    (1 − CHASE)/5 = 0.08; N and W (1 − CHASE)/5 = 0.04 each."""
+    s = state(world, agent=(5, 5), adversaries={1: (2, 2)})
+    p = move_distribution(world, s, world.action_index("N"), "x1", "y1")
+    assert p == pytest.approx({"N": 0.04, "S": 0.84, "E": 0.0, "W": 0.04, "s": 0.08}, abs=1e-12)
+    nxt = s.copy()
+    nxt[world.space.position("y1")] = 3
+    for feature in ("x1", "y1"):
+        assert pgmpy_local_conditional(world, 0, s, nxt, feature) == pytest.approx(world.probability(nxt, s, 0, [feature]), abs=1e-12)
+
+
+def test_chase_rule_any_is_the_earlier_rule(world):
+    """CHASE_MOVES = "any": CHASE/2 for each reducing move, the blocked one (E) becoming a stay:
+    S 0.4 + 0.04 = 0.44, stay 0.4 + 0.04 + 0.04 = 0.48."""
+    other = fmdp.make("deictic_game", CHASE_MOVES="any")
+    s = state(other, agent=(5, 5), adversaries={1: (2, 2)})
+    p = move_distribution(other, s, other.action_index("N"), "x1", "y1")
+    assert p == pytest.approx({"N": 0.04, "S": 0.44, "E": 0.0, "W": 0.04, "s": 0.48}, abs=1e-12)
+
+
+def test_a_chaser_with_no_free_reducing_move_stays(world):
+    """Delayer at (2, 2), agent due east behind the obstacle at (3, 2): the only reducing move E is
+    not free, so the chase share stays: stay = 0.8 + 0.04 (walk: stay) + 0.04 (walk: E, blocked)."""
+    s = state(world, agent=(7, 2), adversaries={1: (2, 2)})
+    p = move_distribution(world, s, world.action_index("N"), "x1", "y1")
+    assert p == pytest.approx({"N": 0.04, "S": 0.04, "E": 0.0, "W": 0.04, "s": 0.88}, abs=1e-12)
+
+
+@pytest.mark.parametrize("blocker", [3, 2])
+def test_benign_adversaries_and_the_benign_retriever_are_mobile_obstacles(world, blocker):
+    """Agent at (5, 8), adversary 3 (benign) or 2 (the retriever, no diamond) at (6, 8): action E
+    cannot enter (6, 8); the blocked move stays: stay = 1 − SLIP + SLIP/4, N, S, W SLIP/4 each."""
+    s = state(world, agent=(5, 8), adversaries={blocker: (6, 8)})
+    e = world.action_index("E")
+    p = move_distribution(world, s, e, "ax", "ay")
+    assert p == pytest.approx({"N": SLIP / 4, "S": SLIP / 4, "E": 0.0, "W": SLIP / 4, "s": 1 - SLIP + SLIP / 4}, abs=1e-12)
+    nxt = s.copy()  # the agent stays
+    for feature in ("ax", "ay"):
+        assert pgmpy_local_conditional(world, e, s, nxt, feature) == pytest.approx(world.probability(nxt, s, e, [feature]), abs=1e-12)
+
+
+def test_the_delayer_and_the_chasing_retriever_do_not_block(world):
+    """Stepping onto the delayer's cell is how the agent is caught; the retriever, chasing while
+    the agent has the diamond, can be touched (which returns the diamond)."""
+    e = world.action_index("E")
+    for adversaries, has in (({1: (6, 8)}, False), ({2: (6, 8)}, True)):
+        s = state(world, agent=(5, 8), adversaries=adversaries, has=has)
+        assert move_distribution(world, s, e, "ax", "ay")["E"] == pytest.approx(1 - SLIP + SLIP / 4, abs=1e-12)
+
+
+def test_no_obstacles_rule(world):
+    other = fmdp.make("deictic_game", OBSTACLES="none")
+    s = state(other, agent=(5, 8), adversaries={3: (6, 8)})
+    assert move_distribution(other, s, other.action_index("E"), "ax", "ay")["E"] == pytest.approx(1 - SLIP + SLIP / 4, abs=1e-12)
+
+
+def test_obstacles_chain_sampled_against_exact(world):
+    """Several blockers around the agent: the sampled next cell of the agent matches the exact
+    distribution (chi-square), and no sample enters a blocked cell."""
+    s = state(world, agent=(5, 8), adversaries={3: (6, 8), 4: (5, 7), 2: (4, 8)})  # E, N, W blocked
+    e = world.action_index("E")
+    p = move_distribution(world, s, e, "ax", "ay")
+    assert p["E"] == p["N"] == p["W"] == 0.0 and p["S"] == pytest.approx(SLIP / 4, abs=1e-12)
+    nxt = sample(world, s, "E")
+    ax, ay = col(world, nxt, "ax"), col(world, nxt, "ay")
+    stay, south = ((ax == 5) & (ay == 8)).sum(), ((ax == 5) & (ay == 9)).sum()
+    assert stay + south == N
+    assert stats.chisquare([stay, south], N * np.array([p["s"], p["S"]])).pvalue > 1e-3
+
+
+def test_option_mdp_retriever_blocks_as_in_the_world(world):
+    option = world.schemas["fetch"].option_mdp
+    v = {"ax": 5, "ay": 8, "held": 0, "has": 0, "dx": 0, "dy": 0, "rx": 6, "ry": 8}
+    s = option.space.values(v)
+    e = option.action_index("E")
+    assert move_distribution(option, s, e, "ax", "ay")["E"] == 0.0
+    s[option.space.position("has")] = 1
+    assert move_distribution(option, s, e, "ax", "ay")["E"] == pytest.approx(1 - SLIP + SLIP / 4, abs=1e-12)

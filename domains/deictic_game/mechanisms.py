@@ -10,6 +10,18 @@ The agent walks on every cell but ``#``; adversaries only on room cells (``.`` a
 bounding box must start at (0, 0) so that room-relative coordinates are map coordinates.
 Moves are N, S, E, W and stay; a move into a cell one may not enter leaves one in place.
 
+Two rules are parameters of the game files (the README's rules section says which is default):
+
+- ``chase_moves``: ``"free"`` — a chasing step is uniform among the distance-reducing moves
+  whose target cell is free, and a stay if none is; ``"any"`` — uniform among all
+  distance-reducing moves, a blocked one becoming a stay (the rule of fmdp 0.1).
+- ``obstacles``: ``"benign"`` — benign adversaries (and the retriever while it is benign) are
+  mobile obstacles: the agent's move into a cell one of them holds at time t fails; ``"none"``
+  — nobody blocks the agent.  The obstacles reach the agent's CPD through a chain of
+  deterministic auxiliary nodes, one ``near`` node per adversary (which neighbour of the agent
+  it holds, if it blocks) and one ``blocked`` node per adversary (the directions blocked by the
+  adversaries so far, a 4-bit mask), so that no table is joint over the adversaries.
+
 Positions are two features, x then y; a step changes at most one of them, so y' has x' as a
 parent (an intra-slice arc) and the pair is drawn exactly:
 
@@ -27,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import fmdp
+from fmdp.errors import did_you_mean
 from fmdp.variables import Variable
 
 __all__ = ["GameMap", "parse_map", "MOVES"]
@@ -36,6 +49,13 @@ MOVES = ((0, -1), (0, 1), (1, 0), (-1, 0), (0, 0))
 ACTION_MOVES = {"N": 0, "S": 1, "E": 2, "W": 3}
 ROOM, AGENT_ONLY = set(".*"), set("DcE")
 LEGEND = ROOM | AGENT_ONLY | {"#"}
+#: The chase rules and obstacle rules (module docstring).
+CHASE_RULES = ("free", "any")
+OBSTACLE_RULES = ("benign", "none")
+#: States of a ``near`` node: the agent's neighbour an adversary blocks.
+NEAR = ("none", "N", "S", "E", "W")
+#: States of a ``blocked`` node: a mask of blocked directions, bit m for move m (N 1, S 2, E 4, W 8).
+BLOCKED = tuple("".join(d for m, d in enumerate("NSEW") if mask >> m & 1) or "none" for mask in range(16))
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,16 +129,22 @@ def _coordinates(xcard: int, ycard: int) -> tuple[np.ndarray, np.ndarray]:
     return x.reshape(-1), y.reshape(-1)
 
 
-def _effective(move_probs: np.ndarray, x: np.ndarray, y: np.ndarray, free: np.ndarray) -> np.ndarray:
-    """(rows, 5) probabilities of each *effective* move: a blocked move becomes stay."""
-    out = move_probs.copy()
+def _open_moves(x: np.ndarray, y: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """(rows, 4) bool: may one at (x, y) move N, S, E, W onto a free cell of the map?"""
     h, w = free.shape
+    out = np.zeros((len(x), 4), dtype=bool)
     for m, (dx, dy) in enumerate(MOVES[:4]):
         nx, ny = x + dx, y + dy
         inside = (nx >= 0) & (nx < w) & (ny >= 0) & (ny < h)
-        ok = inside & free[np.clip(ny, 0, h - 1), np.clip(nx, 0, w - 1)]
-        out[:, 4] += np.where(ok, 0.0, out[:, m])
-        out[:, m] = np.where(ok, out[:, m], 0.0)
+        out[:, m] = inside & free[np.clip(ny, 0, h - 1), np.clip(nx, 0, w - 1)]
+    return out
+
+
+def _effective(move_probs: np.ndarray, open_moves: np.ndarray) -> np.ndarray:
+    """(rows, 5) probabilities of each *effective* move: a move that is not open becomes stay."""
+    out = move_probs.copy()
+    out[:, 4] += np.where(open_moves, 0.0, out[:, :4]).sum(axis=1)
+    out[:, :4] = np.where(open_moves, out[:, :4], 0.0)
     return out
 
 
@@ -145,13 +171,15 @@ def _y_table(effective: np.ndarray, x: np.ndarray, y: np.ndarray, xcard: int, yc
     return table
 
 
-def _move_probabilities(rows: int, *, chase: float = 0.0, direction: np.ndarray | None = None, intended: int | None = None, slip: float = 0.0) -> np.ndarray:
+def _move_probabilities(rows: int, *, chase: float = 0.0, direction: np.ndarray | None = None, open_moves: np.ndarray | None = None,
+                        intended: int | None = None, slip: float = 0.0) -> np.ndarray:
     """(rows, 5) intended-move distributions before walls.
 
     A walker picks each of the 5 moves with probability 1/5; a chaser, with probability ``chase``,
     one of the moves that reduce its distance to the target in ``direction`` (sx, sy per row),
-    uniformly, and walks otherwise; the agent takes its ``intended`` move, which a uniformly random
-    one of N, S, E, W replaces with probability ``slip``.
+    uniformly — among those that are ``open_moves`` when given (the "free" rule), a stay if none
+    is — and walks otherwise; the agent takes its ``intended`` move, which a uniformly random one
+    of N, S, E, W replaces with probability ``slip``.
     """
     if intended is not None:
         probs = np.zeros((rows, 5))
@@ -161,11 +189,19 @@ def _move_probabilities(rows: int, *, chase: float = 0.0, direction: np.ndarray 
     probs = np.full((rows, 5), (1 - chase) / 5)
     if chase and direction is not None:
         sx, sy = direction[:, 0], direction[:, 1]
-        reducing = np.stack([sy < 0, sy > 0, sx > 0, sx < 0], axis=1).astype(float)
+        reducing = np.stack([sy < 0, sy > 0, sx > 0, sx < 0], axis=1)
+        if open_moves is not None:
+            reducing &= open_moves
+        reducing = reducing.astype(float)
         n = reducing.sum(axis=1, keepdims=True)
         probs[:, :4] += chase * np.divide(reducing, n, out=np.zeros_like(reducing), where=n > 0)
         probs[:, 4] += chase * (n[:, 0] == 0)
     return probs
+
+
+def _check_rule(value: str, rules: tuple[str, ...], name: str) -> None:
+    if value not in rules:
+        raise fmdp.DomainError(name, f"one of {list(rules)}", repr(value), did_you_mean(str(value), rules))
 
 
 # --- directions and modes (auxiliary nodes) -------------------------------------------------------
@@ -211,13 +247,13 @@ def _decode_direction(codes: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=64)
-def _adversary_tables(map_text: str, chase: float, with_mode: bool) -> tuple[np.ndarray, np.ndarray]:
+def _adversary_tables(map_text: str, chase: float, with_mode: bool, chase_moves: str) -> tuple[np.ndarray, np.ndarray]:
     game_map = parse_map(map_text)
     w, h = game_map.room_size
     room = game_map.room[:h, :w]
     x, y = _coordinates(w, h)
     if not with_mode:
-        eff = _effective(_move_probabilities(len(x)), x, y, room)
+        eff = _effective(_move_probabilities(len(x)), _open_moves(x, y, room))
         xt, yt = _x_table(eff, x, w), _y_table(eff, x, y, w, h)
         return xt.reshape(w, h, w), yt.reshape(w, h, w, h)
     # rows over (x, y, direction, mode)
@@ -225,13 +261,14 @@ def _adversary_tables(map_text: str, chase: float, with_mode: bool) -> tuple[np.
     ys = np.repeat(y, 9 * 3)
     codes = np.tile(np.repeat(np.arange(9), 3), len(x))
     modes = np.tile(np.arange(3), len(x) * 9)
+    open_moves = _open_moves(xs, ys, room)
     probs = np.where(
         (modes == 1)[:, None],
-        _move_probabilities(len(xs), chase=chase, direction=_decode_direction(codes)),
+        _move_probabilities(len(xs), chase=chase, direction=_decode_direction(codes), open_moves=open_moves if chase_moves == "free" else None),
         _move_probabilities(len(xs)),
     )
     probs[modes == 2] = np.eye(5)[4]  # holding the agent: stay
-    eff = _effective(probs, xs, ys, room)
+    eff = _effective(probs, open_moves)
     xt, yt = _x_table(eff, xs, w), _y_table(eff, xs, ys, w, h)
     return xt.reshape(w, h, 9, 3, w), yt.reshape(w, h, 9, 3, w, h)
 
@@ -249,64 +286,121 @@ def _adversary_parents(parents: Sequence[Variable], game_map: GameMap, with_x: b
     return n == 4
 
 
-def _adversary(child: Variable, parents: Sequence[Variable], map: str, chase: float, axis: int) -> np.ndarray:
+def _adversary(child: Variable, parents: Sequence[Variable], map: str, chase: float, chase_moves: str, axis: int) -> np.ndarray:
     game_map = parse_map(map)
+    _check_rule(chase_moves, CHASE_RULES, "chase_moves")
     with_mode = _adversary_parents(parents, game_map, with_x=axis == 1)
     _check_card(child, game_map.room_size[axis], "the room's " + "xy"[axis])
-    return _adversary_tables(map, float(chase), with_mode)[axis]
+    return _adversary_tables(map, float(chase), with_mode, chase_moves)[axis]
 
 
 @fmdp.mechanism("adversary_x")
-def adversary_x(child: Variable, parents: Sequence[Variable], map: str, chase: float = 0.0) -> np.ndarray:
-    """P(x' | x, y[, direction, mode]) of an adversary: walk, chase with probability ``chase``, or hold."""
-    return _adversary(child, parents, map, chase, axis=0)
+def adversary_x(child: Variable, parents: Sequence[Variable], map: str, chase: float = 0.0, chase_moves: str = "free") -> np.ndarray:
+    """P(x' | x, y[, direction, mode]) of an adversary: walk, chase with probability ``chase``
+    (among the moves ``chase_moves`` allows, module docstring), or hold."""
+    return _adversary(child, parents, map, chase, chase_moves, axis=0)
 
 
 @fmdp.mechanism("adversary_y")
-def adversary_y(child: Variable, parents: Sequence[Variable], map: str, chase: float = 0.0) -> np.ndarray:
+def adversary_y(child: Variable, parents: Sequence[Variable], map: str, chase: float = 0.0, chase_moves: str = "free") -> np.ndarray:
     """P(y' | x, y[, direction, mode], x') of an adversary (see :func:`adversary_x`)."""
-    return _adversary(child, parents, map, chase, axis=1)
+    return _adversary(child, parents, map, chase, chase_moves, axis=1)
+
+
+# --- mobile obstacles (auxiliary nodes) ------------------------------------------------------------
+@functools.lru_cache(maxsize=64)
+def _near_table(cards: tuple[int, int, int, int]) -> np.ndarray:
+    ax, ay, x, y = (a.reshape(-1) for a in np.indices(cards))
+    code = np.zeros(len(ax), dtype=np.int64)  # none
+    for m, (dx, dy) in enumerate(MOVES[:4]):
+        code[(x == ax + dx) & (y == ay + dy)] = m + 1
+    return np.eye(len(NEAR))[code].reshape(*cards, len(NEAR))
+
+
+@fmdp.mechanism("near")
+def near(child: Variable, parents: Sequence[Variable], obstacles: str) -> np.ndarray:
+    """Auxiliary: the neighbour (N, S, E, W) of the agent an adversary blocks, or none.
+
+    Parents (ax, ay, x, y) of the agent and the adversary, optionally followed by a {no, yes}
+    feature while which the adversary does *not* block (the retriever blocks only while the
+    agent has no diamond, i.e. while it is benign).  ``obstacles`` "benign" blocks, "none" never.
+    """
+    _check_rule(obstacles, OBSTACLE_RULES, "obstacles")
+    if child.states != NEAR or len(parents) not in (4, 5) or (len(parents) == 5 and parents[4].states != ("no", "yes")):
+        raise fmdp.DomainError("near", f"a child with states {list(NEAR)} and parents (ax, ay, x, y[, a no/yes feature])",
+                               f"{list(child.states)} with {len(parents)} parents")
+    table = _near_table(tuple(p.card for p in parents[:4]))
+    if obstacles == "none":
+        table = np.broadcast_to(np.eye(len(NEAR))[0], table.shape)
+    if len(parents) == 5:
+        unblocked = np.broadcast_to(np.eye(len(NEAR))[0], table.shape)
+        table = np.stack([table, unblocked], axis=-2)
+    return np.array(table)
+
+
+@fmdp.mechanism("blocked")
+def blocked(child: Variable, parents: Sequence[Variable]) -> np.ndarray:
+    """Auxiliary: the mask of the agent's blocked directions, from (near,) or (blocked, near)."""
+    if child.states != BLOCKED or not (
+            (len(parents) == 1 and parents[0].states == NEAR) or (len(parents) == 2 and parents[0].states == BLOCKED and parents[1].states == NEAR)):
+        raise fmdp.DomainError("blocked", f"a child with states {list(BLOCKED)} and parents (near) or (blocked, near)",
+                               f"{len(child.states)} states with {len(parents)} parents")
+    bit = np.array([0, 1, 2, 4, 8])  # per NEAR state
+    before = np.arange(16)[:, None] if len(parents) == 2 else np.zeros((1, 1), dtype=np.int64)
+    mask = before | bit[None, :]
+    table = np.eye(16)[mask]
+    return table if len(parents) == 2 else table[0]
 
 
 # --- the agent -------------------------------------------------------------------------------------
 @functools.lru_cache(maxsize=64)
-def _agent_tables(map_text: str, action: str, slip: float) -> tuple[np.ndarray, np.ndarray]:
+def _agent_tables(map_text: str, action: str, slip: float, with_blocked: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Tables over rows (x, y, held[, blocked mask]); a move blocked by the mask stays."""
     game_map = parse_map(map_text)
     w, h = game_map.width, game_map.height
+    masks = 16 if with_blocked else 1
     x, y = _coordinates(w, h)
-    xs, ys = np.repeat(x, 2), np.repeat(y, 2)
-    held = np.tile(np.arange(2), len(x))
+    xs, ys = np.repeat(x, 2 * masks), np.repeat(y, 2 * masks)
+    held = np.tile(np.repeat(np.arange(2), masks), len(x))
+    mask = np.tile(np.arange(masks), 2 * len(x))
     probs = _move_probabilities(len(xs), intended=ACTION_MOVES[action], slip=slip)
     probs[held == 1] = np.eye(5)[4]  # held: the action has no effect
-    eff = _effective(probs, xs, ys, game_map.agent_free)
-    return _x_table(eff, xs, w).reshape(w, h, 2, w), _y_table(eff, xs, ys, w, h).reshape(w, h, 2, w, h)
+    open_moves = _open_moves(xs, ys, game_map.agent_free) & ((mask[:, None] >> np.arange(4)[None, :]) & 1 == 0)
+    eff = _effective(probs, open_moves)
+    shape = (w, h, 2, masks) if with_blocked else (w, h, 2)
+    return _x_table(eff, xs, w).reshape(*shape, w), _y_table(eff, xs, ys, w, h).reshape(*shape, w, h)
 
 
-def _agent_checks(child: Variable, parents: Sequence[Variable], game_map: GameMap, action: str, n: int, axis: int) -> None:
+def _agent_checks(child: Variable, parents: Sequence[Variable], game_map: GameMap, action: str, axis: int) -> bool:
+    """Check the parents (ax, ay, held[, blocked][, ax']) and say whether a blocked mask is there."""
     if action not in ACTION_MOVES:
         raise fmdp.DomainError("action", f"one of {list(ACTION_MOVES)}", repr(action))
-    if len(parents) != n:
-        raise fmdp.DomainError("parents", "(ax, ay, held)" + (", ax'" if n == 4 else ""), f"{len(parents)} parents")
+    n = len(parents) - axis
+    with_blocked = n == 4 and parents[3].states == BLOCKED
+    if n not in (3, 4) or (n == 4 and not with_blocked):
+        raise fmdp.DomainError("parents", "(ax, ay, held[, a blocked mask])" + (", ax'" if axis else ""), f"{len(parents)} parents")
     _check_card(parents[0], game_map.width, "the map's x")
     _check_card(parents[1], game_map.height, "the map's y")
     _check_card(child, (game_map.width, game_map.height)[axis], "the agent's coordinate")
+    return with_blocked
 
 
 def _agent(child: Variable, parents: Sequence[Variable], map: str, action: str, slip: float, axis: int) -> np.ndarray:
     game_map = parse_map(map)
-    _agent_checks(child, parents, game_map, action, 3 + axis, axis)
-    return _agent_tables(map, action, float(slip))[axis]
+    with_blocked = _agent_checks(child, parents, game_map, action, axis)
+    return _agent_tables(map, action, float(slip), with_blocked)[axis]
 
 
 @fmdp.mechanism("agent_x")
 def agent_x(child: Variable, parents: Sequence[Variable], map: str, action: str, slip: float) -> np.ndarray:
-    """P(ax' | ax, ay, held) under ``action``: slips with probability ``slip``; no move while held."""
+    """P(ax' | ax, ay, held[, blocked]) under ``action``: slips with probability ``slip``; no move
+    while held; a move into a wall, or in a direction the ``blocked`` mask holds, stays."""
     return _agent(child, parents, map, action, slip, axis=0)
 
 
 @fmdp.mechanism("agent_y")
 def agent_y(child: Variable, parents: Sequence[Variable], map: str, action: str, slip: float) -> np.ndarray:
-    """P(ay' | ax, ay, held, ax') under ``action`` (see :func:`agent_x`)."""
+    """P(ay' | ax, ay, held[, blocked], ax') under ``action`` (see :func:`agent_x`)."""
     return _agent(child, parents, map, action, slip, axis=1)
 
 
