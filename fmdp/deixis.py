@@ -10,6 +10,19 @@ f = ρ_J, the projection of the world state onto the features J it selects, and 
 option actions to world actions.  H, the candidate set, is the product of the D_i.
 
 Bindings are tuples of configuration indices, one per pointer, in pointer order.
+
+Three declarations refine how bindings are inferred (paper §4; the README's "Identification"):
+
+- **distinct bindings** (``distinct``, default on): two pointers never bind configurations that
+  share a world feature — derived from the configurations, nothing else is declared.  A pointer's
+  candidates exclude the configurations that conflict with the pointers bound before it (those
+  identified or instructed, then the others in weight-component order: a dependent pointer is
+  conditioned on the binding of the pointer it depends on).
+- a pointer's **confirming event** (:class:`Event`): domain knowledge that identifies the pointer
+  when it happens on the cell of exactly one candidate (the delayer: the agent is caught on its
+  cell; the retriever: the diamond is taken on its cell).
+- a **reference model** (``reference``): a second option MDP (usually the same file with other
+  parameters, e.g. a benign walk) whose CPDs over J divide P^l_O in the *ratio* likelihood.
 """
 
 from __future__ import annotations
@@ -31,9 +44,44 @@ from .variables import StateSpace
 if TYPE_CHECKING:
     from .dependencies import WeightComponent
 
-__all__ = ["Pointer", "DeicticOptionSchema", "Binding"]
+__all__ = ["Event", "Pointer", "DeicticOptionSchema", "Binding"]
 
 Binding = tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class Event:
+    """A pointer's confirming event, read on the option transition (f(s), f(s')) a candidate projects.
+
+    It happens when every ``when`` requirement holds (an option feature, primed for slice t+1,
+    and the state names it may take) and the two option features of each ``same`` pair have the
+    same state (by name: one feature's states must extend the other's, like a room's x within the
+    map's x).  The features are the schema's background and the pointer's own slots, so that the
+    event can be told apart candidate by candidate.  Validated against the option MDP by the
+    schema that holds the pointer.
+    """
+
+    when: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    same: tuple[tuple[str, str], ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "when", MappingProxyType({k: tuple(v) for k, v in dict(self.when).items()}))
+        object.__setattr__(self, "same", tuple(tuple(pair) for pair in self.same))
+        for pair in self.same:
+            if len(pair) != 2:
+                raise DomainError("confirm.same", "pairs of option features", str(list(pair)))
+        if not self.when and not self.same:
+            raise DomainError("confirm", "a 'when' condition or 'same' pairs", "neither")
+
+    def features(self) -> set[str]:
+        """The option features it reads (unprimed)."""
+        refs = list(self.when) + [f for pair in self.same for f in pair]
+        return {r[:-1] if r.endswith("'") else r for r in refs}
+
+    def describe(self) -> str:
+        when = [f"{k} in {{{', '.join(v)}}}" for k, v in self.when.items()]
+        same = [f"{a} = {b}" for a, b in self.same]
+        return " and ".join(when + same)
 
 
 @dataclass(frozen=True)
@@ -48,6 +96,7 @@ class Pointer:
     slots: tuple[str, ...]
     configurations: tuple[tuple[str, ...], ...]
     labels: tuple[str, ...] = ()
+    confirm: Event | None = None  # the domain knowledge that identifies it, if any
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "slots", tuple(self.slots))
@@ -82,6 +131,8 @@ class DeicticOptionSchema:
     background: Mapping[str, str]  # option feature -> world feature, projected in every binding
     action_map: Mapping[str, str] = field(default_factory=dict)  # option action -> world action (default: same name)
     subproblem: tuple[str, ...] = ()  # world features whose values index the weight vectors: ψ(s)
+    distinct: bool = True  # pointers never bind configurations that share a world feature
+    reference: StructuredMDP | None = None  # the background model of the ratio likelihood
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "pointers", tuple(self.pointers))
@@ -130,6 +181,39 @@ class DeicticOptionSchema:
         for feature in self.subproblem:
             if feature not in world_names:
                 out.append(Problem(f"{where}: subproblem", "a world feature", repr(feature), did_you_mean(feature, world_names)))
+        for p in self.pointers:
+            if p.confirm is not None:
+                out += self._event_problems(f"{where}: pointer {p.name!r}: confirm", p)
+        if self.reference is not None:
+            ref, option = self.reference, self.option_mdp
+            if [(v.name, v.states) for v in ref.space] != [(v.name, v.states) for v in option.space] or ref.actions != option.actions:
+                out.append(Problem(f"{where}: reference", f"a model with the option MDP's features and actions ({', '.join(option_names)}; {', '.join(option.actions)})",
+                                   f"{', '.join(ref.space.names)}; {', '.join(ref.actions)}"))
+        return out
+
+    def _event_problems(self, field_: str, pointer: Pointer) -> list[Problem]:
+        allowed = set(self.background) | set(pointer.slots)
+        space = self.option_mdp.space
+        out: list[Problem] = []
+        for ref in [*pointer.confirm.when, *(f for pair in pointer.confirm.same for f in pair)]:
+            base = ref[:-1] if ref.endswith("'") else ref
+            if base not in allowed:
+                out.append(Problem(field_, f"an option feature of the background or of the pointer's slots ({', '.join(sorted(allowed))}), primed for slice t+1", repr(ref), did_you_mean(base, allowed)))
+        if out:
+            return out
+        for ref, states in pointer.confirm.when.items():
+            var = space.variable(ref.rstrip("'"))
+            for state in states:
+                if state not in var.states:
+                    out.append(Problem(f"{field_}.when.{ref}", f"a state of {var.name!r} ({', '.join(var.states)})", repr(state), did_you_mean(state, var.states)))
+        for a, b in pointer.confirm.same:  # equal values = equal state names: one state list must extend the other
+            va, vb = space.variable(a.rstrip("'")), space.variable(b.rstrip("'"))
+            n = min(va.card, vb.card)
+            if va.states[:n] != vb.states[:n]:
+                out.append(Problem(f"{field_}.same", f"two features whose state names agree where both have one ({a}: {', '.join(va.states[:3])}, ...)",
+                                   f"{b}: {', '.join(vb.states[:3])}, ..."))
+        if not pointer.confirm.features() & set(pointer.slots):
+            out.append(Problem(field_, f"an event that reads the pointer's own slots ({', '.join(pointer.slots)}), so that it tells the candidates apart", "none of them"))
         return out
 
     def _pair_problems(self, field_: str, option_feature: str, world_feature: str) -> list[Problem]:
@@ -224,6 +308,59 @@ class DeicticOptionSchema:
     def subproblem_key(self, world_state: np.ndarray) -> tuple[int, ...]:
         """ψ(s): the values of the subproblem features (one weight vector per value)."""
         return tuple(int(world_state[self.world_space.position(f)]) for f in self.subproblem)
+
+    # --- distinct bindings and events ------------------------------------------------------------
+    @cached_property
+    def _conflicts(self) -> dict[tuple[int, int], np.ndarray]:
+        out = {}
+        for i, p in enumerate(self.pointers):
+            for j, q in enumerate(self.pointers):
+                if i == j or not self.distinct:
+                    m = np.zeros((len(p), len(q)), dtype=bool)
+                else:
+                    m = np.array([[bool(set(a) & set(b)) for b in q.configurations] for a in p.configurations], dtype=bool)
+                m.setflags(write=False)
+                out[i, j] = m
+        return out
+
+    def conflicts(self, i: int, j: int) -> np.ndarray:
+        """(|D_i|, |D_j|) bool: configuration a of pointer i and b of pointer j share a world feature
+        (always False for i == j, or when the schema does not ask for distinct bindings)."""
+        return self._conflicts[i, j]
+
+    def event_requirements(self, pointer: int) -> tuple[list[tuple[int, frozenset[int]]], list[tuple[int, int]]]:
+        """The confirming event of a pointer as positions in the option transition (s, s'):
+        ([(position, allowed state indices)], [(position, position) that must be equal]); position
+        i < M is option feature i in slice t, M + i the same in slice t+1."""
+        event = self.pointers[pointer].confirm
+        if event is None:
+            return [], []
+        space, m = self.option_mdp.space, len(self.option_mdp.space)
+
+        def position(ref: str) -> int:
+            return space.position(ref.rstrip("'")) + (m if ref.endswith("'") else 0)
+
+        when = [(position(ref), frozenset(space.variable(ref.rstrip("'")).states.index(s) for s in states)) for ref, states in event.when.items()]
+        return when, [(position(a), position(b)) for a, b in event.same]
+
+    def event_holds(self, pointer: int, states: np.ndarray, next_states: np.ndarray) -> np.ndarray:
+        """(T, |D_i|) bool: does the pointer's event happen under each of its configurations, for
+        world transitions (T, M) -> (T, M)? All False for a pointer with no event."""
+        states, next_states = np.atleast_2d(states), np.atleast_2d(next_states)
+        n, d = len(states), len(self.pointers[pointer])
+        when, same = self.event_requirements(pointer)
+        if self.pointers[pointer].confirm is None:
+            return np.zeros((n, d), dtype=bool)
+        binding = [0] * len(self.pointers)
+        index = np.tile(self.projection_index(tuple(binding)), (d, 1))
+        index[:, self.slot_positions[pointer]] = self.configuration_positions[pointer]
+        transition = np.concatenate([states[:, index], next_states[:, index]], axis=2)  # (T, d, 2 M_option)
+        ok = np.ones((n, d), dtype=bool)
+        for position, allowed in when:
+            ok &= np.isin(transition[:, :, position], list(allowed))
+        for a, b in same:
+            ok &= transition[:, :, a] == transition[:, :, b]
+        return ok
 
     # --- structure ---------------------------------------------------------------------------
     @cached_property

@@ -20,8 +20,13 @@ A domain file declares, in this order of dependence::
     [[schemas]]     deictic option schemas over this world: name, option (an option-MDP file
                     relative to this one, or a registered name), background = {option feature =
                     world feature}, actions = {option action = world action}, subproblem, and
+                    distinct (default true: pointers never bind configurations sharing a world
+                    feature), reference = {option, parameters} (the background model of the ratio
+                    likelihood: an option-MDP file loaded with those parameter values), and
                     [[schemas.pointers]] name, slots, configurations (lists of world features, or
-                    {foreach, features, label} families)
+                    {foreach, features, label} families), confirm = {when = {option feature = state
+                    or [states]}, same = [[option feature, option feature], ...]} (the pointer's
+                    confirming event; features primed for slice t+1)
 
 One ``[[cpds]]`` entry is one CPD object, shared by every action it applies to ("same CPD for
 these actions", said once).  Each (action, child) pair must be covered by exactly one entry.
@@ -48,7 +53,7 @@ from typing import Any
 import numpy as np
 
 from .cpd import CPD
-from .deixis import DeicticOptionSchema, Pointer
+from .deixis import DeicticOptionSchema, Event, Pointer
 from .errors import DomainError, DomainErrors, Problem, did_you_mean
 from .mdp import Condition, InitialFactor, RewardTerm, StructuredMDP
 from .mechanisms import get_mechanism
@@ -68,9 +73,11 @@ ENTRY_KEYS = {
     "admissible": {"actions", "except", "when", "foreach", "note"},
     "terminal": {"when", "foreach", "note"},
     "initial": {"variable", "variables", "state", "distribution", "table", "mechanism", "args", "foreach"},
-    "schemas": {"name", "option", "background", "actions", "pointers", "subproblem", "note"},  # no foreach
+    "schemas": {"name", "option", "background", "actions", "pointers", "subproblem", "distinct", "reference", "note"},  # no foreach
 }
-POINTER_KEYS = {"name", "slots", "configurations", "note"}
+POINTER_KEYS = {"name", "slots", "configurations", "confirm", "note"}
+EVENT_KEYS = {"when", "same"}
+REFERENCE_KEYS = {"option", "parameters"}
 DOMAIN_KEYS = {"name", "description", "source", "discount", "horizon", "mechanisms"}
 
 
@@ -545,21 +552,54 @@ class _Builder:
                 subproblem = self._required(entry, "subproblem", field, list) if "subproblem" in entry else []
                 raw = self._required(entry, "pointers", field, list)
                 pointers = [self._pointer(p, f"{field}.pointers[{k}]") for k, p in enumerate(raw)]
+                distinct = self._required(entry, "distinct", field, bool) if "distinct" in entry else True
+                reference = self._reference(entry["reference"], f"{field}.reference") if "reference" in entry else None
                 try:
-                    schemas[name] = DeicticOptionSchema(name, option, self.space, self.actions, tuple(pointers), background, actions, tuple(subproblem))
+                    schemas[name] = DeicticOptionSchema(name, option, self.space, self.actions, tuple(pointers), background, actions, tuple(subproblem),
+                                                        distinct, reference)
                 except DomainError as exc:
                     raise DomainErrors([Problem(f"{field}: {p.field}", p.expected, p.found, p.hint) for p in exc.problems]) from None
         return schemas
 
-    def _option_mdp(self, target: str, field: str) -> StructuredMDP:
+    def _option_mdp(self, target: str, field: str, **overrides: Any) -> StructuredMDP:
         if target.endswith(".toml"):
             path = self.base / target
             if not path.exists():
                 raise DomainError(field, "an option-MDP file (relative to this file) or a registered domain", f"no file {path}")
-            return load_toml(path, self.ancestors)
+            return load_toml(path, self.ancestors, **overrides)
         from .registry import domain_path
 
-        return load_toml(domain_path(target), self.ancestors)
+        return load_toml(domain_path(target), self.ancestors, **overrides)
+
+    def _reference(self, entry: Any, field: str) -> StructuredMDP:
+        """``reference = {option = FILE, parameters = {NAME = value}}``: the ratio's background model."""
+        if not isinstance(entry, Mapping):
+            raise DomainError(field, "a table {option = file, parameters = {...}}", type(entry).__name__)
+        for key in entry:
+            if key not in REFERENCE_KEYS:
+                raise DomainError(f"{field}.{key}", f"a key among {', '.join(sorted(REFERENCE_KEYS))}", repr(key), did_you_mean(key, REFERENCE_KEYS))
+        target = self._required(entry, "option", field, str)
+        parameters = self._required(entry, "parameters", field, Mapping) if "parameters" in entry else {}
+        return self._option_mdp(target, f"{field}.option", **dict(parameters))
+
+    def _event(self, entry: Any, field: str) -> Event:
+        if not isinstance(entry, Mapping):
+            raise DomainError(field, "a table {when = {...}, same = [[a, b], ...]}", type(entry).__name__)
+        for key in entry:
+            if key not in EVENT_KEYS:
+                raise DomainError(f"{field}.{key}", f"a key among {', '.join(sorted(EVENT_KEYS))}", repr(key), did_you_mean(key, EVENT_KEYS))
+        when = self._required(entry, "when", field, Mapping) if "when" in entry else {}
+        same = self._required(entry, "same", field, list) if "same" in entry else []
+        states = {}
+        for name, value in when.items():
+            value = value if isinstance(value, list) else [value]
+            if not all(isinstance(v, (str, int)) and not isinstance(v, bool) for v in value):
+                raise DomainError(f"{field}.when.{name}", "a state name or a list of them", repr(value))
+            states[name] = tuple(str(v) for v in value)
+        for k, pair in enumerate(same):
+            if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(f, str) for f in pair)):
+                raise DomainError(f"{field}.same[{k}]", "a pair [option feature, option feature]", repr(pair))
+        return Event(states, tuple(tuple(pair) for pair in same))
 
     def _pointer(self, entry: Any, field: str) -> Pointer:
         if not isinstance(entry, Mapping):
@@ -582,7 +622,8 @@ class _Builder:
                 features = self._required(sub, "features", sub_field, list)
                 configurations.append(tuple(features))
                 labels.append(str(sub.get("label", "+".join(map(str, features)))))
-        return Pointer(name, tuple(slots), tuple(configurations), tuple(labels))
+        confirm = self._event(entry["confirm"], f"{field}.confirm") if "confirm" in entry else None
+        return Pointer(name, tuple(slots), tuple(configurations), tuple(labels), confirm)
 
     def _initial(self) -> tuple[InitialFactor, ...] | None:
         """Initial factors from ``[[initial]]`` entries (None: uniform over S).

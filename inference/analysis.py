@@ -11,15 +11,16 @@ import numpy as np
 from fmdp.deixis import DeicticOptionSchema
 from fmdp.mdp import StructuredMDP
 
-from .weights import FactoredPosterior, first_identification
+from .weights import FactoredPosterior
 
 __all__ = ["PosteriorTrace", "entropy", "simulate", "trace_posterior", "evidence_map"]
 
 
 @dataclass(frozen=True)
 class PosteriorTrace:
-    """Weights after each update: ``log_weights[l]`` is (T, C_l); ``identified_at[l]`` the first
-    update at which component l's top weight reached the threshold (-1 if never)."""
+    """Weights after each update: ``log_weights[l]`` is (T, C_l); ``identified_at[l]`` the update
+    at which the posterior identified component l's (first) pointer (-1 if never), by its event or
+    the threshold as the posterior's identification rule says."""
 
     states: np.ndarray  # (T, M) world states before each update
     actions: np.ndarray
@@ -52,11 +53,16 @@ def simulate(world: StructuredMDP, steps: int, rng: np.random.Generator) -> tupl
 
 
 def trace_posterior(schema: DeicticOptionSchema, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray,
-                    nu: float = 0.01, threshold: float = 0.9, instructions: Mapping[str, int | str] | None = None) -> PosteriorTrace:
-    """Run eq. 3 over a recorded run (batched) and keep every intermediate weight vector."""
-    posterior = FactoredPosterior(schema, nu=nu, threshold=threshold)
+                    nu: float = 0.01, threshold: float = 0.9, instructions: Mapping[str, int | str] | None = None, **options) -> PosteriorTrace:
+    """Run the posterior over a recorded run (batched) and keep every intermediate weight vector.
+
+    ``options`` go to :class:`FactoredPosterior` (identification, likelihood, forgetting, ...);
+    the weights go on after identification (``keep_updating``) so that the trace is whole.
+    """
+    posterior = FactoredPosterior(schema, nu=nu, threshold=threshold, keep_updating=True, **options)
     logs = posterior.update_batch(states, actions, next_states, fixed=instructions)
-    identified = tuple(first_identification(lw, threshold) if lw is not None else -1 for lw in logs)
+    after = [posterior.identified_after(c.pointers[0]) for c in schema.components]
+    identified = tuple(-1 if a is None else a - 1 for a in after)
     return PosteriorTrace(states, actions, next_states, tuple(logs), identified)
 
 

@@ -46,8 +46,8 @@ class InstructedBinder:
         self.instructions = {schema.pointer_index(p): schema.configuration_index(p, c) for p, c in instructions.items()}
 
     def binding(self, state: np.ndarray) -> Binding:
-        inferred = self.posterior.binding(state)
-        return tuple(self.instructions.get(i, b) for i, b in enumerate(inferred))
+        """Instructed pointers as told; the others inferred and kept off the instructed objects."""
+        return self.posterior.binding(state, fixed=self.instructions)
 
     def observe(self, state: np.ndarray, action: int, next_state: np.ndarray) -> None:
         if len(self.instructions) < len(self.posterior.schema.pointers):

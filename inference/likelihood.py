@@ -12,6 +12,12 @@ evaluated on the option MDP's compiled tables, for T transitions × C candidates
 Pointers that are neither in l nor among its dependencies fill their slots with their first
 configuration: J's CPDs never read those slots (that is what the dependency analysis says).
 A world action that lifts from no option action says nothing about the binding: likelihood 1.
+
+:class:`LikelihoodRatio` divides by the same product under the schema's *reference* model (a
+benign walk in the game), max(ν, P^l_O) / max(ν, P^l_ref): a transition the reference explains
+as well as the option MDP scores 1 and leaves the weights alone.  With every other candidate
+behaving as the reference says, this ratio is what the exact posterior over "which candidate is
+the pointer's object" multiplies by, where eq. 3 as written scores each candidate alone.
 """
 
 from __future__ import annotations
@@ -24,7 +30,7 @@ from fmdp.compiled import CHUNK
 from fmdp.dependencies import WeightComponent
 from fmdp.deixis import DeicticOptionSchema
 
-__all__ = ["ProjectedLikelihood"]
+__all__ = ["ProjectedLikelihood", "LikelihoodRatio"]
 
 
 class ProjectedLikelihood:
@@ -93,12 +99,15 @@ class ProjectedLikelihood:
         known = option_a >= 0
         out = np.ones((n, c))
         if known.all():
-            out[:] = self.schema.option_mdp.probability_batch(option_next, option_s, np.repeat(option_a, c), self.features).reshape(n, c)
+            out[:] = self._score(option_next, option_s, np.repeat(option_a, c)).reshape(n, c)
         elif known.any():
             rows = np.repeat(known, c)
-            values = self.schema.option_mdp.probability_batch(option_next[rows], option_s[rows], np.repeat(option_a[known], c), self.features)
-            out[known] = values.reshape(-1, c)
+            out[known] = self._score(option_next[rows], option_s[rows], np.repeat(option_a[known], c)).reshape(-1, c)
         return out
+
+    def _score(self, option_next: np.ndarray, option_s: np.ndarray, option_a: np.ndarray) -> np.ndarray:
+        """P^l_O of projected option transitions (rows)."""
+        return self.schema.option_mdp.probability_batch(option_next, option_s, option_a, self.features)
 
     def all_contexts(self, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray) -> np.ndarray:
         """(T, G, C) likelihoods under every context g (the product of the dependencies' D_i)."""
@@ -108,3 +117,18 @@ class ProjectedLikelihood:
         for g, ctx in enumerate(contexts):
             out[:, g] = self(states, actions, next_states, np.tile(np.array(ctx, dtype=np.int64), (n, 1)) if ctx else None)
         return out
+
+
+class LikelihoodRatio(ProjectedLikelihood):
+    """max(ν, P^l_O) / max(ν, P^l_ref) over the same projected transitions (module docstring)."""
+
+    def __init__(self, schema: DeicticOptionSchema, component: WeightComponent, nu: float) -> None:
+        if schema.reference is None:
+            raise ValueError(f"schema {schema.name!r} declares no reference model")
+        super().__init__(schema, component)
+        self.nu = nu
+
+    def _score(self, option_next: np.ndarray, option_s: np.ndarray, option_a: np.ndarray) -> np.ndarray:
+        numerator = self.schema.option_mdp.probability_batch(option_next, option_s, option_a, self.features)
+        denominator = self.schema.reference.probability_batch(option_next, option_s, option_a, self.features)
+        return np.maximum(self.nu, numerator) / np.maximum(self.nu, denominator)

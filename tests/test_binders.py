@@ -26,7 +26,9 @@ def simulate(world, binder, steps, seed):
 @pytest.mark.parametrize("conditioning", [Conditioning.ARGMAX, Conditioning.AVERAGE])
 def test_bayesian_binder_identifies_the_true_roles(chaser, follower, conditioning):
     world = fmdp.make("pursuit", CHASER=chaser, FOLLOWER=follower)
-    posterior = FactoredPosterior(world.schemas["evade"], conditioning=conditioning)
+    # pursuit declares no confirming events: the threshold identifies, once and for good, so it
+    # is set high (a first crossing of 0.9 is often noise: seeds 24 and 43 cross it on a wrong object)
+    posterior = FactoredPosterior(world.schemas["evade"], conditioning=conditioning, threshold=0.999)
     binder = BayesianBinder(posterior)
     assert isinstance(binder, Binder)
     simulate(world, binder, 600, seed=chaser * 10 + follower)
@@ -53,7 +55,8 @@ def test_instructing_only_the_dependent_pointer():
     bindings = simulate(world, binder, 400, seed=2)
     assert all(b[1] == 0 for b in bindings)
     assert posterior.identified("chaser") == 2
-    assert posterior.updates()[("follower",)] == 0 and posterior.updates()[("chaser",)] == 400
+    # the chaser's weights stop once it is identified
+    assert posterior.updates()[("follower",)] == 0 and posterior.updates()[("chaser",)] == posterior.identified_after("chaser") < 400
 
 
 def test_instructing_the_chaser_conditions_the_follower_on_it():

@@ -96,8 +96,8 @@ def positive_schema(seed, dependent, mutual=False):
     option = StructuredMDP("opt", option_space, ("u", "v"), networks)
     world_space = StateSpace((var("b"),) + tuple(var(f"o{k}") for k in range(1, 5)))
     configs = tuple((f"o{k}",) for k in range(1, 5))
-    schema = DeicticOptionSchema("s", option, world_space, ("u", "v"), (Pointer("p", ("x",), configs), Pointer("q", ("y",), configs)), {"b": "b"})
-    return schema
+    # distinct = False: the joint posterior over all of H is the oracle, pairs on one object included
+    return DeicticOptionSchema("s", option, world_space, ("u", "v"), (Pointer("p", ("x",), configs), Pointer("q", ("y",), configs)), {"b": "b"}, distinct=False)
 
 
 def joint_posterior(schema, S, A, N):
@@ -124,7 +124,7 @@ def random_transitions(schema, seed, n=40):
 def test_independent_components_multiply_to_the_joint_posterior(seed):
     schema = positive_schema(seed, dependent=False)
     S, A, N = random_transitions(schema, seed)
-    post = FactoredPosterior(schema, nu=1e-300)  # all likelihoods are positive: the floor never binds
+    post = FactoredPosterior(schema, nu=1e-300, keep_updating=True)  # all likelihoods are positive: the floor never binds
     for s, a, n in zip(S, A, N):
         post.update(s, a, n)
     np.testing.assert_allclose(np.outer(post.weights("p"), post.weights("q")), joint_posterior(schema, S, A, N), atol=1e-12)
@@ -138,11 +138,11 @@ def test_dependent_component_is_the_joint_conditional_only_once_its_dependency_i
     schema = positive_schema(7, dependent=True)
     S, A, N = random_transitions(schema, 7, n=60)
     joint = joint_posterior(schema, S, A, N)
-    fixed = FactoredPosterior(schema, nu=1e-300)
+    fixed = FactoredPosterior(schema, nu=1e-300, keep_updating=True)
     for s, a, n in zip(S, A, N):
         fixed.update(s, a, n, fixed={"p": 2})
     np.testing.assert_allclose(fixed.weights("q"), joint[2] / joint[2].sum(), atol=1e-12)
-    free = FactoredPosterior(schema, nu=1e-300)
+    free = FactoredPosterior(schema, nu=1e-300, keep_updating=True)
     for s, a, n in zip(S, A, N):
         free.update(s, a, n)
     assert np.abs(free.weights("q") - joint.sum(axis=0)).max() > 1e-3
@@ -151,14 +151,17 @@ def test_dependent_component_is_the_joint_conditional_only_once_its_dependency_i
 def test_batched_updates_equal_step_by_step_ones():
     schema = positive_schema(3, dependent=True)
     S, A, N = random_transitions(schema, 3, n=200)
-    step, batch = FactoredPosterior(schema), FactoredPosterior(schema)
-    for s, a, n in zip(S, A, N):
-        step.update(s, a, n)
-    trajectories = batch.update_batch(S, A, N)
-    for l in range(2):
-        np.testing.assert_allclose(batch.log_weights(l), step.log_weights(l), atol=1e-9)
-        assert trajectories[l].shape == (200, 4)
-    assert batch.updates() == step.updates() == {("p",): 200, ("q",): 200}
+    for keep in (True, False):  # with the weights stopping at identification, and without
+        step, batch = FactoredPosterior(schema, keep_updating=keep), FactoredPosterior(schema, keep_updating=keep)
+        for s, a, n in zip(S, A, N):
+            step.update(s, a, n)
+        trajectories = batch.update_batch(S, A, N)
+        for l in range(2):
+            np.testing.assert_allclose(batch.log_weights(l), step.log_weights(l), atol=1e-9)
+            assert trajectories[l].shape == (200, 4)
+        assert batch.updates() == step.updates()
+        assert [batch.identified(p) for p in "pq"] == [step.identified(p) for p in "pq"]
+    assert step.updates() != {("p",): 200, ("q",): 200} and batch.identified("p") is not None
 
 
 def test_projected_likelihood_by_hand_on_pursuit():
@@ -184,7 +187,8 @@ def test_a_mutually_dependent_set_is_the_monolithic_joint_update():
     schema = positive_schema(11, dependent=False, mutual=True)
     assert len(schema.components) == 1 and schema.components[0].pointers == ("p", "q")
     S, A, N = random_transitions(schema, 11, n=50)
-    step, batch = FactoredPosterior(schema, nu=1e-300), FactoredPosterior(schema, nu=1e-300)
+    # threshold 1: nothing is identified, so that the binding is the weights' own
+    step, batch = (FactoredPosterior(schema, nu=1e-300, threshold=1.0) for _ in range(2))
     for s, a, n in zip(S, A, N):
         step.update(s, a, n)
     batch.update_batch(S, A, N)
@@ -192,7 +196,7 @@ def test_a_mutually_dependent_set_is_the_monolithic_joint_update():
     np.testing.assert_allclose(np.exp(step.log_weights(0)).reshape(4, 4), joint, atol=1e-12)
     np.testing.assert_allclose(batch.log_weights(0), step.log_weights(0), atol=1e-9)
     np.testing.assert_allclose(step.weights("q"), joint.sum(axis=0), atol=1e-12)
-    assert step.binding(S[0]) == tuple(int(np.argmax(m)) for m in (joint.sum(axis=1), joint.sum(axis=0)))
+    assert step.binding(S[0]) == np.unravel_index(np.argmax(joint), joint.shape)  # a mutually dependent set binds its joint argmax
 
 
 def test_batched_updates_of_a_dependent_on_a_mutually_dependent_set():
@@ -206,7 +210,7 @@ def test_batched_updates_of_a_dependent_on_a_mutually_dependent_set():
     option = StructuredMDP("opt3", space, ("u", "v"), networks)
     world = StateSpace((var("b"),) + tuple(var(f"o{k}") for k in range(1, 4)))
     configs = tuple((f"o{k}",) for k in range(1, 4))
-    schema = DeicticOptionSchema("s3", option, world, ("u", "v"), tuple(Pointer(n, (f,), configs) for n, f in (("p", "x"), ("q", "y"), ("r", "z"))), {"b": "b"})
+    schema = DeicticOptionSchema("s3", option, world, ("u", "v"), tuple(Pointer(n, (f,), configs) for n, f in (("p", "x"), ("q", "y"), ("r", "z"))), {"b": "b"}, distinct=False)
     assert [c.pointers for c in schema.components] == [("p", "q"), ("r",)]
     S = rng.integers(0, 3, size=(150, 4))
     N = rng.integers(0, 3, size=(150, 4))

@@ -240,6 +240,36 @@ def same_cell(child: Variable, parents: Sequence[Variable]) -> np.ndarray:
 
 # --- adversaries ----------------------------------------------------------------------------------
 MODES = ("walk", "chase", "hold")
+#: The kinds of adversary a mode node may declare, and the parents each reads.
+KINDS = {"delayer": "(held)", "retriever": "(has, caught)", "benign": "(any)"}
+
+
+@fmdp.mechanism("mode")
+def mode(child: Variable, parents: Sequence[Variable], kind: str) -> np.ndarray:
+    """Auxiliary: an adversary's mode (walk, chase, hold) by ``kind``.
+
+    - "delayer", parents (held,): chase, or hold while the agent is held;
+    - "retriever", parents (has, caught): chase while the agent has the diamond and is not on the
+      delayer's cell, else walk (benign);
+    - "benign", any parents: always walk (a reference model's "benign walk").
+    """
+    _check_rule(kind, tuple(KINDS), "kind")
+    if child.states != MODES:
+        raise fmdp.DomainError("mode", f"a child with states {list(MODES)}", str(list(child.states)))
+    shape = tuple(p.card for p in parents)
+    table = np.zeros((*shape, 3))
+    if kind == "benign":
+        table[..., 0] = 1.0
+        return table
+    expected = 1 if kind == "delayer" else 2
+    if len(parents) != expected or any(p.states != ("no", "yes") for p in parents):
+        raise fmdp.DomainError("parents", f"{KINDS[kind]}, each a no/yes feature, for kind {kind!r}", f"{[p.name for p in parents]}")
+    if kind == "delayer":
+        table[0, 1] = table[1, 2] = 1.0
+    else:
+        table[..., 0] = 1.0
+        table[1, 0] = (0.0, 1.0, 0.0)
+    return table
 
 
 def _decode_direction(codes: np.ndarray) -> np.ndarray:
