@@ -1,21 +1,28 @@
-"""Reasoning over fmdp models: projected likelihoods (eq. 3's P^l_O), factored Bayesian weight
-posteriors and the binders that use them.  Imports flow one way: fmdp ← inference ← domains.
+"""Reasoning over fmdp models: projected likelihoods (eq. 3's P^l_O, and its ratio to a reference
+model), factored Bayesian weight posteriors with distinct bindings and identification, their
+compiled face for agents, and the binders that use them.  Imports flow one way: fmdp ← inference ← domains.
 """
 
 from .binders import BayesianBinder, InstructedBinder
-from .likelihood import ProjectedLikelihood
-from .weights import Conditioning, FactoredPosterior, eq3_log_update, first_identification, log_weight_trajectory
+from .likelihood import LikelihoodRatio, ProjectedLikelihood
+from .weights import (Cause, Conditioning, FactoredPosterior, Identification, Likelihood, eq3_log_update, first_identification,
+                      log_weight_trajectory, weight_step)
 
 __all__ = [
     "BayesianBinder",
+    "Cause",
     "Conditioning",
     "FactoredPosterior",
+    "Identification",
     "InstructedBinder",
+    "Likelihood",
+    "LikelihoodRatio",
     "ProjectedLikelihood",
     "eq3_log_update",
     "first_identification",
     "log_weight_trajectory",
     "register",
+    "weight_step",
 ]
 
 

@@ -26,10 +26,10 @@ from fmdp.jit import flat_model, projected_probability
 
 from .weights import Cause, Conditioning, FactoredPosterior, Identification, Likelihood, _Subproblem
 
-__all__ = ["CompiledPosterior", "CompiledSchema", "PosteriorState", "bind", "observe", "THRESHOLD", "KNOWLEDGE", "CONFIRM_TOP"]
+__all__ = ["CompiledPosterior", "CompiledSchema", "PosteriorState", "bind", "observe", "THRESHOLD", "KNOWLEDGE", "CONFIRM_TOP", "NEVER"]
 
 #: Identification codes of the compiled steps (per pointer: a pointer with no event uses THRESHOLD).
-THRESHOLD, KNOWLEDGE, CONFIRM_TOP = 0, 1, 2
+THRESHOLD, KNOWLEDGE, CONFIRM_TOP, NEVER = 0, 1, 2, 3
 _MODES = {Identification.THRESHOLD: THRESHOLD, Identification.KNOWLEDGE: KNOWLEDGE, Identification.CONFIRM_TOP: CONFIRM_TOP}
 
 
@@ -65,7 +65,8 @@ class CompiledSchema:
         for l, i in enumerate(order):
             for k, j in enumerate(order):
                 conflict[l, k, : n_conf[l], : n_conf[k]] = schema.conflicts(i, j)
-        mode = np.array([_MODES[identification] if schema.pointers[i].confirm is not None else THRESHOLD for i in order], dtype=np.int64)
+        mode = np.array([NEVER if identification is Identification.NONE else _MODES[identification] if schema.pointers[i].confirm is not None
+                         else THRESHOLD for i in order], dtype=np.int64)
         events = _event_arrays(schema, order, set(background_option.tolist()) | {p + mo for p in background_option.tolist()})
         model_o, model_r = option.compiled[0], reference.compiled[0]
         masks_o = np.stack([flat_o.node_mask(model_o, c.features) for c in schema.components])
@@ -293,7 +294,7 @@ def observe(xw, mw, world_at, action, state, schema, nu, threshold, forgetting, 
         updated |= 1 << l
     # step 3: identify, pointer by pointer in component order
     for l in range(n):
-        if identified[l] >= 0 or instructed[l] >= 0:
+        if identified[l] >= 0 or instructed[l] >= 0 or mode[l] == NEVER:
             continue
         _pin(identified, instructed, pinned)
         _bind(log_w, n_conf, conflict, pinned, chosen, excluded)

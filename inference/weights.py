@@ -25,8 +25,9 @@ transition (s, a, s'):
 3. identifies pointers: ``knowledge`` — the pointer's declared confirming event happening on
    exactly one admissible candidate identifies it (the weights chose the binding until then);
    ``confirm-top`` — the same, but only if that candidate is the current top; ``threshold`` —
-   the top weight, among the admissible candidates, reaching the threshold.  A pointer with no declared event is identified by the
-   threshold in every mode.  An identified pointer keeps its binding until :meth:`reset`; its
+   the top weight, among the admissible candidates, reaching the threshold; ``none`` — nothing
+   is identified (a long-lived posterior that tracks the roles, with forgetting).  A pointer with
+   no declared event is identified by the threshold in the first three modes.  An identified pointer keeps its binding until :meth:`reset`; its
    weights stop unless ``keep_updating``.
 """
 
@@ -116,6 +117,7 @@ class Identification(enum.Enum):
     KNOWLEDGE = "knowledge"  # its declared confirming event, on exactly one admissible candidate
     CONFIRM_TOP = "confirm-top"  # the same, only when that candidate is the top-weighted one
     THRESHOLD = "threshold"  # the top weight reaching the threshold
+    NONE = "none"  # nothing is identified: the weights bind, always (a long-lived, forgetting posterior)
 
 
 class Likelihood(enum.Enum):
@@ -308,6 +310,8 @@ class FactoredPosterior:
 
     def _identify(self, sub: _Subproblem, state: np.ndarray, next_state: np.ndarray, instructed: Mapping[int, int]) -> None:
         """Step 3 of the module docstring, pointer by pointer in component order."""
+        if self.identification is Identification.NONE:
+            return
         for lk in self.likelihoods:
             for i in lk.members:
                 if i in sub.identified or i in instructed:
