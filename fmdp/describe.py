@@ -84,6 +84,12 @@ def describe_schema(schema) -> list[str]:
     for p in schema.pointers:
         shown = ", ".join(p.labels[:8]) + (", ..." if len(p) > 8 else "")
         lines.append(f"  pointer {p.name}: slots {', '.join(p.slots)}; {len(p)} configurations ({shown})")
+        if p.confirm is not None:
+            lines.append(f"    confirmed when {p.confirm.describe()} (on exactly one admissible candidate)")
+    lines.append("  distinct bindings: " + ("yes (configurations sharing a world feature exclude each other)" if schema.distinct else "no"))
+    if schema.reference is not None:
+        changed = {k: v for k, v in schema.reference.parameters.items() if schema.option_mdp.parameters.get(k) != v}
+        lines.append(f"  reference model (ratio likelihood): {schema.reference.name} with {', '.join(f'{k}={v!r}' for k, v in changed.items()) or 'the same parameters'}")
     lines.append(f"  weight components (L = {len(schema.components)}, from the option MDP's 2-TBNs):")
     for c in schema.components:
         lines.append(f"    {c.describe()}; P^l_O = product of {len(c.features)} CPD(s) per action")

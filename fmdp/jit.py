@@ -5,6 +5,9 @@ arrays (:class:`FlatModel`) and one step is a loop over the nodes in topological
 as :meth:`CompiledModel.sample` does for a batch: the next state is drawn from the same tables,
 with no second copy of the dynamics.  The pure-numpy path stays the reference: fed the same
 uniforms, :func:`step_with_uniforms` returns what ``CompiledModel.sample`` returns (tested).
+Compiled loops take their step as an argument: :func:`world_step` gives the model's generated
+step (:mod:`fmdp.codegen`, several times faster) or :func:`table_step`, which draw the same
+stream in the same order.
 
 Randomness: a :class:`FastRandom` holds a xorshift64* state seeded from the owner's
 ``numpy.random.Generator``, so the same seed gives the same numbers; the generator runs inside
@@ -21,7 +24,8 @@ import numpy as np
 
 from .compiled import CompiledModel
 
-__all__ = ["FlatModel", "FastRandom", "flatten_model", "flat_model", "flat_episodes", "step_with_uniforms", "step", "random_rollout"]
+__all__ = ["FlatModel", "FastRandom", "flatten_model", "flat_model", "flat_episodes", "step_with_uniforms", "step", "table_step", "world_step",
+           "random_rollout"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,7 +47,7 @@ class FlatModel:
     block: np.ndarray  # (nodes, actions) int64
     parents: np.ndarray  # (parents, 2) int64
     cumulative: np.ndarray  # every node's (rows, width) cumulative table over its support, flat
-    prob: np.ndarray  # every node's (rows, card) probability table, flat
+    log_prob: np.ndarray  # every node's (rows, card) table of log probabilities (-inf where 0), flat
     argmax: np.ndarray  # per row: the state of a deterministic row (int16)
     first: np.ndarray  # per row: the first state with non-zero probability (int16)
 
@@ -59,8 +63,13 @@ class FlatModel:
 
     @property
     def probability_arrays(self) -> tuple:
-        """The arrays :func:`projected_probability` takes after ``mask``."""
-        return (self.meta, self.block, self.parents, self.argmax, self.prob)
+        """The arrays :func:`nodes_log_probability` takes after the node list (``block`` for :func:`node_bases`)."""
+        return (self.meta, self.block, self.parents, self.argmax, self.log_prob)
+
+    def node_list(self, model: CompiledModel, features) -> np.ndarray:
+        """The nodes (topological order) that log P over ``features`` needs: theirs and the
+        auxiliary nodes their parents reach through auxiliary nodes (see :meth:`node_mask`)."""
+        return np.flatnonzero(self.node_mask(model, features)).astype(np.int64)
 
     def node_mask(self, model: CompiledModel, features) -> np.ndarray:
         """1 for the nodes of ``features`` (next-slice features), 2 for the auxiliary nodes their
@@ -118,7 +127,7 @@ def flatten_model(model: CompiledModel) -> FlatModel:
         block=np.stack([n.block for n in nodes]).astype(np.int64),
         parents=np.ascontiguousarray(parents),
         cumulative=np.concatenate([w[1].reshape(-1) for w in windows]),
-        prob=np.concatenate([n.prob for n in nodes]),
+        log_prob=np.concatenate([n.log_prob for n in nodes]),
         argmax=np.concatenate([n.argmax for n in nodes]).astype(np.int16),
         first=np.concatenate([w[0] for w in windows]).astype(np.int16),
     )
@@ -146,30 +155,61 @@ def _step(x, action, uniforms, meta, block, parents, cumulative, argmax, first):
         x[meta[i, 0]] = first[meta[i, 7] + row] + step
 
 
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def node_bases(action, nodes, k, count, meta, block, base):  # pragma: no cover - compiled
+    """``base[q]``: the first row, under ``action``, of node ``nodes[k, q]``'s table (its CPD's block)."""
+    for q in range(count):
+        i = nodes[k, q]
+        base[q] = block[i, action] * meta[i, 5]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def nodes_log_probability(x, nodes, k, start, stop, base, meta, parents, argmax, log_prob):  # pragma: no cover - compiled
+    """Σ log Prob(x[node] | parents) over the nodes ``nodes[k, start:stop]`` (topological order)
+    of the transition in ``x`` (slice t and t+1 filled), auxiliary ones computed on the way, not
+    summed: log eq. 2 or its projection (-inf if a factor is 0).  ``base`` from :func:`node_bases`;
+    :meth:`FlatModel.node_list` gives the nodes a feature set needs.  Inlined into its callers."""
+    total = 0.0
+    for q in range(start, stop):
+        i = nodes[k, q]
+        row = base[q]
+        for j in range(meta[i, 3], meta[i, 4]):
+            row += x[parents[j, 0]] * parents[j, 1]
+        if meta[i, 1]:
+            x[meta[i, 0]] = argmax[meta[i, 7] + row]
+        else:
+            total += log_prob[meta[i, 9] + row * meta[i, 8] + x[meta[i, 0]]]
+    return total
+
+
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def projected_probability(x, action, mask, meta, block, parents, argmax, prob):  # pragma: no cover - compiled
-    """Π over the nodes with mask[i] = 1 of Prob(x[node] | parents) for the transition in ``x``
-    (slice t and t+1 filled): eq. 2, or its projection.  Auxiliary nodes with mask[i] = 2 are
-    computed on the way (:meth:`FlatModel.node_mask` marks those the product needs); others are skipped."""
-    total = 1.0
+def table_step(x, action, rng_state, meta, block, parents, cumulative, argmax, first):  # pragma: no cover - compiled
+    """:func:`_step` drawing its uniforms from the xorshift stream, one per slice t+1 node in
+    topological order (the order :func:`_step` consumes ``uniforms`` in).  The step the compiled
+    loops take when :mod:`fmdp.codegen` has no generated one; the same signature as that."""
     for i in range(meta.shape[0]):
-        if mask[i] == 0:
-            continue
         row = block[i, action] * meta[i, 5]
         for j in range(meta[i, 3], meta[i, 4]):
             row += x[parents[j, 0]] * parents[j, 1]
         if meta[i, 1]:
             x[meta[i, 0]] = argmax[meta[i, 7] + row]
-        elif mask[i]:
-            total *= prob[meta[i, 9] + row * meta[i, 8] + x[meta[i, 0]]]
-    return total
+            continue
+        u = _next_uniform(rng_state)
+        width = meta[i, 2] - 1
+        base = meta[i, 6] + row * width
+        step = 0
+        for c in range(width):
+            step += u >= cumulative[base + c]
+        x[meta[i, 0]] = first[meta[i, 7] + row] + step
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _step_rng(x, action, rng_state, uniforms, meta, block, parents, cumulative, argmax, first):  # pragma: no cover - compiled
-    """:func:`_step` with its uniforms drawn first from the xorshift stream."""
-    _fill_uniforms(uniforms, rng_state)
-    _step(x, action, uniforms, meta, block, parents, cumulative, argmax, first)
+def world_step(flat: FlatModel):
+    """The fastest step for ``flat``: generated (:mod:`fmdp.codegen`) or :func:`table_step`.
+    Compiled loops take it as their ``step`` argument: ``step(x, action, rng_state, *flat.arrays)``."""
+    from .codegen import generated_step
+
+    generated = generated_step(flat)
+    return table_step if generated is None else generated
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -215,7 +255,7 @@ def step(flat: FlatModel, state: np.ndarray, action: int, rng: FastRandom) -> np
     x = np.zeros(flat.n_columns, dtype=np.int64)
     m = flat.n_features
     x[:m] = state
-    _step_rng(x, int(action), rng.state, np.empty(flat.n_stochastic), *flat.arrays)
+    table_step(x, int(action), rng.state, *flat.arrays)
     return x[m : 2 * m].copy()
 
 
@@ -295,21 +335,20 @@ def _terminal(values, term_start, term_position, term_mask_start, term_mask):  #
     return False
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _random_rollout(n_steps, n_actions, step_limit, rng_state, m, n_columns, n_uniforms, model, episodes):  # pragma: no cover
+@numba.njit(nogil=True, error_model="numpy")  # not cached: specialized to the ``step`` it is given
+def _random_rollout(step, n_steps, n_actions, step_limit, rng_state, m, n_columns, model, episodes):  # pragma: no cover
     """Random actions for n_steps world steps, resetting at terminal states and the step limit.
     Returns the number of episodes finished."""
     meta, block, parents, cumulative, argmax, first = model
     (init_scope_start, init_scope, init_cards, init_table_start, init_cumulative,
      term_start, term_position, term_mask_start, term_mask) = episodes
-    uniforms = np.empty(n_uniforms)
     x = np.zeros(n_columns, dtype=np.int64)
     _reset(x, rng_state, init_scope_start, init_scope, init_cards, init_table_start, init_cumulative)
     finished = 0
     t = 0
     for _ in range(n_steps):
         action = int(_next_uniform(rng_state) * n_actions)
-        _step_rng(x, action, rng_state, uniforms, meta, block, parents, cumulative, argmax, first)
+        step(x, action, rng_state, meta, block, parents, cumulative, argmax, first)
         for j in range(m):
             x[j] = x[m + j]
         t += 1
@@ -341,7 +380,7 @@ def random_rollout(mdp, n_steps: int, rng: FastRandom, step_limit: int = 1_000_0
     """Run ``n_steps`` random-action world steps in one compiled loop; the episodes finished."""
     flat = flat_model(mdp)
     episodes = flat_episodes(mdp).arrays
-    return int(_random_rollout(n_steps, len(mdp.actions), step_limit, rng.state, flat.n_features, flat.n_columns, flat.n_stochastic, flat.arrays, episodes))
+    return int(_random_rollout(world_step(flat), n_steps, len(mdp.actions), step_limit, rng.state, flat.n_features, flat.n_columns, flat.arrays, episodes))
 
 
 def _single_model(mdp) -> CompiledModel:

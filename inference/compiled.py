@@ -3,15 +3,21 @@
 :class:`~inference.weights.FactoredPosterior` is the reference: readable numpy, every schema.
 This module runs the same three steps — bind, update, identify (its module docstring) — for
 schemas whose weight components are single pointers (independent and dependent ones; the
-deictic game, pursuit), evaluating each candidate's P^l_O with :func:`fmdp.jit.projected_probability`
-on the option MDP's compiled tables (and the reference model's, for the ratio).  The agents'
-loops call :func:`bind` and :func:`observe` every step; :meth:`CompiledPosterior.run` is
-``FactoredPosterior.update_batch``.  Both are tested equal to ``FactoredPosterior.update``.
+deictic game, pursuit), evaluating each candidate's log P^l_O with
+:func:`fmdp.jit.nodes_log_probability` on the option MDP's compiled tables (and the reference
+model's, for the ratio).  Both are tested equal to ``FactoredPosterior.update``.
 
 Arrays are in *component order* (dependencies first): row l is the pointer of component l.
 The world transition is read from a work vector ``xw`` (slice t at ``xw[:M]``, slice t+1 at
 ``xw[M:2M]``) through a position map ``world_at`` (world feature k is at ``xw[world_at[k]]``),
 which lets an agent read relabelled observations without copying them.
+
+For speed the state and the schema are a few packed arrays, and a loop that steps the posterior
+unpacks them once and calls the inlined cores :func:`bind_core`, :func:`update_core` and
+:func:`identify_core` (as :func:`_scan` and the deictic game's agents do): every array taken
+out of a tuple inside a loop costs a reference count per step.  :func:`bind` and
+:func:`observe` wrap the cores for one call.  Per component, the auxiliary nodes that do not
+read the candidate's slots are computed once per step, not once per candidate.
 """
 
 from __future__ import annotations
@@ -22,331 +28,422 @@ import numba
 import numpy as np
 
 from fmdp.deixis import DeicticOptionSchema
-from fmdp.jit import flat_model, projected_probability
+from fmdp.jit import flat_model, node_bases, nodes_log_probability
 
 from .weights import Cause, Conditioning, FactoredPosterior, Identification, Likelihood, _Subproblem
 
-__all__ = ["CompiledPosterior", "CompiledSchema", "PosteriorState", "bind", "observe", "THRESHOLD", "KNOWLEDGE", "CONFIRM_TOP", "NEVER"]
+__all__ = ["CompiledPosterior", "CompiledSchema", "PosteriorState", "bind", "observe", "bind_core", "update_core", "identify_core",
+           "THRESHOLD", "KNOWLEDGE", "CONFIRM_TOP", "NEVER"]
 
 #: Identification codes of the compiled steps (per pointer: a pointer with no event uses THRESHOLD).
 THRESHOLD, KNOWLEDGE, CONFIRM_TOP, NEVER = 0, 1, 2, 3
 _MODES = {Identification.THRESHOLD: THRESHOLD, Identification.KNOWLEDGE: KNOWLEDGE, Identification.CONFIRM_TOP: CONFIRM_TOP}
 
+#: Rows of the schema's per-component table ``comp`` (L columns).
+N_CONF, MODE, SLOT_START, SLOT_END, REQ_START, REQ_END, SAME_START, SAME_END, CONTEXT_O, NODES_O, CONTEXT_R, NODES_R = range(12)
+#: Rows of the state's ``status`` table (L columns).
+IDENTIFIED, CAUSE, INSTRUCTED, UPDATES, IDENTIFIED_AFTER, TOP_AT_EVENT, REFUSED, CHOSEN, PINNED = range(9)
+#: Entries of the ``settings`` array.
+NU, THRESHOLD_AT, FORGETTING, KEEP_UPDATING, RATIO = range(5)
+
 
 @dataclass(frozen=True, eq=False)
 class CompiledSchema:
-    """A schema's projection, conflicts, events and likelihood tables as flat arrays (component order)."""
+    """A schema's projection, conflicts, events and likelihood tables as packed arrays (component order).
+
+    ``arrays`` = (comp, bg, slot_option, config_world, conflict, events, event_mask,
+    option_action_of, nodes_o, nodes_r, *option flat arrays, *reference flat arrays): ``comp``
+    holds per component the rows named by this module's constants; ``bg`` the background's
+    option and world positions (2, B); ``events`` the event requirements ``(position, mask
+    offset, reads only the background)`` then the equal pairs ``(a, b, -1)``; ``nodes_*`` per
+    component the nodes of its log P^l: those that do not read the candidate's slots first.
+    """
 
     n_pointers: int
     pointer: np.ndarray  # (L,) schema index of the pointer of component l
-    arrays: tuple  # what the compiled steps take, in their order (see :func:`observe`)
+    arrays: tuple
     option_columns: int
     reference_columns: int
+    max_nodes: int
+    max_configurations: int
 
     @staticmethod
     def build(schema: DeicticOptionSchema, identification: Identification, ratio: bool) -> CompiledSchema:
         order = [schema.pointer_index(c.pointers[0]) for c in schema.components]
         n = len(order)
-        n_conf = np.array([len(schema.pointers[i]) for i in order], dtype=np.int64)
-        d_max = int(n_conf.max())
+        comp = np.zeros((12, n), dtype=np.int64)
+        comp[N_CONF] = [len(schema.pointers[i]) for i in order]
+        d_max = int(comp[N_CONF].max())
         option, reference = schema.option_mdp, schema.reference if ratio else schema.option_mdp
         flat_o, flat_r = flat_model(option), flat_model(reference)
         mo = len(option.space)
-        background_option = np.array([option.space.position(o) for o in schema.background], dtype=np.int64)
-        background_world = np.array([schema.world_space.position(w) for w in schema.background.values()], dtype=np.int64)
-        slot_start = np.zeros(n + 1, dtype=np.int64)
-        slot_start[1:] = np.cumsum([len(schema.pointers[i].slots) for i in order])
+        bg = np.array([[option.space.position(o) for o in schema.background], [schema.world_space.position(w) for w in schema.background.values()]],
+                      dtype=np.int64).reshape(2, -1)
+        ends = np.cumsum([len(schema.pointers[i].slots) for i in order])
+        comp[SLOT_START], comp[SLOT_END] = ends - [len(schema.pointers[i].slots) for i in order], ends
         slot_option = np.concatenate([schema.slot_positions[i] for i in order]).astype(np.int64)
-        s_max = int(np.diff(slot_start).max())
+        s_max = int((comp[SLOT_END] - comp[SLOT_START]).max())
         config_world = np.zeros((n, d_max, s_max), dtype=np.int64)
         for l, i in enumerate(order):
-            config_world[l, : n_conf[l], : len(schema.pointers[i].slots)] = schema.configuration_positions[i]
+            config_world[l, : comp[N_CONF, l], : len(schema.pointers[i].slots)] = schema.configuration_positions[i]
         conflict = np.zeros((n, n, d_max, d_max), dtype=np.uint8)
         for l, i in enumerate(order):
             for k, j in enumerate(order):
-                conflict[l, k, : n_conf[l], : n_conf[k]] = schema.conflicts(i, j)
-        mode = np.array([NEVER if identification is Identification.NONE else _MODES[identification] if schema.pointers[i].confirm is not None
-                         else THRESHOLD for i in order], dtype=np.int64)
-        events = _event_arrays(schema, order, set(background_option.tolist()) | {p + mo for p in background_option.tolist()})
-        model_o, model_r = option.compiled[0], reference.compiled[0]
-        masks_o = np.stack([flat_o.node_mask(model_o, c.features) for c in schema.components])
-        masks_r = np.stack([flat_r.node_mask(model_r, c.features) for c in schema.components])
-        arrays = (n_conf, background_option, background_world, slot_start, slot_option, config_world, conflict, mode, *events,
-                  schema.option_action_of.astype(np.int64), masks_o, masks_r, flat_o.probability_arrays, flat_r.probability_arrays)
-        return CompiledSchema(n, np.array(order, dtype=np.int64), arrays, flat_o.n_columns, flat_r.n_columns)
+                conflict[l, k, : comp[N_CONF, l], : comp[N_CONF, k]] = schema.conflicts(i, j)
+        comp[MODE] = [NEVER if identification is Identification.NONE else _MODES[identification] if schema.pointers[i].confirm is not None
+                      else THRESHOLD for i in order]
+        background = set(bg[0].tolist()) | {p + mo for p in bg[0].tolist()}
+        events, event_mask = _event_arrays(schema, order, background, comp)
+        slots = [set(schema.slot_positions[i].tolist()) for i in order]
+        nodes_o = _node_lists(flat_o, option.compiled[0], schema, slots, mo, comp, CONTEXT_O, NODES_O)
+        nodes_r = _node_lists(flat_r, reference.compiled[0], schema, slots, mo, comp, CONTEXT_R, NODES_R)
+        arrays = (comp, bg, slot_option, config_world, conflict, events, event_mask, schema.option_action_of.astype(np.int64), nodes_o, nodes_r,
+                  *flat_o.probability_arrays, *flat_r.probability_arrays)
+        max_nodes = max(nodes_o.shape[1], nodes_r.shape[1])
+        return CompiledSchema(n, np.array(order, dtype=np.int64), arrays, flat_o.n_columns, flat_r.n_columns, max_nodes, d_max)
 
 
-def _event_arrays(schema: DeicticOptionSchema, order: list[int], background_positions: set[int]) -> tuple[np.ndarray, ...]:
-    """Per pointer (component order) its event as CSR arrays: requirements (position, allowed-mask
-    offset, reads only the background) and equal pairs."""
+def _node_lists(flat, model, schema: DeicticOptionSchema, slots: list[set[int]], mo: int, comp: np.ndarray, context_row: int, count_row: int) -> np.ndarray:
+    """Per component, the nodes its log P^l needs (padded): first those that read none of the
+    candidate's slots (directly or through auxiliary nodes), then the others, each part in
+    topological order; their numbers into ``comp``."""
+    by_column = {nd.column: k for k, nd in enumerate(model.nodes)}
+    rows = []
+    for l, c in enumerate(schema.components):
+        needed = flat.node_list(model, c.features).tolist()
+        reads = {s for s in slots[l]} | {s + mo for s in slots[l]}
+        candidate: set[int] = set()
+        for k in needed:  # topological order: a node reads the candidate if a parent does
+            parents = model.nodes[k].parents.tolist()
+            if any(p in reads or (by_column.get(p) in candidate) for p in parents):
+                candidate.add(k)
+        context = [k for k in needed if k not in candidate]
+        rows.append(context + [k for k in needed if k in candidate])
+        comp[context_row, l], comp[count_row, l] = len(context), len(needed)
+    out = np.zeros((len(rows), max(len(r) for r in rows)), dtype=np.int64)
+    for l, r in enumerate(rows):
+        out[l, : len(r)] = r
+    return out
+
+
+def _event_arrays(schema: DeicticOptionSchema, order: list[int], background_positions: set[int], comp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every pointer's event (component order) as rows of one table, their ranges into ``comp``."""
     space = schema.option_mdp.space
     m = len(space)
-    req_start, req_pos, req_mask_start, req_background, masks = [0], [], [], [], []
-    same_start, same_a, same_b = [0], [], []
-    offset = 0
-    for i in order:
+    rows, masks, offset = [], [], 0
+    for l, i in enumerate(order):
         when, same = schema.event_requirements(i)
+        comp[REQ_START, l] = len(rows)
         for position, allowed in when:
             card = int(space.cards[position % m])
             mask = np.zeros(card, dtype=np.uint8)
             mask[list(allowed)] = 1
-            req_pos.append(position)
-            req_mask_start.append(offset)
-            req_background.append(int(position in background_positions))
+            rows.append((position, offset, int(position in background_positions)))
             masks.append(mask)
             offset += card
-        req_start.append(len(req_pos))
-        for a, b in same:
-            same_a.append(a)
-            same_b.append(b)
-        same_start.append(len(same_a))
-    as_int = lambda v: np.array(v, dtype=np.int64)
-    has_event = as_int([int(schema.pointers[i].confirm is not None) for i in order])
-    return (has_event, as_int(req_start), as_int(req_pos), as_int(req_mask_start), as_int(req_background),
-            np.concatenate(masks) if masks else np.zeros(0, dtype=np.uint8), as_int(same_start), as_int(same_a), as_int(same_b))
+        comp[REQ_END, l] = comp[SAME_START, l] = len(rows)
+        rows.extend((a, b, -1) for a, b in same)
+        comp[SAME_END, l] = len(rows)
+    events = np.array(rows, dtype=np.int64).reshape(-1, 3) if rows else np.zeros((0, 3), dtype=np.int64)
+    return events, np.concatenate(masks) if masks else np.zeros(0, dtype=np.uint8)
 
 
 class PosteriorState:
-    """The mutable state of a compiled posterior (one value of ψ): weights and identification."""
+    """The mutable state of a compiled posterior (one value of ψ): weights and identification.
+
+    ``arrays`` = (log_w, status, excluded, work, base, xo, xr): ``status`` holds per component
+    the rows named by this module's constants (identified, cause, instructed, updates, ...);
+    ``work`` the evidence (row 0) and the admissible log-mass (row 1); ``base``, ``xo`` and
+    ``xr`` are scratch for the likelihoods.
+    """
 
     def __init__(self, compiled: CompiledSchema) -> None:
-        n_conf = compiled.arrays[0]
-        n, d_max = compiled.n_pointers, int(n_conf.max())
+        n, d_max = compiled.n_pointers, compiled.max_configurations
+        self.n_conf = compiled.arrays[0][N_CONF]
         self.log_w = np.full((n, d_max), -np.inf)
-        for l in range(n):
-            self.log_w[l, : n_conf[l]] = -np.log(n_conf[l])
-        self.identified = np.full(n, -1, dtype=np.int64)
-        self.cause = np.full(n, -1, dtype=np.int64)
-        self.instructed = np.full(n, -1, dtype=np.int64)
-        self.updates = np.zeros(n, dtype=np.int64)
-        self.identified_after = np.full(n, -1, dtype=np.int64)
-        self.top_at_event = np.full(n, -1, dtype=np.int64)
-        self.refused = np.zeros(n, dtype=np.int64)
-        # work arrays
-        self.chosen = np.zeros(n, dtype=np.int64)
+        self.status = np.zeros((9, n), dtype=np.int64)
         self.excluded = np.zeros((n, d_max), dtype=np.uint8)
-        self.pinned = np.zeros(n, dtype=np.int64)
-        self.evidence = np.zeros(d_max)
+        self.work = np.zeros((2, max(d_max, n)))
+        self.base = np.zeros(compiled.max_nodes, dtype=np.int64)
         self.xo = np.zeros(compiled.option_columns, dtype=np.int64)
         self.xr = np.zeros(compiled.reference_columns, dtype=np.int64)
+        self.reset()
 
     @property
     def arrays(self) -> tuple:
-        return (self.log_w, self.identified, self.cause, self.instructed, self.updates, self.identified_after, self.top_at_event, self.refused,
-                self.chosen, self.excluded, self.pinned, self.evidence, self.xo, self.xr)
+        return (self.log_w, self.status, self.excluded, self.work, self.base, self.xo, self.xr)
 
-    def reset(self, n_conf: np.ndarray) -> None:
-        for l in range(len(n_conf)):
+    def reset(self) -> None:
+        """Uniform weights, nothing identified or instructed, no updates."""
+        for l, n in enumerate(self.n_conf):
             self.log_w[l, :] = -np.inf
-            self.log_w[l, : n_conf[l]] = -np.log(n_conf[l])
-        for a in (self.identified, self.cause, self.instructed, self.identified_after, self.top_at_event):
-            a[:] = -1
-        self.updates[:] = 0
-        self.refused[:] = 0
+            self.log_w[l, :n] = -np.log(n)
+        self.status[:] = -1
+        self.status[[UPDATES, REFUSED, CHOSEN, PINNED]] = 0
+
+    identified = property(lambda self: self.status[IDENTIFIED])
+    cause = property(lambda self: self.status[CAUSE])
+    instructed = property(lambda self: self.status[INSTRUCTED])
+    updates = property(lambda self: self.status[UPDATES])
+    identified_after = property(lambda self: self.status[IDENTIFIED_AFTER])
+    top_at_event = property(lambda self: self.status[TOP_AT_EVENT])
+    refused = property(lambda self: self.status[REFUSED])
+    chosen = property(lambda self: self.status[CHOSEN])
 
 
 # --- the compiled steps ------------------------------------------------------------------------------------
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _pin(identified, instructed, pinned):  # pragma: no cover - compiled
-    for l in range(len(pinned)):
-        pinned[l] = instructed[l] if instructed[l] >= 0 else identified[l]
+_jit = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _bind(log_w, n_conf, conflict, pinned, chosen, excluded):  # pragma: no cover - compiled
-    """Step 1: pinned pointers as they are, then each component its best candidate that does not
-    conflict with the pointers bound before it (``excluded[l, c]`` marks those that do)."""
-    n = len(n_conf)
+@_jit
+def bind_core(log_w, status, excluded, comp, conflict):  # pragma: no cover - compiled
+    """Step 1: pinned pointers (instructed, identified) as they are, then each component its best
+    candidate that does not conflict with the pointers bound before it (``excluded[l, c]`` marks
+    those that do) into ``status[CHOSEN]``."""
+    n = status.shape[1]
     for l in range(n):
-        chosen[l] = pinned[l]
+        status[PINNED, l] = status[INSTRUCTED, l] if status[INSTRUCTED, l] >= 0 else status[IDENTIFIED, l]
+        status[CHOSEN, l] = status[PINNED, l]
     for l in range(n):
         best = -1
-        for c in range(n_conf[l]):
+        for c in range(comp[N_CONF, l]):
             ex = 0
             for j in range(n):
-                if j != l and chosen[j] >= 0 and conflict[l, j, c, chosen[j]]:
+                if j != l and status[CHOSEN, j] >= 0 and conflict[l, j, c, status[CHOSEN, j]]:
                     ex = 1
                     break
             excluded[l, c] = ex
             if ex == 0 and (best < 0 or log_w[l, c] > log_w[l, best]):
                 best = c
-        if chosen[l] < 0:
+        if status[CHOSEN, l] < 0:
             if best < 0:  # every candidate conflicts: drop the constraint
                 best = 0
-                for c in range(1, n_conf[l]):
+                for c in range(1, comp[N_CONF, l]):
                     if log_w[l, c] > log_w[l, best]:
                         best = c
-            chosen[l] = best
+            status[CHOSEN, l] = best
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def bind(state, schema):  # pragma: no cover - compiled
-    """The binding every pointer has now (into ``state``'s ``chosen``), for the agent to act with."""
-    log_w, identified, cause, instructed, updates, identified_after, top_at_event, refused, chosen, excluded, pinned, evidence, xo, xr = state
-    n_conf, conflict = schema[0], schema[6]
-    _pin(identified, instructed, pinned)
-    _bind(log_w, n_conf, conflict, pinned, chosen, excluded)
+@_jit
+def _fill(xo, xw, mw, mo, world_at, comp, slot_option, config_world, l, c):  # pragma: no cover - compiled
+    """Project configuration c of pointer l: its world features (both slices) into its option slots."""
+    start = comp[SLOT_START, l]
+    for s in range(start, comp[SLOT_END, l]):
+        w = world_at[config_world[l, c, s - start]]
+        xo[slot_option[s]] = xw[w]
+        xo[mo + slot_option[s]] = xw[mw + w]
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _fill(xo, xw, mw, mo, world_at, start, stop, positions, worlds):  # pragma: no cover - compiled
-    """Copy world features ``worlds`` (both slices) into option positions ``positions[start:stop]``."""
-    for s in range(start, stop):
-        k = s - start
-        xo[positions[s]] = xw[world_at[worlds[k]]]
-        xo[mo + positions[s]] = xw[mw + world_at[worlds[k]]]
+@_jit
+def _fill_binding(xo, xw, mw, mo, world_at, status, comp, bg, slot_option, config_world):  # pragma: no cover - compiled
+    """The option transition under the binding ``status[CHOSEN]``: background and every pointer's slots."""
+    for b in range(bg.shape[1]):
+        xo[bg[0, b]] = xw[world_at[bg[1, b]]]
+        xo[mo + bg[0, b]] = xw[mw + world_at[bg[1, b]]]
+    for j in range(status.shape[1]):
+        _fill(xo, xw, mw, mo, world_at, comp, slot_option, config_world, j, status[CHOSEN, j])
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _log_sum(log_w, n, excluded, l, admissible_only):  # pragma: no cover - compiled
+@_jit
+def _log_sum(log_w, l, n, excluded, admissible_only):  # pragma: no cover - compiled
+    """log Σ_c exp(log_w[l, c]) over row l's n candidates (only the admissible ones if asked)."""
     top = -np.inf
     for c in range(n):
-        if (not admissible_only or excluded[l, c] == 0) and log_w[c] > top:
-            top = log_w[c]
+        if (not admissible_only or excluded[l, c] == 0) and log_w[l, c] > top:
+            top = log_w[l, c]
     if top == -np.inf:
         return -np.inf
     total = 0.0
     for c in range(n):
         if not admissible_only or excluded[l, c] == 0:
-            total += np.exp(log_w[c] - top)
+            total += np.exp(log_w[l, c] - top)
     return top + np.log(total)
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _weight_step(log_w, evidence, n, excluded, l, forgetting):  # pragma: no cover - compiled
-    """:func:`inference.weights.weight_step` on row ``log_w`` (n candidates) in place."""
+@_jit
+def _weight_step(log_w, l, work, n, excluded, forgetting):  # pragma: no cover - compiled
+    """:func:`inference.weights.weight_step` on row l of ``log_w`` (n candidates, the evidence in
+    ``work[0]``), in place; the admissible candidates' log-mass (which the step keeps) into ``work[1, l]``."""
     if forgetting > 0.0:
         for c in range(n):
-            log_w[c] *= 1.0 - forgetting
-        shift = _log_sum(log_w, n, excluded, l, False)
+            log_w[l, c] *= 1.0 - forgetting
+        shift = _log_sum(log_w, l, n, excluded, False)
         for c in range(n):
-            log_w[c] -= shift
+            log_w[l, c] -= shift
     any_excluded = False
+    top_before = -np.inf
+    top_after = -np.inf
     for c in range(n):
         if excluded[l, c]:
             any_excluded = True
-    mass = _log_sum(log_w, n, excluded, l, True) if any_excluded else 0.0
-    if mass == -np.inf:
+            continue
+        top_before = max(top_before, log_w[l, c])
+        top_after = max(top_after, log_w[l, c] + work[0, c])
+    if top_before == -np.inf:
+        work[1, l] = -np.inf
         return
+    before = 0.0
+    after = 0.0
     for c in range(n):
         if excluded[l, c] == 0:
-            log_w[c] += evidence[c]
-    shift = _log_sum(log_w, n, excluded, l, any_excluded) - mass
+            after += np.exp(log_w[l, c] + work[0, c] - top_after)
+            if any_excluded:
+                before += np.exp(log_w[l, c] - top_before)
+    mass = top_before + np.log(before) if any_excluded else 0.0
+    shift = top_after + np.log(after) - mass
     for c in range(n):
-        if excluded[l, c] == 0 or not any_excluded:
-            log_w[c] -= shift
+        if excluded[l, c] == 0:
+            log_w[l, c] += work[0, c] - shift
+    work[1, l] = mass
+
+
+@_jit
+def _evidence(x, xw, mw, mo, world_at, action, l, comp, slot_option, config_world, nodes, context_row, count_row,
+              meta, block, parents, argmax, log_prob, base, work, log_nu, sign):  # pragma: no cover - compiled
+    """Add ``sign`` · max(log ν, log P^l) of every candidate of component l under one model to
+    ``work[0]``; the nodes that do not read the candidate are evaluated once."""
+    node_bases(action, nodes, l, comp[count_row, l], meta, block, base)
+    shared = nodes_log_probability(x, nodes, l, 0, comp[context_row, l], base, meta, parents, argmax, log_prob)
+    for c in range(comp[N_CONF, l]):
+        _fill(x, xw, mw, mo, world_at, comp, slot_option, config_world, l, c)
+        value = shared + nodes_log_probability(x, nodes, l, comp[context_row, l], comp[count_row, l], base, meta, parents, argmax, log_prob)
+        work[0, c] += sign * max(log_nu, value)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _event_holds(l, xo, has_event, req_start, req_pos, req_mask_start, req_background, req_mask, same_start, same_a, same_b, background_only):  # pragma: no cover
-    """Does pointer l's event hold on the option transition in xo (its requirements, or only those
-    that read the background when ``background_only``)?"""
-    if has_event[l] == 0:
-        return False
-    for r in range(req_start[l], req_start[l + 1]):
-        if background_only and req_background[r] == 0:
+def update_core(xw, mw, world_at, action, log_w, status, excluded, work, base, xo, xr, comp, bg, slot_option, config_world,
+                option_action_of, nodes_o, nodes_r, meta_o, block_o, parents_o, argmax_o, log_o,
+                meta_r, block_r, parents_r, argmax_r, log_r, settings):  # pragma: no cover - compiled
+    """Step 2, after :func:`bind_core`: project the world transition in ``xw`` under the binding,
+    and update every component that is not frozen (eq. 3 or the ratio, excluded candidates
+    held, forgetting).  Returns a bit per component: 1 if it was updated."""
+    log_nu = np.log(settings[NU])
+    mo = len(xo) - meta_o.shape[0]  # columns: 2 M + auxiliary; nodes: M + auxiliary
+    _fill_binding(xo, xw, mw, mo, world_at, status, comp, bg, slot_option, config_world)
+    oa = option_action_of[action]
+    updated = 0
+    for l in range(status.shape[1]):
+        if status[INSTRUCTED, l] >= 0 or (status[IDENTIFIED, l] >= 0 and settings[KEEP_UPDATING] == 0.0):
             continue
-        if req_mask[req_mask_start[r] + xo[req_pos[r]]] == 0:
+        for c in range(comp[N_CONF, l]):
+            work[0, c] = 0.0  # a world action no option action lifts to: no evidence
+        if oa >= 0:
+            _evidence(xo, xw, mw, mo, world_at, oa, l, comp, slot_option, config_world, nodes_o, CONTEXT_O, NODES_O,
+                      meta_o, block_o, parents_o, argmax_o, log_o, base, work, log_nu, 1.0)
+            if settings[RATIO] != 0.0:  # the reference's log P of the same projections
+                for k in range(2 * mo):
+                    xr[k] = xo[k]
+                _evidence(xr, xw, mw, mo, world_at, oa, l, comp, slot_option, config_world, nodes_r, CONTEXT_R, NODES_R,
+                          meta_r, block_r, parents_r, argmax_r, log_r, base, work, log_nu, -1.0)
+        _fill(xo, xw, mw, mo, world_at, comp, slot_option, config_world, l, status[CHOSEN, l])
+        _weight_step(log_w, l, work, comp[N_CONF, l], excluded, settings[FORGETTING])
+        status[UPDATES, l] += 1
+        updated |= 1 << l
+    return updated
+
+
+@_jit
+def _event_holds(l, xo, comp, events, event_mask, background_only):  # pragma: no cover - compiled
+    """Does pointer l's event hold on the option transition in xo (all of it, or only the
+    requirements that read the background)?"""
+    for r in range(comp[REQ_START, l], comp[REQ_END, l]):
+        if background_only and events[r, 2] == 0:
+            continue
+        if event_mask[events[r, 1] + xo[events[r, 0]]] == 0:
             return False
     if background_only:
         return True
-    for q in range(same_start[l], same_start[l + 1]):
-        if xo[same_a[q]] != xo[same_b[q]]:
+    for q in range(comp[SAME_START, l], comp[SAME_END, l]):
+        if xo[events[q, 0]] != xo[events[q, 1]]:
             return False
     return True
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def observe(xw, mw, world_at, action, state, schema, nu, threshold, forgetting, keep_updating, ratio):  # pragma: no cover - compiled
-    """Steps 2 and 3 for the world transition in ``xw``, after :func:`bind` gave ``chosen``:
-    update every component that is not frozen (eq. 3, the excluded candidates held), then
-    identify.  Returns a bit per component: 1 if it was updated."""
-    log_w, identified, cause, instructed, updates, identified_after, top_at_event, refused, chosen, excluded, pinned, evidence, xo, xr = state
-    (n_conf, bg_option, bg_world, slot_start, slot_option, config_world, conflict, mode,
-     has_event, req_start, req_pos, req_mask_start, req_background, req_mask, same_start, same_a, same_b,
-     option_action_of, masks_o, masks_r, arrays_o, arrays_r) = schema
-    meta_o, block_o, parents_o, argmax_o, prob_o = arrays_o
-    meta_r, block_r, parents_r, argmax_r, prob_r = arrays_r
-    n = len(n_conf)
-    mo = len(xo) - meta_o.shape[0]  # columns: 2 M + auxiliary; nodes: M + auxiliary
-    _fill(xo, xw, mw, mo, world_at, 0, len(bg_option), bg_option, bg_world)
-    for j in range(n):
-        _fill(xo, xw, mw, mo, world_at, slot_start[j], slot_start[j + 1], slot_option, config_world[j, chosen[j]])
-    oa = option_action_of[action]
-    updated = 0
+def identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
+                  mo, threshold):  # pragma: no cover - compiled
+    """Step 3, after :func:`update_core` projected the transition into ``xo``: identify, pointer
+    by pointer in component order (the threshold, or the declared event on exactly one
+    admissible candidate; ``confirm-top`` only on the top one)."""
+    n = status.shape[1]
     for l in range(n):
-        if instructed[l] >= 0 or (identified[l] >= 0 and not keep_updating):
+        if status[IDENTIFIED, l] >= 0 or status[INSTRUCTED, l] >= 0 or comp[MODE, l] == NEVER:
             continue
-        for c in range(n_conf[l]):
-            if oa < 0:
-                evidence[c] = 0.0
-                continue
-            _fill(xo, xw, mw, mo, world_at, slot_start[l], slot_start[l + 1], slot_option, config_world[l, c])
-            p = projected_probability(xo, oa, masks_o[l], meta_o, block_o, parents_o, argmax_o, prob_o)
-            evidence[c] = np.log(max(nu, p))
-            if ratio:
-                for k in range(2 * mo):
-                    xr[k] = xo[k]
-                evidence[c] -= np.log(max(nu, projected_probability(xr, oa, masks_r[l], meta_r, block_r, parents_r, argmax_r, prob_r)))
-        _fill(xo, xw, mw, mo, world_at, slot_start[l], slot_start[l + 1], slot_option, config_world[l, chosen[l]])
-        _weight_step(log_w[l], evidence, n_conf[l], excluded, l, forgetting)
-        updates[l] += 1
-        updated |= 1 << l
-    # step 3: identify, pointer by pointer in component order
-    for l in range(n):
-        if identified[l] >= 0 or instructed[l] >= 0 or mode[l] == NEVER:
+        bind_core(log_w, status, excluded, comp, conflict)
+        top = status[CHOSEN, l]
+        if comp[MODE, l] == THRESHOLD:  # the top's weight among the admissible candidates
+            if np.exp(log_w[l, top] - _log_sum(log_w, l, comp[N_CONF, l], excluded, True)) >= threshold:
+                status[IDENTIFIED, l], status[CAUSE, l], status[IDENTIFIED_AFTER, l] = top, 0, status[UPDATES, l]
             continue
-        _pin(identified, instructed, pinned)
-        _bind(log_w, n_conf, conflict, pinned, chosen, excluded)
-        top = chosen[l]
-        if mode[l] == THRESHOLD:  # the top's weight among the admissible candidates
-            if np.exp(log_w[l, top] - _log_sum(log_w[l], n_conf[l], excluded, l, True)) >= threshold:
-                identified[l] = top
-                cause[l] = 0
-                identified_after[l] = updates[l]
-            continue
-        if not _event_holds(l, xo, has_event, req_start, req_pos, req_mask_start, req_background, req_mask, same_start, same_a, same_b, True):
+        if not _event_holds(l, xo, comp, events, event_mask, True):
             continue
         found = -1
         count = 0
-        for c in range(n_conf[l]):
+        for c in range(comp[N_CONF, l]):
             clash = False
             for j in range(n):
-                if j != l and pinned[j] >= 0 and conflict[l, j, c, pinned[j]]:
+                if j != l and status[PINNED, j] >= 0 and conflict[l, j, c, status[PINNED, j]]:
                     clash = True
             if clash:
                 continue
-            _fill(xo, xw, mw, mo, world_at, slot_start[l], slot_start[l + 1], slot_option, config_world[l, c])
-            if _event_holds(l, xo, has_event, req_start, req_pos, req_mask_start, req_background, req_mask, same_start, same_a, same_b, False):
+            _fill(xo, xw, mw, mo, world_at, comp, slot_option, config_world, l, c)
+            if _event_holds(l, xo, comp, events, event_mask, False):
                 count += 1
                 found = c
-        _fill(xo, xw, mw, mo, world_at, slot_start[l], slot_start[l + 1], slot_option, config_world[l, chosen[l]])
+        _fill(xo, xw, mw, mo, world_at, comp, slot_option, config_world, l, top)
         if count != 1:
             continue
-        top_at_event[l] = top
-        if mode[l] == KNOWLEDGE or found == top:
-            identified[l] = found
-            cause[l] = 1
-            identified_after[l] = updates[l]
+        status[TOP_AT_EVENT, l] = top
+        if comp[MODE, l] == KNOWLEDGE or found == top:
+            status[IDENTIFIED, l], status[CAUSE, l], status[IDENTIFIED_AFTER, l] = found, 1, status[UPDATES, l]
         else:
-            refused[l] += 1
+            status[REFUSED, l] += 1
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def bind(state, schema):  # pragma: no cover - compiled
+    """The binding every pointer has now (into the state's ``status[CHOSEN]``), for one call."""
+    log_w, status, excluded, work, base, xo, xr = state
+    bind_core(log_w, status, excluded, schema[0], schema[4])
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def observe(xw, mw, world_at, action, state, schema, settings):  # pragma: no cover - compiled
+    """Steps 2 and 3 for the world transition in ``xw`` after :func:`bind`, for one call.
+    Returns a bit per component: 1 if it was updated."""
+    log_w, status, excluded, work, base, xo, xr = state
+    (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, nodes_o, nodes_r,
+     meta_o, block_o, parents_o, argmax_o, log_o, meta_r, block_r, parents_r, argmax_r, log_r) = schema
+    updated = update_core(xw, mw, world_at, action, log_w, status, excluded, work, base, xo, xr, comp, bg, slot_option, config_world,
+                          option_action_of, nodes_o, nodes_r, meta_o, block_o, parents_o, argmax_o, log_o,
+                          meta_r, block_r, parents_r, argmax_r, log_r, settings)
+    identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
+                  len(xo) - meta_o.shape[0], settings[THRESHOLD_AT])
     return updated
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _scan(states, actions, next_states, state, schema, nu, threshold, forgetting, keep_updating, ratio, trajectory):  # pragma: no cover
-    """``update_batch``: bind and observe each recorded transition in turn; weights after each into ``trajectory``."""
+def _scan(states, actions, next_states, state, schema, settings, trajectory):  # pragma: no cover
+    """``update_batch``: bind, update and identify for each recorded transition in turn; the
+    weights after each into ``trajectory``."""
+    log_w, status, excluded, work, base, xo, xr = state
+    (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, nodes_o, nodes_r,
+     meta_o, block_o, parents_o, argmax_o, log_o, meta_r, block_r, parents_r, argmax_r, log_r) = schema
     m = states.shape[1]
+    mo = len(xo) - meta_o.shape[0]
     xw = np.zeros(2 * m, dtype=np.int64)
     world_at = np.arange(m)
     touched = 0
-    log_w = state[0]
     for t in range(len(states)):
         for k in range(m):
             xw[k] = states[t, k]
             xw[m + k] = next_states[t, k]
-        bind(state, schema)
-        touched |= observe(xw, m, world_at, actions[t], state, schema, nu, threshold, forgetting, keep_updating, ratio)
+        bind_core(log_w, status, excluded, comp, conflict)
+        touched |= update_core(xw, m, world_at, actions[t], log_w, status, excluded, work, base, xo, xr, comp, bg, slot_option, config_world,
+                               option_action_of, nodes_o, nodes_r, meta_o, block_o, parents_o, argmax_o, log_o,
+                               meta_r, block_r, parents_r, argmax_r, log_r, settings)
+        identify_core(xw, m, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
+                      mo, settings[THRESHOLD_AT])
         for l in range(log_w.shape[0]):
             for c in range(log_w.shape[1]):
                 trajectory[t, l, c] = log_w[l, c]
@@ -362,6 +459,7 @@ class CompiledPosterior:
         self.posterior = posterior
         self.ratio = posterior.likelihood is Likelihood.RATIO
         self.schema = CompiledSchema.build(posterior.schema, posterior.identification, self.ratio)
+        self.settings = np.array([posterior.nu, posterior.threshold, posterior.forgetting, float(posterior.keep_updating), float(self.ratio)])
 
     @staticmethod
     def supports(posterior: FactoredPosterior) -> bool:
@@ -370,26 +468,21 @@ class CompiledPosterior:
         return (all(len(c.pointers) == 1 for c in schema.components) and not schema.subproblem
                 and posterior.conditioning is Conditioning.ARGMAX and all(len(m.compiled) == 1 for m in models))
 
-    @property
-    def settings(self) -> tuple:
-        p = self.posterior
-        return (p.nu, p.threshold, p.forgetting, p.keep_updating, self.ratio)
-
     def new_state(self) -> PosteriorState:
         return PosteriorState(self.schema)
 
     def load(self, sub: _Subproblem, instructed: dict[int, int]) -> PosteriorState:
         """A compiled state holding ``sub`` (and the instructed pointers)."""
         state = self.new_state()
-        for l, i in enumerate(self.schema.pointer):
+        for l, i in enumerate(int(v) for v in self.schema.pointer):
             state.log_w[l, : len(sub.log_w[l])] = sub.log_w[l]
             state.updates[l] = sub.updates[l]
-            state.identified[l] = sub.identified.get(int(i), -1)
-            state.cause[l] = int(sub.cause[int(i)]) if int(i) in sub.cause else -1
-            state.instructed[l] = instructed.get(int(i), -1)
-            state.identified_after[l] = sub.identified_after.get(int(i), -1)
-            state.top_at_event[l] = sub.top_at_event.get(int(i), -1)
-            state.refused[l] = sub.refused.get(int(i), 0)
+            state.identified[l] = sub.identified.get(i, -1)
+            state.cause[l] = int(sub.cause[i]) if i in sub.cause else -1
+            state.instructed[l] = instructed.get(i, -1)
+            state.identified_after[l] = sub.identified_after.get(i, -1)
+            state.top_at_event[l] = sub.top_at_event.get(i, -1)
+            state.refused[l] = sub.refused.get(i, 0)
         return state
 
     def store(self, state: PosteriorState, sub: _Subproblem) -> None:
@@ -411,7 +504,7 @@ class CompiledPosterior:
         n = len(states)
         trajectory = np.empty((n, *state.log_w.shape))
         touched = _scan(np.ascontiguousarray(states, dtype=np.int64), np.ascontiguousarray(actions, dtype=np.int64),
-                        np.ascontiguousarray(next_states, dtype=np.int64), state.arrays, self.schema.arrays, *self.settings, trajectory)
+                        np.ascontiguousarray(next_states, dtype=np.int64), state.arrays, self.schema.arrays, self.settings, trajectory)
         self.store(state, sub)
-        n_conf = self.schema.arrays[0]
+        n_conf = self.schema.arrays[0][N_CONF]
         return [trajectory[:, l, : n_conf[l]].copy() if touched >> l & 1 else None for l in range(self.schema.n_pointers)]

@@ -97,7 +97,7 @@ def test_two_pointers_never_bind_one_object(mode):
             assert b[0] != b[1]
             bind(state.arrays, compiled.schema.arrays)
             assert state.chosen[0] != state.chosen[1] and tuple(state.chosen) == b  # the compiled binding is the same
-            observe(np.concatenate([s, n]), 4, np.arange(4), a, state.arrays, compiled.schema.arrays, *compiled.settings)
+            observe(np.concatenate([s, n]), 4, np.arange(4), a, state.arrays, compiled.schema.arrays, compiled.settings)
             step.update(s, a, n)
         identified = [step.identified(p) for p in "pq"]
         assert None in identified or identified[0] != identified[1]

@@ -2,67 +2,81 @@
 
 The agent loops are compiled (numba) and made of the library's pieces: the world is sampled
 from its compiled 2-TBN (:mod:`fmdp.jit`), rewards are the declared R(s, a, s'), the Q update is
-:func:`fmdp.learning.q_learning`, and the weight update is eq. 3 with P^l_O evaluated on the
-option MDP's compiled tables over each component's features J (the CPDs of ``dx, dy`` for the
-delayer, of ``rx, ry`` for the retriever — as :mod:`fmdp.dependencies` found them).
+:func:`fmdp.learning.q_learning`, and the pointers are bound, weighed and identified by the
+compiled posterior of :mod:`inference.compiled` (the schema's distinct bindings, its declared
+confirming events, eq. 3 or the ratio over each component's J, forgetting) — tested equal to
+:class:`inference.FactoredPosterior` on the same transitions.
 
-- **DOS** (Algorithm 1): ``NLEARN`` episodes of ε-greedy Q-learning in the option MDP, then the
-  game world: project with the current binding, act greedily on the option policy, lift, update
-  the weights; no Q update.
-- **IF** (Algorithm 2): no learning phase. In an instructed episode (probability
+- **DOS** (Algorithm 1): ``NLEARN`` episodes of ε-greedy Q-learning in the option MDP, then
+  ``episodes`` in the game world: project with the current binding, act greedily on the option
+  policy, lift, update the weights; no Q update.
+- **IF** (Algorithm 2): no learning phase; ``nlearn + episodes`` game-world episodes, so that its
+  episode axis is DOS's (the paper's Figure 2c).  In an instructed episode (probability
   ``instruction_prob``, drawn uniformly) the teacher names the delayer and the retriever, the
-  projection uses them and no weights are updated; otherwise the weights identify them. Q is
+  projection uses them and no weights are updated; otherwise the posterior binds them.  Q is
   learnt on the projected game world: not at all before the delayer is identified, at α/2 until
   the retriever is, at α after.
 - **IFgreedy**: every ``greedy_every``-th IF episode acts greedily with no instruction and no
   learning (its weights still identify the roles); its returns are the IFgreedy curve.
 
-Identification (DESIGN §5): a pointer is identified when its weight reaches ``threshold`` or by
-domain knowledge — the one adversary on the agent's cell when it is caught is the delayer, the
-one on its cell when the diamond is taken is the retriever (which overrides a binding the
-weights chose). An identified pointer keeps its binding, and its weights stop (unless
-``keep_updating``), until the roles are redrawn (every ``ROLE_BLOCK`` episodes; the agent knows
-the block length, as the paper's agent does). An instruction identifies both for the rest of its
-block. The number of eq. 3 updates before identification is counted per block.
+Identification follows ``identify`` (knowledge, confirm-top, threshold; see :mod:`inference.weights`).
+An identified pointer keeps its binding, and its weights stop (the paper: "once the delayer and
+retriever are identified, the learning process resumes"), until the roles are redrawn (every
+``ROLE_BLOCK`` episodes; the agent knows the block length, as the paper's agent does); an
+instruction identifies both for the rest of its block.  Per role block and pointer a run
+records the eq. 3 updates until identification (one per world step while
+the pointer is unidentified), what identified it and whether it was the true adversary, the
+weights' own top when the confirming event came, and the updates after which the true
+adversary's weight (among the admissible candidates) stayed at 0.9 or more for good — until
+the weights stopped (at identification) or the block ended.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numba
 import numpy as np
 
 import fmdp
-from fmdp.jit import (FastRandom, _next_uniform, _reset, _step_rng, _terminal, flat_episodes, flat_model,
-                      flatten_rewards, projected_probability, transition_reward)
+from fmdp.jit import FastRandom, _next_uniform, _reset, _terminal, flat_episodes, flat_model, flatten_rewards, transition_reward, world_step
 from fmdp.learning import greedy_action, q_learning
+from inference import FactoredPosterior, Identification, Likelihood
+from inference.compiled import (CHOSEN, IDENTIFIED, INSTRUCTED, SLOT_END, SLOT_START, UPDATES, CompiledPosterior, PosteriorState, bind_core,
+                                identify_core, update_core)
 
 from .env import role_permutation
 
-__all__ = ["AgentConfig", "GameKernels", "run_dos", "run_if"]
+__all__ = ["AgentConfig", "GameKernels", "run_dos", "run_if", "STATS"]
 
-DELAYER, RETRIEVER = 0, 1
+#: Per role block and pointer, what a run records (see the module docstring).
+STATS = ("updates", "how", "correct", "top_at_event", "truth", "for_good", "block_updates", "refused")
+INSTRUCTION = 2  # inference.Cause.INSTRUCTION
+GOOD = 0.9  # the weight the true adversary must keep, to the block's end, for the "for good" count
 
 
 @dataclass(frozen=True)
 class AgentConfig:
     """Every setting of the agents, with the defaults of DESIGN §5–6."""
 
-    episodes: int = 2000  # game-world episodes per run
+    episodes: int = 2000  # game-world episodes after DOS's learning phase (IF runs nlearn + episodes)
     nlearn: int = 60_000  # DOS's learning phase in the option MDP
     alpha: float = 0.2
     epsilon: float = 0.1
     instruction_prob: float = 0.1
     greedy_every: int = 10  # IFgreedy: every k-th IF episode
-    keep_updating: bool = False  # go on updating a pointer's weights once its weight reached the threshold
+    identify: str = "knowledge"  # knowledge | confirm-top | threshold
+    likelihood: str = "projected"  # projected | ratio
+    forgetting: float = 0.0
     nu: float | None = None  # default: the world's NU
     threshold: float | None = None  # default: the world's IDENTIFY_AT
 
     def __post_init__(self) -> None:
         checks = [("episodes", self.episodes >= 1), ("nlearn", self.nlearn >= 0), ("alpha", 0 < self.alpha <= 1),
                   ("epsilon", 0 <= self.epsilon <= 1), ("instruction_prob", 0 <= self.instruction_prob <= 1),
-                  ("greedy_every", self.greedy_every >= 1)]
+                  ("greedy_every", self.greedy_every >= 1), ("forgetting", 0 <= self.forgetting < 1),
+                  ("identify", self.identify in [m.value for m in Identification if m is not Identification.NONE]),
+                  ("likelihood", self.likelihood in [m.value for m in Likelihood])]
         for name, ok in checks:
             if not ok:
                 raise fmdp.DomainError(name, "a value in its range (see AgentConfig)", repr(getattr(self, name)))
@@ -73,8 +87,8 @@ class GameKernels:
 
     def __init__(self, world_parameters: dict | None = None) -> None:
         self.world = fmdp.make("deictic_game", **{**(world_parameters or {}), "DELAYER": 1, "RETRIEVER": 2})
-        schema = self.world.schemas["fetch"]
-        self.option = schema.option_mdp
+        self.schema = self.world.schemas["fetch"]
+        self.option = self.schema.option_mdp
         self.n_adversaries = int(self.world.parameters["N_ADVERSARIES"])
         self.step_limit = int(self.world.parameters["STEP_LIMIT"])
         self.role_block = int(self.world.parameters["ROLE_BLOCK"])
@@ -82,20 +96,38 @@ class GameKernels:
         self.nu = float(self.world.parameters["NU"])
         self.threshold = float(self.world.parameters["IDENTIFY_AT"])
         self.world_flat, self.option_flat = flat_model(self.world), flat_model(self.option)
+        self.world_step, self.option_step = world_step(self.world_flat), world_step(self.option_flat)
         self.world_episodes, self.option_episodes = flat_episodes(self.world), flat_episodes(self.option)
         self.world_rewards, self.option_rewards = flatten_rewards(self.world), flatten_rewards(self.option)
-        delayer, retriever = schema.components
-        model = self.option.compiled[0]
-        self.delayer_mask = self.option_flat.node_mask(model, delayer.features)
-        self.retriever_mask = self.option_flat.node_mask(model, retriever.features)
         self.option_strides = np.array(self.option.space.strides, dtype=np.int64)
-        if self.option.space.names != ("ax", "ay", "held", "has", "dx", "dy", "rx", "ry"):
-            raise fmdp.DomainError("option MDP", "features ax, ay, held, has, dx, dy, rx, ry", str(self.option.space.names))
+        names = self.world.space.names
+        self._x = np.array([names.index(f"x{k}") for k in range(1, self.n_adversaries + 1)])
+        self._y = np.array([names.index(f"y{k}") for k in range(1, self.n_adversaries + 1)])
         if self.world.actions != self.option.actions:
             raise fmdp.DomainError("actions", f"the option MDP's actions {self.option.actions}", str(self.world.actions))
+        self._posteriors: dict[tuple, CompiledPosterior] = {}
 
     def new_q(self) -> np.ndarray:
         return np.zeros((self.option.space.size, len(self.option.actions)), dtype=np.float32)
+
+    def posterior(self, config: AgentConfig) -> CompiledPosterior:
+        """The compiled posterior of ``config``'s reading."""
+        nu = self.nu if config.nu is None else config.nu
+        threshold = self.threshold if config.threshold is None else config.threshold
+        key = (nu, threshold, config.identify, config.likelihood, config.forgetting)
+        if key not in self._posteriors:
+            posterior = FactoredPosterior(self.schema, nu=nu, threshold=threshold, identification=config.identify,
+                                          likelihood=config.likelihood, forgetting=config.forgetting)
+            self._posteriors[key] = CompiledPosterior(posterior)
+        return self._posteriors[key]
+
+    def world_at(self, order: np.ndarray) -> np.ndarray:
+        """Where each observed world feature is in the canonical work vector: adversary i of the
+        observation is the canonical adversary ``order[i]`` (the environment's relabelling)."""
+        out = np.arange(len(self.world.space))
+        out[self._x] = self._x[order]
+        out[self._y] = self._y[order]
+        return out
 
 
 # --- compiled loops ---------------------------------------------------------------------------------
@@ -114,16 +146,12 @@ def _index(x, start, strides):  # pragma: no cover - compiled
     return i
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _option_learning(n_episodes, q, alpha, gamma, epsilon, step_limit, rng_state, strides, n_columns, model, episodes, rewards, returns):  # pragma: no cover
+@numba.njit(nogil=True, error_model="numpy")  # not cached: specialized to the ``step`` it is given
+def _option_learning(step, n_episodes, q, alpha, gamma, epsilon, step_limit, rng_state, strides, n_columns, model, episodes, rewards, returns):  # pragma: no cover
     """DOS's learning phase: ε-greedy Q-learning episodes in the option MDP; returns per episode."""
     meta, block, parents, cumulative, argmax, first = model
     scope_start, scope, stride, table_start, table, applies = rewards
     m = len(strides)
-    n_uniform = 0
-    for i in range(meta.shape[0]):
-        n_uniform += 1 - meta[i, 1]
-    uniforms = np.empty(n_uniform)
     x = np.zeros(n_columns, dtype=np.int64)
     for e in range(n_episodes):
         _reset(x, rng_state, episodes[0], episodes[1], episodes[2], episodes[3], episodes[4])
@@ -131,7 +159,7 @@ def _option_learning(n_episodes, q, alpha, gamma, epsilon, step_limit, rng_state
         total = 0.0
         for t in range(step_limit):
             a = _epsilon_greedy(q[s], epsilon, rng_state)
-            _step_rng(x, a, rng_state, uniforms, meta, block, parents, cumulative, argmax, first)
+            step(x, a, rng_state, meta, block, parents, cumulative, argmax, first)
             r = transition_reward(x, a, scope_start, scope, stride, table_start, table, applies)
             s_next = _index(x, m, strides)
             done = _terminal(x[m:], episodes[5], episodes[6], episodes[7], episodes[8])
@@ -145,128 +173,89 @@ def _option_learning(n_episodes, q, alpha, gamma, epsilon, step_limit, rng_state
         returns[e] = total
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _project(xw, offset, order, d, r, n_adv, xo, o_offset):  # pragma: no cover - compiled
-    """ρ_J: write the option features of the world slice at xw[offset:] into xo[o_offset:]."""
-    for j in range(4):  # ax, ay, held, has: the background
-        xo[o_offset + j] = xw[offset + j]
-    xo[o_offset + 4] = xw[offset + 4 + order[d]]
-    xo[o_offset + 5] = xw[offset + 4 + n_adv + order[d]]
-    xo[o_offset + 6] = xw[offset + 4 + order[r]]
-    xo[o_offset + 7] = xw[offset + 4 + n_adv + order[r]]
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _option_index(xw, offset, world_at, binding, comp, bg, slot_option, config_world, strides):  # pragma: no cover - compiled
+    """The option state (flat index) that the world slice at ``xw[offset:]`` projects under ``binding`` (ρ_J)."""
+    i = 0
+    for b in range(bg.shape[1]):
+        i += xw[offset + world_at[bg[1, b]]] * strides[bg[0, b]]
+    for l in range(len(binding)):
+        start = comp[SLOT_START, l]
+        for s in range(start, comp[SLOT_END, l]):
+            i += xw[offset + world_at[config_world[l, binding[l], s - start]]] * strides[slot_option[s]]
+    return i
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _argmax(v):  # pragma: no cover - compiled
-    best = 0
-    for i in range(1, len(v)):
-        if v[i] > v[best]:
-            best = i
-    return best
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _track_truth(log_w, status, excluded, work, truth, for_good, updated):  # pragma: no cover - compiled
+    """After an update of the components in the bit mask ``updated``: the updates after which each
+    true adversary's weight, among the admissible candidates, last rose to ``GOOD`` (-1 while it
+    is below)."""
+    for l in range(len(truth)):  # the update kept the admissible candidates' mass: work[1, l]
+        if not updated >> l & 1:
+            continue
+        w = 0.0 if excluded[l, truth[l]] else np.exp(log_w[l, truth[l]] - work[1, l])
+        if w < GOOD:
+            for_good[l] = -1
+        elif for_good[l] < 0:
+            for_good[l] = status[UPDATES, l]
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _weights_step(pointer, xw, mw, order, d, r, n_adv, action, xo, mo, mask, option_model, log_w, nu):  # pragma: no cover
-    """Eq. 3 for one component: every candidate's P^l_O of the transition in xw, floored, normalised."""
-    meta, block, parents, argmax, prob = option_model
-    for c in range(n_adv):
-        dd = c if pointer == 0 else d
-        rr = c if pointer == 1 else r
-        _project(xw, 0, order, dd, rr, n_adv, xo, 0)
-        _project(xw, mw, order, dd, rr, n_adv, xo, mo)
-        p = projected_probability(xo, action, mask, meta, block, parents, argmax, prob)
-        log_w[pointer, c] += np.log(max(nu, p))
-    top = log_w[pointer].max()
-    total = 0.0
-    for c in range(n_adv):
-        total += np.exp(log_w[pointer, c] - top)
-    shift = top + np.log(total)
-    for c in range(n_adv):
-        log_w[pointer, c] -= shift
-
-
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _alone_on_agent(xw, offset, n_adv, order):  # pragma: no cover - compiled
-    """The observed adversary alone on the agent's cell in the slice at xw[offset:], or -1."""
-    found = -1
-    for k in range(n_adv):
-        c = order[k]
-        if xw[offset + 4 + c] == xw[offset] and xw[offset + 4 + n_adv + c] == xw[offset + 1]:
-            if found >= 0:
-                return -1
-            found = k
-    return found
-
-
-THRESHOLD, KNOWLEDGE, INSTRUCTION = 0, 1, 2  # how a pointer came to be identified
-
-
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _identify(p, config, cause, identified, how, confirmed):  # pragma: no cover - compiled
-    if identified[p] < 0:
-        identified[p] = config
-        how[p] = cause
-    if cause != THRESHOLD:
-        confirmed[p] = config
-
-
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _game_episode(q, order, identified, how, confirmed, updates, log_w, learn, schedule, greedy, keep_updating, alpha, gamma, epsilon, nu, threshold,
-                  step_limit, rng_state, n_adv, option_strides, mw, world_columns, option_columns, world_model, world_episodes,
-                  world_rewards, option_model, delayer_mask, retriever_mask, stats):  # pragma: no cover
+@numba.njit(nogil=True, error_model="numpy")  # not cached: specialized to the ``step`` it is given
+def _game_episode(step, q, world_at, truth, acted, for_good, learn, schedule, greedy, alpha, gamma, epsilon, step_limit, rng_state, option_strides,
+                  mw, world_columns, world_model, world_episodes, world_rewards, post, schema, settings, stats):  # pragma: no cover
     """One game-world episode of the deictic agent (mw world features). ``stats`` gets (return, steps).
 
-    Per pointer p: ``confirmed[p]`` fixes its binding (domain knowledge, instruction), else the
-    binding is the argmax of its weights; ``identified[p]`` is set the first time the weight
-    reaches the threshold or a confirmation comes, with ``how[p]`` the cause and ``updates[p]``
-    counting the eq. 3 updates until then. The weights stop at identification (the paper's
-    reading) unless ``keep_updating``; domain knowledge can still correct the binding.
+    Each step: the posterior binds (``acted``), the agent acts on the projected option state,
+    the world steps, the posterior updates and identifies from the transition while some pointer
+    is unknown (the compiled posterior's cores, its arrays unpacked once), and Q learns at the
+    rate the identification allows.
     """
     meta, block, parents, cumulative, argmax, first = world_model
     scope_start, scope, stride, table_start, table, applies = world_rewards
-    mo = len(option_strides)
-    masks = (delayer_mask, retriever_mask)
-    n_uniform = 0
-    for i in range(meta.shape[0]):
-        n_uniform += 1 - meta[i, 1]
-    uniforms = np.empty(n_uniform)
+    log_w, status, excluded, work, base, xo, xr = post
+    (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, nodes_o, nodes_r,
+     meta_o, block_o, parents_o, argmax_o, log_o, meta_r, block_r, parents_r, argmax_r, log_r) = schema
+    mo = len(xo) - meta_o.shape[0]
+    threshold = settings[1]
+    n_pointers = len(acted)
     xw = np.zeros(world_columns, dtype=np.int64)
-    xo = np.zeros(option_columns, dtype=np.int64)
     _reset(xw, rng_state, world_episodes[0], world_episodes[1], world_episodes[2], world_episodes[3], world_episodes[4])
     total = 0.0
     steps = 0
     for t in range(step_limit):
-        d = confirmed[0] if confirmed[0] >= 0 else _argmax(log_w[0])
-        r = confirmed[1] if confirmed[1] >= 0 else _argmax(log_w[1])
-        _project(xw, 0, order, d, r, n_adv, xo, 0)
-        s = _index(xo, 0, option_strides)
+        weighing = False  # some pointer still unknown: the posterior binds and observes
+        for l in range(n_pointers):
+            if status[INSTRUCTED, l] < 0 and status[IDENTIFIED, l] < 0:
+                weighing = True
+        if weighing:
+            bind_core(log_w, status, excluded, comp, conflict)
+            for l in range(n_pointers):
+                acted[l] = status[CHOSEN, l]
+        else:
+            for l in range(n_pointers):
+                acted[l] = status[INSTRUCTED, l] if status[INSTRUCTED, l] >= 0 else status[IDENTIFIED, l]
+        s = _option_index(xw, 0, world_at, acted, comp, bg, slot_option, config_world, option_strides)
         a = greedy_action(q[s], _next_uniform(rng_state)) if greedy else _epsilon_greedy(q[s], epsilon, rng_state)
-        _step_rng(xw, a, rng_state, uniforms, meta, block, parents, cumulative, argmax, first)
+        step(xw, a, rng_state, meta, block, parents, cumulative, argmax, first)
         reward = transition_reward(xw, a, scope_start, scope, stride, table_start, table, applies)
         done = _terminal(xw[mw:], world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8])
-        for p in range(2):
-            if confirmed[p] < 0 and (keep_updating or identified[p] < 0):
-                _weights_step(p, xw, mw, order, d, r, n_adv, a, xo, mo, masks[p], option_model, log_w, nu)
-                if identified[p] < 0:
-                    updates[p] += 1
-                    if np.exp(log_w[p].max()) >= threshold:
-                        _identify(p, _argmax(log_w[p]), THRESHOLD, identified, how, confirmed)
-        # domain knowledge: the adversary alone on the agent's cell when it is caught / robbed
-        if confirmed[0] < 0 and xw[2] == 0 and xw[mw + 2] == 1:
-            k = _alone_on_agent(xw, mw, n_adv, order)
-            if k >= 0:
-                _identify(0, k, KNOWLEDGE, identified, how, confirmed)
-        if confirmed[1] < 0 and xw[3] == 1 and xw[mw + 3] == 0:
-            k = _alone_on_agent(xw, mw, n_adv, order)
-            if k >= 0:
-                _identify(1, k, KNOWLEDGE, identified, how, confirmed)
+        if weighing:
+            updated = update_core(xw, mw, world_at, a, log_w, status, excluded, work, base, xo, xr, comp, bg, slot_option, config_world,
+                                  option_action_of, nodes_o, nodes_r, meta_o, block_o, parents_o, argmax_o, log_o,
+                                  meta_r, block_r, parents_r, argmax_r, log_r, settings)
+            identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
+                          mo, threshold)
+            _track_truth(log_w, status, excluded, work, truth, for_good, updated)
         if learn:
             rate = alpha
-            if schedule:
-                rate = 0.0 if identified[0] < 0 else (alpha / 2 if identified[1] < 0 else alpha)
+            if schedule:  # nothing before the first pointer (the delayer) is known, α/2 until all are
+                for l in range(n_pointers):
+                    if status[IDENTIFIED, l] < 0 and status[INSTRUCTED, l] < 0:
+                        rate = 0.0 if l == 0 else alpha / 2
+                        break
             if rate > 0.0:
-                _project(xw, mw, order, d, r, n_adv, xo, mo)
-                s_next = _index(xo, mo, option_strides)
+                s_next = _option_index(xw, mw, world_at, acted, comp, bg, slot_option, config_world, option_strides)
                 q[s, a] = q_learning(q[s, a], reward, 0.0 if done else gamma, q[s_next].max(), rate)
         total += reward
         steps += 1
@@ -279,72 +268,67 @@ def _game_episode(q, order, identified, how, confirmed, updates, log_w, learn, s
 
 
 # --- runs ---------------------------------------------------------------------------------------------
-@dataclass
-class _Block:
-    """Role-block state of a run: roles, weights, identification, counters."""
-
-    order: np.ndarray
-    truth: tuple[int, int]
-    log_w: np.ndarray
-    identified: np.ndarray = field(default_factory=lambda: np.full(2, -1, dtype=np.int64))
-    how: np.ndarray = field(default_factory=lambda: np.full(2, -1, dtype=np.int64))
-    confirmed: np.ndarray = field(default_factory=lambda: np.full(2, -1, dtype=np.int64))
-    updates: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=np.int64))
-
-
-def _new_block(kernels: GameKernels, rng: np.random.Generator) -> _Block:
-    n = kernels.n_adversaries
-    delayer, retriever = (int(v) for v in rng.choice(n, size=2, replace=False))
-    return _Block(order=role_permutation(n, delayer, retriever), truth=(delayer, retriever), log_w=np.full((2, n), -np.log(n)))
-
-
-def _game_phase(kernels: GameKernels, config: AgentConfig, q: np.ndarray, rng: np.random.Generator, fast: FastRandom,
+def _game_phase(kernels: GameKernels, config: AgentConfig, episodes: int, q: np.ndarray, rng: np.random.Generator, fast: FastRandom,
                 learn: bool, schedule: bool, instruct: bool, greedy_every: int | None) -> dict[str, np.ndarray]:
-    """The game-world episodes of one run.
+    """``episodes`` game-world episodes of one run.
 
-    Per episode: return, steps, instructed, greedy. Per role block and pointer: the eq. 3 updates
-    before identification (-1 if never), whether the identified adversary was the true one, and
-    how it was identified (0 weight threshold, 1 domain knowledge, 2 instruction).
+    Per episode: return, steps, instructed, greedy. Per role block and pointer (``{pointer}_{stat}``
+    for the stats of :data:`STATS`): the eq. 3 updates until identification (-1 if never), what
+    identified it (0 weights, 1 event, 2 instruction, -1 never), whether that was the true
+    adversary, the weights' top when the event came (-1 if none did), the true adversary, the
+    updates after which it held weight 0.9 to the end (-1 if it did not), the block's updates,
+    and the events confirm-top refused.  (A pointer identified before an instruction came
+    counts as identified by its cause; the instruction then binds it, right, for the rest of the block.)
     """
-    nu = kernels.nu if config.nu is None else config.nu
-    threshold = kernels.threshold if config.threshold is None else config.threshold
-    n_blocks = -(-config.episodes // kernels.role_block)
-    out = {
-        "returns": np.zeros(config.episodes), "steps": np.zeros(config.episodes, dtype=np.int64),
-        "instructed": np.zeros(config.episodes, dtype=bool), "greedy": np.zeros(config.episodes, dtype=bool),
-    }
-    for name in ("delayer", "retriever"):
-        out[f"{name}_updates"] = np.full(n_blocks, -1, dtype=np.int64)
-        out[f"{name}_correct"] = np.zeros(n_blocks, dtype=bool)
-        out[f"{name}_how"] = np.full(n_blocks, -1, dtype=np.int64)
+    compiled = kernels.posterior(config)
+    names = [kernels.schema.pointers[int(i)].name for i in compiled.schema.pointer]
+    n_blocks = -(-episodes // kernels.role_block)
+    out = {"returns": np.zeros(episodes), "steps": np.zeros(episodes, dtype=np.int64),
+           "instructed": np.zeros(episodes, dtype=bool), "greedy": np.zeros(episodes, dtype=bool), "role_block": np.array(kernels.role_block)}
+    for name in names:
+        for stat in STATS:
+            out[f"{name}_{stat}"] = np.full(n_blocks, -1, dtype=np.int64) if stat != "correct" else np.zeros(n_blocks, dtype=bool)
     stats = np.zeros(2)
-    world_model, option_model = kernels.world_flat.arrays, kernels.option_flat.probability_arrays
-    world_episodes = kernels.world_episodes.arrays
-    block = None
-    for e in range(config.episodes):
+    acted = np.zeros(len(names), dtype=np.int64)
+    for_good = np.full(len(names), -1, dtype=np.int64)
+    state = compiled.new_state()
+    world_at = truth = None
+    for e in range(episodes):
         b = e // kernels.role_block
         if e % kernels.role_block == 0:
-            block = _new_block(kernels, rng)
+            delayer, retriever = (int(v) for v in rng.choice(kernels.n_adversaries, size=2, replace=False))
+            world_at = kernels.world_at(role_permutation(kernels.n_adversaries, delayer, retriever))
+            truth = np.array([{"delayer": delayer, "retriever": retriever}[n] for n in names], dtype=np.int64)
+            state.reset()
+            for_good[:] = -1
         greedy = greedy_every is not None and (e + 1) % greedy_every == 0
         instructed = instruct and not greedy and rng.random() < config.instruction_prob
         if instructed:  # the teacher names both; they hold for the rest of the block
-            for p in range(2):
-                if block.identified[p] < 0:
-                    block.identified[p], block.how[p] = block.truth[p], INSTRUCTION
-                block.confirmed[p] = block.truth[p]
-        _game_episode(q, block.order, block.identified, block.how, block.confirmed, block.updates, block.log_w,
-                      learn and not greedy, schedule, greedy or not learn, config.keep_updating, config.alpha, kernels.gamma, config.epsilon, nu, threshold,
-                      kernels.step_limit, fast.state, kernels.n_adversaries, kernels.option_strides, kernels.world_flat.n_features,
-                      kernels.world_flat.n_columns, kernels.option_flat.n_columns, world_model, world_episodes,
-                      kernels.world_rewards.arrays, option_model, kernels.delayer_mask, kernels.retriever_mask, stats)
+            state.instructed[:] = truth
+        _game_episode(kernels.world_step, q, world_at, truth, acted, for_good, learn and not greedy, schedule, greedy or not learn, config.alpha, kernels.gamma,
+                      config.epsilon, kernels.step_limit, fast.state, kernels.option_strides, kernels.world_flat.n_features,
+                      kernels.world_flat.n_columns, kernels.world_flat.arrays, kernels.world_episodes.arrays, kernels.world_rewards.arrays,
+                      state.arrays, compiled.schema.arrays, compiled.settings, stats)
         out["returns"][e], out["steps"][e] = stats[0], int(stats[1])
         out["instructed"][e], out["greedy"][e] = instructed, greedy
-        for p, name in ((0, "delayer"), (1, "retriever")):
-            if block.identified[p] >= 0 and out[f"{name}_how"][b] < 0:
-                out[f"{name}_updates"][b] = block.updates[p]
-                out[f"{name}_correct"][b] = block.identified[p] == block.truth[p]
-                out[f"{name}_how"][b] = block.how[p]
+        if (e + 1) % kernels.role_block == 0 or e + 1 == episodes:
+            _record_block(out, b, names, state, truth, for_good)
     return out
+
+
+def _record_block(out: dict, b: int, names: list[str], state: PosteriorState, truth: np.ndarray, for_good: np.ndarray) -> None:
+    """A block's figures: an identification made before an instruction came counts as itself."""
+    for l, name in enumerate(names):
+        found = state.identified[l] >= 0
+        told = state.instructed[l] >= 0 and not found
+        out[f"{name}_updates"][b] = state.identified_after[l] if found else -1
+        out[f"{name}_how"][b] = state.cause[l] if found else (INSTRUCTION if told else -1)
+        out[f"{name}_correct"][b] = (state.identified[l] if found else state.instructed[l]) == truth[l]
+        out[f"{name}_top_at_event"][b] = state.top_at_event[l]
+        out[f"{name}_truth"][b] = truth[l]
+        out[f"{name}_for_good"][b] = for_good[l]
+        out[f"{name}_block_updates"][b] = state.updates[l]
+        out[f"{name}_refused"][b] = state.refused[l]
 
 
 def run_dos(kernels: GameKernels, config: AgentConfig, seed: int) -> dict[str, np.ndarray]:
@@ -353,16 +337,17 @@ def run_dos(kernels: GameKernels, config: AgentConfig, seed: int) -> dict[str, n
     fast = FastRandom(rng)
     q = kernels.new_q()
     learning = np.zeros(config.nlearn)
-    _option_learning(config.nlearn, q, config.alpha, kernels.gamma, config.epsilon, kernels.step_limit, fast.state,
+    _option_learning(kernels.option_step, config.nlearn, q, config.alpha, kernels.gamma, config.epsilon, kernels.step_limit, fast.state,
                      kernels.option_strides, kernels.option_flat.n_columns, kernels.option_flat.arrays,
                      kernels.option_episodes.arrays, kernels.option_rewards.arrays, learning)
-    out = _game_phase(kernels, config, q, rng, fast, learn=False, schedule=False, instruct=False, greedy_every=None)
+    out = _game_phase(kernels, config, config.episodes, q, rng, fast, learn=False, schedule=False, instruct=False, greedy_every=None)
     out["learning_returns"] = learning
     return out
 
 
 def run_if(kernels: GameKernels, config: AgentConfig, seed: int) -> dict[str, np.ndarray]:
-    """Algorithm 2 with IFgreedy episodes interleaved (``greedy`` marks them)."""
+    """Algorithm 2 over ``nlearn + episodes`` episodes (DOS's axis), IFgreedy episodes interleaved (``greedy`` marks them)."""
     rng = np.random.default_rng(seed)
     fast = FastRandom(rng)
-    return _game_phase(kernels, config, kernels.new_q(), rng, fast, learn=True, schedule=True, instruct=True, greedy_every=config.greedy_every)
+    return _game_phase(kernels, config, config.nlearn + config.episodes, kernels.new_q(), rng, fast, learn=True, schedule=True,
+                       instruct=True, greedy_every=config.greedy_every)

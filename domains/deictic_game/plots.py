@@ -1,14 +1,19 @@
-"""PNG panels of Figure 2 from saved runs (matplotlib, Agg backend)."""
+"""PNG panels of Figure 2 from saved runs (matplotlib, Agg backend), on the paper's episode axis:
+DOS's ``nlearn`` training episodes first, then the game world, where IF has been playing all along."""
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .agents import AgentConfig
+from .analysis import returns_matrix, updates_matrix
 
 __all__ = ["plot_figure2", "smooth"]
+
+COLORS = {"DOS": "tab:red", "IF": "tab:blue", "IFgreedy": "tab:green"}
 
 
 def smooth(y: np.ndarray, window: int) -> np.ndarray:
@@ -22,12 +27,21 @@ def smooth(y: np.ndarray, window: int) -> np.ndarray:
     return np.divide(num, den, out=np.full_like(num, np.nan), where=den > 0)
 
 
-def _band(ax, x, values, label, color, window):
-    from .figure2 import mean_band
+def mean_band(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per column: the mean over runs (NaNs ignored) and the half-width of its 95% band
+    (1.96 standard errors, as :func:`domains.deictic_game.analysis.estimate`)."""
+    n = np.sum(~np.isnan(values), axis=0)
+    with warnings.catch_warnings():  # columns with fewer than two values have no band: NaN, said here once
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(values, axis=0)
+        sd = np.nanstd(values, axis=0, ddof=1)
+    return mean, 1.96 * np.divide(sd, np.sqrt(n), out=np.full_like(mean, np.nan), where=n > 1)
 
+
+def _band(ax, x, values, label, color, window):
     mean, half = mean_band(values)
     mean, half = smooth(mean, window), smooth(half, window)
-    ax.plot(x, mean, label=label, color=color)
+    ax.plot(x, mean, label=label, color=color, lw=1.2)
     ax.fill_between(x, mean - half, mean + half, color=color, alpha=0.2, linewidth=0)
 
 
@@ -38,47 +52,52 @@ def plot_figure2(results: dict, config: AgentConfig, out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .figure2 import _returns, identification_updates
-
     out = Path(out)
     runs = len(results["DOS"])
-    colors = {"DOS": "tab:red", "IF": "tab:blue", "IFgreedy": "tab:green"}
+    block = int(results["IF"][0]["role_block"])
     paths = []
 
+    def learning_line(ax):
+        if config.nlearn:
+            ax.axvline(config.nlearn, color="grey", ls="--", lw=0.8)
+            ax.text(config.nlearn, ax.get_ylim()[1], " DOS enters the game world", va="top", fontsize=8, color="grey")
+
     def identification_panel(ax, pointer, letter):
-        for a in ("DOS", "IF"):
-            u = identification_updates(results[a], pointer)
-            blocks = np.arange(1, u.shape[1] + 1)
-            _band(ax, blocks, u, a, colors[a], window=max(1, u.shape[1] // 20))
-        ax.set_xlabel("role block (10 episodes)")
-        ax.set_ylabel(f"weight updates to identify the {pointer}")
-        ax.set_title(f"({letter}) {pointer}: updates to identify, mean of {runs} runs, 95% band")
+        for a, offset in (("DOS", config.nlearn), ("IF", 0)):
+            u = updates_matrix(results[a], pointer)
+            episodes = offset + block * np.arange(u.shape[1]) + 1
+            _band(ax, episodes, u, a, COLORS[a], window=max(1, u.shape[1] // 40))
+        ax.set_xlabel("episode (the paper's axis: DOS's training episodes first)")
+        ax.set_ylabel(f"eq. 3 updates to identify the {pointer}")
+        ax.set_title(f"({letter}) {pointer}: updates to identify per 10-episode block, mean of {runs} runs, 95% band", fontsize=9)
         ax.legend()
+        learning_line(ax)
 
     def performance_panel(ax):
-        dos = np.stack([r["returns"] for r in results["DOS"]])
-        _band(ax, np.arange(1, dos.shape[1] + 1), dos, "DOS", colors["DOS"], window=max(1, dos.shape[1] // 25))
+        dos, at = returns_matrix(results["DOS"], "DOS")
+        learning = np.stack([r["learning_returns"] for r in results["DOS"]]) if config.nlearn else np.zeros((runs, 0))
+        axis = np.concatenate([learning, dos], axis=1)
+        _band(ax, np.arange(1, axis.shape[1] + 1), axis, "DOS (option MDP, then game world)", COLORS["DOS"], window=max(1, axis.shape[1] // 60))
         for which in ("IF", "IFgreedy"):
-            values = _returns(results["IF"], which)
-            every = config.greedy_every
-            episodes = (np.arange(values.shape[1]) + 1) * every if which == "IFgreedy" else np.flatnonzero((np.arange(config.episodes) + 1) % every != 0)[: values.shape[1]] + 1
-            _band(ax, episodes, values, which, colors[which], window=max(1, values.shape[1] // 25))
-        ax.set_xlabel("game-world episode")
+            values, episodes = returns_matrix(results["IF"], which)
+            _band(ax, episodes, values, which, COLORS[which], window=max(1, values.shape[1] // 60))
+        ax.set_xlabel("episode")
         ax.set_ylabel("return per episode")
-        ax.set_title(f"(c) performance, mean of {runs} runs, 95% band (smoothed for display)")
-        ax.legend()
+        ax.set_title(f"(c) performance, mean of {runs} runs, 95% band (smoothed for display)", fontsize=9)
+        ax.legend(loc="upper left")
+        learning_line(ax)
 
     panels = [("figure2a.png", lambda ax: identification_panel(ax, "delayer", "a")),
               ("figure2b.png", lambda ax: identification_panel(ax, "retriever", "b")),
               ("figure2c.png", performance_panel)]
     for name, draw in panels:
-        fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
+        fig, ax = plt.subplots(figsize=(7.5, 4.5), dpi=110)
         draw(ax)
         fig.tight_layout()
         fig.savefig(out / name)
         plt.close(fig)
         paths.append(out / name)
-    fig, axes = plt.subplots(1, 3, figsize=(19, 5), dpi=90)
+    fig, axes = plt.subplots(1, 3, figsize=(20, 5), dpi=90)
     for ax, (_, draw) in zip(axes, panels):
         draw(ax)
     fig.tight_layout()

@@ -1,0 +1,269 @@
+"""Figure 2's numbers, as pure functions of the saved runs: identification figures, returns, and
+the paper's four claims with 95% intervals.
+
+The paper's episode axis (§5, Figure 2) starts with DOS's ``nlearn`` training episodes: IF and
+IFgreedy run ``nlearn + episodes`` episodes, DOS ``nlearn`` in the option MDP and then
+``episodes`` in the game world.  The *game-world window* is the last ``episodes`` episodes of
+the axis, where DOS and IF act in the same world; the claims compare them there.
+
+Intervals: each run gives one number (its mean over the blocks or episodes in question); the
+interval is mean ± 1.96 standard errors over runs, a difference of two algorithms' means (their
+runs are independent) has standard error sqrt(se₁² + se₂²), and a ratio of means is judged on
+the log scale (delta method: se(log m₁/m₂)² = (se₁/m₁)² + (se₂/m₂)²).
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Estimate", "block_table", "estimate", "identification_summary", "performance_summary", "claims", "format_summary",
+           "returns_matrix", "updates_matrix", "CAUSES"]
+
+#: The causes a run records per block (agents' ``{pointer}_how``), -1 = never identified.
+CAUSES = {0: "weights", 1: "event", 2: "instruction", -1: "never"}
+POINTERS = ("delayer", "retriever")
+#: The paper's numbers (§5, Figure 2), for the summary's last column.
+PAPER = {"delayer": "≈450", "retriever": "≈1250"}
+#: Equivalence margins for "about the same" (the usual 80–125 % rule for a ratio of means).
+EQUIVALENT = (0.8, 1.25)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A mean over runs with its 95% interval (NaN when no run had a value)."""
+
+    mean: float
+    low: float
+    high: float
+    runs: int
+
+    def as_dict(self, digits: int = 4) -> dict:
+        r = lambda v: None if not np.isfinite(v) else round(float(v), digits)
+        return {"mean": r(self.mean), "ci95": [r(self.low), r(self.high)], "runs": self.runs}
+
+    def text(self, digits: int = 1) -> str:
+        if not np.isfinite(self.mean):
+            return "-"
+        if not np.isfinite(self.low):
+            return f"{self.mean:.{digits}f}"
+        return f"{self.mean:.{digits}f} [{self.low:.{digits}f}, {self.high:.{digits}f}]"
+
+
+def estimate(per_run: np.ndarray) -> Estimate:
+    """Mean over runs of per-run values (NaNs dropped) and its 95% normal interval."""
+    v = np.asarray(per_run, dtype=float)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return Estimate(np.nan, np.nan, np.nan, 0)
+    mean = float(v.mean())
+    if v.size < 2:
+        return Estimate(mean, np.nan, np.nan, 1)
+    half = 1.96 * float(v.std(ddof=1)) / np.sqrt(v.size)
+    return Estimate(mean, mean - half, mean + half, int(v.size))
+
+
+def _difference(a: Estimate, b: Estimate) -> Estimate:
+    """a − b for independent estimates."""
+    se = np.hypot((a.high - a.low) / 3.92, (b.high - b.low) / 3.92)
+    d = a.mean - b.mean
+    return Estimate(d, d - 1.96 * se, d + 1.96 * se, min(a.runs, b.runs))
+
+
+def _ratio(a: Estimate, b: Estimate) -> Estimate:
+    """a / b for independent positive estimates (delta method on the log scale)."""
+    if not (a.mean > 0 and b.mean > 0):
+        return Estimate(np.nan, np.nan, np.nan, 0)
+    se = np.hypot((a.high - a.low) / 3.92 / a.mean, (b.high - b.low) / 3.92 / b.mean)
+    r = a.mean / b.mean
+    return Estimate(r, r * np.exp(-1.96 * se), r * np.exp(1.96 * se), min(a.runs, b.runs))
+
+
+def _nanmean_rows(values: np.ndarray) -> np.ndarray:
+    with warnings.catch_warnings():  # a run with no value in the selection gives NaN, said in the counts
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmean(values, axis=1)
+
+
+# --- per-block tables -------------------------------------------------------------------------------------
+def block_table(runs: list[dict], pointer: str, stat: str) -> np.ndarray:
+    """(runs, blocks) of one recorded statistic (blocks are the same in every run of an algorithm)."""
+    return np.stack([np.asarray(r[f"{pointer}_{stat}"]) for r in runs])
+
+
+def updates_matrix(runs: list[dict], pointer: str) -> np.ndarray:
+    """(runs, blocks) eq. 3 updates to identify ``pointer``; NaN where it was never identified or
+    an instruction identified it (which says nothing about the weights)."""
+    u = block_table(runs, pointer, "updates").astype(float)
+    how = block_table(runs, pointer, "how")
+    u[(how < 0) | (how == 2)] = np.nan
+    return u
+
+
+def returns_matrix(runs: list[dict], which: str) -> tuple[np.ndarray, np.ndarray]:
+    """(runs, episodes) returns of DOS (its game-world episodes), IF or IFgreedy, and their episode
+    numbers on the run's own axis (1-based; NaN-free: the kinds of episode are the same in every run)."""
+    if which == "DOS":
+        values = np.stack([r["returns"] for r in runs])
+        return values, np.arange(1, values.shape[1] + 1)
+    keep = runs[0]["greedy"] if which == "IFgreedy" else ~runs[0]["greedy"]
+    return np.stack([r["returns"][keep] for r in runs]), np.flatnonzero(keep) + 1
+
+
+def _quarters(n: int) -> list[slice]:
+    edges = np.linspace(0, n, 5).round().astype(int)
+    return [slice(edges[i], edges[i + 1]) for i in range(4)]
+
+
+def _block_stats(runs: list[dict], pointer: str, blocks: slice) -> dict:
+    """Identification figures of one pointer over a range of blocks."""
+    how = block_table(runs, pointer, "how")[:, blocks]
+    told = how == 2
+    found = (how >= 0) & ~told
+    correct = block_table(runs, pointer, "correct")[:, blocks].astype(bool)
+    top = block_table(runs, pointer, "top_at_event")[:, blocks]
+    truth = block_table(runs, pointer, "truth")[:, blocks]
+    good = block_table(runs, pointer, "for_good")[:, blocks].astype(float)
+    good[(good < 0) | told] = np.nan
+    events = (top >= 0) & ~told
+    counts = {name: int((how == k).sum()) for k, name in CAUSES.items()}
+    per_run = lambda mask, values: _nanmean_rows(np.where(mask, values, np.nan))
+    return {
+        "blocks": int(how.size),
+        "identified by": counts,
+        "updates to identify": estimate(_nanmean_rows(updates_matrix(runs, pointer)[:, blocks])),
+        "accuracy": estimate(per_run(found, correct.astype(float))),
+        "weights' top right at the event": estimate(per_run(events, (top == truth).astype(float))),
+        "updates until the true one holds 0.9 for good": estimate(_nanmean_rows(good)),
+        "blocks where it does": int(np.isfinite(good).sum()),
+        "never identified": counts["never"],
+    }
+
+
+def identification_summary(results: dict[str, list[dict]]) -> dict:
+    """Per algorithm and pointer: the figures over all blocks and by quarter of the run."""
+    out = {}
+    for algorithm, runs in results.items():
+        out[algorithm] = {}
+        for pointer in POINTERS:
+            n = block_table(runs, pointer, "how").shape[1]
+            out[algorithm][pointer] = {"all": _block_stats(runs, pointer, slice(0, n)),
+                                       "quarters": [_block_stats(runs, pointer, q) for q in _quarters(n)]}
+    return out
+
+
+def _window(runs: list[dict], episodes: int, block_length: int) -> slice:
+    """The blocks of an IF run that lie in the game-world window (its last ``episodes`` episodes)."""
+    n = block_table(runs, "delayer", "how").shape[1]
+    return slice(max(0, n - -(-episodes // block_length)), n)
+
+
+def performance_summary(results: dict[str, list[dict]], episodes: int) -> dict:
+    """Mean return per run over the game-world window and over the last fifth of each run's axis."""
+    out = {}
+    for which, runs in (("DOS", results["DOS"]), ("IF", results["IF"]), ("IFgreedy", results["IF"])):
+        values, at = returns_matrix(runs, which)
+        total = at[-1] if which == "DOS" else len(runs[0]["returns"])
+        window = at > total - episodes
+        fifth = at > total - max(1, total // 5)
+        out[which] = {"game-world window": estimate(values[:, window].mean(axis=1)),
+                      "last fifth": estimate(values[:, fifth].mean(axis=1)),
+                      "mean steps": round(float(np.mean([r["steps"].mean() for r in runs])), 1)}
+    learning = [r["learning_returns"] for r in results["DOS"] if len(r["learning_returns"])]
+    out["DOS learning phase, last fifth"] = estimate([l[-max(1, len(l) // 5):].mean() for l in learning]) if learning else None
+    return out
+
+
+def claims(results: dict[str, list[dict]], episodes: int, block_length: int) -> list[dict]:
+    """The paper's four claims (§5), each with our number, its 95% interval and a verdict."""
+    dos, ifr = results["DOS"], results["IF"]
+    window = _window(ifr, episodes, block_length)
+    updates = lambda runs, p, blocks=slice(None): estimate(_nanmean_rows(updates_matrix(runs, p)[:, blocks]))
+    d_dos, d_if = updates(dos, "delayer"), updates(ifr, "delayer", window)
+    r_dos, r_if = updates(dos, "retriever"), updates(ifr, "retriever", window)
+    quarters = _quarters(updates_matrix(ifr, "retriever").shape[1])
+    r_first, r_last = updates(ifr, "retriever", quarters[0]), updates(ifr, "retriever", quarters[-1])
+    perf = performance_summary(results, episodes)
+    ratio = _ratio(d_if, d_dos)
+    fewer = [_difference(r_dos, d_dos), _difference(r_if, d_if)]
+    falls, below = _difference(r_first, r_last), _difference(r_dos, r_if)
+    above = [_difference(perf[w]["game-world window"], perf["DOS"]["game-world window"]) for w in ("IF", "IFgreedy")]
+    return [
+        {"claim": "1. the delayer takes about as many weight updates to identify with IF as with DOS (Fig. 2a)",
+         "measure": "IF / DOS, mean updates to identify the delayer, game-world window",
+         "value": ratio, "reproduced": bool(EQUIVALENT[0] <= ratio.low and ratio.high <= EQUIVALENT[1]),
+         "rule": f"95% interval within {EQUIVALENT[0]}–{EQUIVALENT[1]}"},
+        {"claim": "2. the delayer is identified in fewer updates than the retriever (≈450 vs ≈1250)",
+         "measure": "retriever − delayer updates: DOS; IF (game-world window)",
+         "value": fewer, "reproduced": bool(all(f.low > 0 for f in fewer)), "rule": "both intervals above 0"},
+        {"claim": "3. IF's retriever count falls as IF learns and ends below DOS's (Fig. 2b)",
+         "measure": "IF first − last quarter; DOS − IF (game-world window)",
+         "value": [falls, below], "reproduced": bool(falls.low > 0 and below.low > 0), "rule": "both intervals above 0"},
+        {"claim": "4. IF and IFgreedy perform above DOS (Fig. 2c)",
+         "measure": "mean return, game-world window: IF − DOS; IFgreedy − DOS",
+         "value": above, "reproduced": bool(all(a.low > 0 for a in above)), "rule": "both intervals above 0"},
+    ]
+
+
+# --- the text ------------------------------------------------------------------------------------------------------
+def _values(v) -> str:
+    return "; ".join(e.text(2) for e in v) if isinstance(v, list) else v.text(2)
+
+
+def format_summary(summary: dict) -> str:
+    """The summary table: identification per algorithm and pointer by quarter, returns, claims."""
+    s = summary["settings"]
+    lines = [f"Figure 2 — {summary['runs']} runs per algorithm; NLEARN {s['nlearn']}, game-world episodes {s['episodes']} "
+             f"(IF runs {s['nlearn'] + s['episodes']}); identify {s['identify']}, likelihood {s['likelihood']}, forgetting {s['forgetting']}",
+             "Updates are eq. 3 updates, one per world step while the pointer is unidentified, per 10-episode role block;",
+             "[a, b] are 95% intervals over runs; quarters are quarters of each algorithm's blocks.", ""]
+    rows = [("updates to identify", "updates to identify", 1), ("identification accuracy", "accuracy", 3),
+            ("weights' top right at the event", "weights' top right at the event", 3),
+            ("updates until true >= 0.9 for good", "updates until the true one holds 0.9 for good", 1)]
+    for pointer in POINTERS:
+        lines.append(f"{pointer} (paper: {PAPER[pointer]} updates)")
+        lines.append(f"  {'':36} {'all':>24} {'1st quarter':>24} {'last quarter':>24}")
+        for algorithm in ("DOS", "IF"):
+            entry = summary["identification"][algorithm][pointer]
+            for label, key, digits in rows:
+                cells = [entry["all"][key], entry["quarters"][0][key], entry["quarters"][-1][key]]
+                lines.append(f"  {algorithm + ' ' + label:36} " + " ".join(f"{_cell(c, digits):>24}" for c in cells))
+            by = entry["all"]["identified by"]
+            lines.append(f"  {algorithm} blocks: {entry['all']['blocks']}; identified by " + ", ".join(f"{k} {v}" for k, v in by.items()))
+        lines.append("")
+    perf = summary["performance"]
+    lines.append(f"  {'return per episode':36} {'game-world window':>24} {'last fifth':>24} {'mean steps':>12}")
+    for which in ("DOS", "IF", "IFgreedy"):
+        p = perf[which]
+        lines.append(f"  {which:36} {_cell(p['game-world window'], 3):>24} {_cell(p['last fifth'], 3):>24} {p['mean steps']:>12}")
+    if perf.get("DOS learning phase, last fifth"):
+        lines.append(f"  {'DOS learning phase (option MDP)':36} {'':>24} {_cell(perf['DOS learning phase, last fifth'], 3):>24}")
+    lines += ["", "The paper's claims:"]
+    for c in summary["claims"]:
+        verdict = "reproduced" if c["reproduced"] else "NOT reproduced"
+        lines.append(f"  {c['claim']}")
+        lines.append(f"      {verdict}: {c['measure']} = {c['text']} ({c['rule']})")
+    lines.append(f"wall time of this invocation: {summary['wall_seconds_this_invocation']} s")
+    return "\n".join(lines)
+
+
+def _cell(value, digits: int) -> str:
+    if isinstance(value, dict):  # from JSON
+        if value["mean"] is None:
+            return "-"
+        lo, hi = value["ci95"]
+        return f"{value['mean']:.{digits}f}" + (f" [{lo:.{digits}f}, {hi:.{digits}f}]" if lo is not None else "")
+    return value.text(digits)
+
+
+def to_json(value):
+    """Estimates (and lists of them) as JSON-ready dictionaries, recursively."""
+    if isinstance(value, Estimate):
+        return value.as_dict()
+    if isinstance(value, dict):
+        return {k: to_json(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [to_json(v) for v in value]
+    return value
