@@ -13,7 +13,7 @@ from fmdp.mdp import StructuredMDP
 
 from .weights import FactoredPosterior
 
-__all__ = ["PosteriorTrace", "entropy", "simulate", "trace_posterior", "evidence_map"]
+__all__ = ["PosteriorTrace", "entropy", "simulate", "trace_posterior", "evidence_map", "role_swap_run", "recovered_after"]
 
 
 @dataclass(frozen=True)
@@ -77,3 +77,33 @@ def evidence_map(trace: PosteriorTrace, component: int, truth: int, x: int, y: i
     rows = np.zeros(len(gain), dtype=np.int64) if y is None else trace.states[:, y]
     np.add.at(out, (rows, trace.states[:, x]), gain)
     return out
+
+
+def role_swap_run(before: StructuredMDP, after: StructuredMDP, steps_before: int, steps_after: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A random-policy run of ``before`` whose dynamics become ``after``'s (the same state space,
+    other roles) at step ``steps_before``: (states, actions, next_states), compiled steps."""
+    from fmdp.jit import FastRandom, flat_model, step
+
+    rng = np.random.default_rng(seed)
+    fast = FastRandom(rng)
+    s = before.sample_initial(rng)
+    out = ([], [], [])
+    for t in range(steps_before + steps_after):
+        world = before if t < steps_before else after
+        a = int(rng.integers(len(world.actions)))
+        n = step(flat_model(world), s, a, fast)
+        for column, value in zip(out, (s, a, n)):
+            column.append(value)
+        s = world.sample_initial(rng) if world.is_terminal(n) else n
+    return tuple(np.array(c) for c in out)
+
+
+def recovered_after(top: np.ndarray, truth: int, hold: int = 500) -> int | None:
+    """Updates until ``truth`` is the top candidate and stays so for ``hold`` consecutive
+    updates (``top``: the argmax after each update), or None if it never does."""
+    run = np.zeros(len(top) + 1, dtype=np.int64)
+    right = top == truth
+    for t in range(len(top) - 1, -1, -1):  # run[t]: consecutive right updates from t on
+        run[t] = run[t + 1] + 1 if right[t] else 0
+    hits = np.flatnonzero(run[:-1] >= hold)
+    return int(hits[0]) if len(hits) else None

@@ -34,13 +34,13 @@ def weights(quick: bool = False) -> int:
     _row("P^l_O, independent component, batched", f"{n * per_call / t_ind:,.0f} /s", "(target >= 10,000,000)")
     _row("P^l_O, dependent component (context per transition), batched", f"{n * per_call / t_dep:,.0f} /s", "(target >= 10,000,000)")
 
-    def batched_update() -> None:
-        FactoredPosterior(schema).update_batch(states, actions, next_states)
+    def batched_update() -> None:  # identification "none": every update is made (a posterior that identifies stops early)
+        FactoredPosterior(schema, identification="none").update_batch(states, actions, next_states)
 
     t_upd = median_seconds(batched_update, repeats)
-    _row("eq. 3 over both components, batched (likelihoods + updates)", f"{n * 2 * per_call / t_upd:,.0f} /s", f"{n / t_upd:,.0f} transitions/s")
+    _row("eq. 3 over both components, update_batch (compiled: likelihoods + updates)", f"{n * 2 * per_call / t_upd:,.0f} /s", f"{n / t_upd:,.0f} transitions/s")
     steps = 2_000
-    posterior = FactoredPosterior(schema)
+    posterior = FactoredPosterior(schema, identification="none")
 
     def stepwise() -> None:
         for t in range(steps):
@@ -48,4 +48,30 @@ def weights(quick: bool = False) -> int:
 
     t_step = median_seconds(stepwise, 3)
     _row("eq. 3 over both components, one Python call per transition", f"{steps * 2 * per_call / t_step:,.0f} /s", f"{steps / t_step:,.0f} transitions/s")
+    recovery(quick)
     return 0
+
+
+def recovery(quick: bool = False) -> None:
+    """Updates a never-resetting posterior needs to find the delayer again after the roles swap.
+
+    The deictic game under a random policy: adversary 1 delays for ``before`` updates, then
+    adversary 2 (the same states, other dynamics); the posterior identifies nothing (``none``)
+    and tracks the roles with forgetting rate λ. Recovery = updates after the swap until
+    adversary 2 is the top candidate for 500 consecutive updates.
+    """
+    from .analysis import recovered_after, role_swap_run
+
+    before, after = (5_000, 3_000) if quick else (20_000, 5_000)
+    worlds = make("deictic_game", DELAYER=1, RETRIEVER=2), make("deictic_game", DELAYER=2, RETRIEVER=3)
+    S, A, N = role_swap_run(*worlds, before, after, seed=3)
+    schema = worlds[0].schemas["fetch"]
+    print(f"recovery after a role swap — deictic game, random policy, delayer adversary 1 for {before:,} updates, then adversary 2 "
+          f"for {after:,}: updates until adversary 2 is on top for 500 in a row")
+    for likelihood in ("projected", "ratio"):
+        cells = []
+        for forgetting in (0.0, 0.005, 0.02, 0.05):
+            top = FactoredPosterior(schema, identification="none", likelihood=likelihood, forgetting=forgetting).update_batch(S, A, N)[0].argmax(axis=1)
+            r = recovered_after(top[before:], 1)
+            cells.append(f"λ={forgetting:g}: {'never' if r is None else f'{r:,}'}")
+        _row(f"likelihood {likelihood}", "; ".join(cells))

@@ -393,7 +393,8 @@ def identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_opti
         _fill(xo, xw, mw, mo, world_at, comp, slot_option, config_world, l, top)
         if count != 1:
             continue
-        status[TOP_AT_EVENT, l] = top
+        if status[TOP_AT_EVENT, l] < 0:  # the weights' own binding when the first event came
+            status[TOP_AT_EVENT, l] = top
         if comp[MODE, l] == KNOWLEDGE or found == top:
             status[IDENTIFIED, l], status[CAUSE, l], status[IDENTIFIED_AFTER, l] = found, 1, status[UPDATES, l]
         else:

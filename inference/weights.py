@@ -18,7 +18,7 @@ transition (s, a, s'):
 
 1. binds the pointers — instructed and identified ones as they are, then the others in component
    order, each to its most probable candidate among those that do not conflict with the pointers
-   bound before it (distinct bindings: no two pointers on one object, DESIGN of the schema);
+   bound before it (distinct bindings: no two pointers on one object; see fmdp.deixis);
 2. updates every component that is not frozen with eq. 3 — the likelihood as written
    (``projected``) or divided by the schema's reference model (``ratio``) — a dependent component
    conditioned on its dependencies' bindings of step 1 (their argmax, or an average over weights);
@@ -47,7 +47,7 @@ from .likelihood import LikelihoodRatio, ProjectedLikelihood
 __all__ = ["Cause", "Conditioning", "Identification", "Likelihood", "eq3_log_update", "weight_step", "log_weight_trajectory",
            "first_identification", "FactoredPosterior"]
 
-#: ν, the floor of eq. 3 (DESIGN §5).
+#: ν, the floor of eq. 3 (the deictic game declares the same value, NU).
 DEFAULT_NU = 0.01
 #: The weight at which a binding counts as identified under the threshold rule.
 DEFAULT_THRESHOLD = 0.9
@@ -145,7 +145,7 @@ class _Subproblem:
     identified: dict[int, int] = field(default_factory=dict)
     cause: dict[int, Cause] = field(default_factory=dict)
     #: per pointer: its component's updates when it was identified, the weights' own binding when
-    #: its event came (right or wrong), and the events ``confirm-top`` refused
+    #: its event first came (right or wrong), and the events ``confirm-top`` refused
     identified_after: dict[int, int] = field(default_factory=dict)
     top_at_event: dict[int, int] = field(default_factory=dict)
     refused: dict[int, int] = field(default_factory=dict)
@@ -291,7 +291,7 @@ class FactoredPosterior:
         return self._sub(key).identified_after.get(self.schema.pointer_index(pointer))
 
     def top_at_event(self, pointer: str, key: tuple[int, ...] = ()) -> int | None:
-        """The weights' own binding of ``pointer`` when its confirming event last came, or None."""
+        """The weights' own binding of ``pointer`` when its confirming event first came, or None."""
         return self._sub(key).top_at_event.get(self.schema.pointer_index(pointer))
 
     def refused(self, pointer: str, key: tuple[int, ...] = ()) -> int:
@@ -329,7 +329,7 @@ class FactoredPosterior:
                 if holds.sum() != 1:
                     continue
                 found = int(np.flatnonzero(holds)[0])
-                sub.top_at_event[i] = top
+                sub.top_at_event.setdefault(i, top)  # the weights' own binding when the first event came
                 if self.identification is Identification.KNOWLEDGE or found == top:
                     self._set(sub, i, found, Cause.EVENT)
                 else:

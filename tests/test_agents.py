@@ -19,17 +19,17 @@ def kernels():
 
 
 def one_step(kernels, q, identified, alpha=0.2):
-    """One IF step from the start (the agent at the door, where nothing can catch it): weights
-    never reach an impossible threshold, so only the given identification drives the schedule."""
-    confirmed = identified.copy()
-    log_w = np.full((2, 8), -np.log(8))
+    """One IF step from the start (the agent at the door, where nothing can catch it), with the
+    pointers identified as given (-1: not yet): only that identification drives the schedule."""
+    compiled = kernels.posterior(AgentConfig())
+    state = compiled.new_state()
+    state.identified[:] = identified
     stats = np.zeros(2)
-    order = np.arange(8)
-    _game_episode(q, order, identified.copy(), np.full(2, -1), confirmed, np.zeros(2, dtype=np.int64), log_w,
-                  True, True, False, False, alpha, kernels.gamma, 0.1, 0.01, 2.0, 1, FastRandom(np.random.default_rng(0)).state,
-                  8, kernels.option_strides, kernels.world_flat.n_features, kernels.world_flat.n_columns, kernels.option_flat.n_columns,
-                  kernels.world_flat.arrays, kernels.world_episodes.arrays, kernels.world_rewards.arrays,
-                  kernels.option_flat.probability_arrays, kernels.delayer_mask, kernels.retriever_mask, stats)
+    truth = np.array([0, 1])
+    _game_episode(kernels.world_step, q, np.arange(len(kernels.world.space)), truth, np.zeros(2, dtype=np.int64), np.full(2, -1),
+                  True, True, False, alpha, kernels.gamma, 0.1, 1, FastRandom(np.random.default_rng(0)).state, kernels.option_strides,
+                  kernels.world_flat.n_features, kernels.world_flat.n_columns, kernels.world_flat.arrays, kernels.world_episodes.arrays,
+                  kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)
     assert stats[1] == 1 and stats[0] == 0.0
     return q
 
@@ -50,19 +50,19 @@ def test_if_learning_rate_schedule(kernels, identified, rate):
 
 def test_instructed_episodes_bind_the_true_roles_from_the_first_step(kernels):
     config = AgentConfig(episodes=40, nlearn=0, instruction_prob=1.0, greedy_every=10**6)
-    out = _game_phase(kernels, config, kernels.new_q(), np.random.default_rng(0), FastRandom(np.random.default_rng(1)),
+    out = _game_phase(kernels, config, 40, kernels.new_q(), np.random.default_rng(0), FastRandom(np.random.default_rng(1)),
                       learn=True, schedule=True, instruct=True, greedy_every=None)
     assert out["instructed"].all()
     for pointer in ("delayer", "retriever"):
         assert (out[f"{pointer}_how"] == 2).all() and out[f"{pointer}_correct"].all()
-        assert (out[f"{pointer}_updates"] == 0).all()  # identified before any weight update
+        assert (out[f"{pointer}_block_updates"] == 0).all()  # no weight update at all
 
 
 def test_dos_makes_no_q_update_in_the_game_world(kernels):
     q = np.random.default_rng(0).random((kernels.option.space.size, 4)).astype(np.float32)
     before = q.copy()
     config = AgentConfig(episodes=20, nlearn=0)
-    _game_phase(kernels, config, q, np.random.default_rng(1), FastRandom(np.random.default_rng(2)),
+    _game_phase(kernels, config, 20, q, np.random.default_rng(1), FastRandom(np.random.default_rng(2)),
                 learn=False, schedule=False, instruct=False, greedy_every=None)
     np.testing.assert_array_equal(q, before)
 
@@ -73,6 +73,14 @@ def test_ifgreedy_episodes_are_marked_and_never_instructed(kernels):
     assert out["instructed"][~out["greedy"]].all()
 
 
+def test_if_runs_on_the_papers_axis(kernels):
+    """IF plays nlearn + episodes game-world episodes; DOS nlearn in the option MDP, then episodes."""
+    config = AgentConfig(episodes=30, nlearn=40)
+    assert len(run_if(kernels, config, 0)["returns"]) == 70
+    dos = run_dos(kernels, config, 0)
+    assert len(dos["returns"]) == 30 and len(dos["learning_returns"]) == 40
+
+
 def test_runs_are_deterministic_given_the_seed(kernels):
     config = AgentConfig(episodes=30, nlearn=200)
     a, b = run_dos(kernels, config, 7), run_dos(kernels, config, 7)
@@ -80,13 +88,27 @@ def test_runs_are_deterministic_given_the_seed(kernels):
         np.testing.assert_array_equal(a[key], b[key])
 
 
-def test_delayer_is_identified_in_fewer_updates_than_the_retriever(kernels):
-    from domains.deictic_game.figure2 import identification_updates
+@pytest.mark.parametrize("likelihood", ["projected", "ratio"])
+def test_knowledge_identifies_the_true_roles_and_the_delayer_first(kernels, likelihood):
+    """Under the default (knowledge) the declared events identify the true adversaries in every
+    block, and the delayer in fewer updates than the retriever."""
+    from domains.deictic_game.analysis import updates_matrix
 
-    runs = [run_if(kernels, AgentConfig(episodes=200, nlearn=0, instruction_prob=0.0), seed) for seed in range(3)]
-    delayer = np.nanmean(identification_updates(runs, "delayer"))
-    retriever = np.nanmean(identification_updates(runs, "retriever"))
-    assert delayer < retriever
+    runs = [run_if(kernels, AgentConfig(episodes=200, nlearn=0, instruction_prob=0.0, likelihood=likelihood), seed) for seed in range(3)]
+    for pointer in ("delayer", "retriever"):
+        how = np.concatenate([r[f"{pointer}_how"] for r in runs])
+        correct = np.concatenate([r[f"{pointer}_correct"] for r in runs])
+        assert (how == 1).mean() > 0.9 and correct[how >= 0].all()
+    assert np.nanmean(updates_matrix(runs, "delayer")) < np.nanmean(updates_matrix(runs, "retriever"))
+
+
+def test_two_pointers_never_bind_one_adversary_in_the_agents(kernels):
+    """Threshold identification on eq. 3 (the mode most prone to it, as the noise decides): no
+    block ends with the delayer and the retriever identified as the same adversary."""
+    out = run_if(kernels, AgentConfig(episodes=300, nlearn=0, instruction_prob=0.0, identify="threshold"), 4)
+    both = (out["delayer_identified"] >= 0) & (out["retriever_identified"] >= 0)
+    assert both.sum() > 20 and (out["delayer_identified"][both] != out["retriever_identified"][both]).all()
+    assert not out["retriever_correct"][both].all()  # eq. 3's own choices are often wrong: the rule, not luck, keeps them apart
 
 
 def reproduce(out, *extra):
@@ -109,7 +131,12 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path):
     for png in ("figure2a.png", "figure2b.png", "figure2c.png", "figure2.png"):
         assert (tmp_path / "w1" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     summary = json.loads((tmp_path / "w1" / "summary.json").read_text())
-    assert summary["runs"] == 2 and "delayer" in summary
+    assert summary["runs"] == 2 and set(summary["identification"]["IF"]) == {"delayer", "retriever"}
+    assert [c["claim"][:2] for c in summary["claims"]] == ["1.", "2.", "3.", "4."]
+    assert all(isinstance(c["reproduced"], bool) and "text" in c for c in summary["claims"])
+    assert summary["settings"]["identify"] == "knowledge" and summary["settings"]["likelihood"] == "projected"
+    text = (tmp_path / "w1" / "summary.txt").read_text()
+    assert "The paper's claims:" in text and "updates to identify" in text
 
 
 def test_an_interrupted_reproduction_resumes(tmp_path):
@@ -151,46 +178,36 @@ def test_bad_arguments(tmp_path):
     assert bad.returncode == 2 and "did you mean 'figure2'?" in bad.stderr
 
 
-def test_compiled_weight_update_is_eq3_of_the_library(kernels):
-    """The agents' compiled eq. 3 equals inference's ProjectedLikelihood + eq3_log_update, on
-    observed (relabelled) states, for both pointers, the retriever conditioned on a delayer."""
-    from domains.deictic_game.agents import _weights_step
+def test_agents_posterior_on_relabelled_worlds_is_the_librarys(kernels):
+    """The agents read the canonical world through the role relabelling (world_at); their compiled
+    posterior then equals inference's FactoredPosterior on the *observed* transitions, in every
+    reading, weights and identification alike."""
     from domains.deictic_game.env import role_permutation
-    from inference import ProjectedLikelihood, eq3_log_update
+    from inference import FactoredPosterior
+    from inference.analysis import simulate
+    from inference.compiled import bind, observe
 
     world = kernels.world
-    schema = world.schemas["fetch"]
-    likelihoods = [ProjectedLikelihood(schema, c) for c in schema.components]
     names = world.space.names
     xs = np.array([names.index(f"x{k}") for k in range(1, 9)])
     ys = np.array([names.index(f"y{k}") for k in range(1, 9)])
-    rng = np.random.default_rng(5)
-    mw, mo = kernels.world_flat.n_features, len(kernels.option_strides)
-    checked = 0
-    for trial in range(40):
-        order = role_permutation(8, *rng.choice(8, size=2, replace=False))
-        s = world.sample_initial(rng)
-        s[names.index("ax")], s[names.index("ay")] = rng.integers(0, 10), rng.integers(0, 10)
-        s[names.index("has")] = trial % 2
-        a = int(rng.integers(4))
-        s_next = world.sample(s, a, rng)
+    S, A, N = simulate(world, 1500, np.random.default_rng(5))
+    order = role_permutation(8, 5, 2)
 
-        def observe(v):
-            out = v.copy()
-            out[xs], out[ys] = v[xs[order]], v[ys[order]]
-            return out
+    def observe_state(v):
+        out = v.copy()
+        out[xs], out[ys] = v[xs[order]], v[ys[order]]
+        return out
 
-        xw = np.zeros(kernels.world_flat.n_columns, dtype=np.int64)
-        xw[:mw], xw[mw : 2 * mw] = s, s_next
-        d = int(rng.integers(8))
-        for pointer, mask in ((0, kernels.delayer_mask), (1, kernels.retriever_mask)):
-            log_w = np.log(rng.dirichlet(np.ones(8), size=2))
-            expected = log_w[pointer].copy()
-            context = None if pointer == 0 else np.array([[d]])
-            p = likelihoods[pointer](observe(s)[None], np.array([a]), observe(s_next)[None], context)[0]
-            expected = eq3_log_update(expected, p, 0.01)
-            xo = np.zeros(kernels.option_flat.n_columns, dtype=np.int64)
-            _weights_step(pointer, xw, mw, order, d, 0, 8, a, xo, mo, mask, kernels.option_flat.probability_arrays, log_w, 0.01)
-            np.testing.assert_allclose(log_w[pointer], expected, atol=1e-12)
-            checked += 1
-    assert checked == 80
+    for config in (AgentConfig(), AgentConfig(likelihood="ratio"), AgentConfig(identify="confirm-top"), AgentConfig(identify="threshold", forgetting=0.01)):
+        compiled = kernels.posterior(config)
+        state = compiled.new_state()
+        reference = FactoredPosterior(kernels.schema, identification=config.identify, likelihood=config.likelihood, forgetting=config.forgetting)
+        world_at = kernels.world_at(order)
+        for s, a, n in zip(S, A, N):
+            bind(state.arrays, compiled.schema.arrays)
+            observe(np.concatenate([s, n]), len(s), world_at, int(a), state.arrays, compiled.schema.arrays, compiled.settings)
+            reference.update(observe_state(s), int(a), observe_state(n))
+        for l, pointer in enumerate(("delayer", "retriever")):
+            np.testing.assert_allclose(state.log_w[l], reference.log_weights(l), atol=1e-9)
+            assert (state.identified[l] if state.identified[l] >= 0 else None) == reference.identified(pointer)

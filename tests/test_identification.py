@@ -12,10 +12,10 @@ from fmdp.network import TwoSliceTBN
 from fmdp.variables import StateSpace, Variable
 from inference import Cause, FactoredPosterior
 from inference.weights import weight_step
-from inference.analysis import simulate
+from inference.analysis import recovered_after, role_swap_run, simulate
 from inference.compiled import CompiledPosterior
 
-MODES = ("knowledge", "confirm-top", "threshold")
+MODES = ("knowledge", "confirm-top", "threshold", "none")
 LIKELIHOODS = ("projected", "ratio")
 
 
@@ -252,41 +252,13 @@ def test_compiled_posterior_with_an_instruction(game):
     assert batch.updates() == step.updates() and batch.updates()[("delayer",)] == 0
 
 
-def swap_run(world_before, world_after, steps_before, steps_after, seed):
-    """A random-policy run whose delayer changes at ``steps_before`` (the same state, other roles)."""
-    from fmdp.jit import FastRandom, flat_model, step
-
-    rng = np.random.default_rng(seed)
-    fast = FastRandom(rng)
-    s = world_before.sample_initial(rng)
-    S, A, N = [], [], []
-    for t in range(steps_before + steps_after):
-        world = world_before if t < steps_before else world_after
-        a = int(rng.integers(4))
-        n = step(flat_model(world), s, a, fast)
-        S.append(s), A.append(a), N.append(n)
-        s = world.sample_initial(rng) if world.is_terminal(n) else n
-    return np.array(S), np.array(A), np.array(N)
-
-
-def recovered_after(top: np.ndarray, truth: int, hold: int = 500) -> int | None:
-    """Updates until ``truth`` is the top and stays so for ``hold`` consecutive updates, or None."""
-    right = np.concatenate([(top == truth).astype(int), [0]])
-    run = 0
-    for t in range(len(right) - 1, -1, -1):  # run[t]: consecutive right updates from t on
-        run = run + 1 if right[t] else 0
-        right[t] = run
-    hits = np.flatnonzero(right[:-1] >= hold)
-    return int(hits[0]) if len(hits) else None
-
-
 @pytest.mark.parametrize("likelihood", LIKELIHOODS)
 def test_forgetting_recovers_after_a_role_swap(likelihood):
     """Adversary 1 delays for 20,000 updates, then adversary 2 (a posterior that never identifies,
     tracking the roles). Without forgetting the weights have piled up so much evidence that 3,000
     updates do not bring adversary 2 on top; with λ = 0.02 they do within a few hundred."""
     before, after = fmdp.make("deictic_game", DELAYER=1, RETRIEVER=2), fmdp.make("deictic_game", DELAYER=2, RETRIEVER=3)
-    S, A, N = swap_run(before, after, 20_000, 3_000, seed=3)
+    S, A, N = role_swap_run(before, after, 20_000, 3_000, seed=3)
     recovery = {}
     for forgetting in (0.0, 0.02):
         posterior = FactoredPosterior(before.schemas["fetch"], likelihood=likelihood, forgetting=forgetting, identification="none")

@@ -1,4 +1,4 @@
-"""DOS, IF and IFgreedy in the deictic game (paper §4, Algorithms 1 and 2; DESIGN §6).
+"""DOS, IF and IFgreedy in the deictic game (paper §4, Algorithms 1 and 2).
 
 The agent loops are compiled (numba) and made of the library's pieces: the world is sampled
 from its compiled 2-TBN (:mod:`fmdp.jit`), rewards are the declared R(s, a, s'), the Q update is
@@ -26,7 +26,7 @@ retriever are identified, the learning process resumes"), until the roles are re
 instruction identifies both for the rest of its block.  Per role block and pointer a run
 records the eq. 3 updates until identification (one per world step while
 the pointer is unidentified), what identified it and whether it was the true adversary, the
-weights' own top when the confirming event came, and the updates after which the true
+weights' own top when the first confirming event came, and the updates after which the true
 adversary's weight (among the admissible candidates) stayed at 0.9 or more for good — until
 the weights stopped (at identification) or the block ended.
 """
@@ -50,14 +50,14 @@ from .env import role_permutation
 __all__ = ["AgentConfig", "GameKernels", "run_dos", "run_if", "STATS"]
 
 #: Per role block and pointer, what a run records (see the module docstring).
-STATS = ("updates", "how", "correct", "top_at_event", "truth", "for_good", "block_updates", "refused")
+STATS = ("updates", "how", "identified", "correct", "top_at_event", "truth", "for_good", "block_updates", "refused")
 INSTRUCTION = 2  # inference.Cause.INSTRUCTION
-GOOD = 0.9  # the weight the true adversary must keep, to the block's end, for the "for good" count
+GOOD = 0.9  # the weight the true adversary must keep, until the weights stop, for the "for good" count
 
 
 @dataclass(frozen=True)
 class AgentConfig:
-    """Every setting of the agents, with the defaults of DESIGN §5–6."""
+    """Every setting of the agents, with fmdp's defaults (REPRODUCTION.md, "Defaults we had to choose")."""
 
     episodes: int = 2000  # game-world episodes after DOS's learning phase (IF runs nlearn + episodes)
     nlearn: int = 60_000  # DOS's learning phase in the option MDP
@@ -274,8 +274,8 @@ def _game_phase(kernels: GameKernels, config: AgentConfig, episodes: int, q: np.
 
     Per episode: return, steps, instructed, greedy. Per role block and pointer (``{pointer}_{stat}``
     for the stats of :data:`STATS`): the eq. 3 updates until identification (-1 if never), what
-    identified it (0 weights, 1 event, 2 instruction, -1 never), whether that was the true
-    adversary, the weights' top when the event came (-1 if none did), the true adversary, the
+    identified it (0 weights, 1 event, 2 instruction, -1 never), the adversary it bound, whether that was the true
+    adversary, the weights' top when the first event came (-1 if none did), the true adversary, the
     updates after which it held weight 0.9 to the end (-1 if it did not), the block's updates,
     and the events confirm-top refused.  (A pointer identified before an instruction came
     counts as identified by its cause; the instruction then binds it, right, for the rest of the block.)
@@ -323,6 +323,7 @@ def _record_block(out: dict, b: int, names: list[str], state: PosteriorState, tr
         told = state.instructed[l] >= 0 and not found
         out[f"{name}_updates"][b] = state.identified_after[l] if found else -1
         out[f"{name}_how"][b] = state.cause[l] if found else (INSTRUCTION if told else -1)
+        out[f"{name}_identified"][b] = state.identified[l] if found else (state.instructed[l] if told else -1)
         out[f"{name}_correct"][b] = (state.identified[l] if found else state.instructed[l]) == truth[l]
         out[f"{name}_top_at_event"][b] = state.top_at_event[l]
         out[f"{name}_truth"][b] = truth[l]

@@ -33,7 +33,14 @@ def game(quick: bool = False) -> int:
     random_rollout(world, 1000, fast, 1000)  # compile (cached on disk after the first run)
     t_jit = median_seconds(lambda: random_rollout(world, steps, fast, 1000), 3)
     jit_rate = steps / t_jit
-    _row("world steps, compiled loop over the compiled 2-TBN (random policy)", f"{jit_rate:,.0f} /s", "(target >= 2,000,000)")
+    _row("world steps, compiled loop, generated step (random policy)", f"{jit_rate:,.0f} /s", "(target >= 2,000,000)")
+    from fmdp.jit import _random_rollout, flat_episodes, flat_model, table_step
+
+    flat = flat_model(world)
+    table = lambda: _random_rollout(table_step, steps, len(world.actions), 1000, fast.state, flat.n_features, flat.n_columns, flat.arrays, flat_episodes(world).arrays)
+    table()
+    t_table = median_seconds(table, 3)
+    _row("world steps, compiled loop, table-driven step", f"{steps / t_table:,.0f} /s", f"generated/table = {t_table / t_jit:.1f}x")
 
     rng = np.random.default_rng(1)
     games = 10_000
@@ -64,7 +71,7 @@ def game(quick: bool = False) -> int:
 
 
 def agents(quick: bool = False) -> int:
-    """The full agent loop (world step, projection, Q update, 16 weight updates) per second."""
+    """The full agent loop (world step, projection, Q update, the posterior while a pointer is unknown) per second."""
     from .agents import AgentConfig, GameKernels, run_dos, run_if
 
     kernels = GameKernels()
@@ -72,11 +79,14 @@ def agents(quick: bool = False) -> int:
     run_dos(kernels, AgentConfig(episodes=20, nlearn=10), 0)
     episodes = 300 if quick else 1500
     print("fmdp bench agents — the deictic game, one core")
-    for keep, label in ((True, "2x8 weight updates every step"), (False, "weights until identification")):
+    for label, config in (("no instruction, knowledge, projected", AgentConfig(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9)),
+                          ("no instruction, knowledge, ratio", AgentConfig(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9, likelihood="ratio")),
+                          ("every episode instructed (no weights)", AgentConfig(episodes=episodes, nlearn=0, instruction_prob=1.0, greedy_every=10**9))):
         start = time.perf_counter()
-        out = run_if(kernels, AgentConfig(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9, keep_updating=keep), 1)
+        out = run_if(kernels, config, 1)
         t = time.perf_counter() - start
-        _row(f"IF loop: world step, projection, Q update, {label}", f"{out['steps'].sum() / t:,.0f} /s", "(target >= 1,000,000)")
+        weighing = sum(int(out[f"{p}_block_updates"].sum()) for p in ("delayer", "retriever"))
+        _row(f"IF loop, {label}", f"{out['steps'].sum() / t:,.0f} steps/s", f"({weighing / out['steps'].sum():.0%} of steps x 8 likelihoods per pointer weighed)")
     nlearn = 5000 if quick else 20000
     start = time.perf_counter()
     out = run_dos(kernels, AgentConfig(episodes=1, nlearn=nlearn), 2)

@@ -42,7 +42,7 @@ def role_permutation(n: int, delayer: int, retriever: int) -> np.ndarray:
 
 
 class DeicticGameEnv(gymnasium.Env):
-    """The game world of the deictic game (paper §3.3, §4; DESIGN §5)."""
+    """The game world of the deictic game (paper §3.3, §4; its rules in the README)."""
 
     metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 8}
 

@@ -1,4 +1,4 @@
-"""Mechanisms of the deictic game (paper §3.3; DESIGN §5): grid moves read off an ASCII map.
+"""Mechanisms of the deictic game (paper §3.3): grid moves read off an ASCII map.
 
 The map (a parameter, ``MAP``) is a block of text, one character a cell, x to the right and y
 down, (0, 0) top left:

@@ -1,0 +1,58 @@
+"""Generated steps (fmdp.codegen) against the table-driven step: the same next state and the same
+random stream, for every kind of model; the fallback; the on-disk cache."""
+
+import numpy as np
+import pytest
+
+import fmdp
+from conftest import random_mdp
+from fmdp import codegen
+from fmdp.jit import FastRandom, flat_model, table_step, world_step
+
+
+def models():
+    game = fmdp.make("deictic_game", DELAYER=4, RETRIEVER=7)
+    schema = game.schemas["fetch"]
+    out = [game, schema.option_mdp, schema.reference, fmdp.make("sysadmin", n=5), fmdp.make("coffee_robot"), fmdp.make("pursuit")]
+    out += [m for m in (random_mdp(seed, n_features=4, n_aux=2, n_actions=3) for seed in range(12)) if len(m.compiled) == 1]
+    return out
+
+
+@pytest.mark.parametrize("mdp", models(), ids=lambda m: m.name)
+def test_generated_step_equals_the_table_driven_step(mdp):
+    flat = flat_model(mdp)
+    generated = codegen.generated_step(flat)
+    assert generated is not None and world_step(flat) is generated
+    rng = np.random.default_rng(0)
+    states = mdp.sample_initial(rng, size=300) if mdp.initial else rng.integers(0, mdp.space.cards, size=(300, len(mdp.space)))
+    for k, s in enumerate(states):
+        a = int(rng.integers(len(mdp.actions)))
+        x_table = np.zeros(flat.n_columns, dtype=np.int64)
+        x_table[: flat.n_features] = s
+        x_generated = x_table.copy()
+        stream_table = FastRandom(np.random.default_rng(k)).state
+        stream_generated = stream_table.copy()
+        table_step(x_table, a, stream_table, *flat.arrays)
+        generated(x_generated, a, stream_generated, *flat.arrays)
+        np.testing.assert_array_equal(x_generated, x_table)
+        assert stream_generated[0] == stream_table[0]  # the same uniforms were drawn
+
+
+def test_too_large_models_fall_back_to_the_table(monkeypatch):
+    flat = flat_model(fmdp.make("sysadmin", n=3))
+    monkeypatch.setattr(codegen, "MAX_NODES", 1)
+    monkeypatch.setattr(codegen, "_BY_MODEL", type(codegen._BY_MODEL)())
+    assert codegen.step_source(flat) is None and world_step(flat) is table_step
+
+
+def test_generated_modules_are_cached_by_content(tmp_path, monkeypatch):
+    monkeypatch.setenv("FMDP_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(codegen, "_LOADED", {})
+    monkeypatch.setattr(codegen, "_BY_MODEL", type(codegen._BY_MODEL)())
+    flat = flat_model(fmdp.make("sysadmin", n=4))
+    step = codegen.generated_step(flat)
+    files = list((tmp_path / "generated").glob("step_*.py"))
+    assert len(files) == 1 and files[0].read_text() == codegen.step_source(flat)
+    assert codegen.generated_step(flat) is step
+    source = files[0].read_text()
+    assert "import numba" in source and "eval" not in source and "exec" not in source
