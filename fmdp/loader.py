@@ -580,7 +580,13 @@ class _Builder:
                 raise DomainError(f"{field}.{key}", f"a key among {', '.join(sorted(REFERENCE_KEYS))}", repr(key), did_you_mean(key, REFERENCE_KEYS))
         target = self._required(entry, "option", field, str)
         parameters = self._required(entry, "parameters", field, Mapping) if "parameters" in entry else {}
-        return self._option_mdp(target, f"{field}.option", **dict(parameters))
+        try:
+            return self._option_mdp(target, f"{field}.option", **dict(parameters))
+        except DomainError as exc:  # a bad override is this file's mistake, not the option file's
+            overrides = [p for p in exc.problems if p.field.startswith("parameter override")]
+            if not overrides:
+                raise
+            raise DomainErrors([Problem(f"{field}.parameters: {p.field}", p.expected, p.found, p.hint) for p in overrides]) from None
 
     def _event(self, entry: Any, field: str) -> Event:
         if not isinstance(entry, Mapping):

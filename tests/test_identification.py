@@ -266,3 +266,29 @@ def test_forgetting_recovers_after_a_role_swap(likelihood):
         assert (top[15_000:20_000] == 0).mean() > 0.95  # adversary 1 found before the swap
         recovery[forgetting] = recovered_after(top[20_000:], 1)
     assert recovery[0.0] is None and recovery[0.02] < 300, recovery
+
+
+# --- the declarations, malformed -------------------------------------------------------------------------------
+@pytest.mark.parametrize("old,new,expected", [
+    ('confirm = { when = { held = "no", "held\'" = "yes" }', 'confirm = { when = { hold = "no", "held\'" = "yes" }', "did you mean 'held'?"),
+    ('confirm = { when = { held = "no", "held\'" = "yes" }', 'confirm = { when = { held = "nope", "held\'" = "yes" }', "a state of 'held'"),
+    ('same = [["dx\'", "ax\'"], ["dy\'", "ay\'"]] }', 'same = [["dx\'", "ax\'"], ["dy\'"]] }', "a pair [option feature, option feature]"),
+    ('same = [["dx\'", "ax\'"], ["dy\'", "ay\'"]] }', 'same = [["rx\'", "ax\'"]] }', "background or of the pointer's slots"),
+    ('confirm = { when = { held = "no", "held\'" = "yes" }, same = [["dx\'", "ax\'"], ["dy\'", "ay\'"]] }',
+     'confirm = { when = { held = "no", "held\'" = "yes" } }', "reads the pointer's own slots"),
+    ("distinct = true\nreference", 'distinct = "yes"\nreference', "distinct: expected a bool"),
+    ('parameters = { DELAYER_KIND = "benign"', 'parameters = { DELAYER_KIN = "benign"', "DELAYER_KIN"),
+    ('reference = { option = "option.toml"', 'reference = { option = "nowhere.toml"', "no file"),
+])
+def test_malformed_schema_declarations_get_located_errors(tmp_path, old, new, expected):
+    from pathlib import Path
+
+    folder = Path(fmdp.registry.domain_path("deictic_game")).parent
+    text = (folder / "domain.toml").read_text()
+    assert old in text
+    (tmp_path / "option.toml").write_text((folder / "option.toml").read_text())
+    (tmp_path / "domain.toml").write_text(text.replace(old, new, 1))
+    with pytest.raises(fmdp.DomainError) as err:
+        fmdp.load(tmp_path / "domain.toml")
+    message = str(err.value)
+    assert expected in message and "domain.toml" in message and "schemas[0]" in message, message
