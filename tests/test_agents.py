@@ -139,6 +139,20 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path):
     assert "The paper's claims:" in text and "updates to identify" in text
 
 
+def processes_mentioning(text):
+    """PIDs of live processes whose command line contains ``text`` (Linux /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            except OSError:
+                continue
+            if text in cmdline:
+                found.append(int(entry.name))
+    return found
+
+
 def test_an_interrupted_reproduction_resumes(tmp_path):
     out = tmp_path / "resume"
     command = reproduce(out, "--workers", "1", "--episodes", "60", "--nlearn", "20000")  # ~3 s a DOS run: time to kill between runs
@@ -147,8 +161,12 @@ def test_an_interrupted_reproduction_resumes(tmp_path):
     deadline = time.time() + 120
     while time.time() < deadline and not (runs.exists() and any(runs.glob("*-000.npz"))):
         time.sleep(0.05)
-    proc.kill()
+    proc.kill()  # SIGKILL: no chance to clean up; its workers must still not outlive it
     proc.wait()
+    deadline = time.time() + 10
+    while time.time() < deadline and processes_mentioning(str(out)):
+        time.sleep(0.1)
+    assert not processes_mentioning(str(out)), "a worker outlived the killed reproduction"
     finished = {p.name: p.stat().st_mtime_ns for p in runs.glob("*.npz") if not p.name.endswith(".partial.npz")}
     assert finished, "the first run should have finished before the kill"
     done = subprocess.run(command, capture_output=True, text=True)

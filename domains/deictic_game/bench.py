@@ -86,7 +86,7 @@ def agents(quick: bool = False) -> int:
         out = run_if(kernels, config, 1)
         t = time.perf_counter() - start
         weighing = sum(int(out[f"{p}_block_updates"].sum()) for p in ("delayer", "retriever"))
-        _row(f"IF loop, {label}", f"{out['steps'].sum() / t:,.0f} steps/s", f"({weighing / out['steps'].sum():.0%} of steps x 8 likelihoods per pointer weighed)")
+        _row(f"IF loop, {label}", f"{out['steps'].sum() / t:,.0f} steps/s", f"({weighing / out['steps'].sum():.2f} pointer updates of 8 likelihoods per step)")
     nlearn = 5000 if quick else 20000
     start = time.perf_counter()
     out = run_dos(kernels, AgentConfig(episodes=1, nlearn=nlearn), 2)

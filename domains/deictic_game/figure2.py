@@ -36,7 +36,7 @@ from .agents import AgentConfig, GameKernels, run_dos, run_if
 __all__ = ["main", "summarize", "load_runs"]
 
 ALGORITHMS = {"DOS": 0, "IF": 1}
-DEFAULTS = {"runs": 50, "episodes": 1000, "nlearn": 60_000}
+DEFAULTS = {"runs": 50, "episodes": 20_000, "nlearn": 60_000}
 QUICK = {"runs": 4, "episodes": 200, "nlearn": 2000}
 SMOKE_TEST = ("--quick is a smoke test of the whole pipeline: at NLEARN 2,000 neither DOS's option policy nor IF has "
               "learnt to fetch the diamond (that takes 20,000-40,000 episodes), so the return curves stay near 0 and the "
@@ -78,8 +78,21 @@ def _config(args: argparse.Namespace) -> tuple[int, AgentConfig]:
 _KERNELS: GameKernels | None = None
 
 
+def _die_with_parent() -> None:
+    """Linux: have the kernel end this worker if the process that started it dies (even by
+    SIGKILL), so that no worker outlives its command."""
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: the pool's own shutdown is all there is
+        pass
+
+
 def _init_worker() -> None:
     global _KERNELS
+    _die_with_parent()
     _KERNELS = GameKernels()
 
 
