@@ -571,13 +571,18 @@ class _Builder:
 
         return load_toml(domain_path(target), self.ancestors, **overrides)
 
+    @staticmethod
+    def _check_table(entry: Any, field: str, expected: str, keys: set[str]) -> None:
+        """A sub-table of a schema: a table, with no key but ``keys``."""
+        if not isinstance(entry, Mapping):
+            raise DomainError(field, expected, type(entry).__name__)
+        for key in entry:
+            if key not in keys:
+                raise DomainError(f"{field}.{key}", f"a key among {', '.join(sorted(keys))}", repr(key), did_you_mean(key, keys))
+
     def _reference(self, entry: Any, field: str) -> StructuredMDP:
         """``reference = {option = FILE, parameters = {NAME = value}}``: the ratio's background model."""
-        if not isinstance(entry, Mapping):
-            raise DomainError(field, "a table {option = file, parameters = {...}}", type(entry).__name__)
-        for key in entry:
-            if key not in REFERENCE_KEYS:
-                raise DomainError(f"{field}.{key}", f"a key among {', '.join(sorted(REFERENCE_KEYS))}", repr(key), did_you_mean(key, REFERENCE_KEYS))
+        self._check_table(entry, field, "a table {option = file, parameters = {...}}", REFERENCE_KEYS)
         target = self._required(entry, "option", field, str)
         parameters = self._required(entry, "parameters", field, Mapping) if "parameters" in entry else {}
         try:
@@ -589,11 +594,7 @@ class _Builder:
             raise DomainErrors([Problem(f"{field}.parameters: {p.field}", p.expected, p.found, p.hint) for p in overrides]) from None
 
     def _event(self, entry: Any, field: str) -> Event:
-        if not isinstance(entry, Mapping):
-            raise DomainError(field, "a table {when = {...}, same = [[a, b], ...]}", type(entry).__name__)
-        for key in entry:
-            if key not in EVENT_KEYS:
-                raise DomainError(f"{field}.{key}", f"a key among {', '.join(sorted(EVENT_KEYS))}", repr(key), did_you_mean(key, EVENT_KEYS))
+        self._check_table(entry, field, "a table {when = {...}, same = [[a, b], ...]}", EVENT_KEYS)
         when = self._required(entry, "when", field, Mapping) if "when" in entry else {}
         same = self._required(entry, "same", field, list) if "same" in entry else []
         states = {}
@@ -608,11 +609,7 @@ class _Builder:
         return Event(states, tuple(tuple(pair) for pair in same))
 
     def _pointer(self, entry: Any, field: str) -> Pointer:
-        if not isinstance(entry, Mapping):
-            raise DomainError(field, "a table (name, slots, configurations)", type(entry).__name__)
-        for key in entry:
-            if key not in POINTER_KEYS:
-                raise DomainError(f"{field}.{key}", f"a key among {', '.join(sorted(POINTER_KEYS))}", repr(key), did_you_mean(key, POINTER_KEYS))
+        self._check_table(entry, field, "a table (name, slots, configurations)", POINTER_KEYS)
         name = self._required(entry, "name", field, str)
         slots = self._required(entry, "slots", field, list)
         configurations, labels = [], []
