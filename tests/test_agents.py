@@ -192,6 +192,10 @@ def test_changed_settings_in_the_same_folder_are_refused(tmp_path):
 def test_bad_arguments(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "fmdp", "reproduce", "figure2", "--runs", "0", "--out", str(tmp_path)], capture_output=True, text=True)
     assert bad.returncode == 2 and "--runs" in bad.stderr and "Traceback" not in bad.stderr
+    for flag, value, expected in (("--forgetting", "1.5", "a rate in [0, 1)"), ("--episodes", "0", "an integer >= 1"),
+                                  ("--identify", "weights", "invalid choice"), ("--likelihood", "exact", "invalid choice")):
+        bad = subprocess.run([sys.executable, "-m", "fmdp", "reproduce", "figure2", flag, value, "--out", str(tmp_path)], capture_output=True, text=True)
+        assert bad.returncode == 2 and flag in bad.stderr and expected in bad.stderr and "Traceback" not in bad.stderr, bad.stderr
     bad = subprocess.run([sys.executable, "-m", "fmdp", "reproduce", "figure3"], capture_output=True, text=True)
     assert bad.returncode == 2 and "did you mean 'figure2'?" in bad.stderr
 

@@ -72,14 +72,16 @@ class AgentConfig:
     threshold: float | None = None  # default: the world's IDENTIFY_AT
 
     def __post_init__(self) -> None:
-        checks = [("episodes", self.episodes >= 1), ("nlearn", self.nlearn >= 0), ("alpha", 0 < self.alpha <= 1),
-                  ("epsilon", 0 <= self.epsilon <= 1), ("instruction_prob", 0 <= self.instruction_prob <= 1),
-                  ("greedy_every", self.greedy_every >= 1), ("forgetting", 0 <= self.forgetting < 1),
-                  ("identify", self.identify in [m.value for m in Identification if m is not Identification.NONE]),
-                  ("likelihood", self.likelihood in [m.value for m in Likelihood])]
-        for name, ok in checks:
+        modes = [m.value for m in Identification if m is not Identification.NONE]
+        checks = [("episodes", self.episodes >= 1, "an integer >= 1"), ("nlearn", self.nlearn >= 0, "an integer >= 0"),
+                  ("alpha", 0 < self.alpha <= 1, "a rate in (0, 1]"), ("epsilon", 0 <= self.epsilon <= 1, "a probability in [0, 1]"),
+                  ("instruction_prob", 0 <= self.instruction_prob <= 1, "a probability in [0, 1]"),
+                  ("greedy_every", self.greedy_every >= 1, "an integer >= 1"), ("forgetting", 0 <= self.forgetting < 1, "a rate in [0, 1)"),
+                  ("identify", self.identify in modes, f"one of {modes}"),
+                  ("likelihood", self.likelihood in [m.value for m in Likelihood], f"one of {[m.value for m in Likelihood]}")]
+        for name, ok, expected in checks:
             if not ok:
-                raise fmdp.DomainError(name, "a value in its range (see AgentConfig)", repr(getattr(self, name)))
+                raise fmdp.DomainError(name, expected, repr(getattr(self, name)))
 
 
 class GameKernels:

@@ -69,8 +69,12 @@ def _config(args: argparse.Namespace) -> tuple[int, AgentConfig]:
         raise fmdp.DomainError("--runs", "at least 1 run", str(runs))
     if args.workers < 1:
         raise fmdp.DomainError("--workers", "at least 1 worker", str(args.workers))
-    config = AgentConfig(episodes=episodes, nlearn=nlearn, instruction_prob=args.instruction_prob, greedy_every=args.greedy_every,
-                         identify=args.identify, likelihood=args.likelihood, forgetting=args.forgetting)
+    try:
+        config = AgentConfig(episodes=episodes, nlearn=nlearn, instruction_prob=args.instruction_prob, greedy_every=args.greedy_every,
+                             identify=args.identify, likelihood=args.likelihood, forgetting=args.forgetting)
+    except fmdp.DomainError as exc:  # name the flag, not the field
+        p = exc.problem
+        raise fmdp.DomainError("--" + p.field.replace("_", "-"), p.expected, p.found) from None
     return runs, config
 
 
