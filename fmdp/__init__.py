@@ -9,7 +9,7 @@ explicit tables or registered :func:`mechanism` functions.
 from .cpd import CPD
 from .errors import DomainError, DomainErrors
 from .mdp import FlatMDP, StructuredMDP
-from .mechanisms import mechanism
+from .mechanisms import allow_mechanisms, mechanism
 from .network import TwoSliceTBN
 from .registry import domain_names, load, make, register, register_benchmark, register_experiment, register_renderer
 from .variables import StateSpace, Variable
@@ -21,6 +21,7 @@ __all__ = [
     "FlatMDP",
     "StateSpace",
     "StructuredMDP",
+    "allow_mechanisms",
     "TwoSliceTBN",
     "Variable",
     "domain_names",

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -16,7 +17,7 @@ from .errors import DomainError
 from .mdp import StructuredMDP
 from .registry import benchmark, benchmark_names, domain_names, load, make
 
-__all__ = ["main"]
+__all__ = ["main", "output_file", "output_folder", "write_output"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -59,9 +60,53 @@ def _assignment(text: str, flag: str) -> dict[str, str]:
     return out
 
 
+def _allow(modules: Sequence[str]) -> None:
+    from .mechanisms import allow_mechanisms
+
+    for module in modules:
+        try:
+            allow_mechanisms(module)
+        except Exception as exc:  # the caller's own module failed to import: say so in one line
+            raise DomainError("--mechanisms", "an importable Python module", repr(module), f"{type(exc).__name__}: {exc}") from None
+
+
+def output_file(path: str | Path, flag: str = "--out") -> Path:
+    """A path a command may write a file to, or a DomainError naming the flag and what is wrong."""
+    path = Path(path)
+    if path.is_dir():
+        raise DomainError(flag, "a file path", f"the directory {str(path)!r}")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise DomainError(flag, "a path in an existing folder", f"{str(path)!r}: " + ("a file where a folder is wanted" if parent.exists() else f"no folder {str(parent)!r}"))
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise DomainError(flag, "a path this user may write", f"{str(path)!r}: permission denied")
+    return path
+
+
+def output_folder(path: str | Path, flag: str = "--out") -> Path:
+    """A folder a command may write into (created with its parents), or a DomainError naming the flag."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise DomainError(flag, "a folder", f"the file {str(path)!r}")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DomainError(flag, "a folder that can be created", f"{str(path)!r}: {exc.strerror or exc}") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise DomainError(flag, "a folder this user may write", f"{str(path)!r}: permission denied")
+    return path
+
+
+def write_output(path: Path, text: str, flag: str = "--out") -> None:
+    try:
+        path.write_text(text)
+    except OSError as exc:
+        raise DomainError(flag, "a file that can be written", f"{str(path)!r}: {exc.strerror or exc}") from None
+
+
 # --- commands ---------------------------------------------------------------------------------
 def cmd_check(args: argparse.Namespace) -> int:
-    mdp = load(args.file, **dict(args.param))
+    mdp = open_domain(args.file, args.param)
     if args.pgmpy:
         for a in mdp.actions:
             mdp.to_pgmpy(a)
@@ -99,10 +144,12 @@ def cmd_render(args: argparse.Namespace) -> int:
     render = renderer(args.domain)
     if args.steps < 0:
         raise DomainError("--steps", "a number of steps >= 0", str(args.steps))
-    out = Path(args.out)
-    if not out.parent.exists():
-        raise DomainError("--out", "a path in an existing folder", str(out))
-    print(f"wrote {render(str(out), seed=args.seed, steps=args.steps)}")
+    out = output_file(args.out)
+    try:
+        written = render(str(out), seed=args.seed, steps=args.steps)
+    except OSError as exc:
+        raise DomainError("--out", "a file that can be written", f"{str(out)!r}: {exc.strerror or exc}") from None
+    print(f"wrote {written}")
     return 0
 
 
@@ -139,10 +186,11 @@ def cmd_solve(args: argparse.Namespace) -> int:
 def cmd_export(args: argparse.Namespace) -> int:
     from .spudd import write_spudd
 
+    out = output_file(args.out) if args.out else None
     text = write_spudd(open_domain(args.domain, args.param))
-    if args.out:
-        Path(args.out).write_text(text)
-        print(f"wrote {args.out}")
+    if out:
+        write_output(out, text)
+        print(f"wrote {out}")
     else:
         sys.stdout.write(text)
     return 0
@@ -154,11 +202,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="fmdp", description="Factored MDPs as per-action 2-TBNs.")
+    parser.add_argument("--mechanisms", action="append", default=[], metavar="MODULE",
+                        help="import MODULE's mechanisms and let domain files name it (files never choose code themselves)")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     param = dict(type=_parameter, action="append", default=[], metavar="NAME=VALUE", help="override a declared parameter")
 
-    p = sub.add_parser("check", help="validate a domain file")
-    p.add_argument("file")
+    p = sub.add_parser("check", help="validate a domain (file or registered name), as fmdp.load would")
+    p.add_argument("file", metavar="domain")
     p.add_argument("--param", **param)
     p.add_argument("--no-pgmpy", dest="pgmpy", action="store_false", help="skip building the pgmpy models")
     p.set_defaults(run=cmd_check)
@@ -215,6 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        _allow(args.mechanisms)
         return args.run(args)
     except DomainError as exc:
         for problem in exc.problems:
@@ -223,6 +274,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `fmdp info X | head -1`: the reader left; say so once, quietly
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except OSError:
+            pass
+        print("fmdp: the output was closed before everything was written (broken pipe)", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -43,7 +43,7 @@ one line each, naming the file and field (e.g. ``cpds[2].parents``).
 
 from __future__ import annotations
 
-import importlib
+import math
 import tomllib
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -55,8 +55,9 @@ import numpy as np
 from .cpd import CPD
 from .deixis import DeicticOptionSchema, Event, Pointer
 from .errors import DomainError, DomainErrors, Problem, did_you_mean
+from .files import read_text_file
 from .mdp import Condition, InitialFactor, RewardTerm, StructuredMDP
-from .mechanisms import get_mechanism
+from .mechanisms import get_mechanism, require_providers
 from .network import TwoSliceTBN, is_next
 from .templates import IndexRange, expand
 from .variables import StateSpace, Variable
@@ -78,6 +79,9 @@ ENTRY_KEYS = {
 POINTER_KEYS = {"name", "slots", "configurations", "confirm", "note"}
 EVENT_KEYS = {"when", "same"}
 REFERENCE_KEYS = {"option", "parameters"}
+MAX_TABLE_FILE_BYTES = 2**31  # 256 M float64 entries
+MAX_STATES = 2**20  # states of one variable
+MAX_CPD_ENTRIES = 2**26  # entries of one CPD table (512 MiB of float64)
 DOMAIN_KEYS = {"name", "description", "source", "discount", "horizon", "mechanisms"}
 
 
@@ -104,16 +108,15 @@ def load_toml(path: str | Path, _ancestors: tuple[Path, ...] = (), **overrides: 
     source = str(path)
     if path.resolve() in _ancestors:
         raise DomainError("schemas.option", "an option MDP that is not one of the files loading it", f"the cycle {' -> '.join(map(str, (*_ancestors, path.resolve())))}", source=source)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except OSError as exc:
-        raise DomainError("file", "a readable domain file", exc.strerror or str(exc), source=source) from None
-    except UnicodeDecodeError:
-        raise DomainError("file", "UTF-8 text", "undecodable bytes", source=source) from None
+    text = read_text_file(path, "domain file")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise DomainError("file", "valid TOML", str(exc), source=source) from None
+    except ValueError as exc:  # e.g. an integer of more digits than Python converts
+        raise DomainError("file", "valid TOML with numbers Python can read", " ".join(str(exc).split())[:200], source=source) from None
+    except RecursionError:
+        raise DomainError("file", "TOML nested a few hundred levels deep at most", "deeper nesting", source=source) from None
     try:
         return _Builder(data, overrides, path.parent, (*_ancestors, path.resolve())).build(source)
     except DomainError as exc:
@@ -164,7 +167,7 @@ class _Builder:
         admissible = self._admissible()
         terminal = self._terminal()
         initial = self._initial()
-        discount = self._number(domain.get("discount", 1.0), "domain.discount")
+        discount = self._number(domain.get("discount", 1.0), "domain.discount", 0.0, 1.0)
         horizon = domain.get("horizon")
         if horizon is not None:
             horizon = self._resolve(horizon)
@@ -240,12 +243,21 @@ class _Builder:
             return self.parameters[value]
         return value
 
-    def _number(self, value: Any, field: str) -> float:
+    def _number(self, value: Any, field: str, low: float = -math.inf, high: float = math.inf) -> float:
+        """A finite number in [low, high], or the value of the parameter a string names."""
         value = self._resolve(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.out.add(field, "a number or the name of a parameter", repr(value), did_you_mean(str(value), self.parameters) if isinstance(value, str) else None)
             return 0.0
-        return float(value)
+        try:
+            number = float(value)
+        except OverflowError:
+            number = math.inf
+        if not math.isfinite(number) or not low <= number <= high:
+            bounds = "a finite number" if (low, high) == (-math.inf, math.inf) else f"a number in [{low:g}, {high:g}]"
+            self.out.add(field, bounds, repr(value) if len(repr(value)) < 40 else f"a {len(str(value))}-digit number")
+            return 0.0
+        return number
 
     def _required(self, entry: Mapping[str, Any], key: str, field: str, kind: type | tuple[type, ...]) -> Any:
         if key not in entry:
@@ -258,18 +270,18 @@ class _Builder:
 
     # --- domain, parameters, indices -------------------------------------------------------
     def _import_mechanisms(self, domain: Mapping[str, Any]) -> None:
-        modules = domain.get("mechanisms", [])
-        for k, module in enumerate([modules] if isinstance(modules, str) else modules):
-            try:
-                importlib.import_module(module)
-            except ImportError as exc:
-                self.out.add(f"domain.mechanisms[{k}]", "an importable Python module that registers mechanisms", repr(module), str(exc))
+        """The providers ``domain.mechanisms`` names (installed or allowed by the caller; see fmdp.mechanisms)."""
+        self.providers: frozenset[str] = frozenset()
+        with self.out.attempt():
+            self.providers = require_providers(domain.get("mechanisms", []))
 
     def _parameters(self) -> dict[str, Any]:
         params = dict(self._table("parameters"))
         for name, value in params.items():
             if not isinstance(value, (int, float, str, bool)):
                 self.out.add(f"parameters.{name}", "a number, string or boolean", type(value).__name__)
+            elif isinstance(value, float) and not math.isfinite(value):
+                self.out.add(f"parameters.{name}", "a finite number", repr(value))
         for name, value in self.overrides.items():
             if name not in params:
                 self.out.add(f"parameter override {name!r}", f"a declared parameter ({', '.join(params) or 'none'})", repr(name), did_you_mean(name, params))
@@ -277,6 +289,9 @@ class _Builder:
             old = params[name]
             if not _same_kind(old, value):
                 self.out.add(f"parameter override {name!r}", f"a {type(old).__name__} like the declared {old!r}", f"{type(value).__name__} {value!r}")
+                continue
+            if isinstance(value, float) and not math.isfinite(value):
+                self.out.add(f"parameter override {name!r}", "a finite number", repr(value))
                 continue
             params[name] = float(value) if isinstance(old, float) else value
         return params
@@ -309,6 +324,8 @@ class _Builder:
                 if name in seen or (key == "auxiliary" and name in self.space.names):
                     raise DomainError(f"{field}.name", "a name not declared before", f"{name!r} again (first at {seen.get(name, 'variables')})")
                 seen[name] = field
+                if len(states) > MAX_STATES:
+                    raise DomainError(f"{field}.states", f"at most {MAX_STATES:,} states", f"{len(states):,}")
                 if not all(isinstance(s, (str, int)) and not isinstance(s, bool) for s in states):
                     raise DomainError(f"{field}.states", "a list of state names", repr(states))
                 try:
@@ -332,6 +349,8 @@ class _Builder:
         count = self._resolve(spec.get("count"))
         if isinstance(count, bool) or not isinstance(count, int) or count < 1:
             raise DomainError(f"{field}.count", "a positive integer or integer parameter", repr(spec.get("count")))
+        if count > MAX_STATES:
+            raise DomainError(f"{field}.count", f"at most {MAX_STATES:,} states", f"{count:,}")
         return [f"{spec.get('prefix', '')}{k}" for k in range(count)]
 
     def _actions(self) -> tuple[str, ...]:
@@ -393,8 +412,11 @@ class _Builder:
             args = {k: self._resolve(v) for k, v in args.items()}
         else:
             raise DomainError(field, "a 'table', a 'table_file' or a 'mechanism'", "none of them")
-        mech = get_mechanism(name, f"{field}.mechanism")
+        mech = get_mechanism(name, f"{field}.mechanism", self.providers)
         where = f"{field}.{given[0]}" if name == "table" else f"{field}.args"
+        entries = math.prod(v.card for v in (*parent_vars, child_var))
+        if entries > MAX_CPD_ENTRIES:
+            raise DomainError(f"{field}.parents", f"a CPD of at most {MAX_CPD_ENTRIES:,} entries", f"{entries:,} ({' x '.join(str(v.card) for v in (*parent_vars, child_var))})")
         try:
             table = mech(child_var, parent_vars, args, where, tuple(self.parameters))
         except DomainError as exc:
@@ -411,15 +433,26 @@ class _Builder:
         return cpd
 
     def _table_file(self, name: Any, field: str) -> np.ndarray:
+        """A ``.npy`` table beside the domain file: inside its folder, a regular file, real numbers."""
         if not isinstance(name, str) or not name.endswith(".npy"):
             raise DomainError(field, "the name of a .npy file (numpy.save)", repr(name))
-        path = self.base / name
+        folder = self.base.resolve()
+        path = (folder / name).resolve()
+        if Path(name).is_absolute() or not path.is_relative_to(folder):
+            raise DomainError(field, "a .npy file inside the domain file's folder", repr(name))
+        if not path.is_file():
+            raise DomainError(field, "a regular .npy file", f"{name!r}: " + ("not a regular file" if path.exists() else "no such file"))
+        if path.stat().st_size > MAX_TABLE_FILE_BYTES:
+            raise DomainError(field, f"a .npy file of at most {MAX_TABLE_FILE_BYTES:,} bytes", f"{path.stat().st_size:,} bytes")
         try:
-            return np.load(path, allow_pickle=False)
-        except OSError as exc:
-            raise DomainError(field, "a readable .npy file", f"{path}: {exc.strerror or exc}") from None
+            table = np.load(path, allow_pickle=False)
+        except (OSError, EOFError) as exc:
+            raise DomainError(field, "a readable .npy file", f"{name!r}: {getattr(exc, 'strerror', None) or exc}") from None
         except ValueError as exc:
-            raise DomainError(field, "a numeric .npy array (no pickled objects)", f"{path}: {exc}") from None
+            raise DomainError(field, "a numeric .npy array (no pickled objects)", f"{name!r}: {exc}") from None
+        if not isinstance(table, np.ndarray) or table.dtype.kind not in "iuf":
+            raise DomainError(field, "an array of real numbers (integer or float dtype)", f"dtype {getattr(table, 'dtype', type(table).__name__)}")
+        return table.astype(np.float64)
 
     def _networks(self) -> dict[str, TwoSliceTBN]:
         per_action: dict[str, dict[str, CPD]] = {a: {} for a in self.actions}
@@ -662,7 +695,7 @@ class _Builder:
         if "table" in entry:
             table = get_mechanism("table")(variables[-1], variables[:-1], {"values": entry["table"]}, f"{field}.table")
         elif "mechanism" in entry:
-            mech = get_mechanism(self._required(entry, "mechanism", field, str), f"{field}.mechanism")
+            mech = get_mechanism(self._required(entry, "mechanism", field, str), f"{field}.mechanism", self.providers)
             args = {k: self._resolve(v) for k, v in entry.get("args", {}).items()}
             table = mech(variables[-1], variables[:-1], args, f"{field}.args", tuple(self.parameters))
         else:
@@ -686,7 +719,7 @@ class _Builder:
             raise DomainError(f"{field}.distribution", "a table {state = probability}", repr(spec))
         for state, p in spec.items():
             try:
-                dist[var.index(state)] = self._number(p, f"{field}.distribution.{state}")
+                dist[var.index(state)] = self._number(p, f"{field}.distribution.{state}", 0.0, 1.0)
             except DomainError as exc:
                 raise DomainError(f"{field}.distribution", exc.problem.expected, exc.problem.found, exc.problem.hint) from None
         if abs(dist.sum() - 1.0) > 1e-12 or (dist < 0).any():

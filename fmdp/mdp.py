@@ -145,8 +145,13 @@ class StructuredMDP:
         foreign = [a for a, net in self.networks.items() if net.space != self.space]
         if foreign:
             raise DomainError("networks", "2-TBNs over the MDP's state space", f"another state space for {foreign}")
-        if not 0.0 <= self.discount <= 1.0:
+        if not 0.0 <= self.discount <= 1.0:  # NaN fails too
             raise DomainError("discount", "a number in [0, 1]", repr(self.discount))
+        if self.horizon is not None and (isinstance(self.horizon, bool) or not isinstance(self.horizon, (int, np.integer)) or self.horizon < 1):
+            raise DomainError("horizon", "a whole number of steps >= 1", repr(self.horizon))
+        for term in self.rewards:
+            if not np.isfinite(term.table).all():
+                raise DomainError("reward", "finite rewards", "NaN or infinity")
         if self.initial is None:
             object.__setattr__(self, "initial", tuple(InitialFactor((i,), np.full(v.card, 1.0 / v.card)) for i, v in enumerate(self.space)))
         covered = sorted(i for f in self.initial for i in f.scope)
@@ -155,8 +160,8 @@ class StructuredMDP:
         for f in self.initial:
             names = [self.space.variables[i].name for i in f.scope]
             shape = tuple(int(self.space.cards[i]) for i in f.scope)
-            if f.table.shape != shape or (f.table < 0).any() or abs(f.table.sum() - 1.0) > 1e-12:
-                raise DomainError(f"initial {names}", f"a distribution of shape {list(shape)} summing to 1", f"shape {list(f.table.shape)} summing to {f.table.sum()!r}")
+            if f.table.shape != shape or not np.isfinite(f.table).all() or (f.table < 0).any() or abs(f.table.sum() - 1.0) > 1e-12:
+                raise DomainError(f"initial {names}", f"a distribution of shape {list(shape)} summing to 1", f"shape {list(f.table.shape)} summing to {float(f.table.sum())!r}")
 
     # --- names and indices ------------------------------------------------------------------
     def action_index(self, action: Action) -> int:

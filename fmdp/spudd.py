@@ -20,6 +20,7 @@ refused.  :func:`write_spudd` exports a model (rddlsim's dialect when every vari
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,12 +29,15 @@ import numpy as np
 
 from .cpd import CPD, ROW_SUM_TOLERANCE
 from .errors import DomainError, did_you_mean
+from .files import read_text_file
 from .mdp import InitialFactor, RewardTerm, StructuredMDP
 from .network import TwoSliceTBN, is_next
 from .variables import StateSpace, Variable
 
 __all__ = ["load_spudd", "parse_spudd", "write_spudd"]
 
+MAX_DEPTH = 200  # nesting of one decision diagram
+MAX_HORIZON = 10**6
 _TOKEN = re.compile(r"//[^\n]*|(?P<tok>\(|\)|\[|\]|[^\s()\[\]]+)|(?P<nl>\n)|\s+")
 REFUSED = {"observations": "a POMDP (observations)", "observe": "a POMDP (observe)", "concurrent": "concurrent actions",
            "concurrency": "concurrent actions", "actionsets": "concurrent actions"}
@@ -66,6 +70,7 @@ def tokenize(text: str) -> list[Token]:
 @dataclass
 class Leaf:
     values: tuple[float, ...]
+    token: Token
 
 
 @dataclass
@@ -105,14 +110,33 @@ class _Reader:
         return token
 
     def number(self, token: Token) -> float:
+        """A finite number (a leaf, a discount, a horizon): NaN, inf and overflow are refused."""
         try:
-            return float(token.text)
+            value = float(token.text)
         except ValueError:
             raise self.error(token, "a number", repr(token.text)) from None
+        if not math.isfinite(value):
+            raise self.error(token, "a finite number", repr(token.text))
+        return value
+
+    def setting(self, word: str, token: Token) -> float | int:
+        """The value of ``discount`` (in [0, 1]), ``tolerance`` (> 0) or ``horizon`` (a whole number >= 1)."""
+        value = self.number(token)
+        if word == "discount" and not 0.0 <= value <= 1.0:
+            raise self.error(token, "a discount in [0, 1]", repr(token.text))
+        if word == "tolerance" and not value > 0.0:
+            raise self.error(token, "a tolerance > 0", repr(token.text))
+        if word == "horizon":
+            if not (value.is_integer() and 1 <= value <= MAX_HORIZON):
+                raise self.error(token, f"a horizon that is a whole number in 1..{MAX_HORIZON:,}", repr(token.text))
+            return int(value)
+        return value
 
     # --- diagrams -------------------------------------------------------------------------------
-    def diagram(self):
+    def diagram(self, depth: int = 0):
         token = self.peek()
+        if depth > MAX_DEPTH:
+            raise self.error(token, f"diagrams nested at most {MAX_DEPTH} levels deep", "deeper nesting")
         if token is not None and token.text == "[":
             self.take("[")
             op = self.take()
@@ -120,7 +144,7 @@ class _Reader:
                 raise self.error(op, "'+' or '*' after '['", repr(op.text))
             terms = []
             while self.peek() is not None and self.peek().text != "]":
-                terms.append(self.diagram())
+                terms.append(self.diagram(depth + 1))
             self.take("]")
             return Combination(op.text, terms)
         self.take("(")
@@ -132,14 +156,14 @@ class _Reader:
             while self.peek() is not None and self.peek().text != ")":
                 values.append(self.number(self.take()))
             self.take(")")
-            return Leaf(tuple(values))
+            return Leaf(tuple(values), first)
         children: dict[str, object] = {}
         while self.peek() is not None and self.peek().text == "(":
             self.take("(")
             value = self.take()
             if value.text in children:
                 raise self.error(value, f"one branch per value of {first.text!r}", f"a second branch for {value.text!r}")
-            children[value.text] = self.diagram()
+            children[value.text] = self.diagram(depth + 1)
             self.take(")")
         self.take(")")
         if not children:
@@ -166,6 +190,7 @@ class _File:
     horizon: int | None
     tolerance: float | None
     action_tokens: dict[str, Token]
+    keywords: dict[str, Token]  # where reward, init, discount, horizon, tolerance were given
 
 
 def _read(text: str, source: str) -> _File:
@@ -176,9 +201,11 @@ def _read(text: str, source: str) -> _File:
     costs: dict[str, object] = {}
     reward = init = None
     discount, horizon, tolerance = 1.0, None, None
+    keywords: dict[str, Token] = {}
     while reader.peek() is not None:
         token = reader.take()
         word = token.text.lower()
+        keywords.setdefault(word, token)
         if word in REFUSED:
             raise reader.error(token, "an MDP (fmdp reads neither POMDPs nor concurrent actions)", REFUSED[word])
         if token.text == "(":
@@ -222,20 +249,20 @@ def _read(text: str, source: str) -> _File:
         elif word == "reward":
             reward = reader.diagram()
         elif word in ("discount", "tolerance", "horizon"):
-            value = reader.number(reader.take())
+            value = reader.setting(word, reader.take())
             if word == "discount":
                 discount = value
             elif word == "tolerance":
                 tolerance = value
             else:
-                horizon = int(value)
+                horizon = value
         else:
             raise reader.error(token, "variables, init, action, reward, discount, horizon or tolerance", repr(token.text))
     if not variables:
-        raise DomainError("variables", "a (variables ...) block", "none", source=source)
+        raise reader.error(None, "a (variables ...) block", "none in the file")
     if not actions:
-        raise DomainError("actions", "at least one action", "none", source=source)
-    return _File(variables, actions, costs, reward, init, discount, horizon, tolerance, action_tokens)
+        raise reader.error(None, "at least one action ... endaction block", "none in the file")
+    return _File(variables, actions, costs, reward, init, discount, horizon, tolerance, action_tokens, keywords)
 
 
 # --- diagrams to tables -----------------------------------------------------------------------
@@ -291,7 +318,7 @@ class _Tables:
             return
         if isinstance(node, Leaf):
             if len(node.values) != out.shape[1]:
-                raise DomainError("leaf", f"{out.shape[1]} number(s)", f"{len(node.values)}: {list(node.values)}", source=self.source)
+                raise self.error(node.token, f"a leaf of {out.shape[1]} number(s)", f"{len(node.values)}: {list(node.values)}")
             out[rows] = node.values
             return
         var = self.variable(node.variable, node.token)
@@ -361,8 +388,15 @@ def parse_spudd(text: str, source: str = "<spudd>") -> StructuredMDP:
             rewards.append(_reward_term(tables, space, term, frozenset([list(f.actions).index(action)]), -1.0))
     initial = _initial(tables, space, f.init, source) if f.init is not None else None
     parameters = {"tolerance": f.tolerance} if f.tolerance is not None else {}
-    return StructuredMDP(name=Path(source).stem, space=space, actions=tuple(f.actions), networks=networks, rewards=tuple(rewards),
-                         initial=initial, discount=f.discount, horizon=f.horizon, parameters=parameters, source=source)
+    try:
+        return StructuredMDP(name=Path(source).stem, space=space, actions=tuple(f.actions), networks=networks, rewards=tuple(rewards),
+                             initial=initial, discount=f.discount, horizon=f.horizon, parameters=parameters, source=source)
+    except DomainError as exc:  # a model-level problem: point at the keyword that set it
+        problem = exc.problem
+        key = {"discount": "discount", "horizon": "horizon", "reward": "reward"}.get(problem.field, "init" if problem.field.startswith("initial") else None)
+        token = f.keywords.get(key) if key else None
+        where = f"line {token.line}, column {token.column} ({problem.field})" if token else problem.field
+        raise DomainError(where, problem.expected, problem.found, problem.hint, source=source) from None
 
 
 def _terms(node) -> list:
@@ -373,8 +407,31 @@ def _terms(node) -> list:
     return [node]
 
 
-def _reward_term(tables: _Tables, space: StateSpace, node, actions, sign: float) -> RewardTerm:
+def _current_scope(tables: _Tables, node, what: str) -> list[str]:
+    """The variables a reward, cost or init diagram branches on: current-state ones only."""
     scope = tables.variables_in(node, None)
+    for name in scope:
+        if is_next(name):
+            raise tables.error(_branch_token(node, name), f"a {what} over current-state variables", f"the primed variable {name!r}")
+    return scope
+
+
+def _branch_token(node, name: str) -> Token:
+    """The token of the first branch on ``name`` in a diagram."""
+    stack = [node]
+    while stack:
+        n = stack.pop()
+        if isinstance(n, Branch):
+            if n.variable == name:
+                return n.token
+            stack.extend(n.children.values())
+        elif isinstance(n, Combination):
+            stack.extend(n.terms)
+    return Token("", 0, 0)
+
+
+def _reward_term(tables: _Tables, space: StateSpace, node, actions, sign: float) -> RewardTerm:
+    scope = _current_scope(tables, node, "reward or cost")
     values = tables.evaluate(node, scope, 1)[:, 0] * sign
     shape = [space.variable(v).card for v in scope]
     return RewardTerm(tuple(space.position(v) for v in scope), values.reshape(shape) if scope else values[0], actions)
@@ -384,8 +441,12 @@ def _initial(tables: _Tables, space: StateSpace, node, source: str) -> tuple[Ini
     factors = node.terms if isinstance(node, Combination) and node.op == "*" else [node]
     out, seen = [], set()
     for factor in factors:
-        scope = tables.variables_in(factor, None)
+        scope = _current_scope(tables, factor, "init factor")
         values = tables.evaluate(factor, scope, 1)[:, 0]
+        if (values < 0).any() or abs(values.sum() - 1.0) > 1e-9 or seen.intersection(scope):
+            token = _first_token(factor) if scope else Token("init", 0, 0)
+            found = "a variable in two factors" if seen.intersection(scope) else f"values summing to {float(values.sum())!r}" + (" with a negative one" if (values < 0).any() else "")
+            raise DomainError(f"line {token.line}, column {token.column}" if token.line else "init", "init factors that are distributions (non-negative, summing to 1) over disjoint variables", found, source=source)
         out.append(InitialFactor(tuple(space.position(v) for v in scope), values.reshape([space.variable(v).card for v in scope])))
         seen.update(scope)
     for v in space:  # variables the init leaves out: uniform
@@ -396,11 +457,7 @@ def _initial(tables: _Tables, space: StateSpace, node, source: str) -> tuple[Ini
 
 def load_spudd(path: str | Path) -> StructuredMDP:
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise DomainError("file", "a readable SPUDD file", exc.strerror or str(exc), source=str(path)) from None
-    return parse_spudd(text, str(path))
+    return parse_spudd(read_text_file(path, "SPUDD file"), str(path))
 
 
 # --- export ----------------------------------------------------------------------------------------

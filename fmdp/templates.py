@@ -23,6 +23,8 @@ from .errors import DomainError, did_you_mean
 
 __all__ = ["IndexRange", "PLACEHOLDER", "expand", "substitute"]
 
+MAX_INDEX_VALUES = 100_000  # values of one index range
+MAX_EXPANSION = 100_000  # entries one foreach may expand into
 PLACEHOLDER = re.compile(r"\{\s*([A-Za-z_]\w*)\s*(?:([+-])\s*(\d+))?\s*\}")
 
 
@@ -39,6 +41,8 @@ class IndexRange:
     def __post_init__(self) -> None:
         if self.last < self.first:
             raise DomainError(f"index.{self.name}", "'to' at least 'from'", f"{self.first}..{self.last}")
+        if self.last - self.first + 1 > MAX_INDEX_VALUES:
+            raise DomainError(f"index.{self.name}", f"a range of at most {MAX_INDEX_VALUES:,} values", f"{self.last - self.first + 1:,} values")
 
     def values(self) -> list[int]:
         return [v for v in range(self.first, self.last + 1) if v not in self.skip]
@@ -86,10 +90,19 @@ def expand(entry: Mapping[str, Any], ranges: Mapping[str, IndexRange], field: st
     ``constants`` (integer parameters) may appear in placeholders as well.
     """
     foreach = entry.get("foreach", [])
-    names = [foreach] if isinstance(foreach, str) else list(foreach)
+    if not isinstance(foreach, (str, list)):
+        raise DomainError(f"{field}.foreach", "an index name or a list of index names", repr(foreach))
+    names = [foreach] if isinstance(foreach, str) else foreach
     for name in names:
         if not isinstance(name, str) or name not in ranges:
             raise DomainError(f"{field}.foreach", f"an index declared in [index] ({', '.join(ranges) or 'none'})", repr(name), did_you_mean(str(name), ranges))
+    if len(set(names)) != len(names):
+        raise DomainError(f"{field}.foreach", "distinct index names", repr(names))
+    count = 1
+    for name in names:
+        count *= len(ranges[name].values())
+    if count > MAX_EXPANSION:
+        raise DomainError(f"{field}.foreach", f"at most {MAX_EXPANSION:,} entries from one foreach", f"{count:,}")
     body = {k: v for k, v in entry.items() if k != "foreach"}
     for values in itertools.product(*(ranges[n].values() for n in names)):
         binding = dict(zip(names, values))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,10 @@ from fmdp.mdp import StructuredMDP
 from fmdp.network import TwoSliceTBN, next_name
 from fmdp.pgmpy_face import pgmpy_node
 from fmdp.variables import StateSpace, Variable
+
+# The IPPC 2011 and classic SPUDD files live beside the project (CI always has them): a test that
+# needs them fails, never skips, when they are missing.
+SPUDD_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "spudd"
 
 
 def pgmpy_conditional(mdp: StructuredMDP, state: np.ndarray, action: int) -> np.ndarray:

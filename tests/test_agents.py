@@ -1,6 +1,8 @@
 """DOS, IF and IFgreedy: the learning schedule, instructions, DOS's frozen Q, and the runner."""
 
 import json
+import os
+import signal
 import subprocess
 import sys
 import time
@@ -180,6 +182,76 @@ def test_an_interrupted_reproduction_resumes(tmp_path):
     for name in b:
         for key in b[name]:
             np.testing.assert_array_equal(a[name][key], b[name][key])
+
+
+def group_members(pgid):
+    """PIDs of live processes in process group ``pgid`` (Linux /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            fields = stat[stat.rindex(")") + 2:].split()
+            if fields[0] != "Z" and int(fields[2]) == pgid:
+                found.append(int(entry.name))
+    return found
+
+
+@pytest.mark.parametrize("how", ["SIGINT", "SIGTERM"])
+def test_an_interrupt_stops_the_reproduction_within_seconds(tmp_path, how):
+    """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) or SIGTERM to the main
+    process: exit 130 / 143 within a few seconds, saying what is saved, with no worker left."""
+    out = tmp_path / "stop"
+    command = reproduce(out, "--runs", "6", "--workers", "2", "--episodes", "60", "--nlearn", "20000")
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not ((out / "runs").exists() and any((out / "runs").glob("*-000.npz"))):
+        time.sleep(0.05)
+    assert len(group_members(proc.pid)) >= 2, "the workers should be running"
+    sent = time.time()
+    if how == "SIGINT":
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGTERM)
+    try:
+        _, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert time.time() - sent < 10
+    assert proc.returncode == (130 if how == "SIGINT" else 143), err
+    assert "interrupted" in err and "the same command resumes" in err and "Traceback" not in err, err
+    deadline = time.time() + 5
+    while time.time() < deadline and group_members(proc.pid):
+        time.sleep(0.1)
+    assert not group_members(proc.pid), "a worker outlived the interrupted reproduction"
+
+
+def test_damaged_and_foreign_run_files_are_recomputed(tmp_path):
+    """A truncated, an empty and a swapped-in run file, and a half-written settings.json: one warning
+    line each, recomputed, and the same summary as the intact run."""
+    out = tmp_path / "v"
+    assert subprocess.run(reproduce(out), capture_output=True).returncode == 0
+    intact = (out / "summary.json").read_text()
+    runs = out / "runs"
+    data = (runs / "DOS-000.npz").read_bytes()
+    (runs / "DOS-000.npz").write_bytes(data[: len(data) // 2])
+    (runs / "IF-000.npz").write_bytes(b"")
+    (runs / "DOS-001.npz").write_bytes((runs / "IF-001.npz").read_bytes())  # a valid file of another run
+    settings = (out / "settings.json").read_text()
+    (out / "settings.json").write_text(settings[: len(settings) // 2])
+    again = subprocess.run(reproduce(out), capture_output=True, text=True)
+    assert again.returncode == 0 and "Traceback" not in again.stderr, again.stderr
+    warnings = [line for line in again.stderr.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 4, again.stderr
+    assert any("DOS-000.npz: unreadable" in w for w in warnings) and any("IF-000.npz: unreadable" in w for w in warnings)
+    assert any("DOS-001.npz: the result of another run" in w for w in warnings) and any("settings.json: damaged" in w for w in warnings)
+    assert "1 runs already done" in again.stderr
+    strip = lambda text: {k: v for k, v in json.loads(text).items() if k != "wall_seconds_this_invocation"}
+    assert strip((out / "summary.json").read_text()) == strip(intact)
+    assert json.loads((out / "settings.json").read_text()) == json.loads(settings)
 
 
 def test_changed_settings_in_the_same_folder_are_refused(tmp_path):

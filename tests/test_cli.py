@@ -84,3 +84,48 @@ def test_bad_parameter_argument():
 def test_unknown_command_and_benchmark():
     assert fmdp_cli("frobnicate").returncode == 2
     assert_user_error(fmdp_cli("bench", "kernal"), "did you mean 'kernel'?")
+
+
+@pytest.mark.parametrize("where", ["missing parent", "a directory", "a file as the parent", "read-only folder"])
+@pytest.mark.parametrize("command", [["export", "coffee_robot", "--format", "spudd"], ["render", "deictic_game", "--steps", "1"]])
+def test_bad_out_paths_get_one_line(tmp_path, where, command):
+    (tmp_path / "afile").write_text("x")
+    (tmp_path / "ro").mkdir()
+    (tmp_path / "ro").chmod(0o500)
+    target = {"missing parent": tmp_path / "no" / "such" / "x.out", "a directory": tmp_path,
+              "a file as the parent": tmp_path / "afile" / "x.out", "read-only folder": tmp_path / "ro" / "x.out"}[where]
+    try:
+        run = fmdp_cli(*command, "--out", target)
+    finally:
+        (tmp_path / "ro").chmod(0o700)
+    if where == "read-only folder" and run.returncode == 0:  # root ignores permissions: the write must then succeed
+        assert target.exists()
+        return
+    assert_user_error(run, "--out")
+
+
+@pytest.mark.parametrize("where", ["a file", "read-only parent"])
+def test_bad_out_folder_for_a_reproduction(tmp_path, where):
+    (tmp_path / "afile").write_text("x")
+    (tmp_path / "ro").mkdir()
+    (tmp_path / "ro").chmod(0o500)
+    target = tmp_path / "afile" if where == "a file" else tmp_path / "ro" / "new" / "deeper"
+    try:
+        run = fmdp_cli("reproduce", "figure2", "--quick", "--out", target)
+    finally:
+        (tmp_path / "ro").chmod(0o700)
+    if where == "read-only parent" and run.returncode == 0:  # running as root: permissions do not apply
+        assert (target / "summary.json").exists()
+        return
+    assert_user_error(run, "--out")
+
+
+def test_a_closed_pipe_is_not_a_traceback():
+    """`fmdp info sysadmin --param n=300 | head -1`: the reader leaves before 200 KB of output are written."""
+    proc = subprocess.Popen([sys.executable, "-m", "fmdp", "info", "sysadmin", "--param", "n=300"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    proc.stdout.readline()
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=60)
+    assert "Traceback" not in err and proc.returncode == 2, err
+    assert len(err.strip().splitlines()) == 1 and "broken pipe" in err

@@ -44,7 +44,7 @@ def test_classic_dialect_by_hand():
 
 def test_coffee_dat_is_the_toml_coffee_robot():
     if not SHARED_FILES:
-        pytest.skip("../shared/data/spudd is not present")  # the files are data beside the project
+        pytest.fail(f"{SHARED} is missing: the SPUDD files are data beside the project")
     spudd, toml = fmdp.load(SHARED / "classic" / "coffee.dat"), fmdp.make("coffee_robot")
     a, b = spudd.to_flat(), toml.to_flat()
     np.testing.assert_array_equal(a.P, b.P)
@@ -129,7 +129,7 @@ def test_finite_horizon_by_hand():
 
 def test_uniform_random_value_matches_monte_carlo_on_sysadmin():
     if not SHARED_FILES:
-        pytest.skip("../shared/data/spudd is not present")
+        pytest.fail(f"{SHARED} is missing: the SPUDD files are data beside the project")
     mdp = fmdp.load(SHARED / "ippc2011" / "sysadmin_inst_mdp__1.spudd")
     exact = solve(mdp).random_value
     rng = np.random.default_rng(0)
@@ -149,7 +149,7 @@ def test_ippc_sysadmin_beside_the_toml_sysadmin():
     follows the TOML domain's sysadmin_running law over its own neighbours (the IPPC instance is a
     graph, not a ring), a reboot brings it up for sure, and the reward is the same."""
     if not SHARED_FILES:
-        pytest.skip("../shared/data/spudd is not present")
+        pytest.fail(f"{SHARED} is missing: the SPUDD files are data beside the project")
     from domains.sysadmin.mechanisms import sysadmin_running
 
     ippc = fmdp.load(SHARED / "ippc2011" / "sysadmin_inst_mdp__1.spudd")
@@ -185,7 +185,7 @@ def test_cli_solve_and_export(tmp_path):
 
 def test_flat_and_factored_agree_on_the_ippc_sysadmin():
     if not SHARED_FILES:
-        pytest.skip("../shared/data/spudd is not present")
+        pytest.fail(f"{SHARED} is missing: the SPUDD files are data beside the project")
     mdp = fmdp.load(SHARED / "ippc2011" / "sysadmin_inst_mdp__1.spudd")
     flat, factored = solve(mdp, horizon=10, fixed_action="noop"), solve(mdp, horizon=10, fixed_action="noop", max_bytes=0)
     assert (flat.method, factored.method) == ("flat", "factored")

@@ -16,8 +16,10 @@ display only.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -28,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 import fmdp
-from fmdp.cli import _Parser
+from fmdp.cli import _Parser, output_folder
 
 from . import analysis
 from .agents import AgentConfig, GameKernels, run_dos, run_if
@@ -87,7 +89,6 @@ def _die_with_parent() -> None:
     SIGKILL), so that no worker outlives its command."""
     try:
         import ctypes
-        import signal
 
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):  # not Linux: the pool's own shutdown is all there is
@@ -97,6 +98,8 @@ def _die_with_parent() -> None:
 def _init_worker() -> None:
     global _KERNELS
     _die_with_parent()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the main process decides
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _KERNELS = GameKernels()
 
 
@@ -107,11 +110,65 @@ def _run(task: tuple[str, int, int, dict, str]) -> tuple[str, int, float]:
     seed_seq = np.random.SeedSequence([seed, run, ALGORITHMS[algorithm]])
     run_seed = int(seed_seq.generate_state(1, dtype=np.uint64)[0])
     result = (run_dos if algorithm == "DOS" else run_if)(_KERNELS, config, run_seed)
-    path = Path(out) / "runs" / f"{algorithm}-{run:03d}.npz"
+    key = _run_key(algorithm, run, seed, config_dict)
+    result["key"], result["checksum"] = np.array(key), np.array(_checksum(result))
+    path = _run_path(Path(out), algorithm, run)
     tmp = path.with_name(path.stem + ".partial.npz")
     np.savez_compressed(tmp, **result)
     os.replace(tmp, path)
     return algorithm, run, time.perf_counter() - start
+
+
+# --- run files that verify themselves ------------------------------------------------------------------------
+def _run_path(out: Path, algorithm: str, run: int) -> Path:
+    return out / "runs" / f"{algorithm}-{run:03d}.npz"
+
+
+def _run_key(algorithm: str, run: int, seed: int, config_dict: dict) -> str:
+    """What a run file is the result of: experiment, algorithm, run, seed and the settings' hash."""
+    settings = hashlib.sha256(json.dumps(config_dict, sort_keys=True).encode()).hexdigest()[:16]
+    return f"figure2/{algorithm}/run {run}/seed {seed}/settings {settings}"
+
+
+def _checksum(arrays: dict) -> str:
+    """SHA-256 over the names, dtypes, shapes and bytes of a run's arrays (key and checksum excluded)."""
+    digest = hashlib.sha256()
+    for name in sorted(k for k in arrays if k not in ("key", "checksum")):
+        a = np.ascontiguousarray(arrays[name])
+        digest.update(f"{name}:{a.dtype.str}:{a.shape};".encode())
+        digest.update(a.tobytes())
+    return digest.hexdigest()
+
+
+def _verified(path: Path, key: str) -> str | None:
+    """None if ``path`` is a complete run file of ``key``, else what is wrong with it."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except Exception as exc:  # truncated, empty, not a zip, bad member: a damaged file, recomputed
+        return f"unreadable ({type(exc).__name__})"
+    if "key" not in arrays or "checksum" not in arrays:
+        return "no key or checksum (written by an older fmdp or another program)"
+    if str(arrays["key"]) != key:
+        return f"the result of another run ({arrays['key']})"
+    if str(arrays["checksum"]) != _checksum(arrays):
+        return "its checksum does not match its contents"
+    return None
+
+
+def _pending(out: Path, runs: int, seed: int, config_dict: dict) -> list[tuple]:
+    """Tasks whose run file is missing, damaged or foreign (one warning line for each of the last two)."""
+    tasks = []
+    for r in range(runs):
+        for a in ALGORITHMS:
+            path = _run_path(out, a, r)
+            if path.exists():
+                problem = _verified(path, _run_key(a, r, seed, config_dict))
+                if problem is None:
+                    continue
+                print(f"warning: {path}: {problem}; recomputing it", file=sys.stderr)
+            tasks.append((a, r, seed, config_dict, str(out)))
+    return tasks
 
 
 def _progress(done: int, total: int, start: float) -> None:
@@ -122,25 +179,70 @@ def _progress(done: int, total: int, start: float) -> None:
 
 
 def _check_settings(out: Path, settings: dict) -> None:
+    """Refuse a folder holding another experiment's settings; (re)write a missing or damaged settings.json."""
     path = out / "settings.json"
     if path.exists():
-        old = json.loads(path.read_text())
-        if old != settings:
-            changed = sorted(k for k in settings if old.get(k) != settings.get(k))
-            raise fmdp.DomainError(str(path), f"the settings of the runs already in {out} (or another --out)", f"different {', '.join(changed)}")
-    else:
-        path.write_text(json.dumps(settings, indent=1, sort_keys=True))
+        try:
+            old = json.loads(path.read_text())
+            if not isinstance(old, dict):
+                raise ValueError("not a JSON object")
+        except (ValueError, UnicodeDecodeError) as exc:
+            print(f"warning: {path}: damaged ({type(exc).__name__}); writing it again (run files carry their own keys)", file=sys.stderr)
+        else:
+            if old != settings:
+                changed = sorted(k for k in settings if old.get(k) != settings.get(k))
+                raise fmdp.DomainError(str(path), f"the settings of the runs already in {out} (or another --out)", f"different {', '.join(changed)}")
+            return
+    _write_atomically(path, json.dumps(settings, indent=1, sort_keys=True))
+
+
+def _write_atomically(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` so that a reader sees the old file or the new one, never half of one."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+class Interrupted(Exception):
+    """SIGTERM, turned into an exception in the main process so that it stops like Ctrl-C."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _raise_interrupted(signum: int, frame: object) -> None:
+    raise Interrupted(signum)
+
+
+def _run_pool(tasks: list[tuple], workers: int, done: int, total: int) -> int:
+    """Run the tasks on a process pool, showing progress; on Ctrl-C or SIGTERM end the workers at once."""
+    start = time.perf_counter()
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), initializer=_init_worker)
+    try:
+        futures = [pool.submit(_run, t) for t in tasks]
+        for future in as_completed(futures):
+            future.result()
+            done += 1
+            _progress(done, total, start)
+    except BaseException:
+        for process in list(getattr(pool, "_processes", {}).values()):  # running runs are lost; saved ones stay
+            process.kill()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
+    print(file=sys.stderr)
+    return done
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     runs, config = _config(args)
-    out = Path(args.out)
-    (out / "runs").mkdir(parents=True, exist_ok=True)
+    out = output_folder(args.out)
+    output_folder(out / "runs")
     settings = {"runs": runs, "seed": args.seed, **asdict(config)}
     _check_settings(out, settings)
-    tasks = [(a, r, args.seed, asdict(config), str(out)) for r in range(runs) for a in ALGORITHMS
-             if not (out / "runs" / f"{a}-{r:03d}.npz").exists()]
+    tasks = _pending(out, runs, args.seed, asdict(config))
     total, done = 2 * runs, 2 * runs - len(tasks)
     print(f"figure2: {runs} runs x (DOS, IF), NLEARN {config.nlearn} + {config.episodes} game-world episodes, identify {config.identify}, "
           f"likelihood {config.likelihood}, {args.workers} workers; {done} runs already done in {out}", file=sys.stderr)
@@ -150,13 +252,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     if tasks:
         # IF runs first: they are the long ones (nlearn + episodes game-world episodes), so the pool stays busy
         tasks.sort(key=lambda t: (t[0] != "IF", t[1]))
-        with ProcessPoolExecutor(max_workers=min(args.workers, len(tasks)), initializer=_init_worker) as pool:
-            futures = [pool.submit(_run, t) for t in tasks]
-            for future in as_completed(futures):
-                future.result()
-                done += 1
-                _progress(done, total, start)
-        print(file=sys.stderr)
+        previous = signal.signal(signal.SIGTERM, _raise_interrupted)
+        try:
+            done = _run_pool(tasks, args.workers, done, total)
+        except (KeyboardInterrupt, Interrupted) as exc:
+            saved = sum(_run_path(out, a, r).exists() for r in range(runs) for a in ALGORITHMS)
+            print(f"\ninterrupted ({'SIGINT' if isinstance(exc, KeyboardInterrupt) else exc}): {saved} of {total} runs are saved in {out}; "
+                  "the same command resumes from them", file=sys.stderr)
+            return 130 if isinstance(exc, KeyboardInterrupt) else 128 + exc.signum
+        finally:
+            signal.signal(signal.SIGTERM, previous)
     wall = time.perf_counter() - start
     results = load_runs(out, runs)
     summary = summarize(results, config, runs)
@@ -165,8 +270,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.quick:
         text += "\n\n" + SMOKE_TEST
     print(text)
-    (out / "summary.txt").write_text(text + "\n")
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    _write_atomically(out / "summary.txt", text + "\n")
+    _write_atomically(out / "summary.json", json.dumps(summary, indent=1))
     from .plots import plot_figure2
 
     for path in plot_figure2(results, config, out):
@@ -180,7 +285,7 @@ def load_runs(out: Path, runs: int) -> dict[str, list[dict[str, np.ndarray]]]:
     for a in ALGORITHMS:
         for r in range(runs):
             with np.load(Path(out) / "runs" / f"{a}-{r:03d}.npz") as data:
-                results[a].append({k: data[k] for k in data.files})
+                results[a].append({k: data[k] for k in data.files if k not in ("key", "checksum")})
     return results
 
 

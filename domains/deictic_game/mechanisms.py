@@ -40,6 +40,7 @@ import numpy as np
 
 import fmdp
 from fmdp.errors import did_you_mean
+from fmdp.mechanisms import Probability
 from fmdp.variables import Variable
 
 __all__ = ["GameMap", "parse_map", "MOVES"]
@@ -325,14 +326,14 @@ def _adversary(child: Variable, parents: Sequence[Variable], map: str, chase: fl
 
 
 @fmdp.mechanism("adversary_x")
-def adversary_x(child: Variable, parents: Sequence[Variable], map: str, chase: float = 0.0, chase_moves: str = "free") -> np.ndarray:
+def adversary_x(child: Variable, parents: Sequence[Variable], map: str, chase: Probability = 0.0, chase_moves: str = "free") -> np.ndarray:
     """P(x' | x, y[, direction, mode]) of an adversary: walk, chase with probability ``chase``
     (among the moves ``chase_moves`` allows, module docstring), or hold."""
     return _adversary(child, parents, map, chase, chase_moves, axis=0)
 
 
 @fmdp.mechanism("adversary_y")
-def adversary_y(child: Variable, parents: Sequence[Variable], map: str, chase: float = 0.0, chase_moves: str = "free") -> np.ndarray:
+def adversary_y(child: Variable, parents: Sequence[Variable], map: str, chase: Probability = 0.0, chase_moves: str = "free") -> np.ndarray:
     """P(y' | x, y[, direction, mode], x') of an adversary (see :func:`adversary_x`)."""
     return _adversary(child, parents, map, chase, chase_moves, axis=1)
 
@@ -422,21 +423,21 @@ def _agent(child: Variable, parents: Sequence[Variable], map: str, action: str, 
 
 
 @fmdp.mechanism("agent_x")
-def agent_x(child: Variable, parents: Sequence[Variable], map: str, action: str, slip: float) -> np.ndarray:
+def agent_x(child: Variable, parents: Sequence[Variable], map: str, action: str, slip: Probability) -> np.ndarray:
     """P(ax' | ax, ay, held[, blocked]) under ``action``: slips with probability ``slip``; no move
     while held; a move into a wall, or in a direction the ``blocked`` mask holds, stays."""
     return _agent(child, parents, map, action, slip, axis=0)
 
 
 @fmdp.mechanism("agent_y")
-def agent_y(child: Variable, parents: Sequence[Variable], map: str, action: str, slip: float) -> np.ndarray:
+def agent_y(child: Variable, parents: Sequence[Variable], map: str, action: str, slip: Probability) -> np.ndarray:
     """P(ay' | ax, ay, held[, blocked], ax') under ``action`` (see :func:`agent_x`)."""
     return _agent(child, parents, map, action, slip, axis=1)
 
 
 # --- hold and diamond --------------------------------------------------------------------------------
 @fmdp.mechanism("hold")
-def hold(child: Variable, parents: Sequence[Variable], p: float) -> np.ndarray:
+def hold(child: Variable, parents: Sequence[Variable], p: Probability) -> np.ndarray:
     """P(held' | held, meet): a hold persists with probability ``p`` (a geometric duration);
     a free agent is caught when it ends the step on the delayer's cell (``meet``)."""
     table = np.zeros((2, 2, 2))

@@ -5,6 +5,7 @@ from collections.abc import Sequence
 import numpy as np
 
 import fmdp
+from fmdp.mechanisms import Probability
 from fmdp.variables import Variable
 
 STEPS = (-1, 0, 1)
@@ -26,7 +27,7 @@ def corridor_walk(child: Variable, parents: Sequence[Variable]) -> np.ndarray:
 
 
 @fmdp.mechanism("corridor_approach")
-def corridor_approach(child: Variable, parents: Sequence[Variable], p: float) -> np.ndarray:
+def corridor_approach(child: Variable, parents: Sequence[Variable], p: Probability) -> np.ndarray:
     """P(x' | x, target): with probability p one step toward the target (stay on it), else a walk."""
     n = child.card
     table = np.zeros((n, n, n))
@@ -39,7 +40,7 @@ def corridor_approach(child: Variable, parents: Sequence[Variable], p: float) ->
 
 
 @fmdp.mechanism("corridor_move")
-def corridor_move(child: Variable, parents: Sequence[Variable], step: int, slip: float) -> np.ndarray:
+def corridor_move(child: Variable, parents: Sequence[Variable], step: int, slip: Probability) -> np.ndarray:
     """P(x' | x) for the agent's action ``step`` (-1 left, +1 right): with probability ``slip`` a
     uniformly random action among left and right replaces it; walls block."""
     n = child.card

@@ -5,11 +5,12 @@ from collections.abc import Sequence
 import numpy as np
 
 import fmdp
+from fmdp.mechanisms import Probability
 from fmdp.variables import Variable
 
 
 @fmdp.mechanism("sysadmin_running")
-def sysadmin_running(child: Variable, parents: Sequence[Variable], base: float, span: float, restart: float) -> np.ndarray:
+def sysadmin_running(child: Variable, parents: Sequence[Variable], base: float, span: float, restart: Probability) -> np.ndarray:
     """P(c_i' = up | c_i, neighbours) for a computer that is not rebooted.
 
     The first parent is the computer itself, the others its neighbours (states ``down, up``).

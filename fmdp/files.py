@@ -1,0 +1,43 @@
+"""Reading a declaration file safely: a regular UTF-8 file of bounded size with bounded numbers.
+
+Both readers (TOML domains and SPUDD) start here, so that a FIFO, a directory, a binary file, a
+gigabyte of text or a number of millions of digits is refused in one located line before any
+parsing starts, instead of hanging or raising from deep inside a parser.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from .errors import DomainError
+
+__all__ = ["MAX_FILE_BYTES", "MAX_NUMBER_TEXT", "read_text_file"]
+
+MAX_FILE_BYTES = 2**26  # 64 MiB of text: big tables belong in .npy files
+MAX_NUMBER_TEXT = 400  # digits in one number: a 50 MB number would take minutes to read
+_LONG_NUMBER = re.compile(r"[0-9_]{%d,}" % (MAX_NUMBER_TEXT + 1))
+
+
+def read_text_file(path: Path, what: str) -> str:
+    """The UTF-8 text of ``path``, or a DomainError naming the file and what is wrong with it."""
+    source = str(path)
+    try:
+        if not path.exists():
+            raise DomainError("file", f"a readable {what}", "no such file", source=source)
+        if not path.is_file():
+            found = "a directory" if path.is_dir() else "a special file (FIFO, device or socket)"
+            raise DomainError("file", f"a readable {what} (a regular file)", found, source=source)
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise DomainError("file", f"a {what} of at most {MAX_FILE_BYTES:,} bytes (put big tables in .npy files)", f"{size:,} bytes", source=source)
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise DomainError("file", f"a readable {what}", exc.strerror or str(exc), source=source) from None
+    except UnicodeDecodeError as exc:
+        raise DomainError("file", "UTF-8 text", f"undecodable bytes at byte {exc.start}", source=source) from None
+    long_number = _LONG_NUMBER.search(text)
+    if long_number:
+        line = text.count("\n", 0, long_number.start()) + 1
+        raise DomainError(f"line {line}", f"numbers of at most {MAX_NUMBER_TEXT} digits", f"a run of {len(long_number.group()):,} digits", source=source)
+    return text

@@ -1,0 +1,148 @@
+"""Seeded mutation fuzzing of domain files: a mutant loads a valid model or is refused in located lines.
+
+Mutants of the project's own TOML domains and of SPUDD files (the test data and the IPPC/classic
+files shipped beside the project) go through :func:`fmdp.load`.  Each must either give a model
+that passes an independent validity check (every CPD row a distribution, finite rewards, an
+initial distribution, a discount in [0, 1], a whole horizon) or raise :class:`fmdp.DomainError`
+whose every line names the mutant file — never another exception, never more than a few seconds.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import signal
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import domains
+import fmdp
+
+from conftest import SPUDD_DATA
+
+ROOT = Path(__file__).resolve().parents[1]
+TOML_FILES = ["sysadmin/domain.toml", "coffee_robot/domain.toml", "pursuit/domain.toml", "pursuit/option.toml",
+              "deictic_game/domain.toml", "deictic_game/option.toml"]
+SPUDD_FILES = [ROOT / "tests/data/tiny_rddl.spudd", ROOT / "tests/data/tiny_classic.dat",
+               SPUDD_DATA / "classic/coffee.dat", SPUDD_DATA / "ippc2011/navigation_inst_mdp__1.spudd"]
+HANG_SECONDS = 10
+NUMBER = re.compile(r"(?<![\w.\"'])-?\d+(\.\d+)?([eE][-+]?\d+)?(?![\w.])")
+STRING = re.compile(r'"[^"\n]*"')
+REPLACEMENTS = ["nan", "inf", "-inf", "-1", "1.5", "0", "2", "1e999", "1" * 5000, "100000000", "0.5", "true", '"x"', "[]", "{}", "-0.0", "3.7"]
+
+
+class Hang(Exception):
+    pass
+
+
+def _alarm(signum, frame):
+    raise Hang()
+
+
+def mutate(text: str, rng: np.random.Generator) -> str | bytes:
+    """One random mutation of a declaration's text (or raw bytes for an encoding mutant)."""
+    kind = rng.integers(9)
+    lines = text.split("\n")
+    if kind == 0 or kind == 1:  # replace a number
+        spots = list(NUMBER.finditer(text))
+        if spots:
+            m = spots[rng.integers(len(spots))]
+            return text[:m.start()] + REPLACEMENTS[rng.integers(len(REPLACEMENTS))] + text[m.end():]
+    if kind == 2:  # replace a string by another of the file, an empty one or a path outside
+        spots = list(STRING.finditer(text))
+        if spots:
+            m = spots[rng.integers(len(spots))]
+            other = spots[rng.integers(len(spots))].group() if rng.random() < 0.6 else rng.choice(['""', '"../x.npy"', '"/etc/passwd"', '"payload"', '"{i+9}"'])
+            return text[:m.start()] + other + text[m.end():]
+    if kind == 3:  # delete a line
+        del lines[rng.integers(len(lines))]
+        return "\n".join(lines)
+    if kind == 4:  # duplicate a line
+        k = rng.integers(len(lines))
+        lines.insert(k, lines[k])
+        return "\n".join(lines)
+    if kind == 5:  # truncate
+        return text[: rng.integers(len(text))]
+    if kind == 6:  # bytes that are not UTF-8
+        k = rng.integers(len(text))
+        return text[:k].encode() + bytes(rng.integers(128, 256, 3).tolist()) + text[k:].encode()
+    if kind == 7:  # swap two lines
+        a, b = rng.integers(len(lines), size=2)
+        lines[a], lines[b] = lines[b], lines[a]
+        return "\n".join(lines)
+    depth = int(rng.choice([50, 300, 3000]))  # deep nesting
+    k = rng.integers(len(text))
+    return text[:k] + "(" * depth + ")" * depth + text[k:] if rng.random() < 0.5 else text + "\nx = " + "[" * depth + "]" * depth + "\n"
+
+
+def check_model(mdp: fmdp.StructuredMDP) -> None:
+    """Independent validity of a loaded model (not the constructors' own checks re-read)."""
+    assert set(mdp.networks) == set(mdp.actions)
+    for network in mdp.networks.values():
+        for cpd in network.cpds.values():
+            t = np.asarray(cpd.table)
+            assert np.isfinite(t).all() and (t >= 0).all(), cpd.origin
+            assert np.allclose(t.sum(axis=-1), 1.0, atol=1e-6), cpd.origin
+    for term in mdp.rewards:
+        assert np.isfinite(term.table).all()
+    total = 1.0
+    for factor in mdp.initial:
+        assert np.isfinite(factor.table).all() and (factor.table >= 0).all()
+        total *= factor.table.sum()
+    assert abs(total - 1.0) < 1e-6
+    assert 0.0 <= mdp.discount <= 1.0
+    assert mdp.horizon is None or (isinstance(mdp.horizon, int) and mdp.horizon >= 1)
+
+
+def outcome(path: Path) -> str:
+    """'loaded' or 'refused' for one mutant; any other behaviour fails the test."""
+    old = signal.signal(signal.SIGALRM, _alarm)
+    signal.alarm(HANG_SECONDS)
+    try:
+        mdp = fmdp.load(path)
+    except fmdp.DomainError as exc:
+        lines = str(exc).splitlines()
+        assert lines and all(line.startswith(str(path)) for line in lines), f"unlocated error for {path}: {exc}"
+        return "refused"
+    except Hang:
+        pytest.fail(f"{path}: no verdict after {HANG_SECONDS} s")
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+    check_model(mdp)
+    return "loaded"
+
+
+def _write(path: Path, mutant: str | bytes) -> None:
+    path.write_bytes(mutant if isinstance(mutant, bytes) else mutant.encode())
+
+
+@pytest.mark.parametrize("name", TOML_FILES)
+def test_toml_mutants(tmp_path, name):
+    """Mutants of one domain file, in a copy of its folder (so option files and tables resolve)."""
+    source = domains.HERE / name
+    folder = tmp_path / source.parent.name
+    shutil.copytree(source.parent, folder, ignore=shutil.ignore_patterns("*.py", "__pycache__"))
+    rng = np.random.default_rng(TOML_FILES.index(name))
+    text = source.read_text()
+    counts = Counter()
+    for k in range(25 if "deictic" in name else 40):
+        target = folder / f"mutant{k}.toml" if "option" not in name else folder / "option.toml"
+        _write(target, mutate(text, rng))
+        counts[outcome(target)] += 1
+    assert counts["refused"] > 0, counts
+
+
+@pytest.mark.parametrize("source", SPUDD_FILES, ids=lambda p: p.name)
+def test_spudd_mutants(tmp_path, source):
+    rng = np.random.default_rng(SPUDD_FILES.index(source) + 100)
+    text = source.read_text()
+    counts = Counter()
+    for k in range(40):
+        target = tmp_path / f"mutant{k}{source.suffix}"
+        _write(target, mutate(text, rng))
+        counts[outcome(target)] += 1
+    assert counts["refused"] > 0, counts
