@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -17,7 +18,7 @@ from .errors import DomainError
 from .mdp import StructuredMDP
 from .registry import benchmark, benchmark_names, domain_names, load, make
 
-__all__ = ["main", "output_file", "output_folder", "write_output"]
+__all__ = ["main", "output_file", "output_folder", "write_output", "Interrupted", "raise_interrupted"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -262,11 +263,32 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Interrupted(Exception):
+    """SIGTERM (or another signal) turned into an exception, so that a command stops as on Ctrl-C."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def raise_interrupted(signum: int, frame: object) -> None:
+    raise Interrupted(signum)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; user errors, interrupts, closed pipes and bugs each end in one stderr line.
+
+    Exit status: 0 done, 2 a user error (or a closed pipe), 130 Ctrl-C, 143 SIGTERM, 1 an internal
+    error (set ``FMDP_DEBUG=1`` for its traceback).
+    """
     args = build_parser().parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, raise_interrupted)
     try:
         _allow(args.mechanisms)
         return args.run(args)
+    except Interrupted as exc:
+        print(f"interrupted ({exc})", file=sys.stderr)
+        return 128 + exc.signum
     except DomainError as exc:
         for problem in exc.problems:
             print(str(problem), file=sys.stderr)
@@ -281,6 +303,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             pass
         print("fmdp: the output was closed before everything was written (broken pipe)", file=sys.stderr)
         return 2
+    except Exception as exc:
+        if os.environ.get("FMDP_DEBUG"):
+            raise
+        message = " ".join(str(exc).split())[:300]
+        print(f"fmdp: internal error, {type(exc).__name__}: {message} (a bug: please report it; FMDP_DEBUG=1 shows the traceback)", file=sys.stderr)
+        return 1
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

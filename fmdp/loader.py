@@ -596,9 +596,12 @@ class _Builder:
 
     def _option_mdp(self, target: str, field: str, **overrides: Any) -> StructuredMDP:
         if target.endswith(".toml"):
-            path = self.base / target
-            if not path.exists():
-                raise DomainError(field, "an option-MDP file (relative to this file) or a registered domain", f"no file {path}")
+            folder = self.base.resolve()
+            path = (folder / target).resolve()
+            if Path(target).is_absolute() or not path.is_relative_to(folder):
+                raise DomainError(field, "an option-MDP file inside this file's folder, or a registered domain", repr(target))
+            if not path.is_file():
+                raise DomainError(field, "an option-MDP file (relative to this file) or a registered domain", f"no file {target!r}")
             return load_toml(path, self.ancestors, **overrides)
         from .registry import domain_path
 

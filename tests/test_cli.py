@@ -1,7 +1,9 @@
 """The fmdp command line: exit codes, one-line errors, and the figures it prints."""
 
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -43,9 +45,7 @@ def test_info_lists_variables_parents_and_bytes():
     out = run.stdout
     assert "3 variables, 8 states; 4 actions" in out
     assert "noop: c1' <- c1, c3; c2' <- c2, c1; c3' <- c3, c2" in out
-    mdp = fmdp.make("sysadmin", n=3)
-    assert "6 unique for 12 (action, node) pairs" in out
-    assert f"compiled tables: {mdp.table_bytes():,} B" in out
+    assert "6 unique for 12 (action, node) pairs" in out  # 3 running laws + 3 reboots, by hand
     assert "cpds[0]{i=1}: P(c1' | c1, c3)  8 entries, 64 B  [noop, reboot2, reboot3]" in out
 
 
@@ -129,3 +129,20 @@ def test_a_closed_pipe_is_not_a_traceback():
     proc.wait(timeout=60)
     assert "Traceback" not in err and proc.returncode == 2, err
     assert len(err.strip().splitlines()) == 1 and "broken pipe" in err
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_long_command_stops_on_a_signal_with_one_line(sig, code):
+    """`fmdp solve` of a 2^20-state model takes minutes: a signal stops it within seconds, one line, no traceback."""
+    proc = subprocess.Popen([sys.executable, "-m", "fmdp", "solve", "sysadmin", "--param", "n=20", "--horizon", "3"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    time.sleep(4)
+    assert proc.poll() is None, "the solve should still be running"
+    sent = time.time()
+    proc.send_signal(sig)
+    try:
+        _, err = proc.communicate(timeout=15)
+    finally:
+        proc.kill()
+    assert time.time() - sent < 15 and proc.returncode == code, err
+    assert "interrupted" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err

@@ -144,3 +144,17 @@ def test_a_table_file_inside_the_folder_loads(tmp_path):
     for name in ("t.npy", "sub/u.npy", "sub/../t.npy"):
         run = _fmdp("check", str(_write(tmp_path, "[]", f"table_file = {name!r}")), cwd=tmp_path)
         assert run.returncode == 0, run.stderr
+
+
+@pytest.mark.parametrize("option", ["../elsewhere/option.toml", "/tmp/option.toml"])
+def test_an_option_file_stays_inside_the_folder(tmp_path, option):
+    folder = tmp_path / "game"
+    shutil.copytree(GAME, folder, ignore=shutil.ignore_patterns("*.py", "__pycache__"))
+    (tmp_path / "elsewhere").mkdir()
+    shutil.copy(GAME / "option.toml", tmp_path / "elsewhere" / "option.toml")
+    world = folder / "domain.toml"
+    text = world.read_text()
+    assert 'option = "option.toml"' in text
+    world.write_text(text.replace('option = "option.toml"', f'option = {option!r}', 1))
+    run = _fmdp("check", str(world), "--no-pgmpy", cwd=tmp_path)
+    assert run.returncode == 2 and "inside this file's folder" in run.stderr and len(run.stderr.strip().splitlines()) == 1, run.stderr

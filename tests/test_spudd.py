@@ -191,3 +191,15 @@ def test_flat_and_factored_agree_on_the_ippc_sysadmin():
     assert (flat.method, factored.method) == ("flat", "factored")
     for a, b in ((flat.value, factored.value), (flat.random_value, factored.random_value), (flat.fixed_value, factored.fixed_value)):
         assert a == pytest.approx(b, abs=1e-9)
+
+
+@pytest.mark.parametrize("instance, value", [("navigation", -9.5669), ("skill_teaching", 66.2647), ("game_of_life", 209.4349), ("sysadmin", 342.6805)])
+def test_exact_values_of_ippc_instances(instance, value):
+    """V*(s0) of IPPC 2011 instance 1 (horizon 40, no discount) to 4 decimals, as the README tables it."""
+    path = SHARED / "ippc2011" / f"{instance}_inst_mdp__1.spudd"
+    if not path.exists():
+        pytest.fail(f"{SHARED} is missing: the SPUDD files are data beside the project")
+    run = subprocess.run([sys.executable, "-m", "fmdp", "solve", str(path)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    printed = float(next(line for line in run.stdout.splitlines() if line.startswith("V*(s0) = ")).split("=")[1])
+    assert round(printed, 4) == value

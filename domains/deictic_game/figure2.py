@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 import fmdp
-from fmdp.cli import _Parser, output_folder
+from fmdp.cli import Interrupted, _Parser, output_folder, raise_interrupted
 
 from . import analysis
 from .agents import AgentConfig, GameKernels, run_dos, run_if
@@ -203,18 +203,6 @@ def _write_atomically(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-class Interrupted(Exception):
-    """SIGTERM, turned into an exception in the main process so that it stops like Ctrl-C."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-
-def _raise_interrupted(signum: int, frame: object) -> None:
-    raise Interrupted(signum)
-
-
 def _run_pool(tasks: list[tuple], workers: int, done: int, total: int) -> int:
     """Run the tasks on a process pool, showing progress; on Ctrl-C or SIGTERM end the workers at once."""
     start = time.perf_counter()
@@ -252,7 +240,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if tasks:
         # IF runs first: they are the long ones (nlearn + episodes game-world episodes), so the pool stays busy
         tasks.sort(key=lambda t: (t[0] != "IF", t[1]))
-        previous = signal.signal(signal.SIGTERM, _raise_interrupted)
+        previous = signal.signal(signal.SIGTERM, raise_interrupted)
         try:
             done = _run_pool(tasks, args.workers, done, total)
         except (KeyboardInterrupt, Interrupted) as exc:
