@@ -1,18 +1,23 @@
-"""Reading a declaration file safely: a regular UTF-8 file of bounded size with bounded numbers.
+"""Files in and out: declarations read safely, results written atomically.
 
-Both readers (TOML domains and SPUDD) start here, so that a FIFO, a directory, a binary file, a
-gigabyte of text or a number of millions of digits is refused in one located line before any
-parsing starts, instead of hanging or raising from deep inside a parser.
+Both readers (TOML domains and SPUDD) start with :func:`read_text_file`, so that a FIFO, a
+directory, a binary file, a gigabyte of text or a number of millions of digits is refused in one
+located line before any parsing starts, instead of hanging or raising from deep inside a parser.
+Every result file an experiment writes goes through :func:`atomic_path`, so that an interrupted
+run leaves the old file or the new one, never half of one.
 """
 
 from __future__ import annotations
 
+import os
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from .errors import DomainError
 
-__all__ = ["MAX_FILE_BYTES", "MAX_NUMBER_TEXT", "read_text_file"]
+__all__ = ["MAX_FILE_BYTES", "MAX_NUMBER_TEXT", "read_text_file", "atomic_path", "write_atomically"]
 
 MAX_FILE_BYTES = 2**26  # 64 MiB of text: big tables belong in .npy files
 MAX_NUMBER_TEXT = 400  # digits in one number: a 50 MB number would take minutes to read
@@ -41,3 +46,23 @@ def read_text_file(path: Path, what: str) -> str:
         line = text.count("\n", 0, long_number.start()) + 1
         raise DomainError(f"line {line}", f"numbers of at most {MAX_NUMBER_TEXT} digits", f"a run of {len(long_number.group()):,} digits", source=source)
     return text
+
+
+@contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """A temporary path beside ``path`` to write to; moved onto ``path`` only if the block succeeds."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def write_atomically(path: str | Path, data: str | bytes) -> Path:
+    """Write text or bytes to ``path`` so that a reader sees the old file or the new one."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data.encode() if isinstance(data, str) else data)
+    return Path(path)

@@ -92,8 +92,9 @@ class Mechanism:
         """
         self.check_arguments(args, field, parameters)
         try:
-            table = self.fn(child, tuple(parents), **args)
-            return np.asarray(table, dtype=np.float64)
+            with np.errstate(over="raise", invalid="raise", divide="raise", under="ignore"):  # a NaN or inf is the input's fault
+                table = self.fn(child, tuple(parents), **args)
+                return np.asarray(table, dtype=np.float64)
         except DomainError:
             raise
         except (RecursionError, MemoryError) as exc:

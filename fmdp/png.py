@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import write_atomically
+
 __all__ = ["write_png"]
 
 
@@ -24,6 +26,4 @@ def write_png(path: str | Path, image: np.ndarray) -> Path:
     raw = b"".join(b"\x00" + image[row].tobytes() for row in range(h))  # filter type 0 per row
     data = b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
     data += _chunk(b"IDAT", zlib.compress(raw, 9)) + _chunk(b"IEND", b"")
-    path = Path(path)
-    path.write_bytes(data)
-    return path
+    return write_atomically(path, data)

@@ -38,6 +38,7 @@ __all__ = ["load_spudd", "parse_spudd", "write_spudd"]
 
 MAX_DEPTH = 200  # nesting of one decision diagram
 MAX_HORIZON = 10**6
+MAX_TABLE_ENTRIES = 2**25  # numbers to evaluate one CPT or reward diagram (the IPPC files need 2^16 at most)
 _TOKEN = re.compile(r"//[^\n]*|(?P<tok>\(|\)|\[|\]|[^\s()\[\]]+)|(?P<nl>\n)|\s+")
 REFUSED = {"observations": "a POMDP (observations)", "observe": "a POMDP (observe)", "concurrent": "concurrent actions",
            "concurrency": "concurrent actions", "actionsets": "concurrent actions"}
@@ -299,7 +300,10 @@ class _Tables:
     def evaluate(self, node, scope: list[str], width: int, child: str | None = None) -> np.ndarray:
         """(Π cards of scope, width) values of a diagram on every assignment of ``scope``."""
         cards = [self.variable(v, _first_token(node)).card for v in scope]
-        rows = int(np.prod(cards, dtype=np.int64))
+        rows = math.prod(cards)
+        if rows * (width + len(scope)) > MAX_TABLE_ENTRIES:  # the table and the assignments that evaluate it
+            raise self.error(_first_token(node), f"a diagram whose table and parent assignments hold at most {MAX_TABLE_ENTRIES:,} numbers",
+                             f"{rows * (width + len(scope)):,} ({len(scope)} variables: {' x '.join(map(str, cards))}; {width} per row)")
         assignments = np.stack(np.unravel_index(np.arange(rows), cards), axis=1) if scope else np.zeros((1, 0), dtype=np.int64)
         out = np.full((rows, width), np.nan)
         self._fill(node, np.arange(rows), assignments, scope, out, child)

@@ -109,3 +109,43 @@ def pgmpy_local_conditional(mdp, action, state, next_state, feature):
             evidence[node] = v.states[int(x)]
     factor = VariableElimination(model).query([target], evidence=evidence, show_progress=False)
     return float(factor.values[int(next_state[mdp.space.position(feature)])])
+
+
+def _descendants(pid: int) -> list[tuple[int, str]]:
+    """Live (non-zombie) descendants of ``pid`` with their command lines (Linux /proc)."""
+    children: dict[int, list[int]] = {}
+    commands: dict[int, str] = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            commands[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")[:200]
+        except OSError:
+            continue
+        fields = stat[stat.rindex(")") + 2:].split()
+        if fields[0] != "Z":
+            children.setdefault(int(fields[1]), []).append(int(entry.name))
+    found, stack = [], list(children.get(pid, []))
+    while stack:
+        p = stack.pop()
+        found.append((p, commands.get(p, "?")))
+        stack.extend(children.get(p, []))
+    return found
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """No process a test started may outlive the test run: fail the session if one does."""
+    if not Path("/proc").exists():
+        return
+    import os
+    import time
+
+    deadline = time.time() + 5
+    left = _descendants(os.getpid())
+    while left and time.time() < deadline:
+        time.sleep(0.2)
+        left = _descendants(os.getpid())
+    if left:
+        print("\nprocesses started by the tests are still running:\n" + "\n".join(f"  {pid}: {cmd}" for pid, cmd in left))
+        session.exitstatus = 1

@@ -31,6 +31,8 @@ SPUDD_FILES = [ROOT / "tests/data/tiny_rddl.spudd", ROOT / "tests/data/tiny_clas
 HANG_SECONDS = 10
 NUMBER = re.compile(r"(?<![\w.\"'])-?\d+(\.\d+)?([eE][-+]?\d+)?(?![\w.])")
 STRING = re.compile(r'"[^"\n]*"')
+VALUES = ["nan", "inf", "-1", "1.5", "0", "100000000", "true", '"x"', '""', "[]", "{}", "[1, 2]", '["a", "b"]', "{ a = 1 }",
+          "[[0.5, 0.5], [0.5, 0.5]]", '{ foreach = "i" }', "3", '"../../x.npy"', '"/dev/zero"', '"n"', "[[1]]", "-0.0", "1e308"]
 REPLACEMENTS = ["nan", "inf", "-inf", "-1", "1.5", "0", "2", "1e999", "1" * 5000, "100000000", "0.5", "true", '"x"', "[]", "{}", "-0.0", "3.7"]
 
 
@@ -44,8 +46,15 @@ def _alarm(signum, frame):
 
 def mutate(text: str, rng: np.random.Generator) -> str | bytes:
     """One random mutation of a declaration's text (or raw bytes for an encoding mutant)."""
-    kind = rng.integers(9)
+    kind = rng.integers(10)
     lines = text.split("\n")
+    if kind == 9:  # give a random `key = value` line another value of any type
+        spots = [k for k, line in enumerate(lines) if re.match(r"\s*\w+\s*=", line)]
+        if spots:
+            k = spots[rng.integers(len(spots))]
+            key = lines[k].split("=", 1)[0]
+            lines[k] = key + "= " + VALUES[rng.integers(len(VALUES))]
+            return "\n".join(lines)
     if kind == 0 or kind == 1:  # replace a number
         spots = list(NUMBER.finditer(text))
         if spots:

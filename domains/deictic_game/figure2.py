@@ -31,6 +31,7 @@ import numpy as np
 
 import fmdp
 from fmdp.cli import Interrupted, _Parser, output_folder, raise_interrupted
+from fmdp.files import write_atomically
 
 from . import analysis
 from .agents import AgentConfig, GameKernels, run_dos, run_if
@@ -193,14 +194,7 @@ def _check_settings(out: Path, settings: dict) -> None:
                 changed = sorted(k for k in settings if old.get(k) != settings.get(k))
                 raise fmdp.DomainError(str(path), f"the settings of the runs already in {out} (or another --out)", f"different {', '.join(changed)}")
             return
-    _write_atomically(path, json.dumps(settings, indent=1, sort_keys=True))
-
-
-def _write_atomically(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` so that a reader sees the old file or the new one, never half of one."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    write_atomically(path, json.dumps(settings, indent=1, sort_keys=True))
 
 
 def _run_pool(tasks: list[tuple], workers: int, done: int, total: int) -> int:
@@ -258,8 +252,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.quick:
         text += "\n\n" + SMOKE_TEST
     print(text)
-    _write_atomically(out / "summary.txt", text + "\n")
-    _write_atomically(out / "summary.json", json.dumps(summary, indent=1))
+    write_atomically(out / "summary.txt", text + "\n")
+    write_atomically(out / "summary.json", json.dumps(summary, indent=1))
     from .plots import plot_figure2
 
     for path in plot_figure2(results, config, out):

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fmdp.files import atomic_path
+
 from .agents import AgentConfig
 from .analysis import returns_matrix, updates_matrix
 
@@ -94,14 +96,16 @@ def plot_figure2(results: dict, config: AgentConfig, out: Path) -> list[Path]:
         fig, ax = plt.subplots(figsize=(7.5, 4.5), dpi=110)
         draw(ax)
         fig.tight_layout()
-        fig.savefig(out / name)
+        with atomic_path(out / name) as tmp:
+            fig.savefig(tmp, format="png")
         plt.close(fig)
         paths.append(out / name)
     fig, axes = plt.subplots(1, 3, figsize=(20, 5), dpi=90)
     for ax, (_, draw) in zip(axes, panels):
         draw(ax)
     fig.tight_layout()
-    fig.savefig(out / "figure2.png")
+    with atomic_path(out / "figure2.png") as tmp:
+        fig.savefig(tmp, format="png")
     plt.close(fig)
     paths.append(out / "figure2.png")
     return paths
