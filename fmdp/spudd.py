@@ -38,6 +38,7 @@ __all__ = ["load_spudd", "parse_spudd", "write_spudd"]
 
 MAX_DEPTH = 200  # nesting of one decision diagram
 MAX_HORIZON = 10**6
+ONCE = {"init", "reward", "discount", "horizon", "tolerance"}  # said once per file
 MAX_TABLE_ENTRIES = 2**25  # numbers to evaluate one CPT or reward diagram (the IPPC files need 2^16 at most)
 _TOKEN = re.compile(r"//[^\n]*|(?P<tok>\(|\)|\[|\]|[^\s()\[\]]+)|(?P<nl>\n)|\s+")
 REFUSED = {"observations": "a POMDP (observations)", "observe": "a POMDP (observe)", "concurrent": "concurrent actions",
@@ -206,6 +207,9 @@ def _read(text: str, source: str) -> _File:
     while reader.peek() is not None:
         token = reader.take()
         word = token.text.lower()
+        if word in ONCE and word in keywords:
+            first = keywords[word]
+            raise reader.error(token, f"one {word!r} per file", f"a second one (the first at line {first.line}, column {first.column})")
         keywords.setdefault(word, token)
         if word in REFUSED:
             raise reader.error(token, "an MDP (fmdp reads neither POMDPs nor concurrent actions)", REFUSED[word])

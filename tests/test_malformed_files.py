@@ -203,3 +203,59 @@ def test_cli_check_prints_one_line_per_problem_and_exits_2(tmp_path):
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 2 and all(line.startswith(f"{path}: cpds[") for line in lines), run.stderr
     assert "Traceback" not in run.stderr and run.stdout == ""
+
+
+def _special(tmp_path, kind, suffix):
+    """A file that is not a plain small UTF-8 declaration: each must get one line through `fmdp check`."""
+    import os
+
+    path = tmp_path / f"bad{suffix}"
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "directory":
+        path.mkdir()
+    elif kind == "not utf-8":
+        path.write_bytes(VALID.encode()[:40] + b"\xff\xfe\x80" + VALID.encode()[40:])
+    elif kind == "4301-digit integer":
+        path.write_text(VALID.replace("STAY = 0.9", "STAY = " + "9" * 4301))
+    elif kind == "50 MB number":
+        path.write_text(VALID.replace("STAY = 0.9", "STAY = 0." + "1" * 50_000_000))
+    elif kind == "deep nesting":
+        path.write_text(VALID + "\nx = " + "[" * 5000 + "]" * 5000 + "\n" if suffix == ".toml" else "(variables (a true false))\nreward " + "[+ " * 5000 + "(1.0)" + "]" * 5000)
+    return path
+
+
+@pytest.mark.parametrize("suffix", [".toml", ".spudd"])
+@pytest.mark.parametrize("kind", ["fifo", "directory", "not utf-8", "4301-digit integer", "50 MB number", "deep nesting"])
+def test_special_and_huge_files_get_one_line_fast(tmp_path, kind, suffix):
+    path = _special(tmp_path, kind, suffix)
+    run = subprocess.run([sys.executable, "-m", "fmdp", "check", str(path)], capture_output=True, text=True, timeout=20)
+    lines = run.stderr.strip().splitlines()
+    assert run.returncode == 2 and "Traceback" not in run.stderr and len(lines) == 1 and lines[0].startswith(str(path)), run.stderr
+
+
+@pytest.mark.parametrize("edit, field, expected", [
+    (("STAY = 0.9", "STAY = nan"), "parameters.STAY", "a finite number"),
+    (("STAY = 0.9", "STAY = inf"), "parameters.STAY", "a finite number"),
+    (("[[variables]]", '[domain]\ndiscount = 1.5\nhorizon = 0.5\n\n[[variables]]'), "domain.discount", "a number in [0, 1]"),
+    (("[[variables]]", '[domain]\nhorizon = -3\n\n[[variables]]'), "domain.horizon", "a positive integer"),
+    (("[[variables]]", '[index]\ni = { from = 1, to = 100000000 }\n\n[[variables]]'), "index.i", "at most 100,000 values"),
+    (('states = ["slow", "fast"]', "states = { count = 100000000 }"), "variables[0].states.count", "at most 1,048,576 states"),
+    (('name = "speed"', 'foreach = 3\nname = "speed"'), "variables[0].foreach", "an index name or a list of index names"),
+])
+def test_numbers_and_sizes_are_checked_before_any_work(tmp_path, edit, field, expected):
+    text = VALID.replace(*edit, 1)
+    assert text != VALID
+    path = tmp_path / "domain.toml"
+    path.write_text(text)
+    with pytest.raises(fmdp.DomainError) as err:
+        fmdp.load(path)
+    assert any(p.field == field and expected in p.expected for p in err.value.problems), str(err.value)
+
+
+def test_initial_nan_is_refused(tmp_path):
+    text = VALID + '\n[[initial]]\nvariable = "speed"\ndistribution = { slow = nan, fast = 1.0 }\n[[initial]]\nvariable = "lane"\nstate = "mid"\n'
+    path = tmp_path / "domain.toml"
+    path.write_text(text)
+    with pytest.raises(fmdp.DomainError, match="initial"):
+        fmdp.load(path)

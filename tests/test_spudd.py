@@ -68,6 +68,18 @@ ERRORS = [
     ("not summing to one", lambda t: t.replace("(a' (true (0.1)) (false (0.9)))", "(a' (true (0.1)) (false (0.8)))", 1), "to sum to 1"),
     ("POMDP", lambda t: t.replace("discount 1.0", "observations (o x y)\ndiscount 1.0"), "POMDP"),
     ("unknown variable", lambda t: t.replace("(b (true (1.0)) (false (0.0)))", "(bb (true (1.0)) (false (0.0)))"), "did you mean 'b'?"),
+    ("negative horizon", lambda t: t.replace("horizon 5", "horizon -3"), "a horizon that is a whole number"),
+    ("fractional horizon", lambda t: t.replace("horizon 5", "horizon 0.5"), "a horizon that is a whole number"),
+    ("infinite horizon", lambda t: t.replace("horizon 5", "horizon 1e999"), "a finite number"),
+    ("NaN horizon", lambda t: t.replace("horizon 5", "horizon nan"), "a finite number"),
+    ("discount above one", lambda t: t.replace("discount 1.0", "discount 1.5"), "a discount in [0, 1]"),
+    ("two discounts", lambda t: t.replace("discount 1.0", "discount 1.0\ndiscount 0.9"), "one 'discount' per file"),
+    ("NaN leaf", lambda t: t.replace("(a' (true (0.1)) (false (0.9)))", "(a' (true (nan)) (false (0.9)))", 1), "a finite number"),
+    ("NaN reward", lambda t: t.replace("(b (true (1.0)) (false (0.0)))", "(b (true (nan)) (false (0.0)))"), "a finite number"),
+    ("primed reward", lambda t: t.replace("(b (true (1.0)) (false (0.0)))", "(b' (true (1.0)) (false (0.0)))"), "current-state variables"),
+    ("init not a distribution", lambda t: t.replace("(b (true (0.25)) (false (0.75)))", "(b (true (0.25)) (false (0.95)))"), "init factors that are distributions"),
+    ("deep nesting", lambda t: t.replace("reward\n", "reward\n" + "[+ " * 300, 1).replace("discount 1.0", "]" * 300 + "\ndiscount 1.0"), "nested at most 200"),
+    ("no actions", lambda t: t[: t.index("action flip")], "at least one action"),
 ]
 
 
