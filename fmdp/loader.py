@@ -623,11 +623,12 @@ class _Builder:
         parameters = self._required(entry, "parameters", field, Mapping) if "parameters" in entry else {}
         try:
             return self._option_mdp(target, f"{field}.option", **dict(parameters))
-        except DomainError as exc:  # a bad override is this file's mistake, not the option file's
-            overrides = [p for p in exc.problems if p.field.startswith("parameter override")]
-            if not overrides:
-                raise
-            raise DomainErrors([Problem(f"{field}.parameters: {p.field}", p.expected, p.found, p.hint) for p in overrides]) from None
+        except DomainError as exc:  # the option file loads on its own (as the schema's option): the overrides are this file's mistake
+            def here(p: Problem) -> Problem:
+                inside = "" if p.field.startswith("parameter override") else f"{Path(p.source).name if p.source else target}: "
+                return Problem(f"{field}.parameters: {inside}{p.field}", p.expected, p.found, p.hint)
+
+            raise DomainErrors([here(p) for p in exc.problems]) from None
 
     def _event(self, entry: Any, field: str) -> Event:
         self._check_table(entry, field, "a table {when = {...}, same = [[a, b], ...]}", EVENT_KEYS)

@@ -155,3 +155,27 @@ def test_spudd_mutants(tmp_path, source):
         _write(target, mutate(text, rng))
         counts[outcome(target)] += 1
     assert counts["refused"] > 0, counts
+
+
+def test_mutants_through_the_command_line(tmp_path):
+    """A sample of mutants through `fmdp check`: exit 0 with one ok line, or exit 2 with located lines only."""
+    import subprocess
+    import sys
+
+    rng = np.random.default_rng(7)
+    folder = tmp_path / "pursuit"
+    shutil.copytree(domains.HERE / "pursuit", folder, ignore=shutil.ignore_patterns("*.py", "__pycache__"))
+    sources = [domains.HERE / "pursuit" / "domain.toml", SPUDD_FILES[0], SPUDD_FILES[2]]
+    verdicts = Counter()
+    for k in range(24):
+        source = sources[k % len(sources)]
+        target = (folder if source.suffix == ".toml" else tmp_path) / f"m{k}{source.suffix}"
+        _write(target, mutate(source.read_text(), rng))
+        run = subprocess.run([sys.executable, "-m", "fmdp", "check", str(target), "--no-pgmpy"], capture_output=True, text=True, timeout=20 + HANG_SECONDS)
+        lines = run.stderr.strip().splitlines()
+        if run.returncode == 0:
+            assert "ok" in run.stdout and not lines, run.stderr
+        else:
+            assert run.returncode == 2 and lines and all(line.startswith(str(target)) for line in lines), run.stderr
+        verdicts[run.returncode] += 1
+    assert verdicts[2] > 0
