@@ -1,5 +1,6 @@
-"""Every notebook runs top to bottom (nbclient); a failing cell fails the test."""
+"""Every notebook runs top to bottom (nbclient), shows each figure it draws, and prints the right numbers."""
 
+import re
 from pathlib import Path
 
 import nbformat
@@ -7,14 +8,54 @@ import pytest
 from nbclient import NotebookClient
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
+FIGURE = re.compile(r"\bplt\.(subplots|figure)\(")
 
 
 def test_there_are_notebooks():
     assert [p.name for p in NOTEBOOKS] == ["01_declare_a_domain.ipynb", "02_weight_posteriors.ipynb", "03_likelihood_math.ipynb"]
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
-def test_notebook_executes(path):
+def executed(path: Path) -> nbformat.NotebookNode:
     book = nbformat.read(path, as_version=4)
     assert all(not cell.get("outputs") for cell in book.cells if cell.cell_type == "code"), "commit notebooks without outputs"
     NotebookClient(book, timeout=120, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}).execute()
+    return book
+
+
+def printed(book: nbformat.NotebookNode) -> str:
+    return "".join(out.get("text", "") for cell in book.cells if cell.cell_type == "code" for out in cell.outputs if out.output_type == "stream")
+
+
+def check_01(text: str) -> None:
+    """fmdp against pgmpy on every next state (the two columns agree and each sums to one), and sampling near exact."""
+    rows = [tuple(map(float, m)) for m in re.findall(r"\}\s+(\d\.\d{4})\s+(\d\.\d{4})\s*$", text, re.M)]
+    assert len(rows) == 6 and all(a == b for a, b in rows) and abs(sum(a for a, _ in rows) - 1) < 1e-3
+    draws = [tuple(map(float, m)) for m in re.findall(r"sampled (\d\.\d{4})\s+exact (\d\.\d{4})", text)]
+    assert len(draws) == 6 and max(abs(a - b) for a, b in draws) < 0.02
+
+
+def check_02(text: str) -> None:
+    """Domain knowledge identifies both roles (DELAYER=3, RETRIEVER=6) within the 3,000 random steps."""
+    found = re.search(r"knowledge identified the delayer and the retriever at updates [\[(](-?\d+), (-?\d+)[\])]", text)
+    assert found and all(int(g) >= 0 for g in found.groups()), text[-500:]
+    assert "truth [3, 6]" in text
+
+
+def check_03(text: str) -> None:
+    """The coffee robot's eq. 2 product by hand: 0.75 (huc') × 0.9 (hrc') × 0.63 (r'), the other factors 1."""
+    found = re.search(r"product by hand: ([0-9.e-]+)\s+library: ([0-9.e-]+)", text)
+    assert found and float(found.group(1)) == pytest.approx(0.75 * 0.9 * 0.63, abs=1e-12) == float(found.group(2))
+    weights = re.findall(r"weights after one update, by hand: \[([^\]]*)\]\s*library:\s*\[([^\]]*)\]", text)
+    assert weights and weights[0][0].split() == weights[0][1].split()
+
+
+CHECKS = {"01_declare_a_domain": check_01, "02_weight_posteriors": check_02, "03_likelihood_math": check_03}
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_notebook_executes_shows_its_figures_and_prints_the_right_numbers(path):
+    book = executed(path)
+    drawn = sum(len(FIGURE.findall(cell.source)) for cell in book.cells if cell.cell_type == "code")
+    shown = sum("image/png" in out.get("data", {}) for cell in book.cells if cell.cell_type == "code" for out in cell.outputs)
+    assert drawn > 0 and shown == drawn, f"{path.name}: {drawn} figures drawn, {shown} displayed"
+    CHECKS[path.stem](printed(book))
