@@ -19,8 +19,11 @@ DOMAINS = {
 
 
 RENDERERS = {"deictic_game": "domains.deictic_game.env:render_png"}
-BENCHMARKS = {"game": "domains.deictic_game.bench:game", "agents": "domains.deictic_game.bench:agents"}
-EXPERIMENTS = {"figure2": "domains.deictic_game.figure2:main"}
+BENCHMARKS = {
+    "game": ("domains.deictic_game.bench:game", "deictic game world steps per second: generated, table-driven, batched numpy, pgmpy"),
+    "agents": ("domains.deictic_game.bench:agents", "the DOS/IF agent loop per second with the weights of eq. 3 (projected, ratio, instructed)"),
+}
+EXPERIMENTS = {"figure2": ("domains.deictic_game.figure2:main", "Figure 2 of the paper: DOS vs IF and IFgreedy in the deictic game, with its four claims")}
 
 
 def register() -> None:
@@ -29,10 +32,10 @@ def register() -> None:
         fmdp.register(name, HERE / name / "domain.toml", description)
     for name, target in RENDERERS.items():
         fmdp.register_renderer(name, target)
-    for name, target in BENCHMARKS.items():
-        fmdp.register_benchmark(name, target)
-    for name, target in EXPERIMENTS.items():
-        fmdp.register_experiment(name, target)
+    for name, (target, description) in BENCHMARKS.items():
+        fmdp.register_benchmark(name, target, description)
+    for name, (target, description) in EXPERIMENTS.items():
+        fmdp.register_experiment(name, target, description)
 
 
 def _register_gymnasium() -> None:

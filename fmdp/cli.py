@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .errors import DomainError
 from .mdp import StructuredMDP
-from .registry import benchmark, benchmark_names, domain_names, load, make
+from .registry import benchmark, benchmark_listing, domain_names, experiment_listing, load, make
 
 __all__ = ["main", "output_file", "output_folder", "write_output", "Interrupted", "raise_interrupted"]
 
@@ -155,8 +155,10 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from .registry import experiment
+    from .registry import experiment, experiment_names
 
+    if args.name is None:
+        raise DomainError("reproduce", "the name of an experiment (fmdp reproduce --help lists them)", "none", f"one of: {', '.join(experiment_names())}")
     return int(experiment(args.name)(args.arguments) or 0)
 
 
@@ -251,13 +253,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=20, help="random steps before the picture")
     p.set_defaults(run=cmd_render)
 
-    p = sub.add_parser("reproduce", help="run a registered experiment (e.g. figure2 --quick)", add_help=False)
-    p.add_argument("name")
+    p = sub.add_parser("reproduce", help="run a registered experiment (e.g. figure2 --quick)", formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog=f"experiments (each has its own options: fmdp reproduce NAME --help):\n{experiment_listing()}")
+    p.add_argument("name", nargs="?", help="the experiment to run (listed below)")
     p.add_argument("arguments", nargs=argparse.REMAINDER, help="the experiment's own options (see NAME --help)")
     p.set_defaults(run=cmd_reproduce)
 
-    p = sub.add_parser("bench", help="run a benchmark and print its figures")
-    p.add_argument("name", help=f"one of: {', '.join(benchmark_names())}")
+    p = sub.add_parser("bench", help="run a benchmark and print its figures", formatter_class=argparse.RawDescriptionHelpFormatter,
+                       epilog=f"benchmarks:\n{benchmark_listing()}")
+    p.add_argument("name", help="the benchmark to run (listed below)")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
     p.set_defaults(run=cmd_bench)
     return parser

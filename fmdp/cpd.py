@@ -47,7 +47,7 @@ def check_table(table: np.ndarray, field: str) -> np.ndarray:
         raise DomainError(
             field,
             f"every row to sum to 1 (within {ROW_SUM_TOLERANCE:g})",
-            f"row {list(where)} sums to {sums[where]!r}",
+            f"row {list(where)} sums to {float(sums[where])!r}",
         )
     arr.setflags(write=False)
     return arr

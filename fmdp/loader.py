@@ -79,6 +79,7 @@ ENTRY_KEYS = {
 POINTER_KEYS = {"name", "slots", "configurations", "confirm", "note"}
 EVENT_KEYS = {"when", "same"}
 REFERENCE_KEYS = {"option", "parameters"}
+KIND_NAMES = {str: "a string", int: "an integer", float: "a number", bool: "a boolean", list: "a list", dict: "a table", Mapping: "a table"}
 MAX_TABLE_FILE_BYTES = 2**31  # 256 M float64 entries
 MAX_STATES = 2**20  # states of one variable
 MAX_CPD_ENTRIES = 2**26  # entries of one CPD table (512 MiB of float64)
@@ -264,8 +265,8 @@ class _Builder:
             raise DomainError(f"{field}.{key}", f"a {key!r} key", "none")
         value = entry[key]
         if not isinstance(value, kind):
-            names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
-            raise DomainError(f"{field}.{key}", f"a {names}", f"{type(value).__name__} {value!r}")
+            names = " or ".join(KIND_NAMES.get(k, k.__name__) for k in (kind if isinstance(kind, tuple) else (kind,)))
+            raise DomainError(f"{field}.{key}", names, f"{KIND_NAMES.get(type(value), type(value).__name__)} {value!r}")
         return value
 
     # --- domain, parameters, indices -------------------------------------------------------
@@ -288,7 +289,7 @@ class _Builder:
                 continue
             old = params[name]
             if not _same_kind(old, value):
-                self.out.add(f"parameter override {name!r}", f"a {type(old).__name__} like the declared {old!r}", f"{type(value).__name__} {value!r}")
+                self.out.add(f"parameter override {name!r}", f"{KIND_NAMES.get(type(old), type(old).__name__)} like the declared {old!r}", f"{KIND_NAMES.get(type(value), type(value).__name__)} {value!r}")
                 continue
             if isinstance(value, float) and not math.isfinite(value):
                 self.out.add(f"parameter override {name!r}", "a finite number", repr(value))
@@ -705,7 +706,7 @@ class _Builder:
         else:
             raise DomainError(field, "a joint 'table' or a 'mechanism' for several variables", "neither")
         if table.shape != shape or not np.isfinite(table).all() or (table < 0).any() or abs(table.sum() - 1.0) > 1e-12:
-            raise DomainError(field, f"a joint distribution of shape {list(shape)} summing to 1", f"shape {list(table.shape)} summing to {table.sum()!r}")
+            raise DomainError(field, f"a joint distribution of shape {list(shape)} summing to 1", f"shape {list(table.shape)} summing to {float(table.sum())!r}")
         return table
 
     def _initial_distribution(self, var: Variable, entry: Mapping[str, Any], field: str) -> np.ndarray:
@@ -727,5 +728,5 @@ class _Builder:
             except DomainError as exc:
                 raise DomainError(f"{field}.distribution", exc.problem.expected, exc.problem.found, exc.problem.hint) from None
         if abs(dist.sum() - 1.0) > 1e-12 or (dist < 0).any():
-            raise DomainError(f"{field}.distribution", "non-negative probabilities summing to 1", f"{dist.tolist()} summing to {dist.sum()!r}")
+            raise DomainError(f"{field}.distribution", "non-negative probabilities summing to 1", f"{dist.tolist()} summing to {float(dist.sum())!r}")
         return dist

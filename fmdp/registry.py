@@ -33,15 +33,24 @@ class DomainEntry:
 class _Targets:
     """Named ``"module:function"`` targets of one kind (benchmarks, renderers, experiments)."""
 
-    def __init__(self, kind: str, described: str, initial: dict[str, str] | None = None) -> None:
-        self.kind, self.described, self.targets = kind, described, dict(initial or {})
+    def __init__(self, kind: str, described: str, initial: dict[str, tuple[str, str]] | None = None) -> None:
+        self.kind, self.described = kind, described
+        self.targets = {name: target for name, (target, _) in (initial or {}).items()}
+        self.descriptions = {name: text for name, (_, text) in (initial or {}).items()}
 
-    def register(self, name: str, target: str) -> None:
+    def register(self, name: str, target: str, description: str = "") -> None:
         self.targets[name] = target
+        self.descriptions[name] = description
 
     def names(self) -> list[str]:
         _load_plugins()
         return sorted(self.targets)
+
+    def listing(self) -> str:
+        """One line per target: its name and what it does (for ``--help``)."""
+        names = self.names()
+        width = max(map(len, names), default=0)
+        return "\n".join(f"  {name:<{width}}  {self.descriptions.get(name, '')}".rstrip() for name in names)
 
     def get(self, name: str) -> Callable[..., Any]:
         _load_plugins()
@@ -51,7 +60,10 @@ class _Targets:
 
 
 _DOMAINS: dict[str, DomainEntry] = {}
-_BENCHMARKS = _Targets("benchmark", "a benchmark", {"kernel": "fmdp.benchmarks:kernel", "spudd": "fmdp.benchmarks:spudd"})
+_BENCHMARKS = _Targets("benchmark", "a benchmark", {
+    "kernel": ("fmdp.benchmarks:kernel", "eq. 2 probabilities and sampling per second against pgmpy; loading; bytes"),
+    "spudd": ("fmdp.benchmarks:spudd", "parse and compile the IPPC files, solve each instance that fits, V*(s0)"),
+})
 _RENDERERS = _Targets("render", "a domain with a renderer")
 _EXPERIMENTS = _Targets("reproduce", "an experiment")
 _plugins_loaded = False
@@ -81,23 +93,23 @@ def register(name: str, path: str | Path, description: str = "") -> None:
     _DOMAINS[name] = DomainEntry(name, path, description)
 
 
-def register_benchmark(name: str, target: str) -> None:
+def register_benchmark(name: str, target: str, description: str = "") -> None:
     """Register ``fmdp bench NAME`` as the function named by ``"module:function"`` (taking quick=)."""
-    _BENCHMARKS.register(name, target)
+    _BENCHMARKS.register(name, target, description)
 
 
-def register_renderer(name: str, target: str) -> None:
+def register_renderer(name: str, target: str, description: str = "") -> None:
     """Register ``fmdp render NAME`` as ``"module:function"`` taking (out, seed, steps)."""
-    _RENDERERS.register(name, target)
+    _RENDERERS.register(name, target, description)
 
 
-def register_experiment(name: str, target: str) -> None:
+def register_experiment(name: str, target: str, description: str = "") -> None:
     """Register ``fmdp reproduce NAME [ARGS...]`` as ``"module:function"`` taking the argument list."""
-    _EXPERIMENTS.register(name, target)
+    _EXPERIMENTS.register(name, target, description)
 
 
-benchmark, benchmark_names = _BENCHMARKS.get, _BENCHMARKS.names
-renderer, experiment = _RENDERERS.get, _EXPERIMENTS.get
+benchmark, benchmark_names, benchmark_listing = _BENCHMARKS.get, _BENCHMARKS.names, _BENCHMARKS.listing
+renderer, experiment, experiment_names, experiment_listing = _RENDERERS.get, _EXPERIMENTS.get, _EXPERIMENTS.names, _EXPERIMENTS.listing
 
 
 def domain_names() -> list[str]:

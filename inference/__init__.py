@@ -30,4 +30,4 @@ def register() -> None:
     """The ``fmdp.plugins`` entry point: ``fmdp bench weights``."""
     import fmdp
 
-    fmdp.register_benchmark("weights", "inference.benchmarks:weights")
+    fmdp.register_benchmark("weights", "inference.benchmarks:weights", "projected likelihoods P^l_O per second, batched and step by step; recovery after a role swap")

@@ -1,5 +1,6 @@
 """The fmdp command line: exit codes, one-line errors, and the figures it prints."""
 
+import re
 import signal
 import subprocess
 import sys
@@ -146,3 +147,22 @@ def test_a_long_command_stops_on_a_signal_with_one_line(sig, code):
         proc.kill()
     assert time.time() - sent < 15 and proc.returncode == code, err
     assert "interrupted" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_reproduce_and_bench_help_list_their_targets_a_line_each():
+    reproduce = fmdp_cli("reproduce", "--help")
+    assert reproduce.returncode == 0 and re.search(r"^\s+figure2\s+Figure 2 of the paper", reproduce.stdout, re.M), reproduce.stdout
+    bench = fmdp_cli("bench", "--help")
+    assert bench.returncode == 0
+    for name in ("agents", "game", "kernel", "spudd", "weights"):
+        assert re.search(rf"^\s+{name}\s+\S", bench.stdout, re.M), bench.stdout
+    assert_user_error(fmdp_cli("reproduce"), "the name of an experiment", "figure2")
+
+
+def test_type_errors_name_kinds_in_words(tmp_path):
+    path = tmp_path / "d.toml"
+    path.write_text('[parameters]\nn = 3\n[[variables]]\nname = 1\nstates = ["a"]\n[[actions]]\nname = "go"\n[[cpds]]\nchild = "x"\nmechanism = "uniform"\n')
+    run = fmdp_cli("check", path)
+    assert run.returncode == 2 and "expected a string, found an integer 1" in run.stderr, run.stderr
+    run = fmdp_cli("info", "sysadmin", "--param", "n=2.5")
+    assert_user_error(run, "an integer like the declared 10", "a number 2.5")

@@ -153,7 +153,7 @@ def test_unknown_parameter_override(tmp_path):
     with pytest.raises(fmdp.DomainError) as err:
         fmdp.load(path, STAAY=0.5)
     assert err.value.problem.hint == "did you mean 'STAY'?"
-    with pytest.raises(fmdp.DomainError, match="a float like the declared 0.9"):
+    with pytest.raises(fmdp.DomainError, match="a number like the declared 0.9"):
         fmdp.load(path, STAY="high")
 
 

@@ -58,8 +58,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--likelihood", choices=("projected", "ratio"), default="projected",
                    help="eq. 3 as written (default), or divided by the schema's reference model (the benign walk)")
     p.add_argument("--forgetting", type=float, default=0.0, help="forgetting rate of the log-weights, in [0, 1) (default 0)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    p.add_argument("--seed", type=int, default=0, help="the experiment seed: run r of algorithm A uses SeedSequence([seed, r, A]) (default 0)")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes; the results do not depend on it (default: the number of cores)")
     p.add_argument("--out", default="results/figure2", help="output folder (default results/figure2)")
     p.add_argument("--quick", action="store_true", help=f"a small preset {QUICK}: a smoke test, not a reproduction")
     return p
