@@ -45,7 +45,10 @@ def _register_gymnasium() -> None:
     from .deictic_game.env import ENV_ID
 
     if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="domains.deictic_game.env:DeicticGameEnv")
+        import tomllib
+
+        step_limit = tomllib.loads((HERE / "deictic_game" / "domain.toml").read_text())["parameters"]["STEP_LIMIT"]
+        gymnasium.register(id=ENV_ID, entry_point="domains.deictic_game.env:DeicticGameEnv", max_episode_steps=step_limit)
 
 
 _register_gymnasium()

@@ -114,3 +114,27 @@ def test_cli_render_writes_a_png(tmp_path):
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 500
     bad = subprocess.run([sys.executable, "-m", "fmdp", "render", "deictic_gam", "--out", str(out)], capture_output=True, text=True)
     assert bad.returncode == 2 and "did you mean 'deictic_game'?" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_the_picture_hides_the_roles_unless_asked():
+    """Pixels must not hand a pixel-based agent the hidden roles: no black or white disc without debug."""
+    black, white = (0, 0, 0), (255, 255, 255)
+    hidden = DeicticGameEnv(render_mode="rgb_array")
+    shown = DeicticGameEnv(render_mode="rgb_array", debug=True)
+    seen = {"black": 0, "white": 0}
+    for seed in range(6):
+        for env in (hidden, shown):
+            env.reset(seed=seed)
+        plain, revealed = hidden.render(), shown.render()
+        assert not (plain == black).all(axis=2).any() and not (plain == white).all(axis=2).any()
+        seen["black"] += (revealed == black).all(axis=2).any()
+        seen["white"] += (revealed == white).all(axis=2).any()  # unless another disc covers the retriever's cell
+    assert seen["black"] > 0 and seen["white"] > 0, seen
+
+
+def test_render_without_a_mode_warns_and_the_spec_truncates_at_the_step_limit():
+    env = DeicticGameEnv()
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match="without specifying any render mode"):
+        assert env.render() is None
+    assert gymnasium.spec(ENV_ID).max_episode_steps == env.step_limit == int(fmdp.make("deictic_game").parameters["STEP_LIMIT"])

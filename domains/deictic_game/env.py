@@ -122,6 +122,9 @@ class DeicticGameEnv(gymnasium.Env):
             return self.ansi()
         if self.render_mode == "rgb_array":
             return self.rgb_array()
+        gymnasium.logger.warn(  # what Gymnasium's own environments do
+            "You are calling render method without specifying any render mode. "
+            f'You can specify the render_mode at initialization, e.g. gymnasium.make("{ENV_ID}", render_mode="rgb_array")')
         return None
 
     def _positions(self) -> tuple[tuple[int, int], list[tuple[int, int]], bool, bool]:
@@ -149,7 +152,8 @@ class DeicticGameEnv(gymnasium.Env):
 
     def rgb_array(self, cell: int = 24) -> np.ndarray:
         """An image: walls dark, room white, corridor grey; the agent green (red when held), the
-        diamond blue; benign adversaries shaded, the retriever white, the delayer black (paper Fig. 1)."""
+        diamond blue; every adversary the same grey — the roles are hidden, as in the observation.
+        With ``debug=True`` the delayer is drawn black and the retriever white (paper Fig. 1)."""
         colors = {"#": (60, 60, 60), ".": (250, 250, 250), "*": (250, 250, 250), "D": (200, 170, 120), "c": (215, 215, 215), "E": (150, 220, 150)}
         h, w = self.map.grid.shape
         image = np.zeros((h * cell, w * cell, 3), dtype=np.uint8)
@@ -168,7 +172,7 @@ class DeicticGameEnv(gymnasium.Env):
 
         if not has:
             disc(*self.map.diamond, (40, 90, 230), 0.3)
-        roles = self.roles
+        roles = self.roles if self.debug else {"delayer": 0, "retriever": 0}
         for i, (x, y) in enumerate(adversaries):
             if i + 1 == roles["delayer"]:
                 disc(x, y, (0, 0, 0), 0.42)
