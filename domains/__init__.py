@@ -39,11 +39,14 @@ def register() -> None:
 
 
 def _register_gymnasium() -> None:
-    """``gymnasium.make("fmdp/DeicticGame-v0")`` once ``domains`` is imported."""
+    """``fmdp/DeicticGame-v0``, ``fmdp/FactoredMDP-v0`` and ``fmdp/NAME-v0`` per domain, once ``domains`` is imported."""
     import gymnasium
 
     from .deictic_game.env import ENV_ID
 
+    from fmdp.environment import register_environments
+
+    register_environments({name: HERE / name / "domain.toml" for name in DOMAINS})
     if ENV_ID not in gymnasium.registry:
         import tomllib
 
