@@ -39,3 +39,13 @@ def test_readme_game_example(capsys):
     exec(code, namespace)
     assert namespace["obs"].shape == (20,) and "delayer" in namespace["info"]["roles"]
     assert "A" in capsys.readouterr().out
+
+
+def test_readme_environment_example():
+    code = re.findall(r"```python\n(.*?)```", README, re.S)[3]
+    assert "fmdp/FactoredMDP-v0" in code
+    namespace = {}
+    exec(code, namespace)
+    first = namespace["obs"]
+    assert first.shape == (4,) and namespace["info"]["action_mask"].tolist() == [1] * 5
+    assert namespace["env"].spec.id == "fmdp/coffee_robot-v0"
