@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .errors import DomainError
+from .errors import DomainError, did_you_mean
 from .mdp import StructuredMDP
 from .registry import benchmark, benchmark_listing, domain_names, experiment_listing, load, make
 
@@ -126,16 +126,45 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _checked(mdp: StructuredMDP, assignment: dict[str, str], flag: str, needed: Sequence[str]) -> dict[str, str]:
+    """``assignment`` with a valid state for each of ``needed`` (errors name the flag); others filled, unread."""
+    for name, value in assignment.items():
+        if name not in mdp.space.names:
+            raise DomainError(flag, f"variables among {', '.join(mdp.space.names)}", repr(name), did_you_mean(name, mdp.space.names))
+        var = mdp.space.variable(name)
+        if value not in var.states:
+            raise DomainError(f"{flag} {name}", f"a state of {name!r} ({', '.join(var.states)})", repr(value), did_you_mean(value, var.states))
+    missing = [n for n in needed if n not in assignment]
+    if missing:
+        raise DomainError(flag, f"a value for {', '.join(needed)}", f"no value for {', '.join(missing)}")
+    return {v.name: assignment.get(v.name, v.states[0]) for v in mdp.space}
+
+
+def _read_by(mdp: StructuredMDP, action: str, features: Sequence[str]) -> list[str]:
+    """The next-slice variables the product over ``features`` reads: J and its next-slice ancestors."""
+    import networkx as nx
+
+    graph = mdp.networks[mdp.actions[mdp.action_index(action)]].graph
+    read = set(features)
+    for j in features:
+        read |= {node[:-1] for node in nx.ancestors(graph, f"{j}'") if node.endswith("'")}
+    return [n for n in mdp.space.names if n in read]
+
+
 def cmd_prob(args: argparse.Namespace) -> int:
     mdp = open_domain(args.domain, args.param)
-    state = _assignment(args.state, "--state")
-    next_state = _assignment(args.next, "--next")
+    mdp.action_index(args.action)
     features = args.features.replace(",", " ").split() if args.features else None
+    for name in features or ():
+        if name not in mdp.space.names:
+            raise DomainError("--features", f"variables among {', '.join(mdp.space.names)}", repr(name), did_you_mean(name, mdp.space.names))
+    state = _checked(mdp, _assignment(args.state, "--state"), "--state", mdp.space.names)
+    next_state = _checked(mdp, _assignment(args.next, "--next"), "--next", _read_by(mdp, args.action, features) if features else mdp.space.names)
     p = mdp.probability(next_state, state, args.action, features)
     lp = mdp.log_probability(next_state, state, args.action, features)
     what = "P" if features is None else f"P_J (J = {', '.join(features)})"
-    print(f"{what} = {p!r}")
-    print(f"log {what} = {lp!r}" + ("" if math.isfinite(lp) else "  (impossible transition)"))
+    print(f"{what} = {float(p)!r}")
+    print(f"log {what} = {float(lp)!r}" + ("" if math.isfinite(lp) else "  (impossible transition)"))
     return 0
 
 

@@ -166,3 +166,17 @@ def test_type_errors_name_kinds_in_words(tmp_path):
     assert run.returncode == 2 and "expected a string, found an integer 1" in run.stderr, run.stderr
     run = fmdp_cli("info", "sysadmin", "--param", "n=2.5")
     assert_user_error(run, "an integer like the declared 10", "a number 2.5")
+
+
+def test_prob_errors_name_the_flag_and_features_need_only_what_they_read(tmp_path):
+    assert_user_error(fmdp_cli("prob", "coffee_robot", "--state", STATE, "--action", "delc", "--next", "huc=yes"), "--next", "no value for hrc")
+    run = fmdp_cli("prob", "coffee_robot", "--state", STATE, "--action", "delc", "--next", "huc=yes", "--features", "huc")
+    assert run.returncode == 0 and float(run.stdout.splitlines()[0].split("=")[-1]) == pytest.approx(0.75, abs=1e-15), run.stderr
+    assert_user_error(fmdp_cli("prob", "coffee_robot", "--state", STATE, "--action", "delc", "--next", "huc=yes", "--features", "hux"), "--features", "did you mean 'huc'?")
+    # an intra-slice arc: lane' reads speed', so projecting on lane needs speed in --next too
+    readme = (ROOT / "README.md").read_text()
+    (tmp_path / "robot.toml").write_text(re.search(r"```toml\n(.*?)```", readme, re.S).group(1))
+    robot = tmp_path / "robot.toml"
+    assert_user_error(fmdp_cli("prob", robot, "--state", "speed=slow,lane=mid", "--action", "go", "--next", "lane=right", "--features", "lane"), "--next", "no value for speed")
+    run = fmdp_cli("prob", robot, "--state", "speed=slow,lane=mid", "--action", "go", "--next", "lane=right,speed=fast", "--features", "lane")
+    assert run.returncode == 0 and float(run.stdout.splitlines()[0].split("=")[-1]) == pytest.approx(0.5, abs=1e-15), run.stderr
