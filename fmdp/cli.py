@@ -203,8 +203,19 @@ def cmd_solve(args: argparse.Namespace) -> int:
         raise DomainError("--discount", "a discount in [0, 1)", str(args.discount))
     fixed = args.fixed_action or ("noop" if "noop" in mdp.actions else None)
     start = time.perf_counter()
-    sol = solve(mdp, horizon=args.horizon, discount=args.discount, fixed_action=fixed)
+    shown = [start]
+
+    def progress(done: int, total: int | None, residual: float) -> None:
+        now = time.perf_counter()
+        if now - shown[0] >= 1.0:  # at most once a second, and only for a solve that takes that long
+            shown[0] = now
+            steps = f"step {done}/{total}" if total else f"iteration {done}, residual {residual:.3g}"
+            print(f"\rsolve: {steps}, {now - start:.0f} s elapsed", end="", file=sys.stderr, flush=True)
+
+    sol = solve(mdp, horizon=args.horizon, discount=args.discount, fixed_action=fixed, progress=progress)
     seconds = time.perf_counter() - start
+    if shown[0] != start:
+        print(file=sys.stderr)
     how = f"horizon {sol.horizon}" if sol.horizon else f"discount {sol.discount:g}, {sol.iterations} iterations"
     print(f"{mdp.name}: {mdp.space.size:,} states, {len(mdp.actions)} actions; {how}; {sol.method} backups; {seconds:.2f} s")
     print(f"V*(s0) = {sol.value!r}")

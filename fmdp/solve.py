@@ -94,9 +94,13 @@ def expected_next_value(mdp: StructuredMDP, max_bytes: int = FLAT_LIMIT_BYTES) -
 
 
 def solve(mdp: StructuredMDP, horizon: int | None = None, discount: float | None = None, fixed_action: str | None = None,
-          tolerance: float = 1e-8, max_bytes: int = FLAT_SOLVER_BYTES, max_iterations: int = 100_000) -> Solution:
+          tolerance: float = 1e-8, max_bytes: int = FLAT_SOLVER_BYTES, max_iterations: int = 100_000,
+          progress: Callable[[int, int | None, float], None] | None = None) -> Solution:
     """Backward induction over ``horizon`` steps (default: the model's), or value iteration with
-    ``discount`` when no horizon applies. Terminal states are absorbing with no reward."""
+    ``discount`` when no horizon applies. Terminal states are absorbing with no reward.
+
+    ``progress(done, total, residual)`` is called after every backup (total None for value
+    iteration, which stops on the residual)."""
     if mdp.space.size > MAX_STATES:
         raise DomainError(f"solve {mdp.name}", f"at most {MAX_STATES:,} states for exact solution", f"{mdp.space.size:,}")
     if mdp.reward_reads_next_state:
@@ -132,6 +136,8 @@ def solve(mdp: StructuredMDP, horizon: int | None = None, discount: float | None
         new_f = np.where(terminal, 0.0, q_values(v_fixed)[fixed]) if fixed is not None else v_fixed
         change = max(np.abs(new - v_opt).max(), np.abs(new_r - v_rand).max())
         v_opt, v_rand, v_fixed = new, new_r, new_f
+        if progress is not None:
+            progress(done, h, float(change))
         if h is None and change <= tolerance * (1 - gamma) / (2 * max(gamma, 1e-12)):
             break
     init = _initial(mdp, states)

@@ -44,3 +44,17 @@ def test_coffee_robot_value_iteration(coffee):
     # sanity of the problem itself: the best states have the user's coffee and a dry robot
     best = coffee.space.assignment(states[v_star.argmax()])
     assert best["huc"] == "yes" and best["w"] == "no"
+
+
+def test_solve_reports_its_progress():
+    """Backward induction: one call per step with the total; value iteration: residuals that shrink below the stopping bound."""
+    import fmdp
+    from fmdp.solve import solve
+
+    calls = []
+    solve(fmdp.make("sysadmin", n=3), horizon=6, progress=lambda done, total, residual: calls.append((done, total, residual)))
+    assert [c[:2] for c in calls] == [(k, 6) for k in range(1, 7)]
+    calls.clear()
+    sol = solve(fmdp.make("sysadmin", n=3), discount=0.9, progress=lambda done, total, residual: calls.append((done, total, residual)))
+    assert len(calls) == sol.iterations and all(total is None for _, total, _ in calls)
+    assert calls[-1][2] <= 1e-8 * 0.1 / 1.8 < calls[0][2]
