@@ -12,7 +12,7 @@ FIGURE = re.compile(r"\bplt\.(subplots|figure)\(")
 
 
 def test_there_are_notebooks():
-    assert [p.name for p in NOTEBOOKS] == ["01_declare_a_domain.ipynb", "02_weight_posteriors.ipynb", "03_likelihood_math.ipynb"]
+    assert [p.name for p in NOTEBOOKS] == ["01_declare_a_domain.ipynb", "02_weight_posteriors.ipynb", "03_likelihood_math.ipynb", "04_your_own_domain.ipynb"]
 
 
 def executed(path: Path) -> nbformat.NotebookNode:
@@ -49,7 +49,45 @@ def check_03(text: str) -> None:
     assert weights and weights[0][0].split() == weights[0][1].split()
 
 
-CHECKS = {"01_declare_a_domain": check_01, "02_weight_posteriors": check_02, "03_likelihood_math": check_03}
+def garden_value(book: nbformat.NotebookNode) -> float:
+    """V*(s0) of notebook 04's garden, from its TOML tables by plain numpy (no fmdp): P, R, value iteration."""
+    import tomllib
+
+    import numpy as np
+
+    source = next(cell.source for cell in book.cells if 'GARDEN = textwrap.dedent("""' in cell.source)
+    data = tomllib.loads(source.split('"""')[1])
+    weather = np.array(data["cpds"][0]["table"])  # [w, w']
+    soil = {entry["actions"][0]: np.array(entry["table"]) for entry in data["cpds"][1:]}  # [soil, w', soil']
+    actions = ["water", "wait"]
+    # states in declaration order (soil, weather), the last variable fastest
+    P = np.zeros((2, 6, 6))
+    R = np.zeros((2, 6))
+    for a, name in enumerate(actions):
+        for s_soil in range(3):
+            for s_w in range(2):
+                for n_soil in range(3):
+                    for n_w in range(2):
+                        P[a, 2 * s_soil + s_w, 2 * n_soil + n_w] = weather[s_w, n_w] * soil[name][s_soil, n_w, n_soil]
+                R[a, 2 * s_soil: 2 * s_soil + 2] = data["reward"][0]["table"][s_soil] + (data["reward"][1]["value"] if name == "water" else 0.0)
+    v = np.zeros(6)
+    for _ in range(2000):
+        v = (R + 0.9 * P @ v).max(axis=0)
+    return float(v.mean())
+
+
+def check_04(text: str, book: nbformat.NotebookNode) -> None:
+    """The garden's V*(s0) against plain value iteration on its own tables; the greedy rollout near it."""
+    value = float(re.search(r"V\*\(s0\) = (-?[0-9.]+)  \(s0 uniform", text).group(1))
+    assert value == pytest.approx(garden_value(book), abs=2e-6)
+    assert "P by hand: 0.24  library: 0.24" in text
+    mean, se = map(float, re.search(r"greedy: mean discounted return (-?[0-9.]+) \+- ([0-9.]+)", text).groups())
+    assert abs(mean - value) < 4 * se
+    random = float(re.search(r"random: mean discounted return (-?[0-9.]+)", text).group(1))
+    assert random < mean
+
+
+CHECKS = {"01_declare_a_domain": check_01, "02_weight_posteriors": check_02, "03_likelihood_math": check_03, "04_your_own_domain": check_04}
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
@@ -58,4 +96,5 @@ def test_notebook_executes_shows_its_figures_and_prints_the_right_numbers(path):
     drawn = sum(len(FIGURE.findall(cell.source)) for cell in book.cells if cell.cell_type == "code")
     shown = sum("image/png" in out.get("data", {}) for cell in book.cells if cell.cell_type == "code" for out in cell.outputs)
     assert drawn > 0 and shown == drawn, f"{path.name}: {drawn} figures drawn, {shown} displayed"
-    CHECKS[path.stem](printed(book))
+    check = CHECKS[path.stem]
+    check(printed(book), book) if check.__code__.co_argcount == 2 else check(printed(book))
