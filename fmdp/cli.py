@@ -16,7 +16,8 @@ from pathlib import Path
 
 from .errors import DomainError, did_you_mean
 from .mdp import StructuredMDP
-from .registry import benchmark, benchmark_listing, domain_names, experiment_listing, load, make
+from .registry import benchmark, benchmark_listing, domain_names, experiment_listing
+from .registry import open_domain as registry_open_domain
 
 __all__ = ["main", "output_file", "output_folder", "write_output", "Interrupted", "raise_interrupted"]
 
@@ -44,11 +45,7 @@ def _parameter(text: str) -> tuple[str, object]:
 
 def open_domain(target: str, parameters: Sequence[tuple[str, object]] = ()) -> StructuredMDP:
     """A domain from a file path or a registered name, with ``NAME=VALUE`` overrides."""
-    overrides = dict(parameters)
-    path = Path(target)
-    if path.suffix in (".toml", ".spudd", ".dat") or path.exists():
-        return load(path, **overrides)
-    return make(target, **overrides)
+    return registry_open_domain(target, **dict(parameters))
 
 
 def _assignment(text: str, flag: str) -> dict[str, str]:

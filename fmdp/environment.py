@@ -26,9 +26,9 @@ from gymnasium import spaces
 
 from .errors import DomainError
 from .mdp import StructuredMDP
-from .registry import load, make
+from .registry import open_domain
 
-__all__ = ["FactoredMDPEnv", "GENERIC_ID", "open_model"]
+__all__ = ["FactoredMDPEnv", "GENERIC_ID", "open_model", "warn_no_render_mode"]
 
 GENERIC_ID = "fmdp/FactoredMDP-v0"
 MAX_FLAT_STATES = 2**62
@@ -40,10 +40,7 @@ def open_model(domain: str | Path | StructuredMDP, **parameters: Any) -> Structu
         if parameters:
             raise DomainError("parameters", "no parameter overrides with an already loaded model", ", ".join(parameters))
         return domain
-    path = Path(domain)
-    if path.suffix in (".toml", ".spudd", ".dat") or path.exists():
-        return load(path, **parameters)
-    return make(str(domain), **parameters)
+    return open_domain(domain, **parameters)
 
 
 class FactoredMDPEnv(gymnasium.Env):
@@ -111,10 +108,13 @@ class FactoredMDPEnv(gymnasium.Env):
         if self.render_mode == "ansi":
             names = self.mdp.space.assignment(self._state)
             return f"t={self._t} " + " ".join(f"{k}={v}" for k, v in names.items()) + "\n"
-        gymnasium.logger.warn(
-            "You are calling render method without specifying any render mode. "
-            f'You can specify the render_mode at initialization, e.g. gymnasium.make("{GENERIC_ID}", domain=..., render_mode="ansi")')
+        warn_no_render_mode(f'gymnasium.make("{GENERIC_ID}", domain=..., render_mode="ansi")')
         return None
+
+
+def warn_no_render_mode(example: str) -> None:
+    """The warning Gymnasium's own environments give when render() is called without a render mode."""
+    gymnasium.logger.warn(f"You are calling render method without specifying any render mode. You can specify the render_mode at initialization, e.g. {example}")
 
 
 def register_environments(domains: dict[str, Path]) -> None:

@@ -153,7 +153,7 @@ class _Builder:
     def build(self, source: str) -> StructuredMDP:
         self._check_sections()
         domain = self._table("domain")
-        self._import_mechanisms(domain)
+        self._providers(domain)
         self.parameters = self._parameters()
         self.constants = {k: v for k, v in self.parameters.items() if isinstance(v, int) and not isinstance(v, bool)}
         self.ranges = self._ranges()
@@ -270,7 +270,7 @@ class _Builder:
         return value
 
     # --- domain, parameters, indices -------------------------------------------------------
-    def _import_mechanisms(self, domain: Mapping[str, Any]) -> None:
+    def _providers(self, domain: Mapping[str, Any]) -> None:
         """The providers ``domain.mechanisms`` names (installed or allowed by the caller; see fmdp.mechanisms)."""
         self.providers: frozenset[str] = frozenset()
         with self.out.attempt():

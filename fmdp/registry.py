@@ -18,7 +18,7 @@ from typing import Any
 from .errors import DomainError, did_you_mean
 from .mdp import StructuredMDP
 
-__all__ = ["register", "register_benchmark", "register_renderer", "register_experiment", "renderer", "experiment", "make", "load", "domain_names", "domain_path", "benchmark", "benchmark_names", "resolve"]
+__all__ = ["register", "register_benchmark", "register_renderer", "register_experiment", "renderer", "experiment", "make", "load", "open_domain", "domain_names", "domain_path", "benchmark", "benchmark_names", "resolve"]
 
 PLUGIN_GROUP = "fmdp.plugins"
 
@@ -136,6 +136,14 @@ def load(path: str | Path, **overrides: Any) -> StructuredMDP:
     from .loader import load_toml
 
     return load_toml(path, **overrides)
+
+
+def open_domain(target: str | Path, **overrides: Any) -> StructuredMDP:
+    """A domain from a file path (TOML or SPUDD) or a registered name, with parameter overrides."""
+    path = Path(target)
+    if path.suffix in (".toml", ".spudd", ".dat") or path.exists():
+        return load(path, **overrides)
+    return make(str(target), **overrides)
 
 
 def make(name: str, **overrides: Any) -> StructuredMDP:

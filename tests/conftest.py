@@ -111,25 +111,33 @@ def pgmpy_local_conditional(mdp, action, state, next_state, feature):
     return float(factor.values[int(next_state[mdp.space.position(feature)])])
 
 
-def _descendants(pid: int) -> list[tuple[int, str]]:
-    """Live (non-zombie) descendants of ``pid`` with their command lines (Linux /proc)."""
-    children: dict[int, list[int]] = {}
-    commands: dict[int, str] = {}
+def live_processes() -> dict[int, tuple[int, int, str]]:
+    """Live (non-zombie) processes: pid -> (parent pid, process group, command line) (Linux /proc)."""
+    found = {}
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
             continue
         try:
             stat = (entry / "stat").read_text()
-            commands[int(entry.name)] = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")[:200]
+            command = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
         except OSError:
             continue
         fields = stat[stat.rindex(")") + 2:].split()
         if fields[0] != "Z":
-            children.setdefault(int(fields[1]), []).append(int(entry.name))
+            found[int(entry.name)] = (int(fields[1]), int(fields[2]), command)
+    return found
+
+
+def _descendants(pid: int) -> list[tuple[int, str]]:
+    """Live descendants of ``pid`` with their command lines."""
+    processes = live_processes()
+    children: dict[int, list[int]] = {}
+    for p, (parent, _, _) in processes.items():
+        children.setdefault(parent, []).append(p)
     found, stack = [], list(children.get(pid, []))
     while stack:
         p = stack.pop()
-        found.append((p, commands.get(p, "?")))
+        found.append((p, processes[p][2][:200]))
         stack.extend(children.get(p, []))
     return found
 

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import live_processes
 from domains.deictic_game.agents import AgentConfig, GameKernels, _game_episode, _game_phase, run_dos, run_if
 from fmdp.jit import FastRandom
 
@@ -142,17 +143,8 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path):
 
 
 def processes_mentioning(text):
-    """PIDs of live processes whose command line contains ``text`` (Linux /proc)."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-            except OSError:
-                continue
-            if text in cmdline:
-                found.append(int(entry.name))
-    return found
+    """PIDs of live processes whose command line contains ``text``."""
+    return [pid for pid, (_, _, command) in live_processes().items() if text in command]
 
 
 def test_an_interrupted_reproduction_resumes(tmp_path):
@@ -169,7 +161,7 @@ def test_an_interrupted_reproduction_resumes(tmp_path):
     while time.time() < deadline and processes_mentioning(str(out)):
         time.sleep(0.1)
     assert not processes_mentioning(str(out)), "a worker outlived the killed reproduction"
-    finished = {p.name: p.stat().st_mtime_ns for p in runs.glob("*.npz") if not p.name.endswith(".partial.npz")}
+    finished = {p.name: p.stat().st_mtime_ns for p in runs.glob("*.npz")}
     assert finished, "the first run should have finished before the kill"
     done = subprocess.run(command, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
@@ -185,18 +177,8 @@ def test_an_interrupted_reproduction_resumes(tmp_path):
 
 
 def group_members(pgid):
-    """PIDs of live processes in process group ``pgid`` (Linux /proc)."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-            except OSError:
-                continue
-            fields = stat[stat.rindex(")") + 2:].split()
-            if fields[0] != "Z" and int(fields[2]) == pgid:
-                found.append(int(entry.name))
-    return found
+    """PIDs of live processes in process group ``pgid``."""
+    return [pid for pid, (_, group, _) in live_processes().items() if group == pgid]
 
 
 @pytest.mark.parametrize("how", ["SIGINT", "SIGTERM"])

@@ -26,7 +26,7 @@ def printed(book: nbformat.NotebookNode) -> str:
     return "".join(out.get("text", "") for cell in book.cells if cell.cell_type == "code" for out in cell.outputs if out.output_type == "stream")
 
 
-def check_01(text: str) -> None:
+def check_01(text: str, book: nbformat.NotebookNode) -> None:
     """fmdp against pgmpy on every next state (the two columns agree and each sums to one), and sampling near exact."""
     rows = [tuple(map(float, m)) for m in re.findall(r"\}\s+(\d\.\d{4})\s+(\d\.\d{4})\s*$", text, re.M)]
     assert len(rows) == 6 and all(a == b for a, b in rows) and abs(sum(a for a, _ in rows) - 1) < 1e-3
@@ -34,14 +34,14 @@ def check_01(text: str) -> None:
     assert len(draws) == 6 and max(abs(a - b) for a, b in draws) < 0.02
 
 
-def check_02(text: str) -> None:
+def check_02(text: str, book: nbformat.NotebookNode) -> None:
     """Domain knowledge identifies both roles (DELAYER=3, RETRIEVER=6) within the 3,000 random steps."""
     found = re.search(r"knowledge identified the delayer and the retriever at updates [\[(](-?\d+), (-?\d+)[\])]", text)
     assert found and all(int(g) >= 0 for g in found.groups()), text[-500:]
     assert "truth [3, 6]" in text
 
 
-def check_03(text: str) -> None:
+def check_03(text: str, book: nbformat.NotebookNode) -> None:
     """The coffee robot's eq. 2 product by hand: 0.75 (huc') × 0.9 (hrc') × 0.63 (r'), the other factors 1."""
     found = re.search(r"product by hand: ([0-9.e-]+)\s+library: ([0-9.e-]+)", text)
     assert found and float(found.group(1)) == pytest.approx(0.75 * 0.9 * 0.63, abs=1e-12) == float(found.group(2))
@@ -96,5 +96,4 @@ def test_notebook_executes_shows_its_figures_and_prints_the_right_numbers(path):
     drawn = sum(len(FIGURE.findall(cell.source)) for cell in book.cells if cell.cell_type == "code")
     shown = sum("image/png" in out.get("data", {}) for cell in book.cells if cell.cell_type == "code" for out in cell.outputs)
     assert drawn > 0 and shown == drawn, f"{path.name}: {drawn} figures drawn, {shown} displayed"
-    check = CHECKS[path.stem]
-    check(printed(book), book) if check.__code__.co_argcount == 2 else check(printed(book))
+    CHECKS[path.stem](printed(book), book)

@@ -23,6 +23,7 @@ import numpy as np
 from gymnasium import spaces
 
 import fmdp
+from fmdp.environment import warn_no_render_mode
 from fmdp.jit import FastRandom, flat_model, step
 
 from .mechanisms import parse_map
@@ -122,9 +123,7 @@ class DeicticGameEnv(gymnasium.Env):
             return self.ansi()
         if self.render_mode == "rgb_array":
             return self.rgb_array()
-        gymnasium.logger.warn(  # what Gymnasium's own environments do
-            "You are calling render method without specifying any render mode. "
-            f'You can specify the render_mode at initialization, e.g. gymnasium.make("{ENV_ID}", render_mode="rgb_array")')
+        warn_no_render_mode(f'gymnasium.make("{ENV_ID}", render_mode="rgb_array")')
         return None
 
     def _positions(self) -> tuple[tuple[int, int], list[tuple[int, int]], bool, bool]:

@@ -31,7 +31,7 @@ import numpy as np
 
 import fmdp
 from fmdp.cli import Interrupted, _Parser, output_folder, raise_interrupted
-from fmdp.files import write_atomically
+from fmdp.files import atomic_path, write_atomically
 
 from . import analysis
 from .agents import AgentConfig, GameKernels, run_dos, run_if
@@ -113,10 +113,8 @@ def _run(task: tuple[str, int, int, dict, str]) -> tuple[str, int, float]:
     result = (run_dos if algorithm == "DOS" else run_if)(_KERNELS, config, run_seed)
     key = _run_key(algorithm, run, seed, config_dict)
     result["key"], result["checksum"] = np.array(key), np.array(_checksum(result))
-    path = _run_path(Path(out), algorithm, run)
-    tmp = path.with_name(path.stem + ".partial.npz")
-    np.savez_compressed(tmp, **result)
-    os.replace(tmp, path)
+    with atomic_path(_run_path(Path(out), algorithm, run)) as tmp, open(tmp, "wb") as f:  # a file object: savez adds no suffix
+        np.savez_compressed(f, **result)
     return algorithm, run, time.perf_counter() - start
 
 
