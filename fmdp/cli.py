@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .errors import DomainError, did_you_mean
 from .mdp import StructuredMDP
-from .registry import benchmark, benchmark_listing, domain_names, experiment_listing
+from .registry import benchmark, benchmark_listing, domain_names, experiment_listing, renderer_names
 from .registry import open_domain as registry_open_domain
 
 __all__ = ["main", "output_file", "output_folder", "write_output", "Interrupted", "raise_interrupted"]
@@ -245,30 +245,31 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--mechanisms", action="append", default=[], metavar="MODULE",
                         help="import MODULE's mechanisms and let domain files name it (files never choose code themselves)")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    param = dict(type=_parameter, action="append", default=[], metavar="NAME=VALUE", help="override a declared parameter")
+    param = dict(type=_parameter, action="append", default=[], metavar="NAME=VALUE", help="override a declared parameter (repeatable)")
+    domain = dict(metavar="domain", help=f"a domain file (.toml, .spudd, .dat) or a registered name: {', '.join(domain_names())}")
 
     p = sub.add_parser("check", help="validate a domain (file or registered name), as fmdp.load would")
-    p.add_argument("file", metavar="domain")
+    p.add_argument("file", **domain)
     p.add_argument("--param", **param)
     p.add_argument("--no-pgmpy", dest="pgmpy", action="store_false", help="skip building the pgmpy models")
     p.set_defaults(run=cmd_check)
 
     p = sub.add_parser("info", help="describe a domain (file or registered name)")
-    p.add_argument("domain", help=f"a domain file or one of: {', '.join(domain_names())}")
+    p.add_argument("domain", **domain)
     p.add_argument("--param", **param)
     p.set_defaults(run=cmd_info)
 
     p = sub.add_parser("prob", help="P(s' | s, a) and log P by eq. 2")
-    p.add_argument("domain")
-    p.add_argument("--state", required=True, metavar="VAR=STATE,...")
-    p.add_argument("--action", required=True)
-    p.add_argument("--next", required=True, metavar="VAR=STATE,...")
+    p.add_argument("domain", **domain)
+    p.add_argument("--state", required=True, metavar="VAR=STATE,...", help="the state s at time t: every variable")
+    p.add_argument("--action", required=True, help="the action a (a name)")
+    p.add_argument("--next", required=True, metavar="VAR=STATE,...", help="the next state s' (with --features, only what J's CPDs read)")
     p.add_argument("--features", metavar="VAR,...", help="project the product onto these next-slice features")
     p.add_argument("--param", **param)
     p.set_defaults(run=cmd_prob)
 
     p = sub.add_parser("solve", help="exact V*(s0) by backward induction or value iteration")
-    p.add_argument("domain")
+    p.add_argument("domain", **domain)
     group = p.add_mutually_exclusive_group()
     group.add_argument("--horizon", type=int, help="finite horizon (default: the model's, if any)")
     group.add_argument("--discount", type=float, help="discounted value iteration with this discount")
@@ -277,16 +278,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=cmd_solve)
 
     p = sub.add_parser("export", help="write a domain in another format")
-    p.add_argument("domain")
-    p.add_argument("--format", choices=["spudd"], default="spudd")
+    p.add_argument("domain", **domain)
+    p.add_argument("--format", choices=["spudd"], default="spudd", help="the format to write (default spudd)")
     p.add_argument("--out", help="the file to write (default: standard output)")
     p.add_argument("--param", **param)
     p.set_defaults(run=cmd_export)
 
     p = sub.add_parser("render", help="write a PNG picture of a domain's state")
-    p.add_argument("domain")
+    p.add_argument("domain", help=f"a registered domain with a picture: {', '.join(renderer_names())}")
     p.add_argument("--out", required=True, help="the PNG file to write")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="the seed of the random steps (default 0)")
     p.add_argument("--steps", type=int, default=20, help="random steps before the picture")
     p.set_defaults(run=cmd_render)
 

@@ -1,4 +1,4 @@
-"""The compiled face of a set of 2-TBNs: frozen numpy tables and one topological order (DESIGN §3).
+"""The compiled face of a set of 2-TBNs: frozen numpy tables and one topological order (docs/design.md, "One declaration, three faces").
 
 The per-action networks of an MDP are compiled together as one network in which the action is
 one more root: for each slice t+1 (or auxiliary) node, the distinct CPDs that the actions use are

@@ -20,7 +20,7 @@ from .errors import DomainError
 
 __all__ = ["CPD", "ROW_SUM_TOLERANCE", "check_table"]
 
-#: Largest |Σ_x' P(x' | parents) − 1| accepted for a row (DESIGN §3; pgmpy only checks 0.01).
+#: Largest |Σ_x' P(x' | parents) − 1| accepted for a row (pgmpy only checks 0.01; docs/design.md).
 ROW_SUM_TOLERANCE = 1e-12
 
 

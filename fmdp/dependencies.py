@@ -1,4 +1,4 @@
-"""Pointer dependency types read off the option MDP's 2-TBNs (paper §3.2; DESIGN §4).
+"""Pointer dependency types read off the option MDP's 2-TBNs (paper §3.2; docs/design.md, "Deixis and the weights").
 
 The likelihood that pointer i is bound right multiplies the option MDP's CPD entries of the
 features i fills.  To evaluate those entries we need the values of their parents.  A parent that

@@ -1,4 +1,4 @@
-"""A numba-compiled sampler over a :class:`~fmdp.compiled.CompiledModel` (DESIGN §3, §9).
+"""A numba-compiled sampler over a :class:`~fmdp.compiled.CompiledModel` (docs/design.md).
 
 The compiled model's nodes, parents, strides and tables are flattened into a few contiguous
 arrays (:class:`FlatModel`) and one step is a loop over the nodes in topological order, exactly
@@ -11,7 +11,7 @@ stream in the same order.
 
 Randomness: a :class:`FastRandom` holds a xorshift64* state seeded from the owner's
 ``numpy.random.Generator``, so the same seed gives the same numbers; the generator runs inside
-the compiled loop (numpy's generators cost about three times as much there, DESIGN §9).
+the compiled loop (numpy's generators cost about three times as much there; docs/design.md, "Speed").
 """
 
 from __future__ import annotations

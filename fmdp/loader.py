@@ -1,8 +1,8 @@
-"""Declarative domain files (TOML) → :class:`~fmdp.mdp.StructuredMDP` (DESIGN §3).
+"""Declarative domain files (TOML) → :class:`~fmdp.mdp.StructuredMDP` (the format: docs/file-format.md).
 
 A domain file declares, in this order of dependence::
 
-    [domain]        name, description, source, discount, horizon, mechanisms (modules to import)
+    [domain]        name, description, source, discount, horizon, mechanisms (the providers it needs)
     [parameters]    named numbers (and strings), referenced by name and overridable at load time
     [index]         integer ranges for indexed families (see fmdp.templates)
     [[variables]]   name, states                          (foreach allowed)
@@ -34,8 +34,8 @@ Parents use the prime notation of :mod:`fmdp.cpd`.  A large table may live in a 
 beside the domain file (``table_file = "big.npy"``, read with ``allow_pickle=False``): parsing
 10^6 numbers as TOML text alone takes seconds.  A string argument that equals a parameter's
 name stands for that parameter's value.  Nothing in a file is evaluated; mechanisms are Python
-functions registered with :func:`fmdp.mechanism`, and the modules listed in
-``domain.mechanisms`` are imported so that their mechanisms register.
+functions registered with :func:`fmdp.mechanism`, and ``domain.mechanisms`` only names the
+providers (installed plugins, or modules the caller allowed) whose mechanisms the file uses.
 
 Every problem found is collected and raised at the end as :class:`~fmdp.errors.DomainErrors`,
 one line each, naming the file and field (e.g. ``cpds[2].parents``).
@@ -603,7 +603,7 @@ class _Builder:
                 raise DomainError(field, "an option-MDP file inside this file's folder, or a registered domain", repr(target))
             if not path.is_file():
                 raise DomainError(field, "an option-MDP file (relative to this file) or a registered domain", f"no file {target!r}")
-            return load_toml(path, self.ancestors, **overrides)
+            return load_toml(self.base / target, self.ancestors, **overrides)  # named as the user spelt it (checked inside above)
         from .registry import domain_path
 
         return load_toml(domain_path(target), self.ancestors, **overrides)

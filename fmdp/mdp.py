@@ -278,16 +278,19 @@ class StructuredMDP:
 
     # --- sampling ---------------------------------------------------------------------------
     def sample(self, state: State, action: Action, rng: np.random.Generator) -> np.ndarray:
-        """A next-state value vector drawn from the compiled 2-TBN of ``action``."""
+        """A next-state value vector drawn from the compiled 2-TBN of ``action``: one state index per
+        feature, in ``space`` order; ``mdp.space.assignment(v)`` names them ({"lane": "mid", ...})."""
         return self.sample_batch(self.values(state)[None], self.action_index(action), rng)[0]
 
     def sample_batch(self, states: np.ndarray, actions, rng: np.random.Generator) -> np.ndarray:
-        """One next state per row of ``states`` (B, M); ``actions`` one action or (B,) indices."""
+        """One next state per row of ``states`` (B, M); ``actions`` one action or (B,) indices.
+        Rows are value vectors (see :meth:`sample`)."""
         states = self.space.check_values(np.atleast_2d(states))
         return self._run("sample", self._action_array(actions, len(states)), len(states), states, rng=rng)
 
     def sample_initial(self, rng: np.random.Generator, size: int | None = None) -> np.ndarray:
-        """Initial state(s) drawn from the product of the per-feature initial distributions."""
+        """Initial state(s) drawn from the product of the per-feature initial distributions, as value
+        vectors (see :meth:`sample`): (M,) without ``size``, else (size, M)."""
         n = 1 if size is None else size
         out = np.empty((n, len(self.space)), dtype=np.int64)
         for factor in self.initial:

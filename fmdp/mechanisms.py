@@ -1,4 +1,4 @@
-"""Named CPD mechanisms: registered Python functions that return a CPD table (DESIGN §3).
+"""Named CPD mechanisms: registered Python functions that return a CPD table (docs/file-format.md, "Mechanism providers").
 
 A declaration names a mechanism and its arguments (``mechanism = "copy"``); nothing in a file is
 evaluated.  A mechanism is called as ``fn(child, parents, **arguments)`` with the child's and the

@@ -1,4 +1,4 @@
-"""The pgmpy face: an action's 2-TBN as a pgmpy ``DiscreteBayesianNetwork`` (DESIGN §3, §7).
+"""The pgmpy face: an action's 2-TBN as a pgmpy ``DiscreteBayesianNetwork`` (docs/design.md: the node names and pgmpy's traps).
 
 Nodes are named ``<x>_t`` (slice t), ``<x>_tp1`` (slice t+1) and ``<a>_aux`` (auxiliary).  We use
 a plain Bayesian network with explicit slices rather than pgmpy's DynamicBayesianNetwork, whose

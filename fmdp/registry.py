@@ -109,7 +109,8 @@ def register_experiment(name: str, target: str, description: str = "") -> None:
 
 
 benchmark, benchmark_names, benchmark_listing = _BENCHMARKS.get, _BENCHMARKS.names, _BENCHMARKS.listing
-renderer, experiment, experiment_names, experiment_listing = _RENDERERS.get, _EXPERIMENTS.get, _EXPERIMENTS.names, _EXPERIMENTS.listing
+renderer, renderer_names = _RENDERERS.get, _RENDERERS.names
+experiment, experiment_names, experiment_listing = _EXPERIMENTS.get, _EXPERIMENTS.names, _EXPERIMENTS.listing
 
 
 def domain_names() -> list[str]:

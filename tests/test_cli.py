@@ -159,6 +159,27 @@ def test_reproduce_and_bench_help_list_their_targets_a_line_each():
     assert_user_error(fmdp_cli("reproduce"), "the name of an experiment", "figure2")
 
 
+def _undocumented(parser, where):
+    """Arguments of ``parser`` and its sub-commands that have no help text."""
+    import argparse
+
+    missing = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                missing += _undocumented(sub, f"{where} {name}")
+        elif not isinstance(action, argparse._HelpAction) and not (action.help or "").strip():
+            missing.append(f"{where}: {'/'.join(action.option_strings) or action.dest}")
+    return missing
+
+
+def test_every_option_of_every_command_has_help():
+    from domains.deictic_game.figure2 import _parser as figure2_parser
+    from fmdp.cli import build_parser
+
+    assert _undocumented(build_parser(), "fmdp") + _undocumented(figure2_parser(), "fmdp reproduce figure2") == []
+
+
 def test_type_errors_name_kinds_in_words(tmp_path):
     path = tmp_path / "d.toml"
     path.write_text('[parameters]\nn = 3\n[[variables]]\nname = 1\nstates = ["a"]\n[[actions]]\nname = "go"\n[[cpds]]\nchild = "x"\nmechanism = "uniform"\n')
@@ -180,3 +201,12 @@ def test_prob_errors_name_the_flag_and_features_need_only_what_they_read(tmp_pat
     assert_user_error(fmdp_cli("prob", robot, "--state", "speed=slow,lane=mid", "--action", "go", "--next", "lane=right", "--features", "lane"), "--next", "no value for speed")
     run = fmdp_cli("prob", robot, "--state", "speed=slow,lane=mid", "--action", "go", "--next", "lane=right,speed=fast", "--features", "lane")
     assert run.returncode == 0 and float(run.stdout.splitlines()[0].split("=")[-1]) == pytest.approx(0.5, abs=1e-15), run.stderr
+
+
+def test_explicit_options_win_over_the_quick_preset():
+    from domains.deictic_game.figure2 import QUICK, _config, _parser
+
+    runs, config = _config(_parser().parse_args(["--quick", "--episodes", "100"]))
+    assert (runs, config.episodes, config.nlearn) == (QUICK["runs"], 100, QUICK["nlearn"])
+    runs, config = _config(_parser().parse_args(["--quick", "--runs", "3", "--nlearn", "50"]))
+    assert (runs, config.episodes, config.nlearn) == (3, QUICK["episodes"], 50)

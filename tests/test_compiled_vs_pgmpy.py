@@ -1,4 +1,4 @@
-"""The compiled face against pgmpy VariableElimination (the oracle), to 1e-12 (DESIGN §3)."""
+"""The compiled face against pgmpy VariableElimination (the oracle), to 1e-12 (docs/design.md)."""
 
 import numpy as np
 import pytest

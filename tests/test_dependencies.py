@@ -1,4 +1,4 @@
-"""Pointer dependency types from the option MDP's network structure (DESIGN §4)."""
+"""Pointer dependency types from the option MDP's network structure (docs/design.md)."""
 
 import numpy as np
 import pytest

@@ -100,8 +100,9 @@ def test_render_modes():
     env = DeicticGameEnv(render_mode="rgb_array")
     env.reset(seed=0)
     image = env.render()
-    assert image.shape == (240, 312, 3) and image.dtype == np.uint8
-    assert (image == (30, 170, 60)).all(axis=2).any()  # the agent is drawn
+    assert image.shape == (240 + 48, 312, 3) and image.dtype == np.uint8  # the map, then two legend rows
+    assert (image[:240] == (30, 170, 60)).all(axis=2).any()  # the agent is drawn
+    assert env.unwrapped.rgb_array(legend=False).shape == (240, 312, 3)
     with pytest.raises(fmdp.DomainError):
         DeicticGameEnv(render_mode="human")
 
@@ -114,6 +115,21 @@ def test_cli_render_writes_a_png(tmp_path):
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 500
     bad = subprocess.run([sys.executable, "-m", "fmdp", "render", "deictic_gam", "--out", str(out)], capture_output=True, text=True)
     assert bad.returncode == 2 and "did you mean 'deictic_game'?" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_the_legend_names_every_mark_it_shows():
+    """Under the map, a strip with one swatch per mark and its name in dark text; the roles only with debug."""
+    from domains.deictic_game.env import LEGEND_TEXT, MARKS
+
+    for debug, rows in ((False, 2), (True, 3)):
+        env = DeicticGameEnv(render_mode="rgb_array", debug=debug)
+        env.reset(seed=0)
+        strip = env.render()[240:]
+        assert strip.shape[0] == 24 * rows
+        assert (strip == LEGEND_TEXT).all(axis=2).sum() > 200  # the names are written
+        for name in ("agent", "held agent", "diamond", "adversary"):
+            assert (strip == MARKS[name]).all(axis=2).any(), name
+        assert (strip == MARKS["delayer"]).all(axis=2).any() == debug
 
 
 def test_the_picture_hides_the_roles_unless_asked():

@@ -149,38 +149,66 @@ class DeicticGameEnv(gymnasium.Env):
             legend += f" delayer={roles['delayer']} retriever={roles['retriever']}"
         return "\n".join("".join(row) for row in grid) + "\n" + legend + "\n"
 
-    def rgb_array(self, cell: int = 24) -> np.ndarray:
-        """An image: walls dark, room white, corridor grey; the agent green (red when held), the
-        diamond blue; every adversary the same grey — the roles are hidden, as in the observation.
-        With ``debug=True`` the delayer is drawn black and the retriever white (paper Fig. 1)."""
-        colors = {"#": (60, 60, 60), ".": (250, 250, 250), "*": (250, 250, 250), "D": (200, 170, 120), "c": (215, 215, 215), "E": (150, 220, 150)}
+    def rgb_array(self, cell: int = 24, legend: bool = True) -> np.ndarray:
+        """An image: walls dark, room white, door tan, corridor grey, exit green; the agent green
+        (red when held), the diamond blue; every adversary the same grey — the roles are hidden,
+        as in the observation. With ``debug=True`` the delayer is drawn black and the retriever
+        white (paper Fig. 1). ``legend`` adds a strip under the map naming each mark."""
         h, w = self.map.grid.shape
         image = np.zeros((h * cell, w * cell, 3), dtype=np.uint8)
         for y in range(h):
             for x in range(w):
-                image[y * cell : (y + 1) * cell, x * cell : (x + 1) * cell] = colors[self.map.grid[y, x]]
+                image[y * cell : (y + 1) * cell, x * cell : (x + 1) * cell] = TILE_COLOURS[self.map.grid[y, x]]
         agent, adversaries, has, held = self._positions()
-
-        def disc(x: int, y: int, color: tuple[int, int, int], radius: float, outline: bool = False) -> None:
-            yy, xx = np.mgrid[0:cell, 0:cell]
-            r = np.hypot(xx - cell / 2 + 0.5, yy - cell / 2 + 0.5)
-            block = image[y * cell : (y + 1) * cell, x * cell : (x + 1) * cell]
-            block[r <= radius * cell] = color
-            if outline:
-                block[(r <= radius * cell) & (r > radius * cell - 2)] = (0, 0, 0)
-
         if not has:
-            disc(*self.map.diamond, (40, 90, 230), 0.3)
+            _disc(image, cell, *self.map.diamond, MARKS["diamond"], 0.3)
         roles = self.roles if self.debug else {"delayer": 0, "retriever": 0}
         for i, (x, y) in enumerate(adversaries):
-            if i + 1 == roles["delayer"]:
-                disc(x, y, (0, 0, 0), 0.42)
-            elif i + 1 == roles["retriever"]:
-                disc(x, y, (255, 255, 255), 0.42, outline=True)
-            else:
-                disc(x, y, (150, 150, 150), 0.42)
-        disc(*agent, (220, 40, 40) if held else (30, 170, 60), 0.3)
-        return image
+            role = "delayer" if i + 1 == roles["delayer"] else "retriever" if i + 1 == roles["retriever"] else "adversary"
+            _disc(image, cell, x, y, MARKS[role], 0.42, outline=role == "retriever")
+        _disc(image, cell, *agent, MARKS["held agent" if held else "agent"], 0.3)
+        if not legend:
+            return image
+        entries = ["agent", "held agent", "diamond", "adversary"] + (["delayer", "retriever"] if self.debug else [])
+        return np.concatenate([image, _legend(entries, w * cell, cell)])
+
+
+TILE_COLOURS = {"#": (60, 60, 60), ".": (250, 250, 250), "*": (250, 250, 250), "D": (200, 170, 120), "c": (215, 215, 215), "E": (150, 220, 150)}
+MARKS = {"agent": (30, 170, 60), "held agent": (220, 40, 40), "diamond": (40, 90, 230), "adversary": (150, 150, 150),
+         "delayer": (0, 0, 0), "retriever": (255, 255, 255)}
+LEGEND_BACKGROUND = (235, 235, 235)
+LEGEND_TEXT = (40, 40, 40)
+
+
+def _disc(image: np.ndarray, cell: int, x: int, y: int, color: tuple[int, int, int], radius: float, outline: bool = False) -> None:
+    """A filled disc in grid cell (x, y) (an outlined one for a white mark)."""
+    yy, xx = np.mgrid[0:cell, 0:cell]
+    r = np.hypot(xx - cell / 2 + 0.5, yy - cell / 2 + 0.5)
+    block = image[y * cell : (y + 1) * cell, x * cell : (x + 1) * cell]
+    block[r <= radius * cell] = color
+    if outline:
+        block[(r <= radius * cell) & (r > radius * cell - 2)] = (0, 0, 0)
+
+
+def _legend(entries: list[str], width: int, cell: int) -> np.ndarray:
+    """Rows of (mark, name) pairs, as many to a row as fit in ``width``."""
+    from fmdp.bitmap_font import draw_text, text_width
+
+    slots = [cell + 4 + text_width(name) + cell // 2 for name in entries]
+    rows: list[list[int]] = [[]]
+    for k, slot in enumerate(slots):
+        if rows[-1] and sum(slots[j] for j in rows[-1]) + slot > width:
+            rows.append([])
+        rows[-1].append(k)
+    strip = np.full((len(rows) * cell, width, 3), LEGEND_BACKGROUND, dtype=np.uint8)
+    for r, row in enumerate(rows):
+        x = 0
+        for k in row:
+            name = entries[k]
+            _disc(strip[:, x : x + cell], cell, 0, r, MARKS[name], 0.3 if "agent" in name or name == "diamond" else 0.42, outline=name == "retriever")
+            draw_text(strip, x + cell + 2, r * cell + (cell - 10) // 2, name, LEGEND_TEXT)
+            x += slots[k]
+    return strip
 
 
 def render_png(out: str, seed: int = 0, steps: int = 20) -> str:
