@@ -97,6 +97,7 @@ class Pointer:
     configurations: tuple[tuple[str, ...], ...]
     labels: tuple[str, ...] = ()
     confirm: Event | None = None  # the domain knowledge that identifies it, if any
+    truth: str | None = None  # the label of the true configuration, when the world declares it (a teacher's, and the scores')
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "slots", tuple(self.slots))
@@ -114,6 +115,8 @@ class Pointer:
         if len(labels) != len(self.configurations):
             raise DomainError(f"pointer {self.name!r}: labels", f"{len(self.configurations)} labels", str(len(labels)))
         object.__setattr__(self, "labels", labels)
+        if self.truth is not None and self.truth not in labels:
+            raise DomainError(f"pointer {self.name!r}: truth", "the label of one of its configurations", repr(self.truth), did_you_mean(self.truth, labels))
 
     def __len__(self) -> int:
         return len(self.configurations)

@@ -26,7 +26,8 @@ A domain file declares, in this order of dependence::
                     [[schemas.pointers]] name, slots, configurations (lists of world features, or
                     {foreach, features, label} families), confirm = {when = {option feature = state
                     or [states]}, same = [[option feature, option feature], ...]} (the pointer's
-                    confirming event; features primed for slice t+1)
+                    confirming event; features primed for slice t+1), truth (the label of the true
+                    configuration, for a teacher and for scoring; integer-parameter placeholders)
 
 One ``[[cpds]]`` entry is one CPD object, shared by every action it applies to ("same CPD for
 these actions", said once).  Each (action, child) pair must be covered by exactly one entry.
@@ -59,7 +60,7 @@ from .files import read_text_file
 from .mdp import Condition, InitialFactor, RewardTerm, StructuredMDP
 from .mechanisms import get_mechanism, require_providers
 from .network import TwoSliceTBN, is_next
-from .templates import IndexRange, expand
+from .templates import IndexRange, expand, substitute
 from .variables import StateSpace, Variable
 
 __all__ = ["load_toml", "parse_domain"]
@@ -76,7 +77,7 @@ ENTRY_KEYS = {
     "initial": {"variable", "variables", "state", "distribution", "table", "mechanism", "args", "foreach"},
     "schemas": {"name", "option", "background", "actions", "pointers", "subproblem", "distinct", "reference", "note"},  # no foreach
 }
-POINTER_KEYS = {"name", "slots", "configurations", "confirm", "note"}
+POINTER_KEYS = {"name", "slots", "configurations", "confirm", "truth", "note"}
 EVENT_KEYS = {"when", "same"}
 REFERENCE_KEYS = {"option", "parameters"}
 KIND_NAMES = {str: "a string", int: "an integer", float: "a number", bool: "a boolean", list: "a list", dict: "a table", Mapping: "a table"}
@@ -664,7 +665,13 @@ class _Builder:
                 configurations.append(tuple(features))
                 labels.append(str(sub.get("label", "+".join(map(str, features)))))
         confirm = self._event(entry["confirm"], f"{field}.confirm") if "confirm" in entry else None
-        return Pointer(name, tuple(slots), tuple(configurations), tuple(labels), confirm)
+        truth = None
+        if "truth" in entry:  # the label of the true configuration: the teacher's and the scores' (placeholders: integer parameters)
+            truth = substitute(self._required(entry, "truth", field, str), {}, self.ranges, f"{field}.truth", self.constants)
+            if truth not in labels:
+                raise DomainError(f"{field}.truth", f"the label of one of the pointer's configurations ({', '.join(labels[:8])}{', ...' if len(labels) > 8 else ''})",
+                                  repr(truth), did_you_mean(truth, labels))
+        return Pointer(name, tuple(slots), tuple(configurations), tuple(labels), confirm, truth)
 
     def _initial(self) -> tuple[InitialFactor, ...] | None:
         """Initial factors from ``[[initial]]`` entries (None: uniform over S).

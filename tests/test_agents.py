@@ -1,4 +1,4 @@
-"""DOS, IF and IFgreedy: the learning schedule, instructions, DOS's frozen Q, and the runner."""
+"""DOS, IF and IFgreedy (inference.agents) in the deictic game: the learning schedule, instructions, DOS's frozen Q, and the runner."""
 
 import json
 import os
@@ -12,25 +12,26 @@ import numpy as np
 import pytest
 
 from conftest import live_processes
-from domains.deictic_game.agents import AgentConfig, GameKernels, _game_episode, _game_phase, run_dos, run_if
+from domains.deictic_game.settings import agent_config, game_kernels
+from inference.agents import _world_episode, _world_phase, relabelling, run_dos, run_if
 from fmdp.jit import FastRandom
 
 
 @pytest.fixture(scope="module")
 def kernels():
-    return GameKernels()
+    return game_kernels()
 
 
 def one_step(kernels, q, identified, alpha=0.2):
     """One IF step from the start (the agent at the door, where nothing can catch it), with the
     pointers identified as given (-1: not yet): only that identification drives the schedule."""
-    compiled = kernels.posterior(AgentConfig())
+    compiled = kernels.posterior(agent_config())
     state = compiled.new_state()
     state.identified[:] = identified
     stats = np.zeros(2)
     truth = np.array([0, 1])
-    _game_episode(kernels.world_step, q, np.arange(len(kernels.world.space)), truth, np.zeros(2, dtype=np.int64), np.full(2, -1),
-                  True, True, False, alpha, kernels.gamma, 0.1, 1, FastRandom(np.random.default_rng(0)).state, kernels.option_strides,
+    _world_episode(kernels.world_step, q, np.arange(len(kernels.world.space)), truth, np.zeros(2, dtype=np.int64), np.full(2, -1),
+                   kernels.ranks(compiled), kernels.lift, True, True, False, alpha, kernels.option.discount, 0.1, 1, FastRandom(np.random.default_rng(0)).state, kernels.option_strides,
                   kernels.world_flat.n_features, kernels.world_flat.n_columns, kernels.world_flat.arrays, kernels.world_episodes.arrays,
                   kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)
     assert stats[1] == 1 and stats[0] == 0.0
@@ -48,12 +49,12 @@ def test_if_learning_rate_schedule(kernels, identified, rate):
         assert len(changed) == 0
     else:
         assert len(changed) == 1
-        assert q[tuple(changed[0])] == pytest.approx(1 + rate * (kernels.gamma - 1), abs=1e-6)
+        assert q[tuple(changed[0])] == pytest.approx(1 + rate * (kernels.option.discount - 1), abs=1e-6)
 
 
 def test_instructed_episodes_bind_the_true_roles_from_the_first_step(kernels):
-    config = AgentConfig(episodes=40, nlearn=0, instruction_prob=1.0, greedy_every=10**6)
-    out = _game_phase(kernels, config, 40, kernels.new_q(), np.random.default_rng(0), FastRandom(np.random.default_rng(1)),
+    config = agent_config(episodes=40, nlearn=0, instruction_prob=1.0, greedy_every=10**6)
+    out = _world_phase(kernels, config, 40, kernels.new_q(), np.random.default_rng(0), FastRandom(np.random.default_rng(1)),
                       learn=True, schedule=True, instruct=True, greedy_every=None)
     assert out["instructed"].all()
     for pointer in ("delayer", "retriever"):
@@ -64,28 +65,28 @@ def test_instructed_episodes_bind_the_true_roles_from_the_first_step(kernels):
 def test_dos_makes_no_q_update_in_the_game_world(kernels):
     q = np.random.default_rng(0).random((kernels.option.space.size, 4)).astype(np.float32)
     before = q.copy()
-    config = AgentConfig(episodes=20, nlearn=0)
-    _game_phase(kernels, config, 20, q, np.random.default_rng(1), FastRandom(np.random.default_rng(2)),
+    config = agent_config(episodes=20, nlearn=0)
+    _world_phase(kernels, config, 20, q, np.random.default_rng(1), FastRandom(np.random.default_rng(2)),
                 learn=False, schedule=False, instruct=False, greedy_every=None)
     np.testing.assert_array_equal(q, before)
 
 
 def test_ifgreedy_episodes_are_marked_and_never_instructed(kernels):
-    out = run_if(kernels, AgentConfig(episodes=50, nlearn=0, instruction_prob=1.0, greedy_every=5), 3)
+    out = run_if(kernels, agent_config(episodes=50, nlearn=0, instruction_prob=1.0, greedy_every=5), 3)
     assert out["greedy"].sum() == 10 and not (out["greedy"] & out["instructed"]).any()
     assert out["instructed"][~out["greedy"]].all()
 
 
 def test_if_runs_on_the_papers_axis(kernels):
     """IF plays nlearn + episodes game-world episodes; DOS nlearn in the option MDP, then episodes."""
-    config = AgentConfig(episodes=30, nlearn=40)
+    config = agent_config(episodes=30, nlearn=40)
     assert len(run_if(kernels, config, 0)["returns"]) == 70
     dos = run_dos(kernels, config, 0)
     assert len(dos["returns"]) == 30 and len(dos["learning_returns"]) == 40
 
 
 def test_runs_are_deterministic_given_the_seed(kernels):
-    config = AgentConfig(episodes=30, nlearn=200)
+    config = agent_config(episodes=30, nlearn=200)
     a, b = run_dos(kernels, config, 7), run_dos(kernels, config, 7)
     for key in a:
         np.testing.assert_array_equal(a[key], b[key])
@@ -97,7 +98,7 @@ def test_knowledge_identifies_the_true_roles_and_the_delayer_first(kernels, like
     block, and the delayer in fewer updates than the retriever."""
     from domains.deictic_game.analysis import updates_matrix
 
-    runs = [run_if(kernels, AgentConfig(episodes=200, nlearn=0, instruction_prob=0.0, likelihood=likelihood), seed) for seed in range(3)]
+    runs = [run_if(kernels, agent_config(episodes=200, nlearn=0, instruction_prob=0.0, likelihood=likelihood), seed) for seed in range(3)]
     for pointer in ("delayer", "retriever"):
         how = np.concatenate([r[f"{pointer}_how"] for r in runs])
         correct = np.concatenate([r[f"{pointer}_correct"] for r in runs])
@@ -108,7 +109,7 @@ def test_knowledge_identifies_the_true_roles_and_the_delayer_first(kernels, like
 def test_two_pointers_never_bind_one_adversary_in_the_agents(kernels):
     """Threshold identification on eq. 3 (the mode most prone to it, as the noise decides): no
     block ends with the delayer and the retriever identified as the same adversary."""
-    out = run_if(kernels, AgentConfig(episodes=300, nlearn=0, instruction_prob=0.0, identify="threshold"), 4)
+    out = run_if(kernels, agent_config(episodes=300, nlearn=0, instruction_prob=0.0, identify="threshold"), 4)
     both = (out["delayer_identified"] >= 0) & (out["retriever_identified"] >= 0)
     assert both.sum() > 20 and (out["delayer_identified"][both] != out["retriever_identified"][both]).all()
     assert not out["retriever_correct"][both].all()  # eq. 3's own choices are often wrong: the rule, not luck, keeps them apart
@@ -275,11 +276,11 @@ def test_agents_posterior_on_relabelled_worlds_is_the_librarys(kernels):
         out[xs], out[ys] = v[xs[order]], v[ys[order]]
         return out
 
-    for config in (AgentConfig(), AgentConfig(likelihood="ratio"), AgentConfig(identify="confirm-top"), AgentConfig(identify="threshold", forgetting=0.01)):
+    for config in (agent_config(), agent_config(likelihood="ratio"), agent_config(identify="confirm-top"), agent_config(identify="threshold", forgetting=0.01)):
         compiled = kernels.posterior(config)
         state = compiled.new_state()
         reference = FactoredPosterior(kernels.schema, identification=config.identify, likelihood=config.likelihood, forgetting=config.forgetting)
-        world_at = kernels.world_at(order)
+        world_at = relabelling(kernels.schema, order)
         for s, a, n in zip(S, A, N):
             bind(state.arrays, compiled.schema.arrays)
             observe(np.concatenate([s, n]), len(s), world_at, int(a), state.arrays, compiled.schema.arrays, compiled.settings)

@@ -72,16 +72,18 @@ def game(quick: bool = False) -> int:
 
 def agents(quick: bool = False) -> int:
     """The full agent loop (world step, projection, Q update, the posterior while a pointer is unknown) per second."""
-    from .agents import AgentConfig, GameKernels, run_dos, run_if
+    from inference.agents import run_dos, run_if
 
-    kernels = GameKernels()
-    run_if(kernels, AgentConfig(episodes=20, nlearn=10), 0)  # compile
-    run_dos(kernels, AgentConfig(episodes=20, nlearn=10), 0)
+    from .settings import agent_config, game_kernels
+
+    kernels = game_kernels()
+    run_if(kernels, agent_config(episodes=20, nlearn=10), 0)  # compile
+    run_dos(kernels, agent_config(episodes=20, nlearn=10), 0)
     episodes = 300 if quick else 1500
     print("fmdp bench agents — the deictic game, one core")
-    for label, config in (("no instruction, knowledge, projected", AgentConfig(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9)),
-                          ("no instruction, knowledge, ratio", AgentConfig(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9, likelihood="ratio")),
-                          ("every episode instructed (no weights)", AgentConfig(episodes=episodes, nlearn=0, instruction_prob=1.0, greedy_every=10**9))):
+    for label, config in (("no instruction, knowledge, projected", agent_config(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9)),
+                          ("no instruction, knowledge, ratio", agent_config(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9, likelihood="ratio")),
+                          ("every episode instructed (no weights)", agent_config(episodes=episodes, nlearn=0, instruction_prob=1.0, greedy_every=10**9))):
         start = time.perf_counter()
         out = run_if(kernels, config, 1)
         t = time.perf_counter() - start
@@ -89,7 +91,7 @@ def agents(quick: bool = False) -> int:
         _row(f"IF loop, {label}", f"{out['steps'].sum() / t:,.0f} steps/s", f"({weighing / out['steps'].sum():.2f} pointer updates of 8 likelihoods per step)")
     nlearn = 5000 if quick else 20000
     start = time.perf_counter()
-    out = run_dos(kernels, AgentConfig(episodes=1, nlearn=nlearn), 2)
+    out = run_dos(kernels, agent_config(episodes=1, nlearn=nlearn), 2)
     t = time.perf_counter() - start
     _row(f"DOS learning phase in the option MDP ({nlearn:,} episodes)", f"{t:.2f} s", f"{nlearn / t:,.0f} episodes/s")
     return 0

@@ -34,7 +34,9 @@ from fmdp.cli import Interrupted, _Parser, output_folder, raise_interrupted
 from fmdp.files import atomic_path, write_atomically
 
 from . import analysis
-from .agents import AgentConfig, GameKernels, run_dos, run_if
+from inference.agents import AgentConfig, AgentKernels, run_dos, run_if
+
+from .settings import agent_config, game_kernels
 
 __all__ = ["main", "summarize", "load_runs"]
 
@@ -73,7 +75,7 @@ def _config(args: argparse.Namespace) -> tuple[int, AgentConfig]:
     if args.workers < 1:
         raise fmdp.DomainError("--workers", "at least 1 worker", str(args.workers))
     try:
-        config = AgentConfig(episodes=episodes, nlearn=nlearn, instruction_prob=args.instruction_prob, greedy_every=args.greedy_every,
+        config = agent_config(episodes=episodes, nlearn=nlearn, instruction_prob=args.instruction_prob, greedy_every=args.greedy_every,
                              identify=args.identify, likelihood=args.likelihood, forgetting=args.forgetting)
     except fmdp.DomainError as exc:  # name the flag, not the field
         p = exc.problem
@@ -82,7 +84,7 @@ def _config(args: argparse.Namespace) -> tuple[int, AgentConfig]:
 
 
 # --- workers ------------------------------------------------------------------------------------------
-_KERNELS: GameKernels | None = None
+_KERNELS: AgentKernels | None = None
 
 
 def _die_with_parent() -> None:
@@ -101,7 +103,7 @@ def _init_worker() -> None:
     _die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the main process decides
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    _KERNELS = GameKernels()
+    _KERNELS = game_kernels()
 
 
 def _run(task: tuple[str, int, int, dict, str]) -> tuple[str, int, float]:

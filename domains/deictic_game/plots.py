@@ -10,7 +10,7 @@ import numpy as np
 
 from fmdp.files import atomic_path
 
-from .agents import AgentConfig
+from inference.agents import AgentConfig
 from .analysis import returns_matrix, updates_matrix
 
 __all__ = ["plot_figure2", "smooth"]

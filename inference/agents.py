@@ -1,0 +1,454 @@
+"""DOS, IF, IFgreedy and plain Q-learning for any world with a deictic option schema (paper §4,
+Algorithms 1 and 2; Ravindran, Barto & Mathew 2007).
+
+The agents are compiled loops (numba) made of the library's pieces and nothing of any domain:
+the world and the option MDP are sampled from their compiled 2-TBNs (:mod:`fmdp.jit`, the
+generated step of :mod:`fmdp.codegen` where it fits), rewards are the declared R(s, a, s'), the
+Q update is :func:`fmdp.learning.q_learning`, the option acts through the schema's projection
+ρ_J and lift g_s, and the pointers are bound, weighed and identified by the compiled posterior of
+:mod:`inference.compiled` — the schema's distinct bindings, its declared confirming events,
+eq. 3 or the ratio over each component's J (the option MDP's CPDs, evaluated exactly as
+:class:`inference.FactoredPosterior` does), forgetting.
+
+- **DOS** (Algorithm 1): ``nlearn`` episodes of ε-greedy Q-learning in the option MDP, then
+  ``episodes`` in the world: project with the current binding, act greedily on the option
+  policy, lift, update the weights; no Q update.
+- **IF** (Algorithm 2): no learning phase; ``nlearn + episodes`` world episodes, so that its
+  episode axis is DOS's (the paper's Figure 2c).  In an instructed episode (probability
+  ``instruction_prob``, drawn uniformly) the teacher names every pointer's true object, the
+  instruction holds for the rest of the role block, and no weights are updated; otherwise the
+  posterior binds.  Q is learnt on the projected world at a rate set by what is known: nothing
+  while an *independent* pointer is unknown, α/2 while a dependent one is (the paper's "half
+  the rate until the retriever is identified"), α after.
+- **IFgreedy**: every ``greedy_every``-th IF episode acts greedily with no instruction and no
+  learning (its weights still identify); its returns are the IFgreedy curve.
+- **Q**: plain ε-greedy Q-learning on the world's own flat state, ``nlearn + episodes``
+  episodes: the baseline that uses no schema (refused when the world's Q-table would pass
+  :data:`MAX_Q_ENTRIES`).
+
+``binder="oracle"`` gives DOS and IF the true binding from the first step of every block (an
+upper bound: what perfect identification buys). The truth is the schema's declared ``truth``
+per pointer (a configuration label, e.g. ``truth = "adversary{DELAYER}"``).
+
+**Roles.** With ``role_block = k`` the roles are redrawn every k episodes, as in the paper's
+game: the pointers' true objects are drawn uniformly (distinct) among the configurations they
+share, and the agent sees the world through a relabelling of those objects — object i of the
+observation is the world's object ``order[i]`` — which is the world declared with the drawn
+truths when the other objects are exchangeable (same dynamics, same initial distribution), as
+the game's benign adversaries are.  Without ``role_block`` the declared truth holds throughout
+and the run is one block.  The agent knows the block length and resets its weights with it.
+
+Per role block and pointer a run records (``{pointer}_{stat}``, :data:`STATS`): the eq. 3 updates
+until identification (one per world step while the pointer is unidentified; -1 if never), what
+identified it (0 weights, 1 event, 2 instruction), the object it bound and whether that was the
+truth, the weights' own top when the first confirming event came, the truth, the updates after
+which the truth's weight (among admissible candidates) stayed at 0.9 or more for good, the
+block's updates and the events ``confirm-top`` refused.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from fmdp.deixis import DeicticOptionSchema
+from fmdp.errors import DomainError
+from fmdp.jit import FastRandom, _next_uniform, _reset, _terminal, flat_episodes, flat_model, flatten_rewards, transition_reward, world_step
+from fmdp.learning import greedy_action, q_learning
+from fmdp.mdp import StructuredMDP
+
+from .compiled import (CHOSEN, IDENTIFIED, INSTRUCTED, SLOT_END, SLOT_START, UPDATES, CompiledPosterior, PosteriorState, bind_core,
+                       identify_core, update_core)
+from .weights import FactoredPosterior, Identification, Likelihood
+
+__all__ = ["AgentConfig", "AgentKernels", "AGENTS", "BINDERS", "STATS", "MAX_Q_ENTRIES", "run_agent", "run_dos", "run_if", "run_q",
+           "relabelling"]
+
+#: Per role block and pointer, what a run records (see the module docstring).
+STATS = ("updates", "how", "identified", "correct", "top_at_event", "truth", "for_good", "block_updates", "refused")
+AGENTS = ("dos", "if", "ifgreedy", "q")
+BINDERS = ("bayes", "oracle")
+INSTRUCTION = 2  # inference.Cause.INSTRUCTION
+GOOD = 0.9  # the weight the truth must keep, until the weights stop, for the "for good" count
+MAX_Q_ENTRIES = 2**26  # states × actions of the plain Q baseline's table (256 MiB of float32)
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """Every setting of the agents (the paper's where it gives them; our defaults otherwise)."""
+
+    episodes: int = 2000  # world episodes after DOS's learning phase (IF and Q run nlearn + episodes)
+    nlearn: int = 60_000  # DOS's learning phase in the option MDP
+    alpha: float = 0.2  # the paper's
+    epsilon: float = 0.1
+    instruction_prob: float = 0.1
+    greedy_every: int = 10  # IFgreedy: every k-th IF episode
+    identify: str = "knowledge"  # knowledge | confirm-top | threshold
+    likelihood: str = "projected"  # projected | ratio
+    forgetting: float = 0.0
+    nu: float = 0.01
+    threshold: float = 0.9
+    step_limit: int = 1000  # truncation of every episode (bootstrapped, not terminal)
+    role_block: int | None = None  # redraw the roles every k episodes (None: the declared truth throughout)
+    binder: str = "bayes"  # bayes | oracle
+
+    def __post_init__(self) -> None:
+        modes = [m.value for m in Identification if m is not Identification.NONE]
+        checks = [("episodes", self.episodes >= 1, "an integer >= 1"), ("nlearn", self.nlearn >= 0, "an integer >= 0"),
+                  ("alpha", 0 < self.alpha <= 1, "a rate in (0, 1]"), ("epsilon", 0 <= self.epsilon <= 1, "a probability in [0, 1]"),
+                  ("instruction_prob", 0 <= self.instruction_prob <= 1, "a probability in [0, 1]"),
+                  ("greedy_every", self.greedy_every >= 1, "an integer >= 1"), ("forgetting", 0 <= self.forgetting < 1, "a rate in [0, 1)"),
+                  ("identify", self.identify in modes, f"one of {modes}"),
+                  ("likelihood", self.likelihood in [m.value for m in Likelihood], f"one of {[m.value for m in Likelihood]}"),
+                  ("nu", 0 < self.nu <= 1, "a floor in (0, 1]"), ("threshold", 0 < self.threshold <= 1, "a weight in (0, 1]"),
+                  ("step_limit", self.step_limit >= 1, "an integer >= 1"),
+                  ("role_block", self.role_block is None or self.role_block >= 1, "None or an integer >= 1"),
+                  ("binder", self.binder in BINDERS, f"one of {list(BINDERS)}")]
+        for name, ok, expected in checks:
+            if not ok:
+                raise DomainError(name, expected, repr(getattr(self, name)))
+
+
+def relabelling(schema: DeicticOptionSchema, order: np.ndarray) -> np.ndarray:
+    """Where each observed world feature is in the world's own state: object i of the observation
+    is the world's object ``order[i]``, objects being the configurations the pointers share."""
+    configurations = schema.configuration_positions[0]  # (K, slots) world positions of each object's features
+    out = np.arange(len(schema.world_space))
+    out[configurations.reshape(-1)] = configurations[order].reshape(-1)
+    return out
+
+
+class AgentKernels:
+    """A world, its schema and option MDP as flat arrays and compiled steps, built once per process
+    and shared by runs (a compiled posterior per reading, cached)."""
+
+    def __init__(self, world: StructuredMDP, schema: str | None = None) -> None:
+        if not world.schemas:
+            raise DomainError(f"world {world.name!r}", "a world with a deictic option schema ([[schemas]])", "none")
+        name = schema if schema is not None else next(iter(world.schemas))
+        if name not in world.schemas:
+            raise DomainError("schema", f"one of {', '.join(world.schemas)}", repr(name))
+        self.world, self.schema = world, world.schemas[name]
+        self.option = self.schema.option_mdp
+        if any(len(c.pointers) > 1 for c in self.schema.components):
+            raise DomainError(f"schema {name!r}", "weight components of one pointer each (the compiled agents)", "a mutually dependent set")
+        self.world_flat, self.option_flat = flat_model(world), flat_model(self.option)
+        self.world_step, self.option_step = world_step(self.world_flat), world_step(self.option_flat)
+        self.world_episodes, self.option_episodes = flat_episodes(world), flat_episodes(self.option)
+        self.world_rewards, self.option_rewards = flatten_rewards(world), flatten_rewards(self.option)
+        self.option_strides = np.array(self.option.space.strides, dtype=np.int64)
+        self.lift = self.schema.lift_index
+        self._posteriors: dict[tuple, CompiledPosterior] = {}
+
+    @property
+    def truth(self) -> np.ndarray:
+        """The declared true configuration of each pointer (schema order)."""
+        missing = [p.name for p in self.schema.pointers if p.truth is None]
+        if missing:
+            raise DomainError(f"schema {self.schema.name!r}: pointers {', '.join(missing)}",
+                              "a declared truth (truth = \"LABEL\"): the teacher and the scores need it", "none")
+        return np.array([p.labels.index(p.truth) for p in self.schema.pointers], dtype=np.int64)
+
+    def check_roles(self) -> None:
+        """Role redraws relabel objects: every pointer must range over the same configurations."""
+        first = self.schema.pointers[0].configurations
+        if any(p.configurations != first for p in self.schema.pointers) or len(first) < len(self.schema.pointers):
+            raise DomainError(f"schema {self.schema.name!r}", "pointers that share their configurations (the objects roles are drawn among)",
+                              "different configurations")
+
+    def new_q(self) -> np.ndarray:
+        return np.zeros((self.option.space.size, len(self.option.actions)), dtype=np.float32)
+
+    def posterior(self, config: AgentConfig) -> CompiledPosterior:
+        """The compiled posterior of ``config``'s reading."""
+        key = (config.nu, config.threshold, config.identify, config.likelihood, config.forgetting)
+        if key not in self._posteriors:
+            posterior = FactoredPosterior(self.schema, nu=config.nu, threshold=config.threshold, identification=config.identify,
+                                          likelihood=config.likelihood, forgetting=config.forgetting)
+            self._posteriors[key] = CompiledPosterior(posterior)
+        return self._posteriors[key]
+
+    def ranks(self, compiled: CompiledPosterior) -> np.ndarray:
+        """Per component: 0 for an independent pointer (no learning while it is unknown), 1 for a dependent one (α/2)."""
+        return np.array([0 if not self.schema.components[l].depends_on else 1 for l in range(compiled.schema.n_pointers)], dtype=np.int64)
+
+
+# --- compiled loops ---------------------------------------------------------------------------------
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _epsilon_greedy(q_s, epsilon, rng_state):  # pragma: no cover - compiled
+    if _next_uniform(rng_state) < epsilon:
+        return int(_next_uniform(rng_state) * len(q_s))
+    return greedy_action(q_s, _next_uniform(rng_state))
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _index(x, start, strides):  # pragma: no cover - compiled
+    i = 0
+    for j in range(len(strides)):
+        i += x[start + j] * strides[j]
+    return i
+
+
+@numba.njit(nogil=True, error_model="numpy")  # not cached: specialized to the ``step`` it is given
+def _q_episodes(step, n_episodes, q, alpha, gamma, epsilon, step_limit, rng_state, strides, n_columns, model, episodes, rewards, lift,
+                returns, steps):  # pragma: no cover
+    """ε-greedy Q-learning episodes on a model's own flat state (DOS's learning phase; the Q baseline)."""
+    meta, block, parents, cumulative, argmax, first = model
+    scope_start, scope, stride, table_start, table, applies = rewards
+    m = len(strides)
+    x = np.zeros(n_columns, dtype=np.int64)
+    for e in range(n_episodes):
+        _reset(x, rng_state, episodes[0], episodes[1], episodes[2], episodes[3], episodes[4])
+        s = _index(x, 0, strides)
+        total = 0.0
+        t = 0
+        while t < step_limit:
+            a = _epsilon_greedy(q[s], epsilon, rng_state)
+            step(x, lift[a], rng_state, meta, block, parents, cumulative, argmax, first)
+            r = transition_reward(x, lift[a], scope_start, scope, stride, table_start, table, applies)
+            s_next = _index(x, m, strides)
+            done = _terminal(x[m:], episodes[5], episodes[6], episodes[7], episodes[8])
+            q[s, a] = q_learning(q[s, a], r, 0.0 if done else gamma, q[s_next].max(), alpha)
+            total += r
+            t += 1
+            for j in range(m):
+                x[j] = x[m + j]
+            s = s_next
+            if done:
+                break
+        returns[e] = total
+        steps[e] = t
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _option_index(xw, offset, world_at, binding, comp, bg, slot_option, config_world, strides):  # pragma: no cover - compiled
+    """The option state (flat index) that the world slice at ``xw[offset:]`` projects under ``binding`` (ρ_J)."""
+    i = 0
+    for b in range(bg.shape[1]):
+        i += xw[offset + world_at[bg[1, b]]] * strides[bg[0, b]]
+    for l in range(len(binding)):
+        start = comp[SLOT_START, l]
+        for s in range(start, comp[SLOT_END, l]):
+            i += xw[offset + world_at[config_world[l, binding[l], s - start]]] * strides[slot_option[s]]
+    return i
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _track_truth(log_w, status, excluded, work, truth, for_good, updated):  # pragma: no cover - compiled
+    """After an update of the components in the bit mask ``updated``: the updates after which each
+    truth's weight, among the admissible candidates, last rose to ``GOOD`` (-1 while it is below)."""
+    for l in range(len(truth)):  # the update kept the admissible candidates' mass: work[1, l]
+        if not updated >> l & 1 or truth[l] < 0:  # -1: no declared truth to follow
+            continue
+        w = 0.0 if excluded[l, truth[l]] else np.exp(log_w[l, truth[l]] - work[1, l])
+        if w < GOOD:
+            for_good[l] = -1
+        elif for_good[l] < 0:
+            for_good[l] = status[UPDATES, l]
+
+
+@numba.njit(nogil=True, error_model="numpy")  # not cached: specialized to the ``step`` it is given
+def _world_episode(step, q, world_at, truth, acted, for_good, ranks, lift, learn, schedule, greedy, alpha, gamma, epsilon, step_limit, rng_state,
+                   option_strides, mw, world_columns, world_model, world_episodes, world_rewards, post, schema, settings, stats):  # pragma: no cover
+    """One world episode of the deictic agent (mw world features). ``stats`` gets (return, steps).
+
+    Each step: the posterior binds (``acted``), the agent acts on the projected option state and
+    lifts its action, the world steps, the posterior updates and identifies from the transition
+    while some pointer is unknown (the compiled posterior's cores, its arrays unpacked once), and
+    Q learns at the rate the identification allows (``ranks``: 0 stops learning, 1 halves it).
+    """
+    meta, block, parents, cumulative, argmax, first = world_model
+    scope_start, scope, stride, table_start, table, applies = world_rewards
+    log_w, status, excluded, work, base, xo, xr = post
+    (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, nodes_o, nodes_r,
+     meta_o, block_o, parents_o, argmax_o, log_o, meta_r, block_r, parents_r, argmax_r, log_r) = schema
+    mo = len(xo) - meta_o.shape[0]
+    threshold = settings[1]
+    n_pointers = len(acted)
+    xw = np.zeros(world_columns, dtype=np.int64)
+    _reset(xw, rng_state, world_episodes[0], world_episodes[1], world_episodes[2], world_episodes[3], world_episodes[4])
+    total = 0.0
+    steps = 0
+    for t in range(step_limit):
+        weighing = False  # some pointer still unknown: the posterior binds and observes
+        for l in range(n_pointers):
+            if status[INSTRUCTED, l] < 0 and status[IDENTIFIED, l] < 0:
+                weighing = True
+        if weighing:
+            bind_core(log_w, status, excluded, comp, conflict)
+            for l in range(n_pointers):
+                acted[l] = status[CHOSEN, l]
+        else:
+            for l in range(n_pointers):
+                acted[l] = status[INSTRUCTED, l] if status[INSTRUCTED, l] >= 0 else status[IDENTIFIED, l]
+        s = _option_index(xw, 0, world_at, acted, comp, bg, slot_option, config_world, option_strides)
+        a = greedy_action(q[s], _next_uniform(rng_state)) if greedy else _epsilon_greedy(q[s], epsilon, rng_state)
+        w = lift[a]
+        step(xw, w, rng_state, meta, block, parents, cumulative, argmax, first)
+        reward = transition_reward(xw, w, scope_start, scope, stride, table_start, table, applies)
+        done = _terminal(xw[mw:], world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8])
+        if weighing:
+            updated = update_core(xw, mw, world_at, w, log_w, status, excluded, work, base, xo, xr, comp, bg, slot_option, config_world,
+                                  option_action_of, nodes_o, nodes_r, meta_o, block_o, parents_o, argmax_o, log_o,
+                                  meta_r, block_r, parents_r, argmax_r, log_r, settings)
+            identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
+                          mo, threshold)
+            _track_truth(log_w, status, excluded, work, truth, for_good, updated)
+        if learn:
+            rate = alpha
+            if schedule:  # nothing while an independent pointer is unknown, α/2 while a dependent one is
+                for l in range(n_pointers):
+                    if status[IDENTIFIED, l] < 0 and status[INSTRUCTED, l] < 0:
+                        rate = 0.0 if ranks[l] == 0 else alpha / 2
+                        break
+            if rate > 0.0:
+                s_next = _option_index(xw, mw, world_at, acted, comp, bg, slot_option, config_world, option_strides)
+                q[s, a] = q_learning(q[s, a], reward, 0.0 if done else gamma, q[s_next].max(), rate)
+        total += reward
+        steps += 1
+        for j in range(mw):
+            xw[j] = xw[mw + j]
+        if done:
+            break
+    stats[0] = total
+    stats[1] = steps
+
+
+# --- runs ---------------------------------------------------------------------------------------------
+def _draw_roles(kernels: AgentKernels, canonical: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct true objects for the pointers, uniformly, and the relabelling ``order`` that shows
+    the world's canonical truths under them (the other objects keep their relative order)."""
+    n = len(kernels.schema.pointers[0].configurations)
+    drawn = np.array([int(v) for v in rng.choice(n, size=len(canonical), replace=False)], dtype=np.int64)
+    order = np.empty(n, dtype=np.int64)
+    order[drawn] = canonical
+    rest_seen = np.array([i for i in range(n) if i not in set(drawn.tolist())], dtype=np.int64)
+    rest_world = np.array([i for i in range(n) if i not in set(canonical.tolist())], dtype=np.int64)
+    order[rest_seen] = rest_world
+    return drawn, order
+
+
+def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: np.ndarray, rng: np.random.Generator, fast: FastRandom,
+                 learn: bool, schedule: bool, instruct: bool, greedy_every: int | None) -> dict[str, np.ndarray]:
+    """``episodes`` world episodes of one run: per episode return, steps, instructed, greedy; per
+    role block and pointer the :data:`STATS` (see the module docstring). A pointer identified
+    before an instruction came counts as identified by its cause."""
+    compiled = kernels.posterior(config)
+    names = [kernels.schema.pointers[int(i)].name for i in compiled.schema.pointer]
+    block_length = config.role_block or episodes
+    canonical = kernels.truth if (instruct or config.binder == "oracle" or config.role_block) else _unknown_truth(kernels)
+    if config.role_block:
+        kernels.check_roles()
+    n_blocks = -(-episodes // block_length)
+    out = {"returns": np.zeros(episodes), "steps": np.zeros(episodes, dtype=np.int64),
+           "instructed": np.zeros(episodes, dtype=bool), "greedy": np.zeros(episodes, dtype=bool), "role_block": np.array(block_length)}
+    for name in names:
+        for stat in STATS:
+            out[f"{name}_{stat}"] = np.full(n_blocks, -1, dtype=np.int64) if stat != "correct" else np.zeros(n_blocks, dtype=bool)
+    stats = np.zeros(2)
+    acted = np.zeros(len(names), dtype=np.int64)
+    for_good = np.full(len(names), -1, dtype=np.int64)
+    ranks, lift = kernels.ranks(compiled), kernels.lift
+    state = compiled.new_state()
+    world_at = truth = None
+    for e in range(episodes):
+        b = e // block_length
+        if e % block_length == 0:
+            if config.role_block:
+                drawn, order = _draw_roles(kernels, canonical, rng)
+                world_at = relabelling(kernels.schema, order)
+            else:
+                drawn, world_at = canonical, np.arange(len(kernels.world.space))
+            truth = drawn[compiled.schema.pointer]
+            state.reset()
+            for_good[:] = -1
+            if config.binder == "oracle":
+                state.instructed[:] = truth
+        greedy = greedy_every is not None and (e + 1) % greedy_every == 0
+        instructed = instruct and not greedy and rng.random() < config.instruction_prob
+        if instructed:  # the teacher names every pointer; the names hold for the rest of the block
+            state.instructed[:] = truth
+        _world_episode(kernels.world_step, q, world_at, truth, acted, for_good, ranks, lift, learn and not greedy, schedule, greedy or not learn,
+                       config.alpha, kernels.option.discount, config.epsilon, config.step_limit, fast.state, kernels.option_strides,
+                       kernels.world_flat.n_features, kernels.world_flat.n_columns, kernels.world_flat.arrays, kernels.world_episodes.arrays,
+                       kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)
+        out["returns"][e], out["steps"][e] = stats[0], int(stats[1])
+        out["instructed"][e], out["greedy"][e] = instructed, greedy
+        if (e + 1) % block_length == 0 or e + 1 == episodes:
+            _record_block(out, b, names, state, truth, for_good)
+    return out
+
+
+def _unknown_truth(kernels: AgentKernels) -> np.ndarray:
+    """The declared truth where there is one, else -1 (DOS scores nothing it cannot check)."""
+    return np.array([p.labels.index(p.truth) if p.truth is not None else -1 for p in kernels.schema.pointers], dtype=np.int64)
+
+
+def _record_block(out: dict, b: int, names: list[str], state: PosteriorState, truth: np.ndarray, for_good: np.ndarray) -> None:
+    """A block's figures: an identification made before an instruction came counts as itself."""
+    for l, name in enumerate(names):
+        found = state.identified[l] >= 0
+        told = state.instructed[l] >= 0 and not found
+        out[f"{name}_updates"][b] = state.identified_after[l] if found else -1
+        out[f"{name}_how"][b] = state.cause[l] if found else (INSTRUCTION if told else -1)
+        out[f"{name}_identified"][b] = state.identified[l] if found else (state.instructed[l] if told else -1)
+        out[f"{name}_correct"][b] = (state.identified[l] if found else state.instructed[l]) == truth[l]
+        out[f"{name}_top_at_event"][b] = state.top_at_event[l]
+        out[f"{name}_truth"][b] = truth[l]
+        out[f"{name}_for_good"][b] = for_good[l]
+        out[f"{name}_block_updates"][b] = state.updates[l]
+        out[f"{name}_refused"][b] = state.refused[l]
+
+
+def _learn(step, kernels_model, episodes_arrays, rewards_arrays, strides, n_columns, n_episodes, q, gamma, lift, config, fast):
+    returns, steps = np.zeros(n_episodes), np.zeros(n_episodes, dtype=np.int64)
+    _q_episodes(step, n_episodes, q, config.alpha, gamma, config.epsilon, config.step_limit, fast.state, strides, n_columns,
+                kernels_model, episodes_arrays, rewards_arrays, lift, returns, steps)
+    return returns, steps
+
+
+def run_dos(kernels: AgentKernels, config: AgentConfig, seed: int) -> dict[str, np.ndarray]:
+    """Algorithm 1: the learning phase in the option MDP, then the world without Q updates."""
+    rng = np.random.default_rng(seed)
+    fast = FastRandom(rng)
+    q = kernels.new_q()
+    identity = np.arange(len(kernels.option.actions), dtype=np.int64)
+    learning, _ = _learn(kernels.option_step, kernels.option_flat.arrays, kernels.option_episodes.arrays, kernels.option_rewards.arrays,
+                         kernels.option_strides, kernels.option_flat.n_columns, config.nlearn, q, kernels.option.discount, identity, config, fast)
+    out = _world_phase(kernels, config, config.episodes, q, rng, fast, learn=False, schedule=False, instruct=False, greedy_every=None)
+    out["learning_returns"] = learning
+    return out
+
+
+def run_if(kernels: AgentKernels, config: AgentConfig, seed: int) -> dict[str, np.ndarray]:
+    """Algorithm 2 over ``nlearn + episodes`` episodes (DOS's axis), IFgreedy episodes interleaved (``greedy`` marks them)."""
+    rng = np.random.default_rng(seed)
+    fast = FastRandom(rng)
+    return _world_phase(kernels, config, config.nlearn + config.episodes, kernels.new_q(), rng, fast, learn=True, schedule=True,
+                        instruct=True, greedy_every=config.greedy_every)
+
+
+def run_q(kernels: AgentKernels, config: AgentConfig, seed: int) -> dict[str, np.ndarray]:
+    """Plain ε-greedy Q-learning on the world's own state over ``nlearn + episodes`` episodes (no schema, no roles)."""
+    world = kernels.world
+    entries = world.space.size * len(world.actions)
+    if entries > MAX_Q_ENTRIES:
+        raise DomainError(f"agent q on {world.name!r}", f"a world Q-table of at most {MAX_Q_ENTRIES:,} entries (states x actions)", f"{entries:,}")
+    rng = np.random.default_rng(seed)
+    fast = FastRandom(rng)
+    q = np.zeros((world.space.size, len(world.actions)), dtype=np.float32)
+    strides = np.array(world.space.strides, dtype=np.int64)
+    identity = np.arange(len(world.actions), dtype=np.int64)
+    returns, steps = _learn(kernels.world_step, kernels.world_flat.arrays, kernels.world_episodes.arrays, kernels.world_rewards.arrays,
+                            strides, kernels.world_flat.n_columns, config.nlearn + config.episodes, q, world.discount, identity, config, fast)
+    return {"returns": returns, "steps": steps}
+
+
+def run_agent(agent: str, kernels: AgentKernels, config: AgentConfig, seed: int) -> dict[str, np.ndarray]:
+    """One seeded run of ``agent`` (dos, if — whose runs hold the IFgreedy episodes — or q)."""
+    runs = {"dos": run_dos, "if": run_if, "ifgreedy": run_if, "q": run_q}
+    if agent not in runs:
+        raise DomainError("agent", f"one of {', '.join(AGENTS)}", repr(agent))
+    return runs[agent](kernels, config, seed)
