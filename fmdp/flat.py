@@ -14,6 +14,30 @@ __all__ = ["flatten"]
 _CHUNK_PAIRS = 1 << 20  # transitions evaluated per batched call
 
 
+def _transition_blocks(mdp: StructuredMDP, states: np.ndarray, a: int):
+    """(first row, P(· | rows, a), R(rows, a, ·) or None) over blocks of source states, every s' at once."""
+    n = len(states)
+    rows_per_chunk = max(1, _CHUNK_PAIRS // n)
+    for start in range(0, n, rows_per_chunk):
+        block = states[start : start + rows_per_chunk]
+        s = np.repeat(block, n, axis=0)
+        s_next = np.tile(states, (len(block), 1))
+        p = mdp.probability_batch(s_next, s, a).reshape(len(block), n)
+        r = mdp.reward_batch(s, a, s_next).reshape(len(block), n) if mdp.reward_reads_next_state else None
+        yield start, p, r
+
+
+def expected_rewards(mdp: StructuredMDP, a: int) -> np.ndarray:
+    """R(s, a) = Σ_s' P(s' | s, a) R(s, a, s') for every state (flat order), without storing P."""
+    states = mdp.space.all_values()
+    if not mdp.reward_reads_next_state:
+        return mdp.reward_batch(states, a)
+    out = np.empty(len(states))
+    for start, p, r in _transition_blocks(mdp, states, a):
+        out[start : start + len(p)] = (p * r).sum(axis=1)
+    return out
+
+
 def flatten(mdp: StructuredMDP) -> FlatMDP:
     """Enumerate eq. 2 for every (a, s, s'); terminal states become absorbing with R = 0."""
     from .mdp import FlatMDP
@@ -23,17 +47,11 @@ def flatten(mdp: StructuredMDP) -> FlatMDP:
     n_actions = len(mdp.actions)
     P = np.empty((n_actions, n, n))
     R = np.empty((n, n_actions))
-    rows_per_chunk = max(1, _CHUNK_PAIRS // n)
     for a in range(n_actions):
-        for start in range(0, n, rows_per_chunk):
-            block = states[start : start + rows_per_chunk]
-            s = np.repeat(block, n, axis=0)
-            s_next = np.tile(states, (len(block), 1))
-            p = mdp.probability_batch(s_next, s, a).reshape(len(block), n)
-            P[a, start : start + len(block)] = p
-            if mdp.reward_reads_next_state:  # the expected reward Σ_s' P(s'|s,a) R(s, a, s')
-                r = mdp.reward_batch(s, a, s_next).reshape(len(block), n)
-                R[start : start + len(block), a] = (p * r).sum(axis=1)
+        for start, p, r in _transition_blocks(mdp, states, a):
+            P[a, start : start + len(p)] = p
+            if r is not None:  # the expected reward Σ_s' P(s'|s,a) R(s, a, s')
+                R[start : start + len(p), a] = (p * r).sum(axis=1)
         if not mdp.reward_reads_next_state:
             R[:, a] = mdp.reward_batch(states, a)
     admissible = np.stack([mdp.admissible_batch(states, a) for a in range(n_actions)], axis=1)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import DomainError
+from .flat import expected_rewards
 from .mdp import FLAT_LIMIT_BYTES, StructuredMDP
 
 __all__ = ["Solution", "solve", "expected_next_value"]
@@ -23,6 +24,7 @@ __all__ = ["Solution", "solve", "expected_next_value"]
 MAX_STATES = 1 << 24
 #: Above this size of P[A, S, S] the solver contracts CPTs instead (building P is then the slow part).
 FLAT_SOLVER_BYTES = 256 * 1024**2
+MAX_EXPECTED_REWARD_PAIRS = 2**28  # (s, s') pairs enumerated for E[R(s, a, s')]
 
 
 @dataclass(frozen=True)
@@ -103,15 +105,17 @@ def solve(mdp: StructuredMDP, horizon: int | None = None, discount: float | None
     iteration, which stops on the residual)."""
     if mdp.space.size > MAX_STATES:
         raise DomainError(f"solve {mdp.name}", f"at most {MAX_STATES:,} states for exact solution", f"{mdp.space.size:,}")
-    if mdp.reward_reads_next_state:
-        raise DomainError(f"solve {mdp.name}", "a reward R(s, a) (the solver does not take rewards over s')", "R(s, a, s')")
+    if mdp.reward_reads_next_state and mdp.space.size**2 > MAX_EXPECTED_REWARD_PAIRS:
+        raise DomainError(f"solve {mdp.name}", f"a reward R(s, a), or R(s, a, s') over at most {MAX_EXPECTED_REWARD_PAIRS:,} (s, s') pairs "
+                          "(its expectation over s' is enumerated)", f"R(s, a, s') over {mdp.space.size**2:,} pairs")
     gamma = mdp.discount if discount is None else discount
     h = (mdp.horizon if discount is None else None) if horizon is None else horizon
     if h is None and not gamma < 1:
         raise DomainError(f"solve {mdp.name}", "a horizon, or a discount below 1", f"discount {gamma} and no horizon")
     states = mdp.space.all_values()
     n_actions = len(mdp.actions)
-    rewards = np.stack([mdp.reward_batch(states, a) for a in range(n_actions)])  # (A, S)
+    rewards = np.stack([expected_rewards(mdp, a) for a in range(n_actions)])  # (A, S): E[R(s, a, s')] when R reads s'
+
     admissible = np.stack([mdp.admissible_batch(states, a) for a in range(n_actions)])
     terminal = mdp.terminal_batch(states)
     rewards[:, terminal] = 0.0

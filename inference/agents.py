@@ -203,8 +203,9 @@ def _q_episodes(step, n_episodes, q, alpha, gamma, epsilon, step_limit, rng_stat
         _reset(x, rng_state, episodes[0], episodes[1], episodes[2], episodes[3], episodes[4])
         s = _index(x, 0, strides)
         total = 0.0
+        limit = 0 if _terminal(x[:m], episodes[5], episodes[6], episodes[7], episodes[8]) else step_limit  # over before it starts
         t = 0
-        while t < step_limit:
+        while t < limit:
             a = _epsilon_greedy(q[s], epsilon, rng_state)
             step(x, lift[a], rng_state, meta, block, parents, cumulative, argmax, first)
             r = transition_reward(x, lift[a], scope_start, scope, stride, table_start, table, applies)
@@ -271,7 +272,8 @@ def _world_episode(step, q, world_at, truth, acted, for_good, ranks, lift, learn
     _reset(xw, rng_state, world_episodes[0], world_episodes[1], world_episodes[2], world_episodes[3], world_episodes[4])
     total = 0.0
     steps = 0
-    for t in range(step_limit):
+    limit = 0 if _terminal(xw[:mw], world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8]) else step_limit
+    for t in range(limit):  # an episode that starts in a terminal state is over before it starts
         weighing = False  # some pointer still unknown: the posterior binds and observes
         for l in range(n_pointers):
             if status[INSTRUCTED, l] < 0 and status[IDENTIFIED, l] < 0:

@@ -99,11 +99,11 @@ def test_malformed_files_name_file_line_and_column(tmp_path, name, mutate, messa
     assert run.returncode == 2 and "Traceback" not in run.stderr and message in run.stderr
 
 
-@pytest.mark.parametrize("source", ["tiny_rddl", "tiny_classic", "coffee_robot", "sysadmin4", "pursuit"])
+@pytest.mark.parametrize("source", ["tiny_rddl", "tiny_classic", "coffee_robot", "sysadmin4", "barrels"])
 def test_export_then_import_keeps_every_probability_and_reward(tmp_path, source):
     mdp = {"tiny_rddl": lambda: fmdp.load(DATA / "tiny_rddl.spudd"), "tiny_classic": lambda: fmdp.load(DATA / "tiny_classic.dat"),
            "coffee_robot": lambda: fmdp.make("coffee_robot"), "sysadmin4": lambda: fmdp.make("sysadmin", n=4),
-           "pursuit": lambda: fmdp.make("pursuit", K=3)}[source]()
+           "barrels": lambda: fmdp.load(DATA / "barrels.toml")}[source]()
     path = tmp_path / ("x.spudd" if all(set(v.states) == {"true", "false"} for v in mdp.space) else "x.dat")
     write_spudd(mdp, path)
     again = fmdp.load(path)
@@ -119,6 +119,8 @@ def test_export_then_import_keeps_every_probability_and_reward(tmp_path, source)
 def test_export_refuses_what_spudd_cannot_say():
     with pytest.raises(fmdp.DomainError, match="auxiliary"):
         write_spudd(fmdp.make("deictic_game"))
+    with pytest.raises(fmdp.DomainError, match="SPUDD rewards do not read s'"):
+        write_spudd(fmdp.make("pursuit"))
 
 
 def test_factored_and_flat_solutions_agree():

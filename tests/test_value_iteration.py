@@ -58,3 +58,23 @@ def test_solve_reports_its_progress():
     sol = solve(fmdp.make("sysadmin", n=3), discount=0.9, progress=lambda done, total, residual: calls.append((done, total, residual)))
     assert len(calls) == sol.iterations and all(total is None for _, total, _ in calls)
     assert calls[-1][2] <= 1e-8 * 0.1 / 1.8 < calls[0][2]
+
+
+def test_rewards_over_the_next_state_are_solved_in_expectation():
+    """Pursuit's rewards read s' (reaching the end, ending on the chaser's cell): V* equals policy
+    iteration on P and the expected reward Σ_s' P(s'|s,a) R(s,a,s') enumerated by hand."""
+    import fmdp
+
+    world = fmdp.make("pursuit", K=2, CHASER=1, FOLLOWER=2)
+    states = world.space.all_values()
+    n, A = len(states), len(world.actions)
+    P = np.stack([np.stack([world.probability_batch(states, np.repeat(s[None], n, 0), a) for s in states]) for a in range(A)])
+    R = np.stack([[P[a, i] @ world.reward_batch(np.repeat(s[None], n, 0), a, states) for a in range(A)] for i, s in enumerate(states)])
+    terminal = world.terminal_batch(states)
+    P[:, terminal] = 0.0
+    P[:, terminal, np.flatnonzero(terminal)] = 1.0
+    R[terminal] = 0.0
+    v_star, _ = policy_iteration(P, R, world.discount)
+    solution = solve(world, tolerance=1e-11)
+    np.testing.assert_allclose(solution.values, v_star, rtol=0, atol=1e-8)
+    assert R.min() < -0.5 and R.max() > 0.5  # both kinds of term are live
