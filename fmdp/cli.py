@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .errors import DomainError, did_you_mean
+from .errors import DomainError, Interrupted, did_you_mean, raise_interrupted
 from .mdp import StructuredMDP
 from .registry import benchmark, benchmark_listing, domain_names, experiment_listing, renderer_names
 from .registry import open_domain as registry_open_domain
@@ -303,18 +303,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
     p.set_defaults(run=cmd_bench)
     return parser
-
-
-class Interrupted(Exception):
-    """SIGTERM (or another signal) turned into an exception, so that a command stops as on Ctrl-C."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-
-def raise_interrupted(signum: int, frame: object) -> None:
-    raise Interrupted(signum)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

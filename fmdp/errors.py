@@ -12,7 +12,7 @@ import difflib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
-__all__ = ["DomainError", "DomainErrors", "near_name", "did_you_mean"]
+__all__ = ["DomainError", "DomainErrors", "Interrupted", "near_name", "did_you_mean", "raise_interrupted"]
 
 
 def near_name(name: str, candidates: Iterable[str]) -> str | None:
@@ -86,3 +86,18 @@ class DomainErrors(DomainError):
         return DomainErrors(
             [p if p.source else Problem(p.field, p.expected, p.found, p.hint, source) for p in self._problems]
         )
+
+
+class Interrupted(Exception):
+    """SIGTERM (or another signal) turned into an exception, so that a command stops as on Ctrl-C."""
+
+    def __init__(self, signum: int) -> None:
+        import signal
+
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def raise_interrupted(signum: int, frame: object) -> None:
+    """A signal handler: raise :class:`Interrupted` (install it for SIGTERM)."""
+    raise Interrupted(signum)
