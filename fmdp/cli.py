@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .errors import DomainError, Interrupted, did_you_mean, raise_interrupted
 from .mdp import StructuredMDP
-from .registry import benchmark, benchmark_listing, domain_names, experiment_listing, renderer_names
+from .registry import benchmark, benchmark_listing, command, command_descriptions, command_names, domain_names, experiment_listing, renderer_names
 from .registry import open_domain as registry_open_domain
 
 __all__ = ["main", "output_file", "output_folder", "write_output", "Interrupted", "raise_interrupted"]
@@ -302,7 +302,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("name", help="the benchmark to run (listed below)")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
     p.set_defaults(run=cmd_bench)
+
+    for name in command_names():  # commands of the layers above (fmdp learn): their own parsers take every argument
+        p = sub.add_parser(name, help=command_descriptions.get(name, ""), add_help=False)
+        p.add_argument("arguments", nargs=argparse.REMAINDER, help=f"the arguments of fmdp {name} (fmdp {name} --help)")
+        p.set_defaults(run=lambda args, name=name: int(command(name)(args.arguments) or 0))
     return parser
+
+
+def _split_command(argv: list[str]) -> tuple[list[str], list[str] | None]:
+    """(fmdp's own arguments up to a registered command's name, that command's arguments) — or (argv, None)."""
+    k = 0
+    while k < len(argv) and argv[k].startswith("-"):
+        k += 2 if argv[k] == "--mechanisms" else 1
+    if k < len(argv) and argv[k] in command_names():
+        return argv[: k + 1], argv[k + 1 :]
+    return argv, None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -311,7 +326,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     Exit status: 0 done, 2 a user error (or a closed pipe), 130 Ctrl-C, 143 SIGTERM, 1 an internal
     error (set ``FMDP_DEBUG=1`` for its traceback).
     """
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    head, rest = _split_command(argv)
+    args = build_parser().parse_args(head)
+    if rest is not None:  # a command of a layer above: every argument after its name is its own (--help included)
+        args.arguments = rest
     previous = signal.signal(signal.SIGTERM, raise_interrupted)
     try:
         _allow(args.mechanisms)

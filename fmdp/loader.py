@@ -158,6 +158,7 @@ class _Builder:
         self.parameters = self._parameters()
         self.constants = {k: v for k, v in self.parameters.items() if isinstance(v, int) and not isinstance(v, bool)}
         self.ranges = self._ranges()
+        self.broken_indices = {name for name in self._table("index") if name not in self.ranges}
         self.space = self._space("variables")
         self._stop_if_problems()
         aux_space = self._space("auxiliary", allow_empty=True)
@@ -234,6 +235,9 @@ class _Builder:
     def _entries(self, key: str) -> Iterator[tuple[str, dict[str, Any]]]:
         """Entries of an array of tables with their ``foreach`` families expanded."""
         for field, entry in self._raw_entries(key):
+            over = entry.get("foreach", [])
+            if set([over] if isinstance(over, str) else over if isinstance(over, list) else []) & self.broken_indices:
+                continue  # a family over an index already reported as broken: one line says it, not one per family
             try:
                 yield from expand(entry, self.ranges, field, self.constants)
             except DomainError as exc:
@@ -309,6 +313,9 @@ class _Builder:
                 for key, b in zip(("from", "to"), bounds):
                     if isinstance(b, bool) or not isinstance(b, int):
                         raise DomainError(f"{field}.{key}", "an integer or the name of an integer parameter", repr(spec[key]), did_you_mean(str(spec[key]), self.parameters))
+                if bounds[1] < bounds[0]:
+                    named = ", ".join(f"{k} = {spec[k]!r} = {b}" for k, b in zip(("from", "to"), bounds) if isinstance(spec[k], str))
+                    raise DomainError(field, "'to' at least 'from'", f"{bounds[0]}..{bounds[1]}" + (f" ({named})" if named else ""))
                 skip = [self._resolve(v) for v in spec.get("skip", [])]
                 if not all(isinstance(v, int) and not isinstance(v, bool) for v in skip):
                     raise DomainError(f"{field}.skip", "a list of integers or integer parameters", repr(spec.get("skip")))

@@ -18,7 +18,7 @@ from typing import Any
 from .errors import DomainError, did_you_mean
 from .mdp import StructuredMDP
 
-__all__ = ["register", "register_benchmark", "register_renderer", "register_experiment", "renderer", "experiment", "make", "load", "open_domain", "domain_names", "domain_path", "benchmark", "benchmark_names", "resolve"]
+__all__ = ["register", "register_benchmark", "register_renderer", "register_experiment", "renderer", "experiment", "make", "load", "open_domain", "domain_names", "domain_path", "benchmark", "benchmark_names", "resolve", "register_command", "command", "command_names"]
 
 PLUGIN_GROUP = "fmdp.plugins"
 
@@ -66,6 +66,7 @@ _BENCHMARKS = _Targets("benchmark", "a benchmark", {
 })
 _RENDERERS = _Targets("render", "a domain with a renderer")
 _EXPERIMENTS = _Targets("reproduce", "an experiment")
+_COMMANDS = _Targets("command", "a command")
 _plugins_loaded = False
 
 
@@ -108,7 +109,13 @@ def register_experiment(name: str, target: str, description: str = "") -> None:
     _EXPERIMENTS.register(name, target, description)
 
 
+def register_command(name: str, target: str, description: str = "") -> None:
+    """Register ``fmdp NAME [ARGS...]`` as ``"module:function"`` taking the argument list (a layer above fmdp adds its commands)."""
+    _COMMANDS.register(name, target, description)
+
+
 benchmark, benchmark_names, benchmark_listing = _BENCHMARKS.get, _BENCHMARKS.names, _BENCHMARKS.listing
+command, command_names, command_descriptions = _COMMANDS.get, _COMMANDS.names, _COMMANDS.descriptions
 renderer, renderer_names = _RENDERERS.get, _RENDERERS.names
 experiment, experiment_names, experiment_listing = _EXPERIMENTS.get, _EXPERIMENTS.names, _EXPERIMENTS.listing
 

@@ -27,7 +27,10 @@ __all__ = [
 
 
 def register() -> None:
-    """The ``fmdp.plugins`` entry point: ``fmdp bench weights``."""
+    """The ``fmdp.plugins`` entry point: ``fmdp bench weights`` and ``fmdp learn``."""
     import fmdp
+    from fmdp.registry import register_command
+
+    register_command("learn", "inference.learn:main", "DOS, IF, IFgreedy or plain Q-learning on any world with a schema (fmdp learn --help)")
 
     fmdp.register_benchmark("weights", "inference.benchmarks:weights", "projected likelihoods P^l_O per second, batched and step by step; recovery after a role swap")

@@ -158,6 +158,12 @@ class AgentKernels:
             raise DomainError(f"schema {self.schema.name!r}", "pointers that share their configurations (the objects roles are drawn among)",
                               "different configurations")
 
+    def check_q(self) -> None:
+        """The plain Q baseline tabulates the world's own states: refuse a table past :data:`MAX_Q_ENTRIES`."""
+        entries = self.world.space.size * len(self.world.actions)
+        if entries > MAX_Q_ENTRIES:
+            raise DomainError(f"agent q on {self.world.name!r}", f"a world Q-table of at most {MAX_Q_ENTRIES:,} entries (states x actions)", f"{entries:,}")
+
     def new_q(self) -> np.ndarray:
         return np.zeros((self.option.space.size, len(self.option.actions)), dtype=np.float32)
 
@@ -435,9 +441,7 @@ def run_if(kernels: AgentKernels, config: AgentConfig, seed: int) -> dict[str, n
 def run_q(kernels: AgentKernels, config: AgentConfig, seed: int) -> dict[str, np.ndarray]:
     """Plain ε-greedy Q-learning on the world's own state over ``nlearn + episodes`` episodes (no schema, no roles)."""
     world = kernels.world
-    entries = world.space.size * len(world.actions)
-    if entries > MAX_Q_ENTRIES:
-        raise DomainError(f"agent q on {world.name!r}", f"a world Q-table of at most {MAX_Q_ENTRIES:,} entries (states x actions)", f"{entries:,}")
+    kernels.check_q()
     rng = np.random.default_rng(seed)
     fast = FastRandom(rng)
     q = np.zeros((world.space.size, len(world.actions)), dtype=np.float32)

@@ -6,110 +6,24 @@ IFgreedy run ``nlearn + episodes`` episodes, DOS ``nlearn`` in the option MDP an
 ``episodes`` in the game world.  The *game-world window* is the last ``episodes`` episodes of
 the axis, where DOS and IF act in the same world; the claims compare them there.
 
-Intervals: each run gives one number (its mean over the blocks or episodes in question); the
-interval is mean ± 1.96 standard errors over runs, a difference of two algorithms' means (their
-runs are independent) has standard error sqrt(se₁² + se₂²), and a ratio of means is judged on
-the log scale (delta method: se(log m₁/m₂)² = (se₁/m₁)² + (se₂/m₂)²).
+Intervals are those of :mod:`inference.run_statistics` (mean ± 1.96 standard errors over runs).
 """
 
 from __future__ import annotations
 
-import warnings
-from dataclasses import dataclass
-
 import numpy as np
+
+from inference.run_statistics import (CAUSES, Estimate, block_table, difference, estimate, nanmean_rows, ratio, returns_matrix,
+                                      updates_matrix)
 
 __all__ = ["Estimate", "block_table", "estimate", "identification_summary", "performance_summary", "claims", "format_summary",
            "returns_matrix", "updates_matrix", "CAUSES"]
 
-#: The causes a run records per block (agents' ``{pointer}_how``), -1 = never identified.
-CAUSES = {0: "weights", 1: "event", 2: "instruction", -1: "never"}
 POINTERS = ("delayer", "retriever")
 #: The paper's numbers (§5, Figure 2), for the summary's last column.
 PAPER = {"delayer": "≈450", "retriever": "≈1250"}
 #: Equivalence margins for "about the same" (the usual 80–125 % rule for a ratio of means).
 EQUIVALENT = (0.8, 1.25)
-
-
-@dataclass(frozen=True)
-class Estimate:
-    """A mean over runs with its 95% interval (NaN when no run had a value)."""
-
-    mean: float
-    low: float
-    high: float
-    runs: int
-
-    def as_dict(self, digits: int = 4) -> dict:
-        r = lambda v: None if not np.isfinite(v) else round(float(v), digits)
-        return {"mean": r(self.mean), "ci95": [r(self.low), r(self.high)], "runs": self.runs}
-
-    def text(self, digits: int = 1) -> str:
-        if not np.isfinite(self.mean):
-            return "-"
-        if not np.isfinite(self.low):
-            return f"{self.mean:.{digits}f}"
-        return f"{self.mean:.{digits}f} [{self.low:.{digits}f}, {self.high:.{digits}f}]"
-
-
-def estimate(per_run: np.ndarray) -> Estimate:
-    """Mean over runs of per-run values (NaNs dropped) and its 95% normal interval."""
-    v = np.asarray(per_run, dtype=float)
-    v = v[np.isfinite(v)]
-    if v.size == 0:
-        return Estimate(np.nan, np.nan, np.nan, 0)
-    mean = float(v.mean())
-    if v.size < 2:
-        return Estimate(mean, np.nan, np.nan, 1)
-    half = 1.96 * float(v.std(ddof=1)) / np.sqrt(v.size)
-    return Estimate(mean, mean - half, mean + half, int(v.size))
-
-
-def _difference(a: Estimate, b: Estimate) -> Estimate:
-    """a − b for independent estimates."""
-    se = np.hypot((a.high - a.low) / 3.92, (b.high - b.low) / 3.92)
-    d = a.mean - b.mean
-    return Estimate(d, d - 1.96 * se, d + 1.96 * se, min(a.runs, b.runs))
-
-
-def _ratio(a: Estimate, b: Estimate) -> Estimate:
-    """a / b for independent positive estimates (delta method on the log scale)."""
-    if not (a.mean > 0 and b.mean > 0):
-        return Estimate(np.nan, np.nan, np.nan, 0)
-    se = np.hypot((a.high - a.low) / 3.92 / a.mean, (b.high - b.low) / 3.92 / b.mean)
-    r = a.mean / b.mean
-    return Estimate(r, r * np.exp(-1.96 * se), r * np.exp(1.96 * se), min(a.runs, b.runs))
-
-
-def _nanmean_rows(values: np.ndarray) -> np.ndarray:
-    with warnings.catch_warnings():  # a run with no value in the selection gives NaN, said in the counts
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return np.nanmean(values, axis=1)
-
-
-# --- per-block tables -------------------------------------------------------------------------------------
-def block_table(runs: list[dict], pointer: str, stat: str) -> np.ndarray:
-    """(runs, blocks) of one recorded statistic (blocks are the same in every run of an algorithm)."""
-    return np.stack([np.asarray(r[f"{pointer}_{stat}"]) for r in runs])
-
-
-def updates_matrix(runs: list[dict], pointer: str) -> np.ndarray:
-    """(runs, blocks) eq. 3 updates to identify ``pointer``; NaN where it was never identified or
-    an instruction identified it (which says nothing about the weights)."""
-    u = block_table(runs, pointer, "updates").astype(float)
-    how = block_table(runs, pointer, "how")
-    u[(how < 0) | (how == 2)] = np.nan
-    return u
-
-
-def returns_matrix(runs: list[dict], which: str) -> tuple[np.ndarray, np.ndarray]:
-    """(runs, episodes) returns of DOS (its game-world episodes), IF or IFgreedy, and their episode
-    numbers on the run's own axis (1-based; NaN-free: the kinds of episode are the same in every run)."""
-    if which == "DOS":
-        values = np.stack([r["returns"] for r in runs])
-        return values, np.arange(1, values.shape[1] + 1)
-    keep = runs[0]["greedy"] if which == "IFgreedy" else ~runs[0]["greedy"]
-    return np.stack([r["returns"][keep] for r in runs]), np.flatnonzero(keep) + 1
 
 
 def _quarters(n: int) -> list[slice]:
@@ -129,14 +43,14 @@ def _block_stats(runs: list[dict], pointer: str, blocks: slice) -> dict:
     good[(good < 0) | told] = np.nan
     events = (top >= 0) & ~told
     counts = {name: int((how == k).sum()) for k, name in CAUSES.items()}
-    per_run = lambda mask, values: _nanmean_rows(np.where(mask, values, np.nan))
+    per_run = lambda mask, values: nanmean_rows(np.where(mask, values, np.nan))
     return {
         "blocks": int(how.size),
         "identified by": counts,
-        "updates to identify": estimate(_nanmean_rows(updates_matrix(runs, pointer)[:, blocks])),
+        "updates to identify": estimate(nanmean_rows(updates_matrix(runs, pointer)[:, blocks])),
         "accuracy": estimate(per_run(found, correct.astype(float))),
         "weights' top right at the event": estimate(per_run(events, (top == truth).astype(float))),
-        "updates until the true one holds 0.9 for good": estimate(_nanmean_rows(good)),
+        "updates until the true one holds 0.9 for good": estimate(nanmean_rows(good)),
         "blocks where it does": int(np.isfinite(good).sum()),
         "never identified": counts["never"],
     }
@@ -180,16 +94,16 @@ def claims(results: dict[str, list[dict]], episodes: int, block_length: int) -> 
     """The paper's four claims (§5), each with our number, its 95% interval and a verdict."""
     dos, ifr = results["DOS"], results["IF"]
     window = _window(ifr, episodes, block_length)
-    updates = lambda runs, p, blocks=slice(None): estimate(_nanmean_rows(updates_matrix(runs, p)[:, blocks]))
+    updates = lambda runs, p, blocks=slice(None): estimate(nanmean_rows(updates_matrix(runs, p)[:, blocks]))
     d_dos, d_if = updates(dos, "delayer"), updates(ifr, "delayer", window)
     r_dos, r_if = updates(dos, "retriever"), updates(ifr, "retriever", window)
     quarters = _quarters(updates_matrix(ifr, "retriever").shape[1])
     r_first, r_last = updates(ifr, "retriever", quarters[0]), updates(ifr, "retriever", quarters[-1])
     perf = performance_summary(results, episodes)
-    ratio = _ratio(d_if, d_dos)
-    fewer = [_difference(r_dos, d_dos), _difference(r_if, d_if)]
-    falls, below = _difference(r_first, r_last), _difference(r_dos, r_if)
-    above = [_difference(perf[w]["game-world window"], perf["DOS"]["game-world window"]) for w in ("IF", "IFgreedy")]
+    ratio = ratio(d_if, d_dos)
+    fewer = [difference(r_dos, d_dos), difference(r_if, d_if)]
+    falls, below = difference(r_first, r_last), difference(r_dos, r_if)
+    above = [difference(perf[w]["game-world window"], perf["DOS"]["game-world window"]) for w in ("IF", "IFgreedy")]
     return [
         {"claim": "1. the delayer takes about as many weight updates to identify with IF as with DOS (Fig. 2a)",
          "measure": "IF / DOS, mean updates to identify the delayer, game-world window",

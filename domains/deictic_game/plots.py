@@ -3,7 +3,6 @@ DOS's ``nlearn`` training episodes first, then the game world, where IF has been
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -11,33 +10,11 @@ import numpy as np
 from fmdp.files import atomic_path
 
 from inference.agents import AgentConfig
-from .analysis import returns_matrix, updates_matrix
+from inference.run_statistics import mean_band, returns_matrix, smooth, updates_matrix
 
-__all__ = ["plot_figure2", "smooth"]
+__all__ = ["plot_figure2"]
 
 COLORS = {"DOS": "tab:red", "IF": "tab:blue", "IFgreedy": "tab:green"}
-
-
-def smooth(y: np.ndarray, window: int) -> np.ndarray:
-    """A centred moving average that ignores NaNs (for display only)."""
-    if window <= 1 or len(y) < 2:
-        return y
-    valid = ~np.isnan(y)
-    kernel = np.ones(window)
-    num = np.convolve(np.where(valid, y, 0.0), kernel, mode="same")
-    den = np.convolve(valid.astype(float), kernel, mode="same")
-    return np.divide(num, den, out=np.full_like(num, np.nan), where=den > 0)
-
-
-def mean_band(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per column: the mean over runs (NaNs ignored) and the half-width of its 95% band
-    (1.96 standard errors, as :func:`domains.deictic_game.analysis.estimate`)."""
-    n = np.sum(~np.isnan(values), axis=0)
-    with warnings.catch_warnings():  # columns with fewer than two values have no band: NaN, said here once
-        warnings.simplefilter("ignore", RuntimeWarning)
-        mean = np.nanmean(values, axis=0)
-        sd = np.nanstd(values, axis=0, ddof=1)
-    return mean, 1.96 * np.divide(sd, np.sqrt(n), out=np.full_like(mean, np.nan), where=n > 1)
 
 
 def _band(ax, x, values, label, color, window):

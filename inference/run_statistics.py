@@ -1,0 +1,124 @@
+"""Statistics of saved agent runs (:mod:`inference.agents`): per-block tables, means over runs
+with 95% intervals, and the display helpers of the curves.
+
+Intervals: each run gives one number (its mean over the blocks or episodes in question); the
+interval is mean ± 1.96 standard errors over runs, a difference of two algorithms' means (their
+runs are independent) has standard error sqrt(se₁² + se₂²), and a ratio of means is judged on
+the log scale (delta method: se(log m₁/m₂)² = (se₁/m₁)² + (se₂/m₂)²).
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Estimate", "estimate", "difference", "ratio", "nanmean_rows", "block_table", "updates_matrix", "returns_matrix", "smooth",
+           "mean_band", "CAUSES"]
+
+#: The causes a run records per block (agents' ``{pointer}_how``), -1 = never identified.
+CAUSES = {0: "weights", 1: "event", 2: "instruction", -1: "never"}
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A mean over runs with its 95% interval (NaN when no run had a value)."""
+
+    mean: float
+    low: float
+    high: float
+    runs: int
+
+    def as_dict(self, digits: int = 4) -> dict:
+        r = lambda v: None if not np.isfinite(v) else round(float(v), digits)
+        return {"mean": r(self.mean), "ci95": [r(self.low), r(self.high)], "runs": self.runs}
+
+    def text(self, digits: int = 1) -> str:
+        if not np.isfinite(self.mean):
+            return "-"
+        if not np.isfinite(self.low):
+            return f"{self.mean:.{digits}f}"
+        return f"{self.mean:.{digits}f} [{self.low:.{digits}f}, {self.high:.{digits}f}]"
+
+
+def estimate(per_run: np.ndarray) -> Estimate:
+    """Mean over runs of per-run values (NaNs dropped) and its 95% normal interval."""
+    v = np.asarray(per_run, dtype=float)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return Estimate(np.nan, np.nan, np.nan, 0)
+    mean = float(v.mean())
+    if v.size < 2:
+        return Estimate(mean, np.nan, np.nan, 1)
+    half = 1.96 * float(v.std(ddof=1)) / np.sqrt(v.size)
+    return Estimate(mean, mean - half, mean + half, int(v.size))
+
+
+def difference(a: Estimate, b: Estimate) -> Estimate:
+    """a − b for independent estimates."""
+    se = np.hypot((a.high - a.low) / 3.92, (b.high - b.low) / 3.92)
+    d = a.mean - b.mean
+    return Estimate(d, d - 1.96 * se, d + 1.96 * se, min(a.runs, b.runs))
+
+
+def ratio(a: Estimate, b: Estimate) -> Estimate:
+    """a / b for independent positive estimates (delta method on the log scale)."""
+    if not (a.mean > 0 and b.mean > 0):
+        return Estimate(np.nan, np.nan, np.nan, 0)
+    se = np.hypot((a.high - a.low) / 3.92 / a.mean, (b.high - b.low) / 3.92 / b.mean)
+    r = a.mean / b.mean
+    return Estimate(r, r * np.exp(-1.96 * se), r * np.exp(1.96 * se), min(a.runs, b.runs))
+
+
+def nanmean_rows(values: np.ndarray) -> np.ndarray:
+    with warnings.catch_warnings():  # a run with no value in the selection gives NaN, said in the counts
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return np.nanmean(values, axis=1)
+
+
+# --- per-block tables -------------------------------------------------------------------------------------
+def block_table(runs: list[dict], pointer: str, stat: str) -> np.ndarray:
+    """(runs, blocks) of one recorded statistic (blocks are the same in every run of an algorithm)."""
+    return np.stack([np.asarray(r[f"{pointer}_{stat}"]) for r in runs])
+
+
+def updates_matrix(runs: list[dict], pointer: str) -> np.ndarray:
+    """(runs, blocks) eq. 3 updates to identify ``pointer``; NaN where it was never identified or
+    an instruction identified it (which says nothing about the weights)."""
+    u = block_table(runs, pointer, "updates").astype(float)
+    how = block_table(runs, pointer, "how")
+    u[(how < 0) | (how == 2)] = np.nan
+    return u
+
+
+def returns_matrix(runs: list[dict], which: str) -> tuple[np.ndarray, np.ndarray]:
+    """(runs, episodes) returns of DOS (its game-world episodes), IF or IFgreedy, and their episode
+    numbers on the run's own axis (1-based; NaN-free: the kinds of episode are the same in every run)."""
+    if which == "DOS":
+        values = np.stack([r["returns"] for r in runs])
+        return values, np.arange(1, values.shape[1] + 1)
+    keep = runs[0]["greedy"] if which == "IFgreedy" else ~runs[0]["greedy"]
+    return np.stack([r["returns"][keep] for r in runs]), np.flatnonzero(keep) + 1
+
+
+def smooth(y: np.ndarray, window: int) -> np.ndarray:
+    """A centred moving average that ignores NaNs (for display only)."""
+    if window <= 1 or len(y) < 2:
+        return y
+    valid = ~np.isnan(y)
+    kernel = np.ones(window)
+    num = np.convolve(np.where(valid, y, 0.0), kernel, mode="same")
+    den = np.convolve(valid.astype(float), kernel, mode="same")
+    return np.divide(num, den, out=np.full_like(num, np.nan), where=den > 0)
+
+
+def mean_band(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per column: the mean over runs (NaNs ignored) and the half-width of its 95% band
+    (1.96 standard errors, as :func:`estimate`)."""
+    n = np.sum(~np.isnan(values), axis=0)
+    with warnings.catch_warnings():  # columns with fewer than two values have no band: NaN, said here once
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(values, axis=0)
+        sd = np.nanstd(values, axis=0, ddof=1)
+    return mean, 1.96 * np.divide(sd, np.sqrt(n), out=np.full_like(mean, np.nan), where=n > 1)

@@ -1,0 +1,51 @@
+"""``fmdp learn``: the generic agents from the command line — files, resumption, worker
+independence, and one-line refusals."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+
+def learn(*args):
+    return subprocess.run([sys.executable, "-m", "fmdp", "learn", *map(str, args)], capture_output=True, text=True, timeout=600)
+
+
+def run_files(out):
+    return {p.name: dict(np.load(p)) for p in sorted((out / "runs").glob("*.npz"))}
+
+
+def test_learn_writes_a_summary_and_curves_resumes_and_ignores_the_worker_count(tmp_path):
+    common = ["pursuit", "--agent", "dos,if,ifgreedy,q", "--runs", "2", "--episodes", "100", "--nlearn", "200", "--role-block", "10"]
+    first = learn(*common, "--workers", "2", "--out", tmp_path / "a")
+    assert first.returncode == 0, first.stderr
+    for name in ("summary.txt", "summary.json", "returns.png", "identification.png"):
+        assert (tmp_path / "a" / name).exists(), name
+    assert (tmp_path / "a" / "returns.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert set(summary["performance"]) == {"DOS", "IF", "IFgreedy", "Q"}
+    assert set(summary["identification"]["IF"]) == {"chaser", "follower"}
+    assert summary["identification"]["DOS"]["chaser"]["blocks"]["weights"] + summary["identification"]["DOS"]["chaser"]["blocks"]["never"] == 2 * 10
+    assert "return per episode" in first.stdout and "updates to identify" in first.stdout
+    again = learn(*common, "--workers", "2", "--out", tmp_path / "a")
+    assert again.returncode == 0 and "6 runs already done" in again.stderr, again.stderr
+    other = learn(*common, "--workers", "1", "--out", tmp_path / "b")
+    assert other.returncode == 0, other.stderr
+    a, b = run_files(tmp_path / "a"), run_files(tmp_path / "b")
+    assert a.keys() == b.keys() and len(a) == 6
+    for name in a:
+        for key in a[name]:
+            np.testing.assert_array_equal(a[name][key], b[name][key])
+
+
+def test_learn_refuses_in_one_line(tmp_path):
+    cases = [(["pursuit", "--agent", "dos,sarsa"], "--agent"), (["sysadmin"], "a world with a deictic option schema"),
+             (["deictic_game", "--agent", "q"], "world Q-table of at most"), (["pursuit", "--runs", "0"], "--runs"),
+             (["pursuit", "--forgetting", "2"], "--forgetting"), (["pursuit", "--schema", "evad"], "schema"),
+             (["pursuit", "--param", "K=0"], "K")]
+    for args, expected in cases:
+        done = learn(*args, "--out", tmp_path / "x")
+        assert done.returncode == 2 and expected in done.stderr and "Traceback" not in done.stderr, (args, done.stderr)
+        assert len(done.stderr.strip().splitlines()) <= 2, done.stderr
+    assert learn("--help").returncode == 0
