@@ -44,7 +44,7 @@ def _register_gymnasium() -> None:
 
     from .deictic_game.env import ENV_ID
 
-    from fmdp.environment import register_environments
+    from fmdp.env.environment import register_environments
 
     register_environments({name: HERE / name / "domain.toml" for name in DOMAINS})
     if ENV_ID not in gymnasium.registry:

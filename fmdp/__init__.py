@@ -6,13 +6,14 @@ sampling on compiled tables; declarative domain files (:func:`load`, :func:`make
 explicit tables or registered :func:`mechanism` functions.
 """
 
-from .cpd import CPD
-from .errors import DomainError, DomainErrors
-from .mdp import FlatMDP, StructuredMDP
-from .mechanisms import allow_mechanisms, mechanism
-from .network import TwoSliceTBN
-from .registry import domain_names, load, make, register, register_benchmark, register_experiment, register_renderer
-from .variables import StateSpace, Variable
+from fmdp.model.cpd import CPD
+from fmdp.errors import DomainError, DomainErrors
+from fmdp.model.mdp import FlatMDP, StructuredMDP
+from fmdp.formats.mechanisms import allow_mechanisms, mechanism
+from fmdp.model.network import TwoSliceTBN
+from fmdp.cli.registry import register_benchmark, register_command, register_experiment, register_renderer
+from fmdp.formats.catalog import domain_names, load, make, register
+from fmdp.model.variables import StateSpace, Variable
 
 __all__ = [
     "CPD",
@@ -32,5 +33,6 @@ __all__ = [
     "register_benchmark",
     "register_experiment",
     "register_renderer",
+    "register_command",
 ]
 __version__ = "0.1.0"

@@ -15,7 +15,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import DomainError
+from fmdp.errors import DomainError
 
 __all__ = ["MAX_FILE_BYTES", "MAX_NUMBER_TEXT", "read_text_file", "atomic_path", "write_atomically"]
 

@@ -2,9 +2,9 @@
 Algorithms 1 and 2; Ravindran, Barto & Mathew 2007).
 
 The agents are compiled loops (numba) made of the library's pieces and nothing of any domain:
-the world and the option MDP are sampled from their compiled 2-TBNs (:mod:`fmdp.jit`, the
-generated step of :mod:`fmdp.codegen` where it fits), rewards are the declared R(s, a, s'), the
-Q update is :func:`fmdp.learning.q_learning`, the option acts through the schema's projection
+the world and the option MDP are sampled from their compiled 2-TBNs (:mod:`fmdp.compile.jit`, the
+generated step of :mod:`fmdp.compile.codegen` where it fits), rewards are the declared R(s, a, s'), the
+Q update is :func:`fmdp.solve.learning.q_learning`, the option acts through the schema's projection
 ρ_J and lift g_s, and the pointers are bound, weighed and identified by the compiled posterior of
 :mod:`inference.compiled` — the schema's distinct bindings, its declared confirming events,
 eq. 3 or the ratio over each component's J (the option MDP's CPDs, evaluated exactly as
@@ -53,11 +53,12 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from fmdp.deixis import DeicticOptionSchema
+from fmdp.deixis.schema import DeicticOptionSchema
 from fmdp.errors import DomainError
-from fmdp.jit import FastRandom, _next_uniform, _reset, _terminal, flat_episodes, flat_model, flatten_rewards, transition_reward, world_step
-from fmdp.learning import greedy_action, q_learning
-from fmdp.mdp import StructuredMDP
+from fmdp.compile.codegen import world_step
+from fmdp.compile.jit import FastRandom, _next_uniform, _reset, _terminal, flat_episodes, flat_model, flatten_rewards, transition_reward
+from fmdp.solve.learning import greedy_action, q_learning
+from fmdp.model.mdp import StructuredMDP
 
 from .compiled import (CHOSEN, IDENTIFIED, INSTRUCTED, SLOT_END, SLOT_START, UPDATES, CompiledPosterior, PosteriorState, bind_core,
                        identify_core, update_core)

@@ -8,8 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fmdp.deixis import DeicticOptionSchema
-from fmdp.mdp import StructuredMDP
+from fmdp.deixis.schema import DeicticOptionSchema
+from fmdp.model.mdp import StructuredMDP
 
 from .weights import FactoredPosterior
 
@@ -82,7 +82,7 @@ def evidence_map(trace: PosteriorTrace, component: int, truth: int, x: int, y: i
 def role_swap_run(before: StructuredMDP, after: StructuredMDP, steps_before: int, steps_after: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A random-policy run of ``before`` whose dynamics become ``after``'s (the same state space,
     other roles) at step ``steps_before``: (states, actions, next_states), compiled steps."""
-    from fmdp.jit import FastRandom, flat_model, step
+    from fmdp.compile.jit import FastRandom, flat_model, step
 
     rng = np.random.default_rng(seed)
     fast = FastRandom(rng)

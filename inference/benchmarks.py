@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from fmdp.benchmarks import median_seconds
-from fmdp.benchmarks import print_row as _row
-from fmdp.registry import make
+from fmdp.cli.benchmarks import median_seconds
+from fmdp.cli.benchmarks import print_row as _row
+from fmdp.formats.catalog import make
 
 from .likelihood import ProjectedLikelihood
 from .weights import FactoredPosterior

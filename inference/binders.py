@@ -1,4 +1,4 @@
-"""Binders (the :class:`fmdp.binder.Binder` protocol): Bayesian and instructed (paper §3.2, §4).
+"""Binders (the :class:`fmdp.deixis.binder.Binder` protocol): Bayesian and instructed (paper §3.2, §4).
 
 - :class:`BayesianBinder` binds every pointer to its most probable configuration under the
   factored posterior of eq. 3 and updates that posterior with every observed transition.
@@ -14,7 +14,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from fmdp.deixis import Binding
+from fmdp.deixis.schema import Binding
 
 from .weights import FactoredPosterior
 

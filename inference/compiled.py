@@ -4,7 +4,7 @@
 This module runs the same three steps — bind, update, identify (its module docstring) — for
 schemas whose weight components are single pointers (independent and dependent ones; the
 deictic game, pursuit), evaluating each candidate's log P^l_O with
-:func:`fmdp.jit.nodes_log_probability` on the option MDP's compiled tables (and the reference
+:func:`fmdp.compile.jit.nodes_log_probability` on the option MDP's compiled tables (and the reference
 model's, for the ratio).  Both are tested equal to ``FactoredPosterior.update``.
 
 Arrays are in *component order* (dependencies first): row l is the pointer of component l.
@@ -23,14 +23,18 @@ read the candidate's slots are computed once per step, not once per candidate.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
 
-from fmdp.deixis import DeicticOptionSchema
-from fmdp.jit import flat_model, node_bases, nodes_log_probability
+from fmdp.deixis.schema import DeicticOptionSchema
+from fmdp.compile.jit import flat_model, node_bases, nodes_log_probability
 
-from .weights import Cause, Conditioning, FactoredPosterior, Identification, Likelihood, _Subproblem
+from .readings import Cause, Conditioning, Identification, Likelihood
+
+if TYPE_CHECKING:  # the compiled face reads a posterior's settings and sub-problems; it never builds one
+    from .weights import FactoredPosterior, _Subproblem
 
 __all__ = ["CompiledPosterior", "CompiledSchema", "PosteriorState", "bind", "observe", "bind_core", "update_core", "identify_core",
            "THRESHOLD", "KNOWLEDGE", "CONFIRM_TOP", "NEVER"]

@@ -2,7 +2,7 @@
 registered world or file with a deictic option schema.
 
 Seeded independent runs on worker processes, resumable run files and Ctrl-C handling
-(:mod:`fmdp.runs`); then a summary (stdout, ``summary.txt``, ``summary.json``) and two PNG
+(:mod:`fmdp.cli.runs`); then a summary (stdout, ``summary.txt``, ``summary.json``) and two PNG
 figures: ``returns.png`` (return per episode, mean over runs with a 95% band, smoothed for
 display; DOS's option-MDP learning phase first, then its world episodes, on IF's axis) and
 ``identification.png`` (per role block, the eq. 3 updates to identify each pointer and the
@@ -26,11 +26,11 @@ from pathlib import Path
 import numpy as np
 
 import fmdp
-from fmdp.cli import _Parser, _parameter, output_folder
+from fmdp.cli.main import _Parser, _parameter, output_folder
 from fmdp.errors import DomainError
 from fmdp.files import atomic_path, write_atomically
-from fmdp.registry import open_domain
-from fmdp.runs import execute, load_runs
+from fmdp.formats.catalog import open_domain
+from fmdp.cli.runs import execute, load_runs
 
 from .agents import AGENTS, BINDERS, AgentConfig, AgentKernels, run_agent
 from .run_statistics import CAUSES, block_table, estimate, mean_band, nanmean_rows, returns_matrix, smooth, updates_matrix
@@ -99,7 +99,7 @@ def _settings(args: argparse.Namespace, world: fmdp.StructuredMDP) -> tuple[int,
         raise DomainError("--" + p.field.replace("_", "-"), p.expected, p.found) from None
 
 
-# --- the runs (each worker's share, through fmdp.runs) --------------------------------------------------------
+# --- the runs (each worker's share, through fmdp.cli.runs) --------------------------------------------------------
 def kernels(world: str, parameters: dict, schema: str | None) -> AgentKernels:
     """A worker's compiled world, built once per process."""
     return AgentKernels(open_domain(world, **parameters), schema)

@@ -26,9 +26,9 @@ import itertools
 
 import numpy as np
 
-from fmdp.compiled import CHUNK
-from fmdp.dependencies import WeightComponent
-from fmdp.deixis import DeicticOptionSchema
+from fmdp.model.compiled import CHUNK
+from fmdp.deixis.dependencies import WeightComponent
+from fmdp.deixis.schema import DeicticOptionSchema
 
 __all__ = ["ProjectedLikelihood", "LikelihoodRatio"]
 

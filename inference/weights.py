@@ -18,7 +18,7 @@ transition (s, a, s'):
 
 1. binds the pointers — instructed and identified ones as they are, then the others in component
    order, each to its most probable candidate among those that do not conflict with the pointers
-   bound before it (distinct bindings: no two pointers on one object; see fmdp.deixis);
+   bound before it (distinct bindings: no two pointers on one object; see fmdp.deixis.schema);
 2. updates every component that is not frozen with eq. 3 — the likelihood as written
    (``projected``) or divided by the schema's reference model (``ratio``) — a dependent component
    conditioned on its dependencies' bindings of step 1 (their argmax, or an average over weights);
@@ -33,16 +33,16 @@ transition (s, a, s'):
 
 from __future__ import annotations
 
-import enum
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from fmdp.deixis import Binding, DeicticOptionSchema
+from fmdp.deixis.schema import Binding, DeicticOptionSchema
 from fmdp.errors import DomainError
 
 from .likelihood import LikelihoodRatio, ProjectedLikelihood
+from .readings import Cause, Conditioning, Identification, Likelihood
 
 __all__ = ["Cause", "Conditioning", "Identification", "Likelihood", "eq3_log_update", "weight_step", "log_weight_trajectory",
            "first_identification", "FactoredPosterior"]
@@ -102,38 +102,6 @@ def first_identification(log_w: np.ndarray, threshold: float) -> int:
     """Index of the first update after which some candidate's weight is ≥ threshold, or -1."""
     hits = np.flatnonzero(log_w.max(axis=1) >= np.log(threshold))
     return int(hits[0]) if len(hits) else -1
-
-
-class Conditioning(enum.Enum):
-    """How a dependent component reads the pointers it depends on."""
-
-    ARGMAX = "argmax"  # their binding (the one the agent acts with)
-    AVERAGE = "average"  # Σ_g w(g) P^l_O(· | g): a mixture over their weights
-
-
-class Identification(enum.Enum):
-    """What identifies a pointer (paper §4: domain knowledge confirms the identification)."""
-
-    KNOWLEDGE = "knowledge"  # its declared confirming event, on exactly one admissible candidate
-    CONFIRM_TOP = "confirm-top"  # the same, only when that candidate is the top-weighted one
-    THRESHOLD = "threshold"  # the top weight reaching the threshold
-    NONE = "none"  # nothing is identified: the weights bind, always (a long-lived, forgetting posterior)
-
-
-class Likelihood(enum.Enum):
-    """The P of eq. 3."""
-
-    PROJECTED = "projected"  # P^l_O exactly as written
-    RATIO = "ratio"  # max(ν, P^l_O) / max(ν, P^l_reference): only informative transitions move the weights
-
-
-class Cause(enum.IntEnum):
-    """Why a pointer is identified."""
-
-    WEIGHTS = 0  # the threshold
-    EVENT = 1  # its confirming event
-    INSTRUCTION = 2  # a teacher (the agents')
-    CONFIRMED = 3  # :meth:`FactoredPosterior.confirm`
 
 
 @dataclass

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 import fmdp
-from fmdp.cpd import CPD
-from fmdp.mdp import StructuredMDP
-from fmdp.network import TwoSliceTBN, next_name
-from fmdp.pgmpy_face import pgmpy_node
-from fmdp.variables import StateSpace, Variable
+from fmdp.model.cpd import CPD
+from fmdp.model.mdp import StructuredMDP
+from fmdp.model.network import TwoSliceTBN, next_name
+from fmdp.model.pgmpy_face import pgmpy_node
+from fmdp.model.variables import StateSpace, Variable
 
 # The IPPC 2011 and classic SPUDD files live beside the project (CI always has them): a test that
 # needs them fails, never skips, when they are missing.

@@ -14,7 +14,7 @@ import pytest
 from conftest import live_processes
 from domains.deictic_game.settings import agent_config, game_kernels
 from inference.agents import _world_episode, _world_phase, relabelling, run_dos, run_if
-from fmdp.jit import FastRandom
+from fmdp.compile.jit import FastRandom
 
 
 @pytest.fixture(scope="module")

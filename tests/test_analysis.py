@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import fmdp
-from fmdp.plotting import draw_network, network_layout, node_kind
+from fmdp.render.plotting import draw_network, network_layout, node_kind
 from inference.analysis import entropy, evidence_map, simulate, trace_posterior
 
 

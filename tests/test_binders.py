@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import fmdp
-from fmdp.binder import Binder
+from fmdp.deixis.binder import Binder
 from inference import BayesianBinder, Conditioning, FactoredPosterior, InstructedBinder
 
 
@@ -87,7 +87,7 @@ def test_weight_vectors_are_indexed_by_the_subproblem(tmp_path):
     """ψ(s) = the agent's cell: transitions from one cell leave the other cells' weights alone."""
     from pathlib import Path
 
-    folder = Path(fmdp.registry.domain_path("pursuit")).parent
+    folder = Path(fmdp.formats.catalog.domain_path("pursuit")).parent
     (tmp_path / "option.toml").write_text((folder / "option.toml").read_text())
     text = (folder / "domain.toml").read_text().replace('background = { a = "a" }', 'background = { a = "a" }\nsubproblem = ["a"]')
     (tmp_path / "domain.toml").write_text(text)

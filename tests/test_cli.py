@@ -175,7 +175,7 @@ def _undocumented(parser, where):
 
 def test_every_option_of_every_command_has_help():
     from domains.deictic_game.figure2 import _parser as figure2_parser
-    from fmdp.cli import build_parser
+    from fmdp.cli.main import build_parser
 
     assert _undocumented(build_parser(), "fmdp") + _undocumented(figure2_parser(), "fmdp reproduce figure2") == []
 

@@ -1,4 +1,4 @@
-"""Generated steps (fmdp.codegen) against the table-driven step: the same next state and the same
+"""Generated steps (fmdp.compile.codegen) against the table-driven step: the same next state and the same
 random stream, for every kind of model; the fallback; the on-disk cache."""
 
 import numpy as np
@@ -6,8 +6,9 @@ import pytest
 
 import fmdp
 from conftest import random_mdp
-from fmdp import codegen
-from fmdp.jit import FastRandom, flat_model, table_step, world_step
+from fmdp.compile import codegen
+from fmdp.compile.codegen import world_step
+from fmdp.compile.jit import FastRandom, flat_model, table_step
 
 
 def models():

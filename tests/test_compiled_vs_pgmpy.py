@@ -55,7 +55,7 @@ def test_random_networks_exercise_intra_slice_arcs_and_auxiliary_nodes():
 
 def test_merged_and_per_action_models_agree():
     """Both compiled layouts (all actions in one model, or one model per action) give eq. 2."""
-    from fmdp.compiled import CompiledModel
+    from fmdp.model.compiled import CompiledModel
 
     layouts = set()
     for seed in range(30):

@@ -49,7 +49,7 @@ def test_parameters_are_the_design_defaults(world):
 
 
 def test_schema_delayer_independent_retriever_dependent(world):
-    from fmdp.dependencies import Dependency
+    from fmdp.deixis.dependencies import Dependency
 
     delayer, retriever = world.schemas["fetch"].components
     assert delayer.pointers == ("delayer",) and delayer.kind is Dependency.INDEPENDENT and delayer.features == ("dx", "dy")
@@ -226,7 +226,7 @@ def test_roles_as_parameters_relabel_the_canonical_world(world):
 def test_malformed_map_is_reported(tmp_path):
     from pathlib import Path
 
-    folder = Path(fmdp.registry.domain_path("deictic_game")).parent
+    folder = Path(fmdp.formats.catalog.domain_path("deictic_game")).parent
     text = (folder / "domain.toml").read_text().replace(".*........###", ".*....?...###", 1)
     (tmp_path / "option.toml").write_text((folder / "option.toml").read_text())
     (tmp_path / "domain.toml").write_text(text)

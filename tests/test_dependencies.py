@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 import fmdp
-from fmdp.cpd import CPD
-from fmdp.dependencies import Dependency, weight_components
-from fmdp.mdp import StructuredMDP
-from fmdp.network import TwoSliceTBN
-from fmdp.variables import StateSpace, Variable
+from fmdp.model.cpd import CPD
+from fmdp.deixis.dependencies import Dependency, weight_components
+from fmdp.model.mdp import StructuredMDP
+from fmdp.model.network import TwoSliceTBN
+from fmdp.model.variables import StateSpace, Variable
 
 
 def option_mdp(parents_per_action, features=("b", "x", "y", "z"), aux=()):
@@ -95,7 +95,7 @@ def test_pursuit_schema_follower_depends_on_chaser():
 
 
 def test_fmdp_info_prints_the_analysis():
-    from fmdp.describe import describe
+    from fmdp.render.describe import describe
 
     text = describe(fmdp.make("pursuit"))
     assert "chaser: independent; J = {c}" in text and "follower: dependent on chaser; J = {f}" in text
@@ -109,7 +109,7 @@ def test_fmdp_info_prints_the_analysis():
 def test_schema_declaration_errors(tmp_path, broken, message):
     from pathlib import Path
 
-    folder = Path(fmdp.registry.domain_path("pursuit")).parent
+    folder = Path(fmdp.formats.catalog.domain_path("pursuit")).parent
     text = (folder / "domain.toml").read_text().replace('background = { a = "a" }', broken)
     (tmp_path / "option.toml").write_text((folder / "option.toml").read_text())
     (tmp_path / "domain.toml").write_text(text)

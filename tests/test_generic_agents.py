@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 
 import fmdp
-from fmdp.jit import FastRandom
+from fmdp.compile.jit import FastRandom
 from inference import FactoredPosterior
 from inference.agents import AgentConfig, AgentKernels, _draw_roles, _q_episodes, relabelling, run_dos, run_if, run_q
 from inference.analysis import simulate
 from inference.compiled import bind, observe
 
-PURSUIT = Path(fmdp.registry.domain_path("pursuit"))
+PURSUIT = Path(fmdp.formats.catalog.domain_path("pursuit"))
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ from scipy import stats
 import domains  # noqa: F401  (registers the fmdp/... ids)
 import fmdp
 from conftest import SPUDD_DATA
-from fmdp.environment import GENERIC_ID, FactoredMDPEnv
+from fmdp.env.environment import GENERIC_ID, FactoredMDPEnv
 
 DATA = Path(__file__).resolve().parent / "data"
 SPUDD_FILES = sorted(p for p in SPUDD_DATA.glob("*/*") if p.suffix in (".spudd", ".dat"))

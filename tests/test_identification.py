@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 import fmdp
-from fmdp.cpd import CPD
-from fmdp.deixis import DeicticOptionSchema, Pointer
-from fmdp.mdp import StructuredMDP
-from fmdp.network import TwoSliceTBN
-from fmdp.variables import StateSpace, Variable
+from fmdp.model.cpd import CPD
+from fmdp.deixis.schema import DeicticOptionSchema, Pointer
+from fmdp.model.mdp import StructuredMDP
+from fmdp.model.network import TwoSliceTBN
+from fmdp.model.variables import StateSpace, Variable
 from inference import Cause, FactoredPosterior
 from inference.weights import weight_step
 from inference.analysis import recovered_after, role_swap_run, simulate
@@ -283,7 +283,7 @@ def test_forgetting_recovers_after_a_role_swap(likelihood):
 def test_malformed_schema_declarations_get_located_errors(tmp_path, old, new, expected):
     from pathlib import Path
 
-    folder = Path(fmdp.registry.domain_path("deictic_game")).parent
+    folder = Path(fmdp.formats.catalog.domain_path("deictic_game")).parent
     text = (folder / "domain.toml").read_text()
     assert old in text
     (tmp_path / "option.toml").write_text((folder / "option.toml").read_text())

@@ -5,7 +5,8 @@ from scipy import stats
 
 import fmdp
 from conftest import random_mdp
-from fmdp.jit import FastRandom, flat_model, flatten_model, random_rollout, step, step_with_uniforms
+from fmdp.compile.codegen import random_rollout
+from fmdp.compile.jit import FastRandom, flat_model, flatten_model, step, step_with_uniforms
 
 
 class ScriptedUniforms:

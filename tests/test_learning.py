@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from fmdp.learning import QLearner, greedy_action, q_learning
+from fmdp.solve.learning import QLearner, greedy_action, q_learning
 
 
 def test_q_learning_by_hand():

@@ -198,7 +198,7 @@ def test_several_problems_are_reported_together(tmp_path):
 def test_cli_check_prints_one_line_per_problem_and_exits_2(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text(VALID.replace('parents = ["speed"]', 'parents = ["sped"]').replace("[0.2, 0.8]", "[0.2, 0.7]").replace('mechanism = "uniform"', 'mechanism = "unifrom"'))
-    run = subprocess.run([sys.executable, "-m", "fmdp.cli", "check", str(path)], capture_output=True, text=True)
+    run = subprocess.run([sys.executable, "-m", "fmdp.cli.main", "check", str(path)], capture_output=True, text=True)
     assert run.returncode == 2
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 2 and all(line.startswith(f"{path}: cpds[") for line in lines), run.stderr

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import fmdp
-from fmdp.options import Option, SubgoalOption
+from fmdp.deixis.options import Option, SubgoalOption
 
 
 @pytest.fixture(scope="module")

@@ -65,7 +65,7 @@ def test_same_seed_same_samples(coffee):
 
 def test_zero_probability_states_are_never_sampled():
     """Rows ending in zeros: rounding in the cumulative sum cannot reach the impossible states."""
-    from fmdp.compiled import _cumulative
+    from fmdp.model.compiled import _cumulative
 
     cumulative = _cumulative(np.array([[0.1, 0.2, 0.7, 0.0, 0.0]]))
     assert cumulative[0, 2] == 1.0 and cumulative[0, 3] == 1.0

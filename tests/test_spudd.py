@@ -9,8 +9,8 @@ import pytest
 from scipy import stats
 
 import fmdp
-from fmdp.solve import solve
-from fmdp.spudd import write_spudd
+from fmdp.solve.exact import solve
+from fmdp.formats.spudd import write_spudd
 
 DATA = Path(__file__).parent / "data"
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "spudd"

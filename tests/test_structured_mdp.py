@@ -135,7 +135,7 @@ def test_pgmpy_face_has_explicit_slices_and_checks(door):
 
 
 def test_builtin_mechanisms_give_the_tables_they_promise():
-    from fmdp.mechanisms import get_mechanism
+    from fmdp.formats.mechanisms import get_mechanism
 
     x = fmdp.Variable("x", ("a", "b", "c"))
     y = fmdp.Variable("y", ("a", "b", "c"))

@@ -3,7 +3,7 @@
 import pytest
 
 from fmdp import DomainError
-from fmdp.templates import IndexRange, expand, substitute
+from fmdp.formats.templates import IndexRange, expand, substitute
 
 RANGES = {"i": IndexRange("i", 1, 4, cyclic=True), "k": IndexRange("k", 0, 2)}
 

@@ -8,7 +8,7 @@ Bellman optimality equations by policy iteration with exact linear solves.
 import numpy as np
 
 from conftest import pgmpy_conditional
-from fmdp.solve import solve
+from fmdp.solve.exact import solve
 
 
 def policy_iteration(P, R, gamma):
@@ -49,7 +49,7 @@ def test_coffee_robot_value_iteration(coffee):
 def test_solve_reports_its_progress():
     """Backward induction: one call per step with the total; value iteration: residuals that shrink below the stopping bound."""
     import fmdp
-    from fmdp.solve import solve
+    from fmdp.solve.exact import solve
 
     calls = []
     solve(fmdp.make("sysadmin", n=3), horizon=6, progress=lambda done, total, residual: calls.append((done, total, residual)))

@@ -8,11 +8,11 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import fmdp
-from fmdp.cpd import CPD
-from fmdp.deixis import DeicticOptionSchema, Pointer
-from fmdp.mdp import StructuredMDP
-from fmdp.network import TwoSliceTBN
-from fmdp.variables import StateSpace, Variable
+from fmdp.model.cpd import CPD
+from fmdp.deixis.schema import DeicticOptionSchema, Pointer
+from fmdp.model.mdp import StructuredMDP
+from fmdp.model.network import TwoSliceTBN
+from fmdp.model.variables import StateSpace, Variable
 from inference import FactoredPosterior, ProjectedLikelihood, eq3_log_update, first_identification, log_weight_trajectory
 
 

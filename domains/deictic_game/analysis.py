@@ -100,14 +100,14 @@ def claims(results: dict[str, list[dict]], episodes: int, block_length: int) -> 
     quarters = _quarters(updates_matrix(ifr, "retriever").shape[1])
     r_first, r_last = updates(ifr, "retriever", quarters[0]), updates(ifr, "retriever", quarters[-1])
     perf = performance_summary(results, episodes)
-    ratio = ratio(d_if, d_dos)
+    delayer_ratio = ratio(d_if, d_dos)
     fewer = [difference(r_dos, d_dos), difference(r_if, d_if)]
     falls, below = difference(r_first, r_last), difference(r_dos, r_if)
     above = [difference(perf[w]["game-world window"], perf["DOS"]["game-world window"]) for w in ("IF", "IFgreedy")]
     return [
         {"claim": "1. the delayer takes about as many weight updates to identify with IF as with DOS (Fig. 2a)",
          "measure": "IF / DOS, mean updates to identify the delayer, game-world window",
-         "value": ratio, "reproduced": bool(EQUIVALENT[0] <= ratio.low and ratio.high <= EQUIVALENT[1]),
+         "value": delayer_ratio, "reproduced": bool(EQUIVALENT[0] <= delayer_ratio.low and delayer_ratio.high <= EQUIVALENT[1]),
          "rule": f"95% interval within {EQUIVALENT[0]}–{EQUIVALENT[1]}"},
         {"claim": "2. the delayer is identified in fewer updates than the retriever (≈450 vs ≈1250)",
          "measure": "retriever − delayer updates: DOS; IF (game-world window)",

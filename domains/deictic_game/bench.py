@@ -10,9 +10,10 @@ import warnings
 import numpy as np
 
 import fmdp
-from fmdp.benchmarks import median_seconds
-from fmdp.benchmarks import print_row as _row
-from fmdp.jit import FastRandom, random_rollout
+from fmdp.cli.benchmarks import median_seconds
+from fmdp.cli.benchmarks import print_row as _row
+from fmdp.compile.codegen import random_rollout
+from fmdp.compile.jit import FastRandom
 
 
 def game(quick: bool = False) -> int:
@@ -34,7 +35,7 @@ def game(quick: bool = False) -> int:
     t_jit = median_seconds(lambda: random_rollout(world, steps, fast, 1000), 3)
     jit_rate = steps / t_jit
     _row("world steps, compiled loop, generated step (random policy)", f"{jit_rate:,.0f} /s", "(target >= 2,000,000)")
-    from fmdp.jit import _random_rollout, flat_episodes, flat_model, table_step
+    from fmdp.compile.jit import _random_rollout, flat_episodes, flat_model, table_step
 
     flat = flat_model(world)
     table = lambda: _random_rollout(table_step, steps, len(world.actions), 1000, fast.state, flat.n_features, flat.n_columns, flat.arrays, flat_episodes(world).arrays)

@@ -23,8 +23,8 @@ import numpy as np
 from gymnasium import spaces
 
 import fmdp
-from fmdp.environment import warn_no_render_mode
-from fmdp.jit import FastRandom, flat_model, step
+from fmdp.env.environment import warn_no_render_mode
+from fmdp.compile.jit import FastRandom, flat_model, step
 
 from .mechanisms import parse_map
 
@@ -192,7 +192,7 @@ def _disc(image: np.ndarray, cell: int, x: int, y: int, color: tuple[int, int, i
 
 def _legend(entries: list[str], width: int, cell: int) -> np.ndarray:
     """Rows of (mark, name) pairs, as many to a row as fit in ``width``."""
-    from fmdp.bitmap_font import draw_text, text_width
+    from fmdp.render.bitmap_font import draw_text, text_width
 
     slots = [cell + 4 + text_width(name) + cell // 2 for name in entries]
     rows: list[list[int]] = [[]]
@@ -213,7 +213,7 @@ def _legend(entries: list[str], width: int, cell: int) -> np.ndarray:
 
 def render_png(out: str, seed: int = 0, steps: int = 20) -> str:
     """``fmdp render deictic_game``: a picture of the state after ``steps`` random steps."""
-    from fmdp.png import write_png
+    from fmdp.render.png import write_png
 
     env = DeicticGameEnv(render_mode="rgb_array")
     env.reset(seed=seed)

@@ -26,9 +26,9 @@ from dataclasses import asdict
 import numpy as np
 
 import fmdp
-from fmdp.cli import _Parser, output_folder
+from fmdp.cli.main import _Parser, output_folder
 from fmdp.files import write_atomically
-from fmdp.runs import execute, load_runs
+from fmdp.cli.runs import execute, load_runs
 from inference.agents import AgentConfig, AgentKernels, run_dos, run_if
 
 from . import analysis
@@ -81,7 +81,7 @@ def _config(args: argparse.Namespace) -> tuple[int, AgentConfig]:
 
 # --- runs ---------------------------------------------------------------------------------------------
 def work(kernels: AgentKernels, algorithm: str, seed: int, settings: dict) -> dict[str, np.ndarray]:
-    """One run (a worker's task, :mod:`fmdp.runs`): DOS or IF with these agent settings."""
+    """One run (a worker's task, :mod:`fmdp.cli.runs`): DOS or IF with these agent settings."""
     return (run_dos if algorithm == "DOS" else run_if)(kernels, AgentConfig(**settings), seed)
 
 

@@ -40,8 +40,8 @@ import numpy as np
 
 import fmdp
 from fmdp.errors import did_you_mean
-from fmdp.mechanisms import Probability
-from fmdp.variables import Variable
+from fmdp.formats.mechanisms import Probability
+from fmdp.model.variables import Variable
 
 __all__ = ["GameMap", "parse_map", "MOVES"]
 

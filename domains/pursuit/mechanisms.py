@@ -5,8 +5,8 @@ from collections.abc import Sequence
 import numpy as np
 
 import fmdp
-from fmdp.mechanisms import Probability
-from fmdp.variables import Variable
+from fmdp.formats.mechanisms import Probability
+from fmdp.model.variables import Variable
 
 STEPS = (-1, 0, 1)
 

@@ -1,0 +1,150 @@
+"""``fmdp bench kernel``: the compiled face against pgmpy, loading, and table memory.
+
+Figures are medians over repeats, measured in this process on one core (numpy is single
+threaded for these operations).  pgmpy is measured in the same run on the same 2-TBNs.
+"""
+
+from __future__ import annotations
+
+import statistics
+import tempfile
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from fmdp.formats.catalog import load, make
+
+__all__ = ["kernel", "spudd", "median_seconds", "print_row"]
+
+
+def median_seconds(fn: Callable[[], object], repeats: int) -> float:
+    """Median wall time of ``fn()`` over ``repeats`` calls (after one warm-up call)."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def print_row(label: str, value: str, note: str = "", width: int = 62) -> None:
+    """One figure of a benchmark: label, value, and the target or ratio it is read against."""
+    print(f"  {label:<{width}} {value:>16}  {note}")
+
+
+
+def _big_table_domain(folder: Path, how: str) -> Path:
+    """A domain whose largest CPD has 10^6 entries: x' | y1..y5, all with 10 states."""
+    states = ", ".join(f'"{k}"' for k in range(10))
+    lines = [f'[[variables]]\nname = "{v}"\nstates = [{states}]\n' for v in ("x", "y1", "y2", "y3", "y4", "y5")]
+    lines.append('[[actions]]\nname = "a"\n')
+    lines += [f'[[cpds]]\nchild = "y{i}"\nparents = ["y{i}"]\nmechanism = "copy"\n' for i in range(1, 6)]
+    big = 'child = "x"\nparents = ["y1", "y2", "y3", "y4", "y5"]\n'
+    table = np.random.default_rng(0).dirichlet(np.ones(10), size=(10,) * 5)
+    if how == "npy":
+        np.save(folder / "x.npy", table)
+        big += 'table_file = "x.npy"\n'
+    elif how == "toml":
+        big += "table = " + repr(table.tolist()) + "\n"
+    else:
+        big += 'mechanism = "uniform"\n'
+    lines.append("[[cpds]]\n" + big)
+    path = folder / f"big_{how}.toml"
+    path.write_text("\n".join(lines))
+    return path
+
+
+def kernel(quick: bool = False) -> int:
+    """Print the kernel's figures: eq. 2 and sampling throughput vs pgmpy, loading, bytes."""
+    repeats = 3 if quick else 7
+    batch = 100_000 if quick else 400_000
+    mdp = make("sysadmin", n=10)
+    m = len(mdp.space)
+    rng = np.random.default_rng(0)
+    states = rng.integers(0, 2, size=(batch, m))
+    actions = rng.integers(0, len(mdp.actions), size=batch)
+    next_states = mdp.sample_batch(states, actions, rng)
+
+    print(f"fmdp bench kernel — SysAdmin n = 10 ({mdp.space.size} states, {len(mdp.actions)} actions), batch {batch:,}, one core")
+    t_prob = median_seconds(lambda: mdp.probability_batch(next_states, states, actions), repeats)
+    t_logp = median_seconds(lambda: mdp.log_probability_batch(next_states, states, actions), repeats)
+    t_one = median_seconds(lambda: mdp.probability_batch(next_states, states, 0), repeats)
+    t_samp = median_seconds(lambda: mdp.sample_batch(states, actions, rng), repeats)
+    t_single = median_seconds(lambda: mdp.probability(next_states[0], states[0], 0), 200)
+    prob_rate, samp_rate = batch / t_prob, batch / t_samp
+    print_row("exact P(s'|s,a), batched, mixed actions", f"{prob_rate:,.0f} /s", "(target >= 5,000,000)")
+    print_row("exact log P(s'|s,a), batched, mixed actions", f"{batch / t_logp:,.0f} /s")
+    print_row("exact P(s'|s,a), batched, one action", f"{batch / t_one:,.0f} /s")
+    print_row("samples s' ~ P(.|s,a), batched, mixed actions", f"{samp_rate:,.0f} /s", "(target >= 1,000,000)")
+    print_row("exact P(s'|s,a), one call per transition", f"{1 / t_single:,.0f} /s")
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        from pgmpy.inference import VariableElimination
+        from pgmpy.sampling import BayesianModelSampling
+    model = mdp.to_pgmpy("noop")
+    ve = VariableElimination(model)
+    targets = [f"{v.name}_tp1" for v in mdp.space]
+    evidence = {f"{v.name}_t": v.states[int(x)] for v, x in zip(mdp.space, states[0])}
+    wanted = {f"{v.name}_tp1": v.states[int(x)] for v, x in zip(mdp.space, next_states[0])}
+
+    def ve_probability() -> float:
+        return ve.query(targets, evidence=evidence, show_progress=False).get_value(**wanted)
+
+    assert abs(ve_probability() - mdp.probability(next_states[0], states[0], "noop")) < 1e-12
+    t_ve = median_seconds(ve_probability, 5 if quick else 20)
+    sampler = BayesianModelSampling(model)
+    t_fs1 = median_seconds(lambda: sampler.forward_sample(size=1, show_progress=False, seed=1), 5 if quick else 20)
+    n_fs = 10_000
+    t_fsn = median_seconds(lambda: sampler.forward_sample(size=n_fs, show_progress=False, seed=1), 3)
+    print_row("pgmpy VariableElimination, one query per transition", f"{1 / t_ve:,.0f} /s", f"compiled/pgmpy = {prob_rate * t_ve:,.0f}x")
+    print_row("pgmpy forward_sample(size=1), per call", f"{1 / t_fs1:,.0f} /s", f"compiled/pgmpy = {samp_rate * t_fs1:,.0f}x")
+    print_row(f"pgmpy forward_sample(size={n_fs:,}), batched", f"{n_fs / t_fsn:,.0f} /s", f"compiled/pgmpy = {samp_rate * t_fsn / n_fs:,.1f}x")
+
+    print("loading and compiling a domain whose largest table has 10^6 entries (in-process)")
+    with tempfile.TemporaryDirectory() as tmp:
+        for how, label in (("npy", "table_file (.npy)"), ("mechanism", "mechanism"), ("toml", "inline TOML table (20 MB of text)")):
+            path = _big_table_domain(Path(tmp), how)
+            runs = 1 if how == "toml" else repeats
+            t = median_seconds(lambda: load(path).compiled, runs)
+            big = load(path)
+            print_row(f"load + compile, {label}", f"{t:.3f} s", "(target < 2 s)" if how != "toml" else "(tomllib parsing dominates)")
+        print_row("compiled table bytes of that domain", f"{big.table_bytes():,} B")
+    print_row("compiled table bytes, SysAdmin n = 10 (shared CPDs once)", f"{mdp.table_bytes():,} B", f"{mdp.unique_cpds()} unique CPDs")
+    return 0
+
+
+def spudd(quick: bool = False) -> int:
+    """Parse/compile the largest IPPC file, solve sysadmin, and V*(s0) of every instance that fits."""
+    import os
+
+    from fmdp.solve.exact import MAX_STATES, solve
+
+    folder = Path(os.environ.get("FMDP_SPUDD_DATA", Path(__file__).resolve().parents[2] / "shared" / "data" / "spudd"))
+    ippc = folder / "ippc2011"
+    if not ippc.exists():
+        print(f"fmdp bench spudd: no SPUDD files in {folder} (set FMDP_SPUDD_DATA)")
+        return 2
+    print(f"fmdp bench spudd — files in {folder}, one core")
+    life = ippc / "game_of_life_inst_mdp__1.spudd"
+    t = median_seconds(lambda: load(life).compiled, 1 if quick else 3)
+    print_row(f"parse + compile {life.name} ({life.stat().st_size / 1e6:.1f} MB)", f"{t:.2f} s", "(target < 2 s)")
+    sysadmin = load(ippc / "sysadmin_inst_mdp__1.spudd")
+    start = time.perf_counter()
+    solve(sysadmin, fixed_action="noop")
+    print_row("fmdp solve sysadmin_inst_mdp__1 (1024 states, 11 actions, horizon 40)", f"{time.perf_counter() - start:.2f} s", "(target < 5 s)")
+    print(f"  {'instance':34} {'states':>14} {'V*(s0)':>12} {'random':>12} {'noop':>12} {'first action':>28} {'time':>8}")
+    for path in sorted(ippc.glob("*.spudd")):
+        mdp = load(path)
+        if mdp.space.size > MAX_STATES:
+            print(f"  {path.stem:34} {mdp.space.size:>14,}  not solved: |S| past {MAX_STATES:,} (V alone would need {mdp.space.size * 8 / 2**30:.0f} GiB)")
+            continue
+        start = time.perf_counter()
+        sol = solve(mdp, fixed_action="noop" if "noop" in mdp.actions else None)
+        noop = f"{sol.fixed_value:12.4f}" if sol.fixed_value is not None else f"{'-':>12}"
+        print(f"  {path.stem:34} {mdp.space.size:>14,} {sol.value:12.4f} {sol.random_value:12.4f} {noop} {sol.first_action:>28} {time.perf_counter() - start:7.1f}s")
+    return 0

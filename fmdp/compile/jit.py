@@ -1,0 +1,419 @@
+"""A numba-compiled sampler over a :class:`~fmdp.model.compiled.CompiledModel` (docs/design.md).
+
+The compiled model's nodes, parents, strides and tables are flattened into a few contiguous
+arrays (:class:`FlatModel`) and one step is a loop over the nodes in topological order, exactly
+as :meth:`CompiledModel.sample` does for a batch: the next state is drawn from the same tables,
+with no second copy of the dynamics.  The pure-numpy path stays the reference: fed the same
+uniforms, :func:`step_with_uniforms` returns what ``CompiledModel.sample`` returns (tested).
+Compiled loops take their step as an argument: :func:`fmdp.compile.codegen.world_step` gives the model's generated
+step (:mod:`fmdp.compile.codegen`, several times faster) or :func:`table_step`, which draw the same
+stream in the same order.
+
+Randomness: a :class:`FastRandom` holds a xorshift64* state seeded from the owner's
+``numpy.random.Generator``, so the same seed gives the same numbers; the generator runs inside
+the compiled loop (numpy's generators cost about three times as much there; docs/design.md, "Speed").
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from fmdp.model.compiled import CompiledModel
+
+__all__ = ["FlatModel", "FastRandom", "flatten_model", "flat_model", "flat_episodes", "step_with_uniforms", "step", "table_step"]
+
+
+@dataclass(frozen=True, eq=False)
+class FlatModel:
+    """A compiled model as flat arrays for compiled loops.
+
+    ``meta[i]`` = (column, auxiliary, support width, first parent, end of parents, rows per block,
+    start of the cumulative table, start of the per-row arrays) of node i, in topological order;
+    ``block[i, a]`` is the block of action a's CPD; ``parents[j]`` = (column, row stride): strides
+    count rows, not entries, since sampling only needs the row.  A row's states with non-zero
+    probability lie in ``first[row] .. first[row] + width``; the cumulative table covers only that
+    window (the sums are the same floats as over the whole row, since the states before it add
+    exact zeros), which keeps the tables of a grid world small enough for the cache.
+    """
+
+    n_features: int
+    n_columns: int
+    meta: np.ndarray  # (nodes, 10) int64
+    block: np.ndarray  # (nodes, actions) int64
+    parents: np.ndarray  # (parents, 2) int64
+    cumulative: np.ndarray  # every node's (rows, width) cumulative table over its support, flat
+    log_prob: np.ndarray  # every node's (rows, card) table of log probabilities (-inf where 0), flat
+    argmax: np.ndarray  # per row: the state of a deterministic row (int16)
+    first: np.ndarray  # per row: the first state with non-zero probability (int16)
+
+    @property
+    def n_stochastic(self) -> int:
+        """Uniforms one step consumes: one per slice t+1 node."""
+        return int((self.meta[:, 1] == 0).sum())
+
+    @property
+    def arrays(self) -> tuple:
+        """The sampler's arrays, in the order the kernels take them."""
+        return (self.meta, self.block, self.parents, self.cumulative, self.argmax, self.first)
+
+    @property
+    def probability_arrays(self) -> tuple:
+        """The arrays :func:`nodes_log_probability` takes after the node list (``block`` for :func:`node_bases`)."""
+        return (self.meta, self.block, self.parents, self.argmax, self.log_prob)
+
+    def node_list(self, model: CompiledModel, features) -> np.ndarray:
+        """The nodes (topological order) that log P over ``features`` needs: theirs and the
+        auxiliary nodes their parents reach through auxiliary nodes (see :meth:`node_mask`)."""
+        return np.flatnonzero(self.node_mask(model, features)).astype(np.int64)
+
+    def node_mask(self, model: CompiledModel, features) -> np.ndarray:
+        """1 for the nodes of ``features`` (next-slice features), 2 for the auxiliary nodes their
+        parents reach through auxiliary nodes (computed, not multiplied), 0 elsewhere."""
+        features = set(features)
+        by_column = {n.column: n for n in model.nodes}
+        needed, stack = set(), [n for n in model.nodes if n.name in features and not n.auxiliary]
+        while stack:
+            for column in stack.pop().parents.tolist():
+                parent = by_column.get(column)
+                if parent is not None and parent.auxiliary and parent.name not in needed:
+                    needed.add(parent.name)
+                    stack.append(parent)
+        return np.array([1 if n.name in features and not n.auxiliary else 2 if n.name in needed else 0 for n in model.nodes], dtype=np.int64)
+
+
+COLUMN, AUXILIARY, WIDTH, PARENT_START, PARENT_END, BLOCK_ROWS, CUMULATIVE_START, ROW_START, CARD, PROB_START = range(10)
+
+
+def _support_window(node) -> tuple[np.ndarray, np.ndarray, int]:
+    """(first, cumulative over the window, width): each row's non-zero states lie in first..first+width."""
+    rows = node.prob.reshape(-1, node.card)
+    nonzero = rows > 0
+    first = np.argmax(nonzero, axis=1)
+    last = node.card - 1 - np.argmax(nonzero[:, ::-1], axis=1)
+    width = int((last - first).max()) + 1
+    full = np.concatenate([node.cumulative, np.ones((len(rows), width))], axis=1)  # pad past the last state
+    index = first[:, None] + np.arange(width - 1)[None, :]
+    return first, np.take_along_axis(full, index, axis=1), width
+
+
+def flatten_model(model: CompiledModel) -> FlatModel:
+    nodes = model.nodes
+    windows = [_support_window(n) for n in nodes]
+    parent_end = np.cumsum([len(n.parents) for n in nodes])
+    cumulative_sizes = [w[1].size for w in windows]
+    row_sizes = [len(n.argmax) for n in nodes]
+    meta = np.stack([
+        [n.column for n in nodes],
+        [int(n.auxiliary) for n in nodes],
+        [w[2] for w in windows],
+        np.concatenate([[0], parent_end[:-1]]),
+        parent_end,
+        [n.block_size // n.card for n in nodes],
+        np.cumsum([0] + cumulative_sizes[:-1]),
+        np.cumsum([0] + row_sizes[:-1]),
+        [n.card for n in nodes],
+        np.cumsum([0] + [n.prob.size for n in nodes][:-1]),
+    ], axis=1).astype(np.int64)
+    parents = np.stack([np.concatenate([n.parents for n in nodes]), np.concatenate([n.strides // n.card for n in nodes])], axis=1).astype(np.int64)
+    return FlatModel(
+        n_features=model.n_features,
+        n_columns=model.n_columns,
+        meta=np.ascontiguousarray(meta),
+        block=np.stack([n.block for n in nodes]).astype(np.int64),
+        parents=np.ascontiguousarray(parents),
+        cumulative=np.concatenate([w[1].reshape(-1) for w in windows]),
+        log_prob=np.concatenate([n.log_prob for n in nodes]),
+        argmax=np.concatenate([n.argmax for n in nodes]).astype(np.int16),
+        first=np.concatenate([w[0] for w in windows]).astype(np.int16),
+    )
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _step(x, action, uniforms, meta, block, parents, cumulative, argmax, first):  # pragma: no cover - compiled
+    """Fill slice t+1 and the auxiliary columns of ``x`` (slice t given); the t+1 nodes read
+    ``uniforms`` in topological order. The same arithmetic as CompiledModel.sample."""
+    k = 0
+    for i in range(meta.shape[0]):
+        row = block[i, action] * meta[i, 5]
+        for j in range(meta[i, 3], meta[i, 4]):
+            row += x[parents[j, 0]] * parents[j, 1]
+        if meta[i, 1]:
+            x[meta[i, 0]] = argmax[meta[i, 7] + row]
+            continue
+        u = uniforms[k]
+        k += 1
+        width = meta[i, 2] - 1
+        base = meta[i, 6] + row * width
+        step = 0
+        for c in range(width):  # cumulative is non-decreasing: count the entries u passes, branch-free
+            step += u >= cumulative[base + c]
+        x[meta[i, 0]] = first[meta[i, 7] + row] + step
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def node_bases(action, nodes, k, count, meta, block, base):  # pragma: no cover - compiled
+    """``base[q]``: the first row, under ``action``, of node ``nodes[k, q]``'s table (its CPD's block)."""
+    for q in range(count):
+        i = nodes[k, q]
+        base[q] = block[i, action] * meta[i, 5]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def nodes_log_probability(x, nodes, k, start, stop, base, meta, parents, argmax, log_prob):  # pragma: no cover - compiled
+    """Σ log Prob(x[node] | parents) over the nodes ``nodes[k, start:stop]`` (topological order)
+    of the transition in ``x`` (slice t and t+1 filled), auxiliary ones computed on the way, not
+    summed: log eq. 2 or its projection (-inf if a factor is 0).  ``base`` from :func:`node_bases`;
+    :meth:`FlatModel.node_list` gives the nodes a feature set needs.  Inlined into its callers."""
+    total = 0.0
+    for q in range(start, stop):
+        i = nodes[k, q]
+        row = base[q]
+        for j in range(meta[i, 3], meta[i, 4]):
+            row += x[parents[j, 0]] * parents[j, 1]
+        if meta[i, 1]:
+            x[meta[i, 0]] = argmax[meta[i, 7] + row]
+        else:
+            total += log_prob[meta[i, 9] + row * meta[i, 8] + x[meta[i, 0]]]
+    return total
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def table_step(x, action, rng_state, meta, block, parents, cumulative, argmax, first):  # pragma: no cover - compiled
+    """:func:`_step` drawing its uniforms from the xorshift stream, one per slice t+1 node in
+    topological order (the order :func:`_step` consumes ``uniforms`` in).  The step the compiled
+    loops take when :mod:`fmdp.compile.codegen` has no generated one; the same signature as that."""
+    for i in range(meta.shape[0]):
+        row = block[i, action] * meta[i, 5]
+        for j in range(meta[i, 3], meta[i, 4]):
+            row += x[parents[j, 0]] * parents[j, 1]
+        if meta[i, 1]:
+            x[meta[i, 0]] = argmax[meta[i, 7] + row]
+            continue
+        u = _next_uniform(rng_state)
+        width = meta[i, 2] - 1
+        base = meta[i, 6] + row * width
+        step = 0
+        for c in range(width):
+            step += u >= cumulative[base + c]
+        x[meta[i, 0]] = first[meta[i, 7] + row] + step
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _next_uniform(rng_state):  # pragma: no cover - compiled
+    """xorshift64* (Vigna 2016): the top 53 bits as a double in [0, 1)."""
+    s = rng_state[0]
+    s ^= s >> numba.uint64(12)
+    s ^= s << numba.uint64(25)
+    s ^= s >> numba.uint64(27)
+    rng_state[0] = s
+    return ((s * numba.uint64(2685821657736338717)) >> numba.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _fill_uniforms(uniforms, rng_state):  # pragma: no cover - compiled
+    for k in range(len(uniforms)):
+        uniforms[k] = _next_uniform(rng_state)
+
+
+class FastRandom:
+    """A xorshift64* stream for compiled loops, seeded from a ``numpy.random.Generator``."""
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.state = np.array([rng.integers(1, 2**63, dtype=np.uint64)], dtype=np.uint64)
+
+    def uniforms(self, n: int) -> np.ndarray:
+        out = np.empty(n)
+        _fill_uniforms(out, self.state)
+        return out
+
+
+def step_with_uniforms(flat: FlatModel, state: np.ndarray, action: int, uniforms: np.ndarray) -> np.ndarray:
+    """The next state of ``state`` under ``action``, the t+1 nodes consuming ``uniforms`` in order."""
+    x = np.zeros(flat.n_columns, dtype=np.int64)
+    m = flat.n_features
+    x[:m] = state
+    _step(x, int(action), np.asarray(uniforms, dtype=np.float64), *flat.arrays)
+    return x[m : 2 * m].copy()
+
+
+def step(flat: FlatModel, state: np.ndarray, action: int, rng: FastRandom) -> np.ndarray:
+    """One next state drawn with the compiled kernel (the same draws as ``rng.uniforms`` would give)."""
+    x = np.zeros(flat.n_columns, dtype=np.int64)
+    m = flat.n_features
+    x[:m] = state
+    table_step(x, int(action), rng.state, *flat.arrays)
+    return x[m : 2 * m].copy()
+
+
+# --- compiled rollouts (for simulators and benchmarks) -------------------------------------------
+@dataclass(frozen=True, eq=False)
+class FlatEpisodes:
+    """Initial factors and terminal conditions of an MDP as flat arrays."""
+
+    init_scope_start: np.ndarray  # (factors + 1,)
+    init_scope: np.ndarray  # feature positions
+    init_cards: np.ndarray  # cards, aligned with init_scope
+    init_table_start: np.ndarray  # (factors,)
+    init_cumulative: np.ndarray  # cumulative of each factor's flat table
+    term_start: np.ndarray  # (conditions + 1,) CSR into term_position / term_mask_start
+    term_position: np.ndarray
+    term_mask_start: np.ndarray
+    term_mask: np.ndarray  # 1 where the state is allowed
+
+    @property
+    def arrays(self) -> tuple:
+        """The arrays the compiled loops take, in their order."""
+        return (self.init_scope_start, self.init_scope, self.init_cards, self.init_table_start, self.init_cumulative,
+                self.term_start, self.term_position, self.term_mask_start, self.term_mask)
+
+
+def flatten_episodes(mdp) -> FlatEpisodes:
+    scope_start, scope, cards, table_start, cumul = [0], [], [], [], []
+    offset = 0
+    for f in mdp.initial:
+        scope.extend(f.scope)
+        cards.extend(int(mdp.space.cards[i]) for i in f.scope)
+        scope_start.append(len(scope))
+        table_start.append(offset)
+        c = np.cumsum(f.table.reshape(-1))
+        c[np.flatnonzero(f.table.reshape(-1) > 0).max():] = 1.0  # exactly 1 past the last possible state
+        cumul.append(c)
+        offset += len(c)
+    term_start, term_position, mask_start, masks = [0], [], [], []
+    offset = 0
+    for cond in mdp.terminal:
+        for position, allowed in cond.requirements:
+            term_position.append(position)
+            mask_start.append(offset)
+            mask = np.zeros(int(mdp.space.cards[position]), dtype=np.int64)
+            mask[list(allowed)] = 1
+            masks.append(mask)
+            offset += len(mask)
+        term_start.append(len(term_position))
+    as_int = lambda a: np.array(a, dtype=np.int64)
+    return FlatEpisodes(as_int(scope_start), as_int(scope), as_int(cards), as_int(table_start),
+                        np.concatenate(cumul), as_int(term_start), as_int(term_position), as_int(mask_start),
+                        np.concatenate(masks).astype(np.int64) if masks else np.zeros(0, dtype=np.int64))
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _reset(x, rng_state, init_scope_start, init_scope, init_cards, init_table_start, init_cumulative):  # pragma: no cover
+    for f in range(len(init_table_start)):
+        u = _next_uniform(rng_state)
+        flat = 0
+        while u >= init_cumulative[init_table_start[f] + flat]:
+            flat += 1
+        for j in range(init_scope_start[f + 1] - 1, init_scope_start[f] - 1, -1):
+            x[init_scope[j]] = flat % init_cards[j]
+            flat //= init_cards[j]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _terminal(values, term_start, term_position, term_mask_start, term_mask):  # pragma: no cover
+    for c in range(len(term_start) - 1):
+        holds = True
+        for j in range(term_start[c], term_start[c + 1]):
+            if term_mask[term_mask_start[j] + values[term_position[j]]] == 0:
+                holds = False
+                break
+        if holds:
+            return True
+    return False
+
+
+@numba.njit(nogil=True, error_model="numpy")  # not cached: specialized to the ``step`` it is given
+def _random_rollout(step, n_steps, n_actions, step_limit, rng_state, m, n_columns, model, episodes):  # pragma: no cover
+    """Random actions for n_steps world steps, resetting at terminal states and the step limit.
+    Returns the number of episodes finished."""
+    meta, block, parents, cumulative, argmax, first = model
+    (init_scope_start, init_scope, init_cards, init_table_start, init_cumulative,
+     term_start, term_position, term_mask_start, term_mask) = episodes
+    x = np.zeros(n_columns, dtype=np.int64)
+    _reset(x, rng_state, init_scope_start, init_scope, init_cards, init_table_start, init_cumulative)
+    finished = 0
+    t = 0
+    for _ in range(n_steps):
+        action = int(_next_uniform(rng_state) * n_actions)
+        step(x, action, rng_state, meta, block, parents, cumulative, argmax, first)
+        for j in range(m):
+            x[j] = x[m + j]
+        t += 1
+        if t >= step_limit or _terminal(x, term_start, term_position, term_mask_start, term_mask):
+            finished += 1
+            t = 0
+            _reset(x, rng_state, init_scope_start, init_scope, init_cards, init_table_start, init_cumulative)
+    return finished
+
+
+_FLAT_MODELS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_FLAT_EPISODES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def flat_model(mdp) -> FlatModel:
+    """The flat kernel arrays of an MDP's compiled model (built once per MDP)."""
+    if mdp not in _FLAT_MODELS:
+        _FLAT_MODELS[mdp] = flatten_model(_single_model(mdp))
+    return _FLAT_MODELS[mdp]
+
+
+def flat_episodes(mdp) -> FlatEpisodes:
+    if mdp not in _FLAT_EPISODES:
+        _FLAT_EPISODES[mdp] = flatten_episodes(mdp)
+    return _FLAT_EPISODES[mdp]
+
+
+def _single_model(mdp) -> CompiledModel:
+    if len(mdp.compiled) != 1:
+        raise ValueError(f"{mdp.name}: the compiled kernel needs the actions' arcs to merge into one model")
+    return mdp.compiled[0]
+
+
+# --- rewards as flat arrays ------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class FlatRewards:
+    """An MDP's reward terms: R = Σ_terms applies[term, a] · table[Σ x[scope] · stride], with x
+    the transition work vector (slice t features, then slice t+1 features)."""
+
+    scope_start: np.ndarray  # (terms + 1,)
+    scope: np.ndarray  # positions in the transition
+    stride: np.ndarray
+    table_start: np.ndarray  # (terms,)
+    table: np.ndarray
+    applies: np.ndarray  # (terms, actions) 0/1
+
+    @property
+    def arrays(self) -> tuple:
+        return (self.scope_start, self.scope, self.stride, self.table_start, self.table, self.applies)
+
+
+def flatten_rewards(mdp) -> FlatRewards:
+    scope_start, scope, stride, table_start, tables, applies = [0], [], [], [], [], []
+    for term in mdp.rewards:
+        shape = term.table.shape
+        strides = np.cumprod((1,) + shape[::-1])[:-1][::-1] if shape else np.zeros(0, dtype=np.int64)
+        scope.extend(term.scope)
+        stride.extend(int(v) for v in strides)
+        scope_start.append(len(scope))
+        table_start.append(sum(t.size for t in tables))
+        tables.append(term.table.reshape(-1))
+        applies.append([int(term.actions is None or a in term.actions) for a in range(len(mdp.actions))])
+    as_int = lambda a: np.array(a, dtype=np.int64)
+    return FlatRewards(as_int(scope_start), as_int(scope), as_int(stride), as_int(table_start),
+                       np.concatenate(tables) if tables else np.zeros(0), as_int(applies).reshape(len(mdp.rewards), len(mdp.actions)))
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def transition_reward(x, action, scope_start, scope, stride, table_start, table, applies):  # pragma: no cover - compiled
+    """R(s, a, s') of the transition in the work vector ``x``."""
+    total = 0.0
+    for t in range(len(table_start)):
+        if applies[t, action]:
+            index = 0
+            for j in range(scope_start[t], scope_start[t + 1]):
+                index += x[scope[j]] * stride[j]
+            total += table[table_start[t] + index]
+    return total

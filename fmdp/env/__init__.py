@@ -1,0 +1,1 @@
+"""Any declared domain as a Gymnasium environment."""

@@ -1,0 +1,97 @@
+"""The layers of docs/architecture.md, enforced: imports point down the list, and no module
+imports itself back through others (every import counts, deferred ones inside functions too;
+only ``if TYPE_CHECKING:`` blocks are left out — they never run)."""
+
+import ast
+from pathlib import Path
+
+import networkx as nx
+
+ROOT = Path(__file__).resolve().parents[1]
+#: Lower layers first; a module may import its own layer's modules and any layer before it.
+LAYERS = ["fmdp.errors", "fmdp.files", "fmdp.model", "fmdp.compile", "fmdp.deixis", "fmdp.formats", "fmdp.solve", "fmdp.render",
+          "fmdp.env", "fmdp.cli", "fmdp", "inference", "domains"]
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def runtime_imports(path: Path) -> set[str]:
+    """Modules of this project that ``path`` imports at run time."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    skipped = {id(n) for node in ast.walk(tree) if isinstance(node, ast.If) and ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING")
+               for child in node.body for n in ast.walk(child)}
+    found = set()
+    package = module_name(path) if path.name == "__init__.py" else module_name(path).rpartition(".")[0]
+    for node in ast.walk(tree):
+        if id(node) in skipped:
+            continue
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1] + ([base] if base else []))
+            found.add(base)
+            found |= {f"{base}.{a.name}" for a in node.names}  # `from pkg import module`
+    return {m for m in found if m.split(".")[0] in ("fmdp", "inference", "domains")}
+
+
+def modules() -> dict[str, Path]:
+    return {module_name(p): p for top in ("fmdp", "inference", "domains") for p in (ROOT / top).rglob("*.py")}
+
+
+def layer(name: str) -> int:
+    """The index of the most specific layer containing module ``name``."""
+    matches = [k for k, prefix in enumerate(LAYERS) if name == prefix or name.startswith(prefix + ".")]
+    return max(matches, key=lambda k: len(LAYERS[k]))
+
+
+def import_graph() -> nx.DiGraph:
+    known = modules()
+    graph = nx.DiGraph()
+    graph.add_nodes_from(known)
+    for name, path in known.items():
+        for target in runtime_imports(path):
+            while target and target not in known:  # `from pkg.mod import name`: the module is pkg.mod
+                target = target.rpartition(".")[0]
+            if target and target != name:
+                graph.add_edge(name, target)
+    return graph
+
+
+def test_imports_point_down_the_layers():
+    upward = [f"{a} -> {b}" for a, b in import_graph().edges if layer(b) > layer(a) and LAYERS[layer(a)] != "fmdp"]
+    assert upward == []
+
+
+def test_fmdp_imports_neither_inference_nor_domains():
+    graph = import_graph()
+    assert [f"{a} -> {b}" for a, b in graph.edges if a.startswith("fmdp") and not b.startswith("fmdp")] == []
+    assert [f"{a} -> {b}" for a, b in graph.edges if a.startswith("inference") and b.startswith("domains")] == []
+
+
+def test_there_is_no_import_cycle():
+    graph = import_graph()
+    package_inits = {n for n in graph if (ROOT / n.replace(".", "/") / "__init__.py").exists()}
+    graph.remove_nodes_from(package_inits)  # a package's __init__ re-exporting its modules is not a cycle of concepts
+    assert list(nx.simple_cycles(graph)) == []
+
+
+def test_domains_hold_declarations_mechanisms_and_pictures_not_agents():
+    """No numba in domains/: the agents' loops are the generic ones of inference.agents."""
+    numba_users = [name for name, path in modules().items() if name.startswith("domains") and "numba" in runtime_imports_all(path)]
+    assert numba_users == []
+
+
+def runtime_imports_all(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module.split(".")[0])
+    return names
