@@ -86,7 +86,7 @@ class AgentConfig:
     epsilon: float = 0.1
     instruction_prob: float = 0.1
     greedy_every: int = 10  # IFgreedy: every k-th IF episode
-    identify: str = "knowledge"  # knowledge | confirm-top | threshold
+    identify: str = "knowledge"  # knowledge | confirm-top | threshold | none
     likelihood: str = "projected"  # projected | ratio
     forgetting: float = 0.0
     nu: float = 0.01
@@ -96,7 +96,7 @@ class AgentConfig:
     binder: str = "bayes"  # bayes | oracle
 
     def __post_init__(self) -> None:
-        modes = [m.value for m in Identification if m is not Identification.NONE]
+        modes = [m.value for m in Identification]  # "none": the weights never stop (a benchmark's and a tracker's reading)
         checks = [("episodes", self.episodes >= 1, "an integer >= 1"), ("nlearn", self.nlearn >= 0, "an integer >= 0"),
                   ("alpha", 0 < self.alpha <= 1, "a rate in (0, 1]"), ("epsilon", 0 <= self.epsilon <= 1, "a probability in [0, 1]"),
                   ("instruction_prob", 0 <= self.instruction_prob <= 1, "a probability in [0, 1]"),

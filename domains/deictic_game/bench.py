@@ -84,7 +84,8 @@ def agents(quick: bool = False) -> int:
     print("fmdp bench agents — the deictic game, one core")
     for label, config in (("no instruction, knowledge, projected", agent_config(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9)),
                           ("no instruction, knowledge, ratio", agent_config(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9, likelihood="ratio")),
-                          ("every episode instructed (no weights)", agent_config(episodes=episodes, nlearn=0, instruction_prob=1.0, greedy_every=10**9))):
+                          ("every episode instructed (no weights)", agent_config(episodes=episodes, nlearn=0, instruction_prob=1.0, greedy_every=10**9)),
+                          ("weights every step (identify none)", agent_config(episodes=episodes // 5, nlearn=0, instruction_prob=0.0, greedy_every=10**9, identify="none"))):
         start = time.perf_counter()
         out = run_if(kernels, config, 1)
         t = time.perf_counter() - start
