@@ -43,3 +43,8 @@ def test_the_file_format_mechanism_example_registers_a_valid_mechanism(tmp_path)
     mdp = fmdp.load(path)
     assert mdp.probability({"b": "half"}, {"b": "full"}, "wait") == 0.8
     assert mdp.probability({"b": "empty"}, {"b": "empty"}, "wait") == 1.0
+
+
+def test_every_source_path_the_pages_name_exists():
+    named = {m for page in PAGES for m in re.findall(r"\b(?:fmdp|inference|domains|tests|notebooks)/[\w/.-]+\.(?:py|toml|md|ipynb)", page.read_text(encoding="utf-8"))}
+    assert named and sorted(p for p in named if not (ROOT / p).exists()) == []
