@@ -23,7 +23,8 @@ BENCHMARKS = {
     "game": ("domains.deictic_game.bench:game", "deictic game world steps per second: generated, table-driven, batched numpy, pgmpy"),
     "agents": ("domains.deictic_game.bench:agents", "the DOS/IF agent loop per second with the weights of eq. 3 (projected, ratio, instructed)"),
 }
-EXPERIMENTS = {"figure2": ("domains.deictic_game.figure2:main", "Figure 2 of the paper: DOS vs IF and IFgreedy in the deictic game, with its four claims")}
+EXPERIMENTS = {"figure2": ("domains.deictic_game.figure2:main", "Figure 2 of the paper: DOS vs IF and IFgreedy in the deictic game, with its four claims",
+                           "domains.deictic_game.figure2:plan")}
 
 
 def register() -> None:
@@ -34,8 +35,8 @@ def register() -> None:
         fmdp.register_renderer(name, target)
     for name, (target, description) in BENCHMARKS.items():
         fmdp.register_benchmark(name, target, description)
-    for name, (target, description) in EXPERIMENTS.items():
-        fmdp.register_experiment(name, target, description)
+    for name, (target, description, plan) in EXPERIMENTS.items():
+        fmdp.register_experiment(name, target, description, plan)
 
 
 def _register_gymnasium() -> None:

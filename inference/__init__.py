@@ -32,5 +32,7 @@ def register() -> None:
     from fmdp.cli.registry import register_command
 
     register_command("learn", "inference.learn:main", "DOS, IF, IFgreedy or plain Q-learning on any world with a schema (fmdp learn --help)")
+    fmdp.register_experiment("learn", "inference.learn:main", "the agents on any world with a schema (fmdp learn --help); sweepable",
+                             "inference.learn:plan")
 
     fmdp.register_benchmark("weights", "inference.benchmarks:weights", "projected likelihoods P^l_O per second, batched and step by step; recovery after a role swap")

@@ -30,12 +30,12 @@ from fmdp.cli.main import _Parser, _parameter, output_folder
 from fmdp.errors import DomainError
 from fmdp.files import atomic_path, write_atomically
 from fmdp.formats.catalog import open_domain
-from fmdp.cli.runs import execute, load_runs
+from fmdp.cli.runs import LocalExecutor, Plan, load_runs, run_plans
 
 from .agents import AGENTS, BINDERS, AgentConfig, AgentKernels, run_agent
 from .run_statistics import CAUSES, block_table, estimate, mean_band, nanmean_rows, returns_matrix, smooth, updates_matrix
 
-__all__ = ["main", "kernels", "work", "summarize"]
+__all__ = ["main", "plan", "kernels", "work", "summarize"]
 
 LABELS = {"dos": "DOS", "if": "IF", "ifgreedy": "IF", "q": "Q"}  # the runs each agent's curves come from
 CURVES = {"dos": "DOS", "if": "IF", "ifgreedy": "IFgreedy", "q": "Q"}
@@ -110,8 +110,7 @@ def work(shared: AgentKernels, label: str, seed: int, settings: dict) -> dict[st
     return run_agent({"DOS": "dos", "IF": "if", "Q": "q"}[label], shared, config, seed)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+def _plan(args: argparse.Namespace) -> tuple[Plan, AgentKernels]:
     parameters = dict(args.param)
     world = open_domain(args.world, **parameters)
     shared = AgentKernels(world, args.schema)  # refuses a world without a usable schema, here and not in a worker
@@ -121,18 +120,33 @@ def main(argv: Sequence[str] | None = None) -> int:
         shared.truth  # a teacher, an oracle and role redraws need the declared truths: refuse here, before any run
     if "q" in args.agent:
         shared.check_q()
-    labels = list(dict.fromkeys(LABELS[a] for a in args.agent))
+    labels = tuple(dict.fromkeys(LABELS[a] for a in args.agent))
     target = str(Path(args.world).resolve()) if Path(args.world).exists() else args.world
     out = output_folder(args.out or f"results/learn/{world.name}")
     settings = {"world": target, "parameters": parameters, "schema": shared.schema.name, **asdict(config)}
+    plan = Plan(f"learn/{world.name}", out, labels, runs, args.seed, settings, work="inference.learn:work", setup="inference.learn:kernels",
+                setup_args=(target, parameters, args.schema), first=("IF", "Q"), metrics="inference.run_statistics:run_metrics",
+                curve="inference.run_statistics:run_curve")
+    return plan, shared
+
+
+def plan(argv: Sequence[str]) -> Plan:
+    """The runs ``fmdp learn ARGS`` would make (for ``fmdp sweep learn``)."""
+    return _plan(_parser().parse_args(argv))[0]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    the_plan, shared = _plan(args)
+    config = AgentConfig(**{k: v for k, v in the_plan.settings.items() if k in {f.name for f in fields(AgentConfig)}})
     start = time.perf_counter()
-    stopped = execute(f"learn/{world.name}", out, labels, runs, args.seed, settings, work="inference.learn:work", setup="inference.learn:kernels",
-                      setup_args=(target, parameters, args.schema), workers=args.workers, first=["IF", "Q"])
+    stopped = run_plans([the_plan], LocalExecutor(args.workers))
     if stopped is not None:
         return stopped
-    results = load_runs(out, labels, runs)
+    out = the_plan.out
+    results = load_runs(out, the_plan.labels, the_plan.runs)
     summary = summarize(results, args.agent, config, shared)
-    summary.update(world=world.name, runs=runs, settings=settings, wall_seconds_this_invocation=round(time.perf_counter() - start, 1))
+    summary.update(world=shared.world.name, runs=the_plan.runs, settings=the_plan.settings, wall_seconds_this_invocation=round(time.perf_counter() - start, 1))
     text = format_summary(summary)
     print(text)
     write_atomically(out / "summary.txt", text + "\n")

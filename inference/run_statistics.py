@@ -14,8 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fmdp.render.curves import mean_band, smooth  # the display helpers, shared with fmdp sweep
+
 __all__ = ["Estimate", "estimate", "difference", "ratio", "nanmean_rows", "block_table", "updates_matrix", "returns_matrix", "smooth",
-           "mean_band", "CAUSES"]
+           "mean_band", "run_metrics", "run_curve", "CAUSES"]
 
 #: The causes a run records per block (agents' ``{pointer}_how``), -1 = never identified.
 CAUSES = {0: "weights", 1: "event", 2: "instruction", -1: "never"}
@@ -102,23 +104,28 @@ def returns_matrix(runs: list[dict], which: str) -> tuple[np.ndarray, np.ndarray
     return np.stack([r["returns"][keep] for r in runs]), np.flatnonzero(keep) + 1
 
 
-def smooth(y: np.ndarray, window: int) -> np.ndarray:
-    """A centred moving average that ignores NaNs (for display only)."""
-    if window <= 1 or len(y) < 2:
-        return y
-    valid = ~np.isnan(y)
-    kernel = np.ones(window)
-    num = np.convolve(np.where(valid, y, 0.0), kernel, mode="same")
-    den = np.convolve(valid.astype(float), kernel, mode="same")
-    return np.divide(num, den, out=np.full_like(num, np.nan), where=den > 0)
+# --- one row and one curve per run, for fmdp sweep ------------------------------------------------------------
+def run_metrics(arrays: dict, label: str, settings: dict) -> dict[str, float]:
+    """A run of :mod:`inference.agents` in numbers: its mean return over the world window (the
+    last ``episodes`` episodes; IF's greedy episodes apart), and per pointer the mean eq. 3 updates
+    to identify and the share identified right (over the blocks the weights or an event decided)."""
+    returns = np.asarray(arrays["returns"], dtype=float)
+    greedy = np.asarray(arrays["greedy"], dtype=bool) if "greedy" in arrays else np.zeros(len(returns), dtype=bool)
+    window = np.arange(len(returns)) >= len(returns) - int(settings.get("episodes", len(returns)))
+    out = {"return": float(returns[window & ~greedy].mean()) if (window & ~greedy).any() else float("nan")}
+    if greedy.any():
+        out["greedy return"] = float(returns[window & greedy].mean()) if (window & greedy).any() else float("nan")
+    for key in sorted(k for k in arrays if k.endswith("_how")):
+        pointer = key[: -len("_how")]
+        how = np.asarray(arrays[key])
+        decided = (how == 0) | (how == 1)
+        updates = np.asarray(arrays[f"{pointer}_updates"], dtype=float)
+        out[f"{pointer} updates"] = float(updates[decided].mean()) if decided.any() else float("nan")
+        out[f"{pointer} right"] = float(np.asarray(arrays[f"{pointer}_correct"])[decided].mean()) if decided.any() else float("nan")
+    return out
 
 
-def mean_band(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per column: the mean over runs (NaNs ignored) and the half-width of its 95% band
-    (1.96 standard errors, as :func:`estimate`)."""
-    n = np.sum(~np.isnan(values), axis=0)
-    with warnings.catch_warnings():  # columns with fewer than two values have no band: NaN, said here once
-        warnings.simplefilter("ignore", RuntimeWarning)
-        mean = np.nanmean(values, axis=0)
-        sd = np.nanstd(values, axis=0, ddof=1)
-    return mean, 1.96 * np.divide(sd, np.sqrt(n), out=np.full_like(mean, np.nan), where=n > 1)
+def run_curve(arrays: dict, label: str, settings: dict) -> tuple[np.ndarray, np.ndarray]:
+    """A run's return per episode on the common axis (DOS: its option-MDP learning returns first)."""
+    y = np.concatenate([arrays.get("learning_returns", np.zeros(0)), arrays["returns"]]).astype(float)
+    return np.arange(1, len(y) + 1), y

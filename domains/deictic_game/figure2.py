@@ -28,13 +28,13 @@ import numpy as np
 import fmdp
 from fmdp.cli.main import _Parser, output_folder
 from fmdp.files import write_atomically
-from fmdp.cli.runs import execute, load_runs
+from fmdp.cli.runs import LocalExecutor, Plan, load_runs, run_plans
 from inference.agents import AgentConfig, AgentKernels, run_dos, run_if
 
 from . import analysis
 from .settings import agent_config
 
-__all__ = ["main", "summarize", "work"]
+__all__ = ["main", "plan", "summarize", "work"]
 
 ALGORITHMS = {"DOS": 0, "IF": 1}
 DEFAULTS = {"runs": 50, "episodes": 20_000, "nlearn": 60_000}
@@ -85,18 +85,29 @@ def work(kernels: AgentKernels, algorithm: str, seed: int, settings: dict) -> di
     return (run_dos if algorithm == "DOS" else run_if)(kernels, AgentConfig(**settings), seed)
 
 
+def _plan(args: argparse.Namespace) -> Plan:
+    runs, config = _config(args)
+    # IF runs first: they are the long ones (nlearn + episodes game-world episodes), so the pool stays busy
+    return Plan("figure2", output_folder(args.out), tuple(ALGORITHMS), runs, args.seed, asdict(config), work="domains.deictic_game.figure2:work",
+                setup="domains.deictic_game.settings:game_kernels", first=("IF",), metrics="inference.run_statistics:run_metrics",
+                curve="inference.run_statistics:run_curve")
+
+
+def plan(argv: Sequence[str]) -> Plan:
+    """The runs ``fmdp reproduce figure2 ARGS`` would make (for ``fmdp sweep figure2``)."""
+    return _plan(_parser().parse_args(argv))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    runs, config = _config(args)
-    out = output_folder(args.out)
+    the_plan = _plan(args)
+    config, runs, out = AgentConfig(**the_plan.settings), the_plan.runs, the_plan.out
     print(f"figure2: NLEARN {config.nlearn} + {config.episodes} game-world episodes, identify {config.identify}, likelihood {config.likelihood}",
           file=sys.stderr)
     if args.quick:
         print(SMOKE_TEST, file=sys.stderr)
     start = time.perf_counter()
-    # IF runs first: they are the long ones (nlearn + episodes game-world episodes), so the pool stays busy
-    stopped = execute("figure2", out, list(ALGORITHMS), runs, args.seed, asdict(config), work="domains.deictic_game.figure2:work",
-                      setup="domains.deictic_game.settings:game_kernels", workers=args.workers, first=["IF"])
+    stopped = run_plans([the_plan], LocalExecutor(args.workers))
     if stopped is not None:
         return stopped
     wall = time.perf_counter() - start

@@ -11,7 +11,7 @@ from fmdp.formats.catalog import load_plugins, resolve
 
 __all__ = ["register_benchmark", "register_renderer", "register_experiment", "register_command", "benchmark", "benchmark_names",
            "benchmark_listing", "renderer", "renderer_names", "experiment", "experiment_names", "experiment_listing", "command",
-           "command_names", "command_descriptions"]
+           "command_names", "command_descriptions", "experiment_plan", "plan_listing"]
 
 
 class _Targets:
@@ -49,7 +49,10 @@ _BENCHMARKS = _Targets("benchmark", "a benchmark", {
 })
 _RENDERERS = _Targets("render", "a domain with a renderer")
 _EXPERIMENTS = _Targets("reproduce", "an experiment")
-_COMMANDS = _Targets("command", "a command")
+_COMMANDS = _Targets("command", "a command", {
+    "sweep": ("fmdp.cli.sweep:main", "an experiment over a grid of its options, on local processes or Dask (fmdp sweep --help)"),
+})
+_PLANS = _Targets("sweep", "an experiment that can be swept")
 
 
 def register_benchmark(name: str, target: str, description: str = "") -> None:
@@ -62,9 +65,12 @@ def register_renderer(name: str, target: str, description: str = "") -> None:
     _RENDERERS.register(name, target, description)
 
 
-def register_experiment(name: str, target: str, description: str = "") -> None:
-    """Register ``fmdp reproduce NAME [ARGS...]`` as ``"module:function"`` taking the argument list."""
+def register_experiment(name: str, target: str, description: str = "", plan: str = "") -> None:
+    """Register ``fmdp reproduce NAME [ARGS...]`` as ``"module:function"`` taking the argument list;
+    ``plan`` (``"module:function"``: argument list → :class:`fmdp.cli.runs.Plan`) makes it sweepable (``fmdp sweep NAME``)."""
     _EXPERIMENTS.register(name, target, description)
+    if plan:
+        _PLANS.register(name, plan, description)
 
 
 def register_command(name: str, target: str, description: str = "") -> None:
@@ -76,5 +82,6 @@ benchmark, benchmark_names, benchmark_listing = _BENCHMARKS.get, _BENCHMARKS.nam
 command, command_names, command_descriptions = _COMMANDS.get, _COMMANDS.names, _COMMANDS.descriptions
 renderer, renderer_names = _RENDERERS.get, _RENDERERS.names
 experiment, experiment_names, experiment_listing = _EXPERIMENTS.get, _EXPERIMENTS.names, _EXPERIMENTS.listing
+experiment_plan, plan_listing = _PLANS.get, _PLANS.listing
 
 

@@ -35,12 +35,34 @@ from fmdp.errors import DomainError, Interrupted, raise_interrupted
 from fmdp.files import atomic_path, write_atomically
 from fmdp.formats.catalog import resolve
 
-__all__ = ["Task", "execute", "load_runs", "run_path", "run_key", "checksum", "verified", "check_settings"]
+__all__ = ["Plan", "Task", "execute", "run_plans", "executor", "LocalExecutor", "DaskExecutor", "compute", "load_runs", "run_path", "run_key",
+           "checksum", "verified", "check_settings"]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """One experiment's runs: where they go, what they are, and the targets that compute them.
+
+    ``work(context, label, seed, settings)`` returns one run's arrays, ``context`` being
+    ``setup(*setup_args)`` built once per worker process; ``first`` labels start first."""
+
+    experiment: str
+    out: Path
+    labels: tuple[str, ...]
+    runs: int
+    seed: int
+    settings: dict
+    work: str
+    setup: str
+    setup_args: tuple = ()
+    first: tuple[str, ...] = ()
+    metrics: str = ""  # "module:function": (arrays, label, settings) → {name: number}, one row of a sweep's table
+    curve: str = ""  # "module:function": (arrays, label, settings) → (x, y), a sweep's panels
 
 
 @dataclass(frozen=True)
 class Task:
-    """One run to compute: what it is, where it goes, and how to check it later."""
+    """One run to compute: what it is, where it goes, how to check it later, and how to compute it."""
 
     label: str
     run: int
@@ -48,6 +70,9 @@ class Task:
     key: str
     path: str
     settings: dict
+    work: str = ""
+    setup: str = ""
+    setup_args: tuple = ()
 
 
 def run_path(out: Path, label: str, run: int) -> Path:
@@ -104,25 +129,24 @@ def check_settings(out: Path, settings: dict) -> None:
     write_atomically(path, json.dumps(settings, indent=1, sort_keys=True))
 
 
-def _tasks(experiment: str, out: Path, labels: Sequence[str], runs: int, seed: int, settings: dict) -> list[Task]:
-    """Every run whose file is missing, damaged or foreign (one warning line for each of the last two)."""
+def _tasks(plan: Plan) -> list[Task]:
+    """Every run of ``plan`` whose file is missing, damaged or foreign (one warning line for each of the last two)."""
     tasks = []
-    for r in range(runs):
-        for i, label in enumerate(labels):
-            path, key = run_path(out, label, r), run_key(experiment, label, r, seed, settings)
+    for r in range(plan.runs):
+        for i, label in enumerate(plan.labels):
+            path, key = run_path(plan.out, label, r), run_key(plan.experiment, label, r, plan.seed, plan.settings)
             if path.exists():
                 problem = verified(path, key)
                 if problem is None:
                     continue
                 print(f"warning: {path}: {problem}; recomputing it", file=sys.stderr)
-            run_seed = int(np.random.SeedSequence([seed, r, i]).generate_state(1, dtype=np.uint64)[0])
-            tasks.append(Task(label, r, run_seed, key, str(path), settings))
-    return tasks
+            run_seed = int(np.random.SeedSequence([plan.seed, r, i]).generate_state(1, dtype=np.uint64)[0])
+            tasks.append(Task(label, r, run_seed, key, str(path), plan.settings, plan.work, plan.setup, tuple(plan.setup_args)))
+    return sorted(tasks, key=lambda t: (t.label not in plan.first, t.run))
 
 
-# --- workers ----------------------------------------------------------------------------------------------
-_CONTEXT: Any = None
-_WORK: Any = None
+# --- computing a run, in any worker process ---------------------------------------------------------------
+_CONTEXTS: dict[tuple[str, str], Any] = {}  # per worker process: (setup, repr(setup_args)) → what its runs share
 
 
 def _die_with_parent() -> None:
@@ -136,21 +160,96 @@ def _die_with_parent() -> None:
         pass
 
 
-def _init_worker(setup: str, setup_args: tuple, work: str) -> None:
-    global _CONTEXT, _WORK
+def _init_local_worker() -> None:
     _die_with_parent()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole group: the main process decides
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    _CONTEXT, _WORK = resolve(setup)(*setup_args), resolve(work)
 
 
-def _execute(task: Task) -> tuple[str, int, float]:
-    start = time.perf_counter()
-    result = dict(_WORK(_CONTEXT, task.label, task.seed, task.settings))
+def compute(task: Task) -> dict[str, np.ndarray]:
+    """One run's arrays, with its key and checksum (the context built once per process and setup)."""
+    where = (task.setup, repr(task.setup_args))  # setup arguments may hold dicts (parameter overrides)
+    if where not in _CONTEXTS:
+        _CONTEXTS[where] = resolve(task.setup)(*task.setup_args)
+    result = dict(resolve(task.work)(_CONTEXTS[where], task.label, task.seed, task.settings))
     result["key"], result["checksum"] = np.array(task.key), np.array(checksum(result))
+    return result
+
+
+def _save(task: Task, result: dict[str, np.ndarray]) -> None:
+    """Written by the main process only, atomically: a run file is whole or absent."""
     with atomic_path(Path(task.path)) as tmp, open(tmp, "wb") as f:  # a file object: savez adds no suffix
         np.savez_compressed(f, **result)
-    return task.label, task.run, time.perf_counter() - start
+
+
+# --- executors: where runs are computed ----------------------------------------------------------------------
+class LocalExecutor:
+    """Worker processes on this machine (the default)."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+        self.pool: ProcessPoolExecutor | None = None
+
+    def describe(self) -> str:
+        return f"{self.workers} local workers"
+
+    def run(self, tasks: list[Task]):
+        """Yield (task, result) as runs finish."""
+        self.pool = ProcessPoolExecutor(max_workers=max(1, min(self.workers, len(tasks))), initializer=_init_local_worker)
+        futures = {self.pool.submit(compute, t): t for t in tasks}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+        self.pool.shutdown()
+
+    def abort(self) -> None:
+        if self.pool is not None:
+            for process in list(getattr(self.pool, "_processes", {}).values()):  # running runs are lost; saved ones stay
+                process.kill()
+            self.pool.shutdown(wait=False, cancel_futures=True)
+
+
+class DaskExecutor:
+    """Dask distributed: a scheduler at ``address`` (``tcp://HOST:PORT``, workers started with
+    ``dask worker``), or a LocalCluster of ``workers`` single-threaded processes when None.
+    Workers compute and send the arrays back; only this process writes run files."""
+
+    def __init__(self, address: str | None, workers: int) -> None:
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:
+            raise DomainError("--dask/--scheduler", "Dask distributed installed (pip install 'fmdp[dask]')", "no dask.distributed") from None
+        self.address, self.workers = address, workers
+        self.cluster = None if address else LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        try:
+            self.client = Client(address or self.cluster, timeout="20s")
+        except OSError as exc:
+            raise DomainError("--scheduler", "the address of a running Dask scheduler (tcp://HOST:PORT)", f"{address} ({exc})") from None
+        self.futures: list = []
+
+    def describe(self) -> str:
+        return f"Dask scheduler {self.address}" if self.address else f"a Dask LocalCluster of {self.workers} workers"
+
+    def run(self, tasks: list[Task]):
+        from dask.distributed import as_completed as dask_completed
+
+        self.futures = [self.client.submit(compute, t, pure=False, key=f"fmdp-{t.key}") for t in tasks]
+        by_key = {f.key: t for f, t in zip(self.futures, tasks)}
+        for future in dask_completed(self.futures):
+            yield by_key[future.key], future.result()
+
+    def abort(self) -> None:
+        if self.futures:
+            self.client.cancel(self.futures)
+
+    def close(self) -> None:
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def executor(workers: int, dask: bool = False, scheduler: str | None = None):
+    """The executor the command line asks for: local processes, a Dask LocalCluster, or a scheduler."""
+    return DaskExecutor(scheduler, workers) if (dask or scheduler) else LocalExecutor(workers)
 
 
 def _progress(name: str, done: int, total: int, start: float) -> None:
@@ -160,52 +259,50 @@ def _progress(name: str, done: int, total: int, start: float) -> None:
     print(f"\r{name} [{bar}] {done}/{total} runs, {elapsed:5.0f} s elapsed, ~{eta:4.0f} s to go", end="", file=sys.stderr, flush=True)
 
 
-def _run_pool(name: str, tasks: list[Task], workers: int, initargs: tuple, done: int, total: int) -> int:
-    """Run the tasks on a process pool, showing progress; on Ctrl-C or SIGTERM end the workers at once."""
+def run_plans(plans: Sequence[Plan], runner=None, workers: int = 1) -> int | None:
+    """Compute every missing run of ``plans`` (one pool for all of them); None when all are saved,
+    or the exit status of an interrupt (130 Ctrl-C, 128 + signal) after saying what is saved."""
+    tasks: list[Task] = []
+    for plan in plans:
+        (Path(plan.out) / "runs").mkdir(parents=True, exist_ok=True)
+        check_settings(plan.out, {"runs": plan.runs, "seed": plan.seed, **plan.settings})
+        tasks += _tasks(plan)
+    total = sum(len(p.labels) * p.runs for p in plans)
+    done = total - len(tasks)
+    name = plans[0].experiment if len(plans) == 1 else f"{plans[0].experiment.split('/')[0]} sweep ({len(plans)} settings)"
+    runner = runner or LocalExecutor(workers)
+    where = plans[0].out if len(plans) == 1 else Path(plans[0].out).parent
+    print(f"{name}: {total} runs on {runner.describe()}; {done} runs already done in {where}", file=sys.stderr)
+    previous = signal.signal(signal.SIGTERM, raise_interrupted)
     start = time.perf_counter()
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), initializer=_init_worker, initargs=initargs)
     try:
-        futures = [pool.submit(_execute, t) for t in tasks]
-        for future in as_completed(futures):
-            future.result()
-            done += 1
-            _progress(name, done, total, start)
+        if tasks:
+            for task, result in runner.run(tasks):
+                _save(task, result)
+                done += 1
+                _progress(name, done, total, start)
+            print(file=sys.stderr)
+    except (KeyboardInterrupt, Interrupted) as exc:
+        runner.abort()
+        saved = sum(run_path(p.out, label, r).exists() for p in plans for r in range(p.runs) for label in p.labels)
+        print(f"\ninterrupted ({'SIGINT' if isinstance(exc, KeyboardInterrupt) else exc}): {saved} of {total} runs are saved; "
+              "the same command resumes from them", file=sys.stderr)
+        return 130 if isinstance(exc, KeyboardInterrupt) else 128 + exc.signum
     except BaseException:
-        for process in list(getattr(pool, "_processes", {}).values()):  # running runs are lost; saved ones stay
-            process.kill()
-        pool.shutdown(wait=False, cancel_futures=True)
+        runner.abort()
         raise
-    pool.shutdown()
-    print(file=sys.stderr)
-    return done
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if hasattr(runner, "close"):
+            runner.close()
+    return None
 
 
 def execute(experiment: str, out: Path, labels: Sequence[str], runs: int, seed: int, settings: dict, *, work: str, setup: str,
             setup_args: tuple = (), workers: int = 1, first: Sequence[str] = ()) -> int | None:
-    """Compute every missing run of ``labels`` × ``runs`` into ``out``; None when all are saved, or
-    the exit status of an interrupt (130 Ctrl-C, 128 + signal) after saying what is saved.
-    ``first`` labels are started first (the long ones, so that the pool stays busy)."""
-    out = Path(out)
-    (out / "runs").mkdir(parents=True, exist_ok=True)
-    check_settings(out, {"runs": runs, "seed": seed, **settings})
-    tasks = _tasks(experiment, out, labels, runs, seed, settings)
-    total = len(labels) * runs
-    done = total - len(tasks)
-    print(f"{experiment}: {runs} runs x ({', '.join(labels)}), {workers} workers; {done} runs already done in {out}", file=sys.stderr)
-    if not tasks:
-        return None
-    tasks.sort(key=lambda t: (t.label not in first, t.run))
-    previous = signal.signal(signal.SIGTERM, raise_interrupted)
-    try:
-        _run_pool(experiment, tasks, workers, (setup, tuple(setup_args), work), done, total)
-    except (KeyboardInterrupt, Interrupted) as exc:
-        saved = sum(run_path(out, label, r).exists() for r in range(runs) for label in labels)
-        print(f"\ninterrupted ({'SIGINT' if isinstance(exc, KeyboardInterrupt) else exc}): {saved} of {total} runs are saved in {out}; "
-              "the same command resumes from them", file=sys.stderr)
-        return 130 if isinstance(exc, KeyboardInterrupt) else 128 + exc.signum
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-    return None
+    """:func:`run_plans` for one experiment on local worker processes."""
+    plan = Plan(experiment, Path(out), tuple(labels), runs, seed, settings, work, setup, tuple(setup_args), tuple(first))
+    return run_plans([plan], LocalExecutor(workers))
 
 
 def load_runs(out: Path, labels: Sequence[str], runs: int) -> dict[str, list[dict[str, np.ndarray]]]:

@@ -1,0 +1,88 @@
+"""``fmdp sweep``: an experiment over a grid of its options — the tidy table, resumption, common
+seeds across settings, byte-identical results on local processes and on a Dask LocalCluster,
+and interrupts that leave only whole run files."""
+
+import csv
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+SWEEP = ["learn", "pursuit", "--grid", "instruction-prob=0,1", "--runs", "2", "--episodes", "40", "--nlearn", "60", "--role-block", "10",
+         "--agent", "dos,if"]
+
+
+def sweep(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "fmdp", "sweep", *map(str, args)], capture_output=True, text=True, timeout=timeout)
+
+
+def run_files(out: Path) -> dict:
+    return {str(p.relative_to(out)): dict(np.load(p)) for p in sorted(out.rglob("runs/*.npz"))}
+
+
+def rows(out: Path) -> list[dict]:
+    with open(out / "sweep.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_a_sweep_writes_one_row_per_setting_label_and_run_and_resumes(tmp_path):
+    out = tmp_path / "local"
+    done = sweep(*SWEEP, "--workers", "2", "--out", out)
+    assert done.returncode == 0, done.stderr
+    table = rows(out)
+    assert len(table) == 2 * 2 * 2 and {r["instruction-prob"] for r in table} == {"0", "1"}
+    assert {"return", "chaser updates", "follower right", "seed"} <= set(table[0])
+    by = {(r["instruction-prob"], r["label"], r["run"]): r for r in table}
+    assert by[("0", "DOS", "0")] == {**by[("1", "DOS", "0")], "instruction-prob": "0"}  # DOS ignores the option: common seeds, same run
+    assert by[("1", "IF", "0")]["chaser updates"] == ""  # every IF block instructed: no block for the weights to decide
+    assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (out / "instruction-prob=1" / "settings.json").exists()
+    again = sweep(*SWEEP, "--workers", "2", "--out", out)
+    assert again.returncode == 0 and "8 runs already done" in again.stderr, again.stderr
+
+
+def test_dask_gives_the_same_bytes_as_local_processes(tmp_path):
+    local, dask = tmp_path / "local", tmp_path / "dask"
+    assert sweep(*SWEEP, "--workers", "1", "--out", local).returncode == 0
+    done = sweep(*SWEEP, "--workers", "2", "--dask", "local", "--out", dask)
+    assert done.returncode == 0 and "Dask LocalCluster of 2 workers" in done.stderr, done.stderr
+    a, b = run_files(local), run_files(dask)
+    assert a.keys() == b.keys() and len(a) == 8
+    for name in a:
+        assert a[name].keys() == b[name].keys()
+        for key in a[name]:
+            np.testing.assert_array_equal(a[name][key], b[name][key])
+    assert (local / "sweep.csv").read_bytes() == (dask / "sweep.csv").read_bytes()
+
+
+def test_an_interrupted_dask_sweep_keeps_whole_files_and_resumes(tmp_path):
+    out = tmp_path / "stop"
+    command = [sys.executable, "-m", "fmdp", "sweep", *SWEEP[:-6], "--episodes", "300", "--nlearn", "3000", "--role-block", "10", "--agent", "dos,if",
+               "--workers", "2", "--dask", "local", "--out", str(out)]
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list(out.rglob("runs/*.npz")):
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143 and "the same command resumes" in err and "Traceback" not in err, err
+    saved = list(out.rglob("runs/*.npz"))
+    assert saved and not list(out.rglob("*.tmp*"))
+    for path in saved:  # whole files only
+        with np.load(path) as data:
+            assert "checksum" in data.files
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0 and f"{len(saved)} runs already done" in done.stderr, done.stderr
+
+
+def test_bad_sweeps_are_refused_in_one_line(tmp_path):
+    for args, expected in ((["learn", "pursuit", "--runs", "1"], "--grid"), (["figure3", "--grid", "runs=1"], "did you mean 'figure2'?"),
+                           (["learn", "pursuit", "--grid", "instruction-prb=0,1"], "instruction-prb"),
+                           (["learn", "pursuit", "--grid", "instruction-prob"], "--grid"),
+                           (["learn", "pursuit", "--grid", "forgetting=0,2"], "--forgetting"),
+                           (["learn", "pursuit", "--grid", "runs=1", "--scheduler", "tcp://127.0.0.1:9"], "--scheduler")):
+        done = sweep(*args, "--out", tmp_path / "x", timeout=120)
+        assert done.returncode == 2 and expected in done.stderr and "Traceback" not in done.stderr, (args, done.stderr)
