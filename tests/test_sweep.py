@@ -86,3 +86,33 @@ def test_bad_sweeps_are_refused_in_one_line(tmp_path):
                            (["learn", "pursuit", "--grid", "runs=1", "--scheduler", "tcp://127.0.0.1:9"], "--scheduler")):
         done = sweep(*args, "--out", tmp_path / "x", timeout=120)
         assert done.returncode == 2 and expected in done.stderr and "Traceback" not in done.stderr, (args, done.stderr)
+
+
+def test_a_dask_worker_killed_mid_sweep_costs_nothing(tmp_path):
+    """SIGKILL one LocalCluster worker while runs are in flight: Dask restarts it and reruns its
+    task; the sweep ends normally with the same run files as an undisturbed local sweep."""
+    from conftest import _descendants
+
+    args = [*SWEEP[:-6], "--episodes", "200", "--nlearn", "2000", "--role-block", "10", "--agent", "dos,if"]
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "fmdp", "sweep", *args, "--workers", "2", "--dask", "local", "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    victims = []
+    while time.time() < deadline and not victims:
+        victims = [pid for pid, command in _descendants(proc.pid) if "spawn_main" in command or "forkserver" in command]
+        time.sleep(0.2)
+    assert victims, "the cluster's worker processes should be running"
+    time.sleep(3)  # let them take tasks
+    import os
+
+    os.kill(victims[-1], signal.SIGKILL)
+    _, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err
+    reference = tmp_path / "reference"
+    assert sweep(*args, "--workers", "1", "--out", reference).returncode == 0
+    a, b = run_files(out), run_files(reference)
+    assert a.keys() == b.keys() and len(a) == 8
+    for name in a:
+        for key in a[name]:
+            np.testing.assert_array_equal(a[name][key], b[name][key])
