@@ -1,6 +1,7 @@
 """The compiled (numba) sampler against the numpy reference and against eq. 2."""
 
 import numpy as np
+import pytest
 from scipy import stats
 
 import fmdp
@@ -83,3 +84,23 @@ def test_rollouts_are_deterministic_given_the_seed():
     first = random_rollout(world, 50_000, FastRandom(np.random.default_rng(11)), 1000)
     again = random_rollout(world, 50_000, FastRandom(np.random.default_rng(11)), 1000)
     assert first == again and first > 0
+
+
+@pytest.mark.parametrize("name, parameters", [("sysadmin", {"n": 6}), ("coffee_robot", {}), ("deictic_game", {"N_ADVERSARIES": 3})])
+def test_the_compiled_batch_probability_is_eq2(name, parameters):
+    """The one-loop batch gives the numpy path's log P bit for bit (the same log entries, summed in
+    the same order) and its P to 1e-12, impossible transitions included (log P = -inf, P = 0)."""
+    from fmdp.compile.jit import log_probability_batch, probability_batch
+
+    mdp = fmdp.make(name, **parameters)
+    rng = np.random.default_rng(3)
+    states = mdp.sample_initial(rng, 3000)
+    actions = rng.integers(0, len(mdp.actions), size=3000)
+    next_states = mdp.sample_batch(states, actions, rng)
+    next_states[::7] = mdp.sample_initial(rng, len(next_states[::7]))  # many of these are impossible
+    expected = mdp.log_probability_batch(next_states, states, actions)
+    np.testing.assert_array_equal(log_probability_batch(mdp, next_states, states, actions), expected)
+    assert np.isfinite(expected).any() and (np.isneginf(expected).any() or name == "sysadmin")  # sysadmin: every transition possible
+    np.testing.assert_allclose(probability_batch(mdp, next_states, states, actions), mdp.probability_batch(next_states, states, actions), rtol=1e-12, atol=0)
+    one = log_probability_batch(mdp, next_states, states, 1)
+    np.testing.assert_array_equal(one, mdp.log_probability_batch(next_states, states, 1))

@@ -79,6 +79,11 @@ def kernel(quick: bool = False) -> int:
     print_row("exact P(s'|s,a), batched, mixed actions", f"{prob_rate:,.0f} /s", "(target >= 5,000,000)")
     print_row("exact log P(s'|s,a), batched, mixed actions", f"{batch / t_logp:,.0f} /s")
     print_row("exact P(s'|s,a), batched, one action", f"{batch / t_one:,.0f} /s")
+    from fmdp.compile.jit import probability_batch as compiled_probability_batch
+
+    compiled_probability_batch(mdp, next_states[:10], states[:10], actions[:10])  # compile (cached on disk)
+    t_jit = median_seconds(lambda: compiled_probability_batch(mdp, next_states, states, actions), repeats)
+    print_row("exact P(s'|s,a), batched, mixed actions, one compiled loop (fmdp.compile.jit)", f"{batch / t_jit:,.0f} /s", "(target >= 30,000,000)")
     print_row("samples s' ~ P(.|s,a), batched, mixed actions", f"{samp_rate:,.0f} /s", "(target >= 1,000,000)")
     print_row("exact P(s'|s,a), one call per transition", f"{1 / t_single:,.0f} /s")
 

@@ -24,7 +24,8 @@ import numpy as np
 
 from fmdp.model.compiled import CompiledModel
 
-__all__ = ["FlatModel", "FastRandom", "flatten_model", "flat_model", "flat_episodes", "step_with_uniforms", "step", "table_step"]
+__all__ = ["FlatModel", "FastRandom", "flatten_model", "flat_model", "flat_episodes", "step_with_uniforms", "step", "table_step",
+           "log_probability_batch", "probability_batch"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -417,3 +418,50 @@ def transition_reward(x, action, scope_start, scope, stride, table_start, table,
                 index += x[scope[j]] * stride[j]
             total += table[table_start[t] + index]
     return total
+
+
+# --- eq. 2 for batches, compiled ---------------------------------------------------------------
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _log_probability_batch(states, actions, next_states, n_columns, meta, block, parents, argmax, log_prob, out):  # pragma: no cover
+    """log P(s'_b | s_b, a_b) = Σ_i log Prob(s'_i | parents) for every row b (auxiliary nodes
+    computed on the way, not summed; -inf where a factor is 0)."""
+    m = states.shape[1]
+    x = np.zeros(n_columns, dtype=np.int64)
+    for b in range(states.shape[0]):
+        for j in range(m):
+            x[j] = states[b, j]
+            x[m + j] = next_states[b, j]
+        a = actions[b]
+        total = 0.0
+        for i in range(meta.shape[0]):
+            row = block[i, a] * meta[i, 5]
+            for j in range(meta[i, 3], meta[i, 4]):
+                row += x[parents[j, 0]] * parents[j, 1]
+            if meta[i, 1]:
+                x[meta[i, 0]] = argmax[meta[i, 7] + row]
+            else:
+                total += log_prob[meta[i, 9] + row * meta[i, 8] + x[meta[i, 0]]]
+        out[b] = total
+
+
+def log_probability_batch(mdp, next_states: np.ndarray, states: np.ndarray, actions) -> np.ndarray:
+    """log eq. 2 for a batch in one compiled loop: the numbers of ``mdp.log_probability_batch``
+    (the same log CPD entries, summed in the same topological order), for models whose actions
+    compile into one network. ``actions``: one action index or one per row."""
+    flat = flat_model(mdp)
+    states = mdp.space.check_values(np.atleast_2d(states))
+    next_states = mdp.space.check_values(np.atleast_2d(next_states))
+    actions = np.ascontiguousarray(np.broadcast_to(np.asarray(actions, dtype=np.int64), (len(states),)))
+    if len(next_states) != len(states):
+        raise ValueError(f"log_probability_batch: {len(states)} states but {len(next_states)} next states")
+    if actions.size and (actions.min() < 0 or actions.max() >= len(mdp.actions)):
+        raise ValueError(f"log_probability_batch: action indices in 0..{len(mdp.actions) - 1}")
+    out = np.empty(len(states))
+    _log_probability_batch(np.ascontiguousarray(states, dtype=np.int64), actions, np.ascontiguousarray(next_states, dtype=np.int64),
+                           flat.n_columns, flat.meta, flat.block, flat.parents, flat.argmax, flat.log_prob, out)
+    return out
+
+
+def probability_batch(mdp, next_states: np.ndarray, states: np.ndarray, actions) -> np.ndarray:
+    """eq. 2 for a batch in one compiled loop: ``exp`` of :func:`log_probability_batch`."""
+    return np.exp(log_probability_batch(mdp, next_states, states, actions))
