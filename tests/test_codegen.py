@@ -57,3 +57,30 @@ def test_generated_modules_are_cached_by_content(tmp_path, monkeypatch):
     assert codegen.generated_step(flat) is step
     source = files[0].read_text()
     assert "import numba" in source and "eval" not in source and "exec" not in source
+
+
+@pytest.mark.parametrize("name, parameters, features", [("sysadmin", {"n": 6}, None), ("sysadmin", {"n": 6}, ["c2", "c3"]),
+                                                          ("coffee_robot", {}, None), ("deictic_game", {"N_ADVERSARIES": 3}, None),
+                                                          ("deictic_game", {"N_ADVERSARIES": 3}, ["ax", "ay"])])
+def test_the_generated_batch_probability_is_eq2_bit_for_bit(name, parameters, features):
+    """The generated loop adds the same log entries in the same order as the numpy path: equal
+    log P (and projections through auxiliary nodes), impossible transitions included; out-of-range
+    values and actions are one located error."""
+    from fmdp.compile.codegen import log_probability_batch, probability_batch
+
+    mdp = fmdp.make(name, **parameters)
+    rng = np.random.default_rng(4)
+    states = mdp.sample_initial(rng, 2000)
+    actions = rng.integers(0, len(mdp.actions), size=2000)
+    next_states = mdp.sample_batch(states, actions, rng)
+    next_states[::5] = mdp.sample_initial(rng, len(next_states[::5]))
+    np.testing.assert_array_equal(log_probability_batch(mdp, next_states, states, actions, features),
+                                  mdp.log_probability_batch(next_states, states, actions, features))
+    np.testing.assert_allclose(probability_batch(mdp, next_states, states, actions, features),
+                               mdp.probability_batch(next_states, states, actions, features), rtol=1e-12, atol=0)
+    bad = states.copy()
+    bad[7, 0] = mdp.space.variables[0].card
+    with pytest.raises(fmdp.DomainError, match=rf"state values \[{mdp.space.names[0]}\]"):
+        log_probability_batch(mdp, next_states, bad, actions, features)
+    with pytest.raises(fmdp.DomainError, match="action indices"):
+        log_probability_batch(mdp, next_states, states, np.full(len(states), len(mdp.actions)), features)

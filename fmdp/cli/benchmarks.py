@@ -83,7 +83,13 @@ def kernel(quick: bool = False) -> int:
 
     compiled_probability_batch(mdp, next_states[:10], states[:10], actions[:10])  # compile (cached on disk)
     t_jit = median_seconds(lambda: compiled_probability_batch(mdp, next_states, states, actions), repeats)
-    print_row("exact P(s'|s,a), batched, mixed actions, one compiled loop (fmdp.compile.jit)", f"{batch / t_jit:,.0f} /s", "(target >= 30,000,000)")
+    print_row("exact P(s'|s,a), batched, mixed actions, table-driven loop (fmdp.compile.jit)", f"{batch / t_jit:,.0f} /s")
+    from fmdp.compile.codegen import probability_batch as generated_probability_batch
+
+    generated_probability_batch(mdp, next_states[:10], states[:10], actions[:10])  # generate and compile (cached on disk)
+    t_gen = median_seconds(lambda: generated_probability_batch(mdp, next_states, states, actions), repeats)
+    print_row("exact P(s'|s,a), batched, mixed actions, generated loop (fmdp.compile.codegen)", f"{batch / t_gen:,.0f} /s",
+              f"(target >= 30,000,000; {t_prob / t_gen:.1f}x numpy)")
     print_row("samples s' ~ P(.|s,a), batched, mixed actions", f"{samp_rate:,.0f} /s", "(target >= 1,000,000)")
     print_row("exact P(s'|s,a), one call per transition", f"{1 / t_single:,.0f} /s")
 
