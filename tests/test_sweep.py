@@ -116,3 +116,41 @@ def test_a_dask_worker_killed_mid_sweep_costs_nothing(tmp_path):
     for name in a:
         for key in a[name]:
             np.testing.assert_array_equal(a[name][key], b[name][key])
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_sweep_on_a_running_scheduler_as_the_readme_starts_it(tmp_path):
+    """`dask scheduler` and `dask worker` as separate processes (what several machines would run),
+    then `fmdp sweep --scheduler`: the same run files as local processes."""
+    dask = Path(sys.executable).parent / "dask"
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    scheduler = subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = subprocess.Popen([str(dask), "worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        done = sweep(*SWEEP, "--scheduler", address, "--out", tmp_path / "remote")
+        assert done.returncode == 0 and f"Dask scheduler {address}" in done.stderr, done.stderr
+    finally:
+        for proc in (worker, scheduler):
+            proc.terminate()
+        for proc in (worker, scheduler):
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+    assert sweep(*SWEEP, "--workers", "2", "--out", tmp_path / "local").returncode == 0
+    a, b = run_files(tmp_path / "remote"), run_files(tmp_path / "local")
+    assert a.keys() == b.keys() and len(a) == 8
+    for name in a:
+        for key in a[name]:
+            np.testing.assert_array_equal(a[name][key], b[name][key])
