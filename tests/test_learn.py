@@ -49,3 +49,31 @@ def test_learn_refuses_in_one_line(tmp_path):
         assert done.returncode == 2 and expected in done.stderr and "Traceback" not in done.stderr, (args, done.stderr)
         assert len(done.stderr.strip().splitlines()) <= 2, done.stderr
     assert learn("--help").returncode == 0
+
+
+def test_a_killed_worker_ends_the_command_in_one_line_and_the_rerun_resumes(tmp_path):
+    """SIGKILL a local worker (as the kernel's OOM killer would): exit 1 with one line saying what
+    is saved, no traceback, no process left; the same command then finishes from the saved runs."""
+    import os
+    import signal
+    import time
+
+    from conftest import _descendants
+
+    out = tmp_path / "killed"
+    command = [sys.executable, "-m", "fmdp", "learn", "pursuit", "--agent", "dos,if", "--runs", "4", "--episodes", "600", "--nlearn", "6000",
+               "--role-block", "10", "--workers", "2", "--out", str(out)]
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list(out.glob("runs/*.npz")):  # the first run is saved: the others are in flight
+        time.sleep(0.05)
+    workers = [pid for pid, _ in _descendants(proc.pid)]  # the pool's processes (forked: the same command line)
+    assert workers, "the workers should be running"
+    os.kill(workers[0], signal.SIGKILL)
+    _, err = proc.communicate(timeout=120)
+    if proc.returncode == 0:  # the victim had finished its share already: nothing to test this time
+        return
+    assert proc.returncode == 1 and "a worker process died" in err and "the same command resumes" in err and "Traceback" not in err, err
+    saved = len(list(out.glob("runs/*.npz")))
+    again = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0 and f"{saved} runs already done" in again.stderr, again.stderr

@@ -25,6 +25,7 @@ import sys
 import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -261,7 +262,8 @@ def _progress(name: str, done: int, total: int, start: float) -> None:
 
 def run_plans(plans: Sequence[Plan], runner=None, workers: int = 1) -> int | None:
     """Compute every missing run of ``plans`` (one pool for all of them); None when all are saved,
-    or the exit status of an interrupt (130 Ctrl-C, 128 + signal) after saying what is saved."""
+    or, after saying what is saved, the exit status of an interrupt (130 Ctrl-C, 128 + signal) or
+    1 when a local worker process died (Dask reruns a dead worker's task itself)."""
     tasks: list[Task] = []
     for plan in plans:
         (Path(plan.out) / "runs").mkdir(parents=True, exist_ok=True)
@@ -288,6 +290,12 @@ def run_plans(plans: Sequence[Plan], runner=None, workers: int = 1) -> int | Non
         print(f"\ninterrupted ({'SIGINT' if isinstance(exc, KeyboardInterrupt) else exc}): {saved} of {total} runs are saved; "
               "the same command resumes from them", file=sys.stderr)
         return 130 if isinstance(exc, KeyboardInterrupt) else 128 + exc.signum
+    except BrokenProcessPool:  # a local worker was killed (by the kernel's OOM killer, say): what is saved stays
+        runner.abort()
+        saved = sum(run_path(p.out, label, r).exists() for p in plans for r in range(p.runs) for label in p.labels)
+        print(f"\na worker process died (killed, or out of memory): {saved} of {total} runs are saved; the same command resumes from them",
+              file=sys.stderr)
+        return 1
     except BaseException:
         runner.abort()
         raise
