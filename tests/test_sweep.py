@@ -83,7 +83,8 @@ def test_bad_sweeps_are_refused_in_one_line(tmp_path):
                            (["learn", "pursuit", "--grid", "instruction-prb=0,1"], "instruction-prb"),
                            (["learn", "pursuit", "--grid", "instruction-prob"], "--grid"),
                            (["learn", "pursuit", "--grid", "forgetting=0,2"], "--forgetting"),
-                           (["learn", "pursuit", "--grid", "runs=1", "--scheduler", "tcp://127.0.0.1:9"], "--scheduler")):
+                           (["learn", "pursuit", "--grid", "runs=1", "--scheduler", "tcp://127.0.0.1:9"], "--scheduler"),
+                           (["learn", "pursuit", "--grid", "out=a,b"], "the sweep itself sets --out")):
         done = sweep(*args, "--out", tmp_path / "x", timeout=120)
         assert done.returncode == 2 and expected in done.stderr and "Traceback" not in done.stderr, (args, done.stderr)
 

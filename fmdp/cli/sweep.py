@@ -32,6 +32,8 @@ from fmdp.render.curves import plot_panels
 
 __all__ = ["main", "grid_points", "tidy_rows"]
 
+SWEEP_OWN = {"out", "workers"}  # options the sweep sets for every setting: not grid keys
+
 
 def _grid(text: str) -> tuple[str, list[str]]:
     key, sep, values = text.partition("=")
@@ -63,6 +65,9 @@ def grid_points(grid: Sequence[tuple[str, list[str]]]) -> list[tuple[tuple[str, 
     if not grid:
         raise DomainError("--grid", "at least one OPTION=V1,V2,...", "none")
     keys = [k for k, _ in grid]
+    own = sorted({k for k in keys if k in SWEEP_OWN})
+    if own:
+        raise DomainError("--grid", "an option of the experiment (the sweep itself sets --out and --workers per setting)", ", ".join(own))
     repeated = sorted({k for k in keys if keys.count(k) > 1})
     if repeated:
         raise DomainError("--grid", "each option once", f"{', '.join(repeated)} more than once")
