@@ -144,13 +144,18 @@ class AgentKernels:
         self._posteriors: dict[tuple, CompiledPosterior] = {}
 
     @property
+    def declared_truth(self) -> np.ndarray:
+        """The declared true configuration of each pointer (schema order), -1 where none is declared."""
+        return np.array([p.labels.index(p.truth) if p.truth is not None else -1 for p in self.schema.pointers], dtype=np.int64)
+
+    @property
     def truth(self) -> np.ndarray:
-        """The declared true configuration of each pointer (schema order)."""
+        """:attr:`declared_truth`, refused unless every pointer declares one."""
         missing = [p.name for p in self.schema.pointers if p.truth is None]
         if missing:
             raise DomainError(f"schema {self.schema.name!r}: pointers {', '.join(missing)}",
                               "a declared truth (truth = \"LABEL\"): the teacher and the scores need it", "none")
-        return np.array([p.labels.index(p.truth) for p in self.schema.pointers], dtype=np.int64)
+        return self.declared_truth
 
     def check_roles(self) -> None:
         """Role redraws relabel objects: every pointer must range over the same configurations."""
@@ -347,7 +352,7 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
     compiled = kernels.posterior(config)
     names = [kernels.schema.pointers[int(i)].name for i in compiled.schema.pointer]
     block_length = config.role_block or episodes
-    canonical = kernels.truth if (instruct or config.binder == "oracle" or config.role_block) else _unknown_truth(kernels)
+    canonical = kernels.truth if (instruct or config.binder == "oracle" or config.role_block) else kernels.declared_truth  # DOS scores only what it can check
     if config.role_block:
         kernels.check_roles()
     n_blocks = -(-episodes // block_length)
@@ -390,11 +395,6 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
     return out
 
 
-def _unknown_truth(kernels: AgentKernels) -> np.ndarray:
-    """The declared truth where there is one, else -1 (DOS scores nothing it cannot check)."""
-    return np.array([p.labels.index(p.truth) if p.truth is not None else -1 for p in kernels.schema.pointers], dtype=np.int64)
-
-
 def _record_block(out: dict, b: int, names: list[str], state: PosteriorState, truth: np.ndarray, for_good: np.ndarray) -> None:
     """A block's figures: an identification made before an instruction came counts as itself."""
     for l, name in enumerate(names):
@@ -411,10 +411,11 @@ def _record_block(out: dict, b: int, names: list[str], state: PosteriorState, tr
         out[f"{name}_refused"][b] = state.refused[l]
 
 
-def _learn(step, kernels_model, episodes_arrays, rewards_arrays, strides, n_columns, n_episodes, q, gamma, lift, config, fast):
+def _learn(step, model_arrays, episodes_arrays, rewards_arrays, strides, n_columns, n_episodes, q, gamma, lift, config, fast):
+    """``n_episodes`` of ε-greedy Q-learning on a model's own state (returns and steps per episode)."""
     returns, steps = np.zeros(n_episodes), np.zeros(n_episodes, dtype=np.int64)
     _q_episodes(step, n_episodes, q, config.alpha, gamma, config.epsilon, config.step_limit, fast.state, strides, n_columns,
-                kernels_model, episodes_arrays, rewards_arrays, lift, returns, steps)
+                model_arrays, episodes_arrays, rewards_arrays, lift, returns, steps)
     return returns, steps
 
 

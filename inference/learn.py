@@ -105,9 +105,13 @@ def kernels(world: str, parameters: dict, schema: str | None) -> AgentKernels:
     return AgentKernels(open_domain(world, **parameters), schema)
 
 
+def _agent_config(settings: dict) -> AgentConfig:
+    """The agents' settings among a run's settings (which also name the world)."""
+    return AgentConfig(**{k: v for k, v in settings.items() if k in {f.name for f in fields(AgentConfig)}})
+
+
 def work(shared: AgentKernels, label: str, seed: int, settings: dict) -> dict[str, np.ndarray]:
-    config = AgentConfig(**{k: v for k, v in settings.items() if k in {f.name for f in fields(AgentConfig)}})
-    return run_agent({"DOS": "dos", "IF": "if", "Q": "q"}[label], shared, config, seed)
+    return run_agent({"DOS": "dos", "IF": "if", "Q": "q"}[label], shared, _agent_config(settings), seed)
 
 
 def _plan(args: argparse.Namespace) -> tuple[Plan, AgentKernels]:
@@ -138,7 +142,7 @@ def plan(argv: Sequence[str]) -> Plan:
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     the_plan, shared = _plan(args)
-    config = AgentConfig(**{k: v for k, v in the_plan.settings.items() if k in {f.name for f in fields(AgentConfig)}})
+    config = _agent_config(the_plan.settings)
     start = time.perf_counter()
     stopped = run_plans([the_plan], LocalExecutor(args.workers))
     if stopped is not None:

@@ -157,3 +157,18 @@ def pytest_sessionfinish(session, exitstatus):
     if left:
         print("\nprocesses started by the tests are still running:\n" + "\n".join(f"  {pid}: {cmd}" for pid, cmd in left))
         session.exitstatus = 1
+
+
+def run_files(out) -> dict:
+    """Every run file under ``out`` (``runs/*.npz`` at any depth): relative path → its arrays."""
+    out = Path(out)
+    return {str(p.relative_to(out)): dict(np.load(p)) for p in sorted(out.rglob("runs/*.npz"))}
+
+
+def assert_same_runs(a: dict, b: dict, count: int | None = None) -> None:
+    """Two sets of run files (:func:`run_files`) hold the same runs, array for array, bit for bit."""
+    assert a.keys() == b.keys() and (count is None or len(a) == count), (sorted(a), sorted(b))
+    for name in a:
+        assert a[name].keys() == b[name].keys(), name
+        for key in a[name]:
+            np.testing.assert_array_equal(a[name][key], b[name][key])

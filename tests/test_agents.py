@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import live_processes
+from conftest import assert_same_runs, live_processes, run_files
 from domains.deictic_game.settings import agent_config, game_kernels
 from inference.agents import _world_episode, _world_phase, relabelling, run_dos, run_if
 from fmdp.compile.jit import FastRandom
@@ -119,19 +119,11 @@ def reproduce(out, *extra):
     return [sys.executable, "-m", "fmdp", "reproduce", "figure2", "--runs", "2", "--episodes", "30", "--nlearn", "300", "--out", str(out), *extra]
 
 
-def run_files(out):
-    return {p.name: dict(np.load(p)) for p in sorted((Path(out) / "runs").glob("*.npz"))}
-
-
 def test_results_do_not_depend_on_the_number_of_workers(tmp_path):
     for workers in (1, 2):
         done = subprocess.run(reproduce(tmp_path / f"w{workers}", "--workers", str(workers)), capture_output=True, text=True)
         assert done.returncode == 0, done.stderr
-    one, two = run_files(tmp_path / "w1"), run_files(tmp_path / "w2")
-    assert one.keys() == two.keys() and len(one) == 4
-    for name in one:
-        for key in one[name]:
-            np.testing.assert_array_equal(one[name][key], two[name][key])
+    assert_same_runs(run_files(tmp_path / "w1"), run_files(tmp_path / "w2"), 4)
     for png in ("figure2a.png", "figure2b.png", "figure2c.png", "figure2.png"):
         assert (tmp_path / "w1" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     summary = json.loads((tmp_path / "w1" / "summary.json").read_text())
@@ -171,10 +163,7 @@ def test_an_interrupted_reproduction_resumes(tmp_path):
         assert (runs / name).stat().st_mtime_ns == mtime  # kept, not recomputed
     fresh = tmp_path / "fresh"
     assert subprocess.run(reproduce(fresh, "--workers", "2", "--episodes", "60", "--nlearn", "20000"), capture_output=True).returncode == 0
-    a, b = run_files(out), run_files(fresh)
-    for name in b:
-        for key in b[name]:
-            np.testing.assert_array_equal(a[name][key], b[name][key])
+    assert_same_runs(run_files(out), run_files(fresh))
 
 
 def group_members(pgid):

@@ -5,15 +5,11 @@ import json
 import subprocess
 import sys
 
-import numpy as np
+from conftest import assert_same_runs, run_files
 
 
 def learn(*args):
     return subprocess.run([sys.executable, "-m", "fmdp", "learn", *map(str, args)], capture_output=True, text=True, timeout=600)
-
-
-def run_files(out):
-    return {p.name: dict(np.load(p)) for p in sorted((out / "runs").glob("*.npz"))}
 
 
 def test_learn_writes_a_summary_and_curves_resumes_and_ignores_the_worker_count(tmp_path):
@@ -32,11 +28,7 @@ def test_learn_writes_a_summary_and_curves_resumes_and_ignores_the_worker_count(
     assert again.returncode == 0 and "6 runs already done" in again.stderr, again.stderr
     other = learn(*common, "--workers", "1", "--out", tmp_path / "b")
     assert other.returncode == 0, other.stderr
-    a, b = run_files(tmp_path / "a"), run_files(tmp_path / "b")
-    assert a.keys() == b.keys() and len(a) == 6
-    for name in a:
-        for key in a[name]:
-            np.testing.assert_array_equal(a[name][key], b[name][key])
+    assert_same_runs(run_files(tmp_path / "a"), run_files(tmp_path / "b"), 6)
 
 
 def test_learn_refuses_in_one_line(tmp_path):

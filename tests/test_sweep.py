@@ -11,16 +11,14 @@ from pathlib import Path
 
 import numpy as np
 
+from conftest import assert_same_runs, run_files
+
 SWEEP = ["learn", "pursuit", "--grid", "instruction-prob=0,1", "--runs", "2", "--episodes", "40", "--nlearn", "60", "--role-block", "10",
          "--agent", "dos,if"]
 
 
 def sweep(*args, timeout=600):
     return subprocess.run([sys.executable, "-m", "fmdp", "sweep", *map(str, args)], capture_output=True, text=True, timeout=timeout)
-
-
-def run_files(out: Path) -> dict:
-    return {str(p.relative_to(out)): dict(np.load(p)) for p in sorted(out.rglob("runs/*.npz"))}
 
 
 def rows(out: Path) -> list[dict]:
@@ -49,12 +47,7 @@ def test_dask_gives_the_same_bytes_as_local_processes(tmp_path):
     assert sweep(*SWEEP, "--workers", "1", "--out", local).returncode == 0
     done = sweep(*SWEEP, "--workers", "2", "--dask", "local", "--out", dask)
     assert done.returncode == 0 and "Dask LocalCluster of 2 workers" in done.stderr, done.stderr
-    a, b = run_files(local), run_files(dask)
-    assert a.keys() == b.keys() and len(a) == 8
-    for name in a:
-        assert a[name].keys() == b[name].keys()
-        for key in a[name]:
-            np.testing.assert_array_equal(a[name][key], b[name][key])
+    assert_same_runs(run_files(local), run_files(dask), 8)
     assert (local / "sweep.csv").read_bytes() == (dask / "sweep.csv").read_bytes()
 
 
@@ -112,11 +105,7 @@ def test_a_dask_worker_killed_mid_sweep_costs_nothing(tmp_path):
     assert proc.returncode == 0, err
     reference = tmp_path / "reference"
     assert sweep(*args, "--workers", "1", "--out", reference).returncode == 0
-    a, b = run_files(out), run_files(reference)
-    assert a.keys() == b.keys() and len(a) == 8
-    for name in a:
-        for key in a[name]:
-            np.testing.assert_array_equal(a[name][key], b[name][key])
+    assert_same_runs(run_files(out), run_files(reference), 8)
 
 
 def free_port() -> int:
@@ -150,8 +139,4 @@ def test_a_sweep_on_a_running_scheduler_as_the_readme_starts_it(tmp_path):
                 proc.kill()
                 proc.wait()
     assert sweep(*SWEEP, "--workers", "2", "--out", tmp_path / "local").returncode == 0
-    a, b = run_files(tmp_path / "remote"), run_files(tmp_path / "local")
-    assert a.keys() == b.keys() and len(a) == 8
-    for name in a:
-        for key in a[name]:
-            np.testing.assert_array_equal(a[name][key], b[name][key])
+    assert_same_runs(run_files(tmp_path / "remote"), run_files(tmp_path / "local"), 8)

@@ -13,7 +13,7 @@ that fmdp never imports the layer that defines them.
   arrays; a rerun skips the intact ones and recomputes a damaged, truncated or foreign file with
   one warning line.  ``OUT/settings.json`` refuses a folder that holds other settings.
 - **Interrupts**: Ctrl-C or SIGTERM kills the workers at once (and a worker dies with its parent,
-  even on SIGKILL); :func:`execute` then says how many runs are saved and returns 130 / 143.
+  even on SIGKILL); :func:`run_plans` then says how many runs are saved and returns 130 / 143.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from fmdp.errors import DomainError, Interrupted, raise_interrupted
 from fmdp.files import atomic_path, write_atomically
 from fmdp.formats.catalog import resolve
 
-__all__ = ["Plan", "Task", "execute", "run_plans", "executor", "LocalExecutor", "DaskExecutor", "compute", "load_runs", "run_path", "run_key",
+__all__ = ["Plan", "Task", "run_plans", "run_seed", "executor", "LocalExecutor", "DaskExecutor", "compute", "load_runs", "run_path", "run_key",
            "checksum", "verified", "check_settings"]
 
 
@@ -74,6 +74,11 @@ class Task:
     work: str = ""
     setup: str = ""
     setup_args: tuple = ()
+
+
+def run_seed(seed: int, run: int, label_number: int) -> int:
+    """The seed of run ``run`` of the ``label_number``-th label: from ``SeedSequence([seed, run, label_number])``."""
+    return int(np.random.SeedSequence([seed, run, label_number]).generate_state(1, dtype=np.uint64)[0])
 
 
 def run_path(out: Path, label: str, run: int) -> Path:
@@ -141,8 +146,7 @@ def _tasks(plan: Plan) -> list[Task]:
                 if problem is None:
                     continue
                 print(f"warning: {path}: {problem}; recomputing it", file=sys.stderr)
-            run_seed = int(np.random.SeedSequence([plan.seed, r, i]).generate_state(1, dtype=np.uint64)[0])
-            tasks.append(Task(label, r, run_seed, key, str(path), plan.settings, plan.work, plan.setup, tuple(plan.setup_args)))
+            tasks.append(Task(label, r, run_seed(plan.seed, r, i), key, str(path), plan.settings, plan.work, plan.setup, tuple(plan.setup_args)))
     return sorted(tasks, key=lambda t: (t.label not in plan.first, t.run))
 
 
@@ -304,13 +308,6 @@ def run_plans(plans: Sequence[Plan], runner=None, workers: int = 1) -> int | Non
         if hasattr(runner, "close"):
             runner.close()
     return None
-
-
-def execute(experiment: str, out: Path, labels: Sequence[str], runs: int, seed: int, settings: dict, *, work: str, setup: str,
-            setup_args: tuple = (), workers: int = 1, first: Sequence[str] = ()) -> int | None:
-    """:func:`run_plans` for one experiment on local worker processes."""
-    plan = Plan(experiment, Path(out), tuple(labels), runs, seed, settings, work, setup, tuple(setup_args), tuple(first))
-    return run_plans([plan], LocalExecutor(workers))
 
 
 def load_runs(out: Path, labels: Sequence[str], runs: int) -> dict[str, list[dict[str, np.ndarray]]]:

@@ -21,10 +21,8 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-import numpy as np
-
 from fmdp.cli.registry import experiment_plan, plan_listing
-from fmdp.cli.runs import Plan, executor, load_runs, run_plans
+from fmdp.cli.runs import Plan, executor, load_runs, run_plans, run_seed
 from fmdp.errors import DomainError
 from fmdp.files import write_atomically
 from fmdp.formats.catalog import resolve
@@ -78,16 +76,14 @@ def _name(point: tuple[tuple[str, str], ...]) -> str:
     return ",".join(f"{k}={v}" for k, v in point)
 
 
-def tidy_rows(plans: Sequence[Plan], points: Sequence[tuple[tuple[str, str], ...]]) -> tuple[list[str], list[dict]]:
-    """The sweep's table: one row per setting × label × run, the grid values first."""
+def tidy_rows(plans: Sequence[Plan], points: Sequence[tuple[tuple[str, str], ...]], results: Sequence[dict]) -> tuple[list[str], list[dict]]:
+    """The sweep's table: one row per setting × label × run, the grid values first (``results``: each plan's loaded runs)."""
     rows = []
-    for plan, point in zip(plans, points):
+    for plan, point, runs in zip(plans, points, results):
         metrics = resolve(plan.metrics) if plan.metrics else (lambda arrays, label, settings: {})
-        results = load_runs(plan.out, plan.labels, plan.runs)
-        for label in plan.labels:
-            for r, arrays in enumerate(results[label]):
-                seed = int(np.random.SeedSequence([plan.seed, r, plan.labels.index(label)]).generate_state(1, dtype=np.uint64)[0])
-                rows.append({**dict(point), "label": label, "run": r, "seed": seed, **metrics(arrays, label, plan.settings)})
+        for i, label in enumerate(plan.labels):
+            for r, arrays in enumerate(runs[label]):
+                rows.append({**dict(point), "label": label, "run": r, "seed": run_seed(plan.seed, r, i), **metrics(arrays, label, plan.settings)})
     keys = [k for k, _ in points[0]] + ["label", "run", "seed"]
     columns = keys + sorted({c for row in rows for c in row} - set(keys))
     return columns, rows
@@ -113,15 +109,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     stopped = run_plans(plans, executor(args.workers, dask=args.dask == "local", scheduler=args.scheduler))
     if stopped is not None:
         return stopped
-    columns, rows = tidy_rows(plans, points)
+    results = [load_runs(plan.out, plan.labels, plan.runs) for plan in plans]
+    columns, rows = tidy_rows(plans, points, results)
     write_atomically(out / "sweep.csv", _csv(columns, rows))
     print(f"wrote {out / 'sweep.csv'} ({len(rows)} rows: {len(points)} settings x runs x labels)")
-    panels = {}
-    for plan, point in zip(plans, points):
-        if plan.curve:
-            curve = resolve(plan.curve)
-            results = load_runs(plan.out, plan.labels, plan.runs)
-            panels[_name(point)] = {label: [curve(a, label, plan.settings) for a in results[label]] for label in plan.labels}
+    panels = {_name(point): {label: [resolve(plan.curve)(a, label, plan.settings) for a in runs[label]] for label in plan.labels}
+              for plan, point, runs in zip(plans, points, results) if plan.curve}
     if panels:
         print(f"wrote {plot_panels(panels, out / 'sweep.png')}")
     return 0

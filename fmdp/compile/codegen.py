@@ -29,8 +29,11 @@ import tempfile
 import weakref
 from pathlib import Path
 
+import numpy as np
+
+from fmdp.compile.jit import FastRandom, FlatModel, _random_rollout, batch_arguments, flat_episodes, flat_model, table_step
+from fmdp.compile.jit import log_probability_batch as table_log_probability_batch
 from fmdp.errors import DomainError
-from fmdp.compile.jit import FastRandom, FlatModel, _random_rollout, flat_episodes, flat_model, table_step
 
 __all__ = ["step_source", "generated_step", "world_step", "random_rollout", "log_probability_source", "log_probability_batch", "probability_batch",
            "cache_dir", "MAX_NODES", "MAX_TERMS"]
@@ -216,36 +219,18 @@ def _probability_kernel(mdp, features):
     return flat, kernels[key]
 
 
-def _value_rows(mdp, values):
-    """(B, M) int64, C-contiguous value vectors (their range is checked by the compiled pass)."""
-    import numpy as np
-
-    arr = np.atleast_2d(np.asarray(values))
-    if arr.ndim != 2 or arr.shape[1] != len(mdp.space) or not np.issubdtype(arr.dtype, np.integer):
-        mdp.space.check_values(arr)  # the located error for a wrong shape or dtype
-        raise DomainError("state values", f"(B, {len(mdp.space)}) integer value vectors", f"shape {arr.shape}")
-    return np.ascontiguousarray(arr, dtype=np.int64)
-
-
 def log_probability_batch(mdp, next_states, states, actions, features=None):
     """log eq. 2 (over ``features`` only, if given) for a batch in one generated loop: the numbers
     of ``mdp.log_probability_batch`` bit for bit (the same log entries added in the same order).
     For models whose actions compile into one network; past :data:`MAX_NODES`, the table-driven
     loop of :func:`fmdp.compile.jit.log_probability_batch` (all features only)."""
-    import numpy as np
-
-    from fmdp.compile import jit
-
     features = mdp.features(features)
     flat, kernel = _probability_kernel(mdp, features)
     if kernel is None and features is None:
-        return jit.log_probability_batch(mdp, next_states, states, actions)
+        return table_log_probability_batch(mdp, next_states, states, actions)
     if kernel is None:
         raise ValueError(f"log_probability_batch: {mdp.name} is too large to generate a projected kernel for")
-    states, next_states = (_value_rows(mdp, v) for v in (states, next_states))
-    actions = np.ascontiguousarray(np.broadcast_to(np.asarray(actions, dtype=np.int64), (len(states),)))
-    if len(next_states) != len(states):
-        raise DomainError("next_states", f"{len(states)} rows, one per state", f"{len(next_states)}")
+    states, next_states, actions = batch_arguments(mdp, next_states, states, actions, check_range=False)  # ranges: checked in the pass
     out = np.empty(len(states))
     bases = flat.block * flat.meta[:, 5:6]  # (nodes, actions): the first row of each action's CPD
     bad = kernel(states, actions, next_states, mdp.space.cards, bases, flat.argmax, flat.log_prob, out)
@@ -257,6 +242,4 @@ def log_probability_batch(mdp, next_states, states, actions, features=None):
 
 def probability_batch(mdp, next_states, states, actions, features=None):
     """eq. 2 (or its projection) for a batch in one generated loop: ``exp`` of :func:`log_probability_batch`."""
-    import numpy as np
-
     return np.exp(log_probability_batch(mdp, next_states, states, actions, features))

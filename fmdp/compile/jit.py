@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from fmdp.errors import DomainError
 from fmdp.model.compiled import CompiledModel
 
 __all__ = ["FlatModel", "FastRandom", "flatten_model", "flat_model", "flat_episodes", "step_with_uniforms", "step", "table_step",
@@ -423,42 +424,46 @@ def transition_reward(x, action, scope_start, scope, stride, table_start, table,
 # --- eq. 2 for batches, compiled ---------------------------------------------------------------
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _log_probability_batch(states, actions, next_states, n_columns, meta, block, parents, argmax, log_prob, out):  # pragma: no cover
-    """log P(s'_b | s_b, a_b) = Σ_i log Prob(s'_i | parents) for every row b (auxiliary nodes
-    computed on the way, not summed; -inf where a factor is 0)."""
-    m = states.shape[1]
+    """log P(s'_b | s_b, a_b) for every row b: :func:`nodes_log_probability` over every node."""
+    m, n = states.shape[1], meta.shape[0]
+    nodes = np.arange(n).reshape(1, n)
+    base = np.empty(n, dtype=np.int64)
     x = np.zeros(n_columns, dtype=np.int64)
     for b in range(states.shape[0]):
         for j in range(m):
             x[j] = states[b, j]
             x[m + j] = next_states[b, j]
-        a = actions[b]
-        total = 0.0
-        for i in range(meta.shape[0]):
-            row = block[i, a] * meta[i, 5]
-            for j in range(meta[i, 3], meta[i, 4]):
-                row += x[parents[j, 0]] * parents[j, 1]
-            if meta[i, 1]:
-                x[meta[i, 0]] = argmax[meta[i, 7] + row]
-            else:
-                total += log_prob[meta[i, 9] + row * meta[i, 8] + x[meta[i, 0]]]
-        out[b] = total
+        node_bases(actions[b], nodes, 0, n, meta, block, base)
+        out[b] = nodes_log_probability(x, nodes, 0, 0, n, base, meta, parents, argmax, log_prob)
+
+
+def batch_arguments(mdp, next_states, states, actions, check_range: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(states, next_states, actions) of a batch as C-contiguous int64 arrays, one action per row;
+    shapes and dtypes checked, value and action ranges too unless the caller's compiled pass does it."""
+    arrays = []
+    for values in (states, next_states):
+        arr = np.atleast_2d(np.asarray(values))
+        if check_range or arr.ndim != 2 or arr.shape[1] != len(mdp.space) or not np.issubdtype(arr.dtype, np.integer):
+            arr = mdp.space.check_values(arr)
+        arrays.append(np.ascontiguousarray(arr, dtype=np.int64))
+    states, next_states = arrays
+    if len(next_states) != len(states):
+        raise DomainError("next_states", f"{len(states)} rows, one per state", f"{len(next_states)}")
+    actions = np.ascontiguousarray(np.broadcast_to(np.asarray(actions, dtype=np.int64), (len(states),)))
+    if check_range and actions.size and (actions.min() < 0 or actions.max() >= len(mdp.actions)):
+        bad = int(np.flatnonzero((actions < 0) | (actions >= len(mdp.actions)))[0])
+        raise DomainError("actions", f"action indices in 0..{len(mdp.actions) - 1}", f"{actions[bad]} (row {bad})")
+    return states, next_states, actions
 
 
 def log_probability_batch(mdp, next_states: np.ndarray, states: np.ndarray, actions) -> np.ndarray:
-    """log eq. 2 for a batch in one compiled loop: the numbers of ``mdp.log_probability_batch``
-    (the same log CPD entries, summed in the same topological order), for models whose actions
-    compile into one network. ``actions``: one action index or one per row."""
+    """log eq. 2 for a batch in one table-driven compiled loop: the numbers of
+    ``mdp.log_probability_batch`` (the same log CPD entries, summed in the same topological order),
+    for models whose actions compile into one network. ``actions``: one action index or one per row."""
     flat = flat_model(mdp)
-    states = mdp.space.check_values(np.atleast_2d(states))
-    next_states = mdp.space.check_values(np.atleast_2d(next_states))
-    actions = np.ascontiguousarray(np.broadcast_to(np.asarray(actions, dtype=np.int64), (len(states),)))
-    if len(next_states) != len(states):
-        raise ValueError(f"log_probability_batch: {len(states)} states but {len(next_states)} next states")
-    if actions.size and (actions.min() < 0 or actions.max() >= len(mdp.actions)):
-        raise ValueError(f"log_probability_batch: action indices in 0..{len(mdp.actions) - 1}")
+    states, next_states, actions = batch_arguments(mdp, next_states, states, actions)
     out = np.empty(len(states))
-    _log_probability_batch(np.ascontiguousarray(states, dtype=np.int64), actions, np.ascontiguousarray(next_states, dtype=np.int64),
-                           flat.n_columns, flat.meta, flat.block, flat.parents, flat.argmax, flat.log_prob, out)
+    _log_probability_batch(states, actions, next_states, flat.n_columns, flat.meta, flat.block, flat.parents, flat.argmax, flat.log_prob, out)
     return out
 
 
