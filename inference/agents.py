@@ -57,7 +57,7 @@ from fmdp.deixis.schema import DeicticOptionSchema
 from fmdp.errors import DomainError
 from fmdp.compile.codegen import world_step
 from fmdp.compile.jit import FastRandom, _next_uniform, _reset, _terminal, flat_episodes, flat_model, flatten_rewards, transition_reward
-from fmdp.solve.learning import greedy_action, q_learning
+from fmdp.solve.learning import greedy_in_row, q_learning, row_max
 from fmdp.model.mdp import StructuredMDP
 
 from .compiled import (CHOSEN, IDENTIFIED, INSTRUCTED, SLOT_END, SLOT_START, UPDATES, CompiledPosterior, PosteriorState, bind_core,
@@ -189,10 +189,11 @@ class AgentKernels:
 
 # --- compiled loops ---------------------------------------------------------------------------------
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _epsilon_greedy(q_s, epsilon, rng_state):  # pragma: no cover - compiled
+def _epsilon_greedy(q, s, epsilon, rng_state):  # pragma: no cover - compiled
+    """ε-greedy on row s of Q (in place: no row view)."""
     if _next_uniform(rng_state) < epsilon:
-        return int(_next_uniform(rng_state) * len(q_s))
-    return greedy_action(q_s, _next_uniform(rng_state))
+        return int(_next_uniform(rng_state) * q.shape[1])
+    return greedy_in_row(q, s, _next_uniform(rng_state))
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -215,15 +216,15 @@ def _q_episodes(step, n_episodes, q, alpha, gamma, epsilon, step_limit, rng_stat
         _reset(x, rng_state, episodes[0], episodes[1], episodes[2], episodes[3], episodes[4])
         s = _index(x, 0, strides)
         total = 0.0
-        limit = 0 if _terminal(x[:m], episodes[5], episodes[6], episodes[7], episodes[8]) else step_limit  # over before it starts
+        limit = 0 if _terminal(x, 0, episodes[5], episodes[6], episodes[7], episodes[8]) else step_limit  # over before it starts
         t = 0
         while t < limit:
-            a = _epsilon_greedy(q[s], epsilon, rng_state)
+            a = _epsilon_greedy(q, s, epsilon, rng_state)
             step(x, lift[a], rng_state, meta, block, parents, cumulative, argmax, first)
             r = transition_reward(x, lift[a], scope_start, scope, stride, table_start, table, applies)
             s_next = _index(x, m, strides)
-            done = _terminal(x[m:], episodes[5], episodes[6], episodes[7], episodes[8])
-            q[s, a] = q_learning(q[s, a], r, 0.0 if done else gamma, q[s_next].max(), alpha)
+            done = _terminal(x, m, episodes[5], episodes[6], episodes[7], episodes[8])
+            q[s, a] = q_learning(q[s, a], r, 0.0 if done else gamma, row_max(q, s_next), alpha)
             total += r
             t += 1
             for j in range(m):
@@ -263,7 +264,7 @@ def _track_truth(log_w, status, excluded, work, truth, for_good, updated):  # pr
 
 
 @numba.njit(nogil=True, error_model="numpy")  # not cached: specialized to the ``step`` it is given
-def _world_episode(step, q, world_at, truth, acted, for_good, ranks, lift, learn, schedule, greedy, alpha, gamma, epsilon, step_limit, rng_state,
+def _world_episode(step, evidence_o, evidence_r, q, world_at, truth, acted, for_good, ranks, lift, learn, schedule, greedy, alpha, gamma, epsilon, step_limit, rng_state,
                    option_strides, mw, world_columns, world_model, world_episodes, world_rewards, post, schema, settings, stats):  # pragma: no cover
     """One world episode of the deictic agent (mw world features). ``stats`` gets (return, steps).
 
@@ -274,9 +275,9 @@ def _world_episode(step, q, world_at, truth, acted, for_good, ranks, lift, learn
     """
     meta, block, parents, cumulative, argmax, first = world_model
     scope_start, scope, stride, table_start, table, applies = world_rewards
-    log_w, status, excluded, work, base, xo, xr = post
-    (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, nodes_o, nodes_r,
-     meta_o, block_o, parents_o, argmax_o, log_o, meta_r, block_r, parents_r, argmax_r, log_r) = schema
+    log_w, status, excluded, work, values, xo, xr = post
+    (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, groups_o, meta_o, bases_o, parents_o, argmax_o,
+     log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r) = schema
     mo = len(xo) - meta_o.shape[0]
     threshold = settings[1]
     n_pointers = len(acted)
@@ -284,7 +285,7 @@ def _world_episode(step, q, world_at, truth, acted, for_good, ranks, lift, learn
     _reset(xw, rng_state, world_episodes[0], world_episodes[1], world_episodes[2], world_episodes[3], world_episodes[4])
     total = 0.0
     steps = 0
-    limit = 0 if _terminal(xw[:mw], world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8]) else step_limit
+    limit = 0 if _terminal(xw, 0, world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8]) else step_limit
     for t in range(limit):  # an episode that starts in a terminal state is over before it starts
         weighing = False  # some pointer still unknown: the posterior binds and observes
         for l in range(n_pointers):
@@ -298,15 +299,15 @@ def _world_episode(step, q, world_at, truth, acted, for_good, ranks, lift, learn
             for l in range(n_pointers):
                 acted[l] = status[INSTRUCTED, l] if status[INSTRUCTED, l] >= 0 else status[IDENTIFIED, l]
         s = _option_index(xw, 0, world_at, acted, comp, bg, slot_option, config_world, option_strides)
-        a = greedy_action(q[s], _next_uniform(rng_state)) if greedy else _epsilon_greedy(q[s], epsilon, rng_state)
+        a = greedy_in_row(q, s, _next_uniform(rng_state)) if greedy else _epsilon_greedy(q, s, epsilon, rng_state)
         w = lift[a]
         step(xw, w, rng_state, meta, block, parents, cumulative, argmax, first)
         reward = transition_reward(xw, w, scope_start, scope, stride, table_start, table, applies)
-        done = _terminal(xw[mw:], world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8])
+        done = _terminal(xw, mw, world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8])
         if weighing:
-            updated = update_core(xw, mw, world_at, w, log_w, status, excluded, work, base, xo, xr, comp, bg, slot_option, config_world,
-                                  option_action_of, nodes_o, nodes_r, meta_o, block_o, parents_o, argmax_o, log_o,
-                                  meta_r, block_r, parents_r, argmax_r, log_r, settings)
+            updated = update_core(evidence_o, evidence_r, xw, world_at, option_action_of[w], log_w, status, excluded, work, values, xo, xr,
+                                  comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o,
+                                  groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
             identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
                           mo, threshold)
             _track_truth(log_w, status, excluded, work, truth, for_good, updated)
@@ -319,7 +320,7 @@ def _world_episode(step, q, world_at, truth, acted, for_good, ranks, lift, learn
                         break
             if rate > 0.0:
                 s_next = _option_index(xw, mw, world_at, acted, comp, bg, slot_option, config_world, option_strides)
-                q[s, a] = q_learning(q[s, a], reward, 0.0 if done else gamma, q[s_next].max(), rate)
+                q[s, a] = q_learning(q[s, a], reward, 0.0 if done else gamma, row_max(q, s_next), rate)
         total += reward
         steps += 1
         for j in range(mw):
@@ -384,7 +385,7 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
         instructed = instruct and not greedy and rng.random() < config.instruction_prob
         if instructed:  # the teacher names every pointer; the names hold for the rest of the block
             state.instructed[:] = truth
-        _world_episode(kernels.world_step, q, world_at, truth, acted, for_good, ranks, lift, learn and not greedy, schedule, greedy or not learn,
+        _world_episode(kernels.world_step, *compiled.schema.kernels, q, world_at, truth, acted, for_good, ranks, lift, learn and not greedy, schedule, greedy or not learn,
                        config.alpha, kernels.option.discount, config.epsilon, config.step_limit, fast.state, kernels.option_strides,
                        kernels.world_flat.n_features, kernels.world_flat.n_columns, kernels.world_flat.arrays, kernels.world_episodes.arrays,
                        kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)

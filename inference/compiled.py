@@ -3,9 +3,11 @@
 :class:`~inference.weights.FactoredPosterior` is the reference: readable numpy, every schema.
 This module runs the same three steps — bind, update, identify (its module docstring) — for
 schemas whose weight components are single pointers (independent and dependent ones; the
-deictic game, pursuit), evaluating each candidate's log P^l_O with
-:func:`fmdp.compile.jit.nodes_log_probability` on the option MDP's compiled tables (and the reference
-model's, for the ratio).  Both are tested equal to ``FactoredPosterior.update``.
+deictic game, pursuit), evaluating every candidate's log P^l_O of a component in one call of a
+*candidates kernel* on the option MDP's compiled tables (and the reference model's, for the
+ratio): the component's nodes as one group of :func:`fmdp.compile.jit.candidates_log_probability`,
+generated as straight-line code per model by :func:`fmdp.compile.codegen.candidates_kernel` (the
+table-driven kernel past its size limit).  Both are tested equal to ``FactoredPosterior.update``.
 
 Arrays are in *component order* (dependencies first): row l is the pointer of component l.
 The world transition is read from a work vector ``xw`` (slice t at ``xw[:M]``, slice t+1 at
@@ -13,11 +15,13 @@ The world transition is read from a work vector ``xw`` (slice t at ``xw[:M]``, s
 which lets an agent read relabelled observations without copying them.
 
 For speed the state and the schema are a few packed arrays, and a loop that steps the posterior
-unpacks them once and calls the inlined cores :func:`bind_core`, :func:`update_core` and
-:func:`identify_core` (as :func:`_scan` and the deictic game's agents do): every array taken
-out of a tuple inside a loop costs a reference count per step.  :func:`bind` and
-:func:`observe` wrap the cores for one call.  Per component, the auxiliary nodes that do not
-read the candidate's slots are computed once per step, not once per candidate.
+unpacks them once and calls the cores :func:`bind_core`, :func:`update_core` and
+:func:`identify_core` (as :func:`_scan` and the agents do): every array taken out of a tuple
+inside a loop costs a reference count per step.  :func:`bind` and
+:meth:`CompiledPosterior.observe` wrap the cores for one call.  Per component, the nodes that do
+not read the candidate's slots are evaluated once per step, not once per candidate.  The loops
+that update take the schema's two kernels as arguments (:attr:`CompiledSchema.kernels`), so numba
+compiles them once per process and kernel, not into its disk cache.
 """
 
 from __future__ import annotations
@@ -29,14 +33,15 @@ import numba
 import numpy as np
 
 from fmdp.deixis.schema import DeicticOptionSchema
-from fmdp.compile.jit import flat_model, node_bases, nodes_log_probability
+from fmdp.compile.codegen import candidates_kernel
+from fmdp.compile.jit import flat_model, no_candidates
 
 from .readings import Cause, Conditioning, Identification, Likelihood
 
 if TYPE_CHECKING:  # the compiled face reads a posterior's settings and sub-problems; it never builds one
     from .weights import FactoredPosterior, _Subproblem
 
-__all__ = ["CompiledPosterior", "CompiledSchema", "PosteriorState", "bind", "observe", "bind_core", "update_core", "identify_core",
+__all__ = ["CompiledPosterior", "CompiledSchema", "PosteriorState", "bind", "bind_core", "update_core", "identify_core",
            "THRESHOLD", "KNOWLEDGE", "CONFIRM_TOP", "NEVER"]
 
 #: Identification codes of the compiled steps (per pointer: a pointer with no event uses THRESHOLD).
@@ -44,7 +49,7 @@ THRESHOLD, KNOWLEDGE, CONFIRM_TOP, NEVER = 0, 1, 2, 3
 _MODES = {Identification.THRESHOLD: THRESHOLD, Identification.KNOWLEDGE: KNOWLEDGE, Identification.CONFIRM_TOP: CONFIRM_TOP}
 
 #: Rows of the schema's per-component table ``comp`` (L columns).
-N_CONF, MODE, SLOT_START, SLOT_END, REQ_START, REQ_END, SAME_START, SAME_END, CONTEXT_O, NODES_O, CONTEXT_R, NODES_R = range(12)
+N_CONF, MODE, SLOT_START, SLOT_END, REQ_START, REQ_END, SAME_START, SAME_END = range(8)
 #: Rows of the state's ``status`` table (L columns).
 IDENTIFIED, CAUSE, INSTRUCTED, UPDATES, IDENTIFIED_AFTER, TOP_AT_EVENT, REFUSED, CHOSEN, PINNED = range(9)
 #: Entries of the ``settings`` array.
@@ -56,26 +61,31 @@ class CompiledSchema:
     """A schema's projection, conflicts, events and likelihood tables as packed arrays (component order).
 
     ``arrays`` = (comp, bg, slot_option, config_world, conflict, events, event_mask,
-    option_action_of, nodes_o, nodes_r, *option flat arrays, *reference flat arrays): ``comp``
-    holds per component the rows named by this module's constants; ``bg`` the background's
-    option and world positions (2, B); ``events`` the event requirements ``(position, mask
-    offset, reads only the background)`` then the equal pairs ``(a, b, -1)``; ``nodes_*`` per
-    component the nodes of its log P^l: those that do not read the candidate's slots first.
+    option_action_of, groups_o, *option model arrays, groups_r, *reference model arrays):
+    ``comp`` holds per component the rows named by this module's constants; ``bg`` the
+    background's option and world positions (2, B); ``events`` the event requirements
+    ``(position, mask offset, reads only the background)`` then the equal pairs ``(a, b, -1)``;
+    ``groups_*`` the node groups of the candidates kernels (one per component: the nodes of its
+    log P^l, those that do not read the candidate's slots first); the model arrays are
+    (meta, bases, parents, argmax, log_prob).  ``kernels`` = the option and reference models'
+    candidates kernels (:func:`fmdp.compile.jit.no_candidates` for the reference when the
+    likelihood is not the ratio: it adds nothing, and compiles to nothing).
     """
 
     n_pointers: int
     pointer: np.ndarray  # (L,) schema index of the pointer of component l
     arrays: tuple
+    kernels: tuple
     option_columns: int
     reference_columns: int
-    max_nodes: int
+    max_slots: int
     max_configurations: int
 
     @staticmethod
     def build(schema: DeicticOptionSchema, identification: Identification, ratio: bool) -> CompiledSchema:
         order = [schema.pointer_index(c.pointers[0]) for c in schema.components]
         n = len(order)
-        comp = np.zeros((12, n), dtype=np.int64)
+        comp = np.zeros((8, n), dtype=np.int64)
         comp[N_CONF] = [len(schema.pointers[i]) for i in order]
         d_max = int(comp[N_CONF].max())
         option, reference = schema.option_mdp, schema.reference if ratio else schema.option_mdp
@@ -99,20 +109,30 @@ class CompiledSchema:
         background = set(bg[0].tolist()) | {p + mo for p in bg[0].tolist()}
         events, event_mask = _event_arrays(schema, order, background, comp)
         slots = [set(schema.slot_positions[i].tolist()) for i in order]
-        nodes_o = _node_lists(flat_o, option.compiled[0], schema, slots, mo, comp, CONTEXT_O, NODES_O)
-        nodes_r = _node_lists(flat_r, reference.compiled[0], schema, slots, mo, comp, CONTEXT_R, NODES_R)
-        arrays = (comp, bg, slot_option, config_world, conflict, events, event_mask, schema.option_action_of.astype(np.int64), nodes_o, nodes_r,
-                  *flat_o.probability_arrays, *flat_r.probability_arrays)
-        max_nodes = max(nodes_o.shape[1], nodes_r.shape[1])
-        return CompiledSchema(n, np.array(order, dtype=np.int64), arrays, flat_o.n_columns, flat_r.n_columns, max_nodes, d_max)
+        columns = np.zeros((n, s_max, 2), dtype=np.int64)  # each component's slots: their option columns in slices t and t+1
+        for l in range(n):
+            slot = slot_option[comp[SLOT_START, l]: comp[SLOT_END, l]]
+            columns[l, : len(slot)] = np.stack([slot, slot + mo], axis=1)
+        n_slots = comp[SLOT_END] - comp[SLOT_START]
+        groups_o = _node_groups(flat_o, option.compiled[0], schema, slots, mo, columns, n_slots)
+        groups_r = _node_groups(flat_r, reference.compiled[0], schema, slots, mo, columns, n_slots)
+        arrays = (comp, bg, slot_option, config_world, conflict, events, event_mask, schema.option_action_of.astype(np.int64), groups_o,
+                  *_model_arrays(flat_o), groups_r, *_model_arrays(flat_r))
+        kernels = (candidates_kernel(flat_o, groups_o), candidates_kernel(flat_r, groups_r) if ratio else no_candidates)
+        return CompiledSchema(n, np.array(order, dtype=np.int64), arrays, kernels, flat_o.n_columns, flat_r.n_columns, s_max, d_max)
 
 
-def _node_lists(flat, model, schema: DeicticOptionSchema, slots: list[set[int]], mo: int, comp: np.ndarray, context_row: int, count_row: int) -> np.ndarray:
-    """Per component, the nodes its log P^l needs (padded): first those that read none of the
-    candidate's slots (directly or through auxiliary nodes), then the others, each part in
-    topological order; their numbers into ``comp``."""
+def _model_arrays(flat) -> tuple:
+    """The arrays of a candidates kernel after its node groups."""
+    return (flat.meta, flat.bases, flat.parents, flat.argmax, flat.log_prob)
+
+
+def _node_groups(flat, model, schema: DeicticOptionSchema, slots: list[set[int]], mo: int, columns: np.ndarray, n_slots: np.ndarray) -> tuple:
+    """The candidates kernel's groups, one per component: the nodes its log P^l needs (padded),
+    first those that read none of the candidate's slots (directly or through auxiliary nodes),
+    then the others, each part in topological order; counts (context, nodes, slots); the slots' columns."""
     by_column = {nd.column: k for k, nd in enumerate(model.nodes)}
-    rows = []
+    rows, counts = [], []
     for l, c in enumerate(schema.components):
         needed = flat.node_list(model, c.features).tolist()
         reads = {s for s in slots[l]} | {s + mo for s in slots[l]}
@@ -123,11 +143,11 @@ def _node_lists(flat, model, schema: DeicticOptionSchema, slots: list[set[int]],
                 candidate.add(k)
         context = [k for k in needed if k not in candidate]
         rows.append(context + [k for k in needed if k in candidate])
-        comp[context_row, l], comp[count_row, l] = len(context), len(needed)
-    out = np.zeros((len(rows), max(len(r) for r in rows)), dtype=np.int64)
+        counts.append((len(context), len(needed), int(n_slots[l])))
+    nodes = np.zeros((len(rows), max(len(r) for r in rows)), dtype=np.int64)
     for l, r in enumerate(rows):
-        out[l, : len(r)] = r
-    return out
+        nodes[l, : len(r)] = r
+    return nodes, np.array(counts, dtype=np.int64).reshape(-1, 3), columns
 
 
 def _event_arrays(schema: DeicticOptionSchema, order: list[int], background_positions: set[int], comp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -155,10 +175,10 @@ def _event_arrays(schema: DeicticOptionSchema, order: list[int], background_posi
 class PosteriorState:
     """The mutable state of a compiled posterior (one value of ψ): weights and identification.
 
-    ``arrays`` = (log_w, status, excluded, work, base, xo, xr): ``status`` holds per component
+    ``arrays`` = (log_w, status, excluded, work, values, xo, xr): ``status`` holds per component
     the rows named by this module's constants (identified, cause, instructed, updates, ...);
-    ``work`` the evidence (row 0) and the admissible log-mass (row 1); ``base``, ``xo`` and
-    ``xr`` are scratch for the likelihoods.
+    ``work`` the evidence (row 0) and the admissible log-mass (row 1); ``values`` (the
+    candidates' slot values), ``xo`` and ``xr`` are scratch for the likelihoods.
     """
 
     def __init__(self, compiled: CompiledSchema) -> None:
@@ -168,14 +188,14 @@ class PosteriorState:
         self.status = np.zeros((9, n), dtype=np.int64)
         self.excluded = np.zeros((n, d_max), dtype=np.uint8)
         self.work = np.zeros((2, max(d_max, n)))
-        self.base = np.zeros(compiled.max_nodes, dtype=np.int64)
+        self.values = np.zeros((d_max, compiled.max_slots, 2), dtype=np.int64)
         self.xo = np.zeros(compiled.option_columns, dtype=np.int64)
         self.xr = np.zeros(compiled.reference_columns, dtype=np.int64)
         self.reset()
 
     @property
     def arrays(self) -> tuple:
-        return (self.log_w, self.status, self.excluded, self.work, self.base, self.xo, self.xr)
+        return (self.log_w, self.status, self.excluded, self.work, self.values, self.xo, self.xr)
 
     def reset(self) -> None:
         """Uniform weights, nothing identified or instructed, no updates."""
@@ -302,45 +322,47 @@ def _weight_step(log_w, l, work, n, excluded, forgetting):  # pragma: no cover -
 
 
 @_jit
-def _evidence(x, xw, mw, mo, world_at, action, l, comp, slot_option, config_world, nodes, context_row, count_row,
-              meta, block, parents, argmax, log_prob, base, work, log_nu, sign):  # pragma: no cover - compiled
-    """Add ``sign`` · max(log ν, log P^l) of every candidate of component l under one model to
-    ``work[0]``; the nodes that do not read the candidate are evaluated once."""
-    node_bases(action, nodes, l, comp[count_row, l], meta, block, base)
-    shared = nodes_log_probability(x, nodes, l, 0, comp[context_row, l], base, meta, parents, argmax, log_prob)
+def _candidate_values(values, xw, mw, world_at, comp, config_world, l):  # pragma: no cover - compiled
+    """Every configuration c of pointer l: its world features' values in slices t and t+1 into ``values[c]``."""
+    start = comp[SLOT_START, l]
     for c in range(comp[N_CONF, l]):
-        _fill(x, xw, mw, mo, world_at, comp, slot_option, config_world, l, c)
-        value = shared + nodes_log_probability(x, nodes, l, comp[context_row, l], comp[count_row, l], base, meta, parents, argmax, log_prob)
-        work[0, c] += sign * max(log_nu, value)
+        for s in range(start, comp[SLOT_END, l]):
+            w = world_at[config_world[l, c, s - start]]
+            values[c, s - start, 0] = xw[w]
+            values[c, s - start, 1] = xw[mw + w]
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def update_core(xw, mw, world_at, action, log_w, status, excluded, work, base, xo, xr, comp, bg, slot_option, config_world,
-                option_action_of, nodes_o, nodes_r, meta_o, block_o, parents_o, argmax_o, log_o,
-                meta_r, block_r, parents_r, argmax_r, log_r, settings):  # pragma: no cover - compiled
+@numba.njit(nogil=True, error_model="numpy", inline="always")  # not cached: specialized to the kernels it is given
+def update_core(evidence_o, evidence_r, xw, world_at, option_action, log_w, status, excluded, work, values, xo, xr, comp, bg, slot_option,
+                config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r,
+                settings):  # pragma: no cover - compiled
     """Step 2, after :func:`bind_core`: project the world transition in ``xw`` under the binding,
     and update every component that is not frozen (eq. 3 or the ratio, excluded candidates
-    held, forgetting).  Returns a bit per component: 1 if it was updated."""
+    held, forgetting), its candidates' log P^l by the kernels ``evidence_o`` (option model) and
+    ``evidence_r`` (reference), under ``option_action`` (the option action the world's lifts, -1
+    if none: no evidence).  Returns a bit per component: 1 if it was updated.  (Inlined into its
+    callers, whose kernels are then direct calls; its arguments stay under numba's limit for that.)"""
     log_nu = np.log(settings[NU])
+    mw = len(world_at)
     mo = len(xo) - meta_o.shape[0]  # columns: 2 M + auxiliary; nodes: M + auxiliary
     _fill_binding(xo, xw, mw, mo, world_at, status, comp, bg, slot_option, config_world)
-    oa = option_action_of[action]
+    oa = option_action
     updated = 0
     for l in range(status.shape[1]):
         if status[INSTRUCTED, l] >= 0 or (status[IDENTIFIED, l] >= 0 and settings[KEEP_UPDATING] == 0.0):
             continue
-        for c in range(comp[N_CONF, l]):
+        n = comp[N_CONF, l]
+        for c in range(n):
             work[0, c] = 0.0  # a world action no option action lifts to: no evidence
         if oa >= 0:
-            _evidence(xo, xw, mw, mo, world_at, oa, l, comp, slot_option, config_world, nodes_o, CONTEXT_O, NODES_O,
-                      meta_o, block_o, parents_o, argmax_o, log_o, base, work, log_nu, 1.0)
+            _candidate_values(values, xw, mw, world_at, comp, config_world, l)
+            evidence_o(l, xo, values, n, oa, log_nu, 1.0, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o)
             if settings[RATIO] != 0.0:  # the reference's log P of the same projections
                 for k in range(2 * mo):
                     xr[k] = xo[k]
-                _evidence(xr, xw, mw, mo, world_at, oa, l, comp, slot_option, config_world, nodes_r, CONTEXT_R, NODES_R,
-                          meta_r, block_r, parents_r, argmax_r, log_r, base, work, log_nu, -1.0)
+            evidence_r(l, xr, values, n, oa, log_nu, -1.0, work, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r)
         _fill(xo, xw, mw, mo, world_at, comp, slot_option, config_world, l, status[CHOSEN, l])
-        _weight_step(log_w, l, work, comp[N_CONF, l], excluded, settings[FORGETTING])
+        _weight_step(log_w, l, work, n, excluded, settings[FORGETTING])
         status[UPDATES, l] += 1
         updated |= 1 << l
     return updated
@@ -408,32 +430,32 @@ def identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_opti
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def bind(state, schema):  # pragma: no cover - compiled
     """The binding every pointer has now (into the state's ``status[CHOSEN]``), for one call."""
-    log_w, status, excluded, work, base, xo, xr = state
+    log_w, status, excluded, work, values, xo, xr = state
     bind_core(log_w, status, excluded, schema[0], schema[4])
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def observe(xw, mw, world_at, action, state, schema, settings):  # pragma: no cover - compiled
+@numba.njit(nogil=True, error_model="numpy")  # not cached: specialized to the kernels it is given
+def _observe(evidence_o, evidence_r, xw, mw, world_at, action, state, schema, settings):  # pragma: no cover - compiled
     """Steps 2 and 3 for the world transition in ``xw`` after :func:`bind`, for one call.
     Returns a bit per component: 1 if it was updated."""
-    log_w, status, excluded, work, base, xo, xr = state
-    (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, nodes_o, nodes_r,
-     meta_o, block_o, parents_o, argmax_o, log_o, meta_r, block_r, parents_r, argmax_r, log_r) = schema
-    updated = update_core(xw, mw, world_at, action, log_w, status, excluded, work, base, xo, xr, comp, bg, slot_option, config_world,
-                          option_action_of, nodes_o, nodes_r, meta_o, block_o, parents_o, argmax_o, log_o,
-                          meta_r, block_r, parents_r, argmax_r, log_r, settings)
+    log_w, status, excluded, work, values, xo, xr = state
+    (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, groups_o, meta_o, bases_o, parents_o, argmax_o,
+     log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r) = schema
+    updated = update_core(evidence_o, evidence_r, xw, world_at[:mw], option_action_of[action], log_w, status, excluded, work, values, xo, xr,
+                          comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o,
+                          groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
     identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
                   len(xo) - meta_o.shape[0], settings[THRESHOLD_AT])
     return updated
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _scan(states, actions, next_states, state, schema, settings, trajectory):  # pragma: no cover
+@numba.njit(nogil=True, error_model="numpy")  # not cached: specialized to the kernels it is given
+def _scan(evidence_o, evidence_r, states, actions, next_states, state, schema, settings, trajectory):  # pragma: no cover
     """``update_batch``: bind, update and identify for each recorded transition in turn; the
     weights after each into ``trajectory``."""
-    log_w, status, excluded, work, base, xo, xr = state
-    (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, nodes_o, nodes_r,
-     meta_o, block_o, parents_o, argmax_o, log_o, meta_r, block_r, parents_r, argmax_r, log_r) = schema
+    log_w, status, excluded, work, values, xo, xr = state
+    (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, groups_o, meta_o, bases_o, parents_o, argmax_o,
+     log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r) = schema
     m = states.shape[1]
     mo = len(xo) - meta_o.shape[0]
     xw = np.zeros(2 * m, dtype=np.int64)
@@ -444,9 +466,9 @@ def _scan(states, actions, next_states, state, schema, settings, trajectory):  #
             xw[k] = states[t, k]
             xw[m + k] = next_states[t, k]
         bind_core(log_w, status, excluded, comp, conflict)
-        touched |= update_core(xw, m, world_at, actions[t], log_w, status, excluded, work, base, xo, xr, comp, bg, slot_option, config_world,
-                               option_action_of, nodes_o, nodes_r, meta_o, block_o, parents_o, argmax_o, log_o,
-                               meta_r, block_r, parents_r, argmax_r, log_r, settings)
+        touched |= update_core(evidence_o, evidence_r, xw, world_at, option_action_of[actions[t]], log_w, status, excluded, work, values, xo, xr,
+                               comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o,
+                               groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
         identify_core(xw, m, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
                       mo, settings[THRESHOLD_AT])
         for l in range(log_w.shape[0]):
@@ -475,6 +497,11 @@ class CompiledPosterior:
 
     def new_state(self) -> PosteriorState:
         return PosteriorState(self.schema)
+
+    def observe(self, xw: np.ndarray, mw: int, world_at: np.ndarray, action: int, state: PosteriorState) -> int:
+        """Steps 2 and 3 for the world transition in ``xw`` (slice t, then t+1, read through
+        ``world_at``) after :func:`bind`; a bit per component: 1 if it was updated."""
+        return _observe(*self.schema.kernels, xw, mw, world_at, action, state.arrays, self.schema.arrays, self.settings)
 
     def load(self, sub: _Subproblem, instructed: dict[int, int]) -> PosteriorState:
         """A compiled state holding ``sub`` (and the instructed pointers)."""
@@ -508,7 +535,7 @@ class CompiledPosterior:
         state = self.load(sub, instructed)
         n = len(states)
         trajectory = np.empty((n, *state.log_w.shape))
-        touched = _scan(np.ascontiguousarray(states, dtype=np.int64), np.ascontiguousarray(actions, dtype=np.int64),
+        touched = _scan(*self.schema.kernels, np.ascontiguousarray(states, dtype=np.int64), np.ascontiguousarray(actions, dtype=np.int64),
                         np.ascontiguousarray(next_states, dtype=np.int64), state.arrays, self.schema.arrays, self.settings, trajectory)
         self.store(state, sub)
         n_conf = self.schema.arrays[0][N_CONF]

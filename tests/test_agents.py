@@ -30,7 +30,7 @@ def one_step(kernels, q, identified, alpha=0.2):
     state.identified[:] = identified
     stats = np.zeros(2)
     truth = np.array([0, 1])
-    _world_episode(kernels.world_step, q, np.arange(len(kernels.world.space)), truth, np.zeros(2, dtype=np.int64), np.full(2, -1),
+    _world_episode(kernels.world_step, *compiled.schema.kernels, q, np.arange(len(kernels.world.space)), truth, np.zeros(2, dtype=np.int64), np.full(2, -1),
                    kernels.ranks(compiled), kernels.lift, True, True, False, alpha, kernels.option.discount, 0.1, 1, FastRandom(np.random.default_rng(0)).state, kernels.option_strides,
                   kernels.world_flat.n_features, kernels.world_flat.n_columns, kernels.world_flat.arrays, kernels.world_episodes.arrays,
                   kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)
@@ -251,7 +251,7 @@ def test_agents_posterior_on_relabelled_worlds_is_the_librarys(kernels):
     from domains.deictic_game.env import role_permutation
     from inference import FactoredPosterior
     from inference.analysis import simulate
-    from inference.compiled import bind, observe
+    from inference.compiled import bind
 
     world = kernels.world
     names = world.space.names
@@ -272,7 +272,7 @@ def test_agents_posterior_on_relabelled_worlds_is_the_librarys(kernels):
         world_at = relabelling(kernels.schema, order)
         for s, a, n in zip(S, A, N):
             bind(state.arrays, compiled.schema.arrays)
-            observe(np.concatenate([s, n]), len(s), world_at, int(a), state.arrays, compiled.schema.arrays, compiled.settings)
+            compiled.observe(np.concatenate([s, n]), len(s), world_at, int(a), state)
             reference.update(observe_state(s), int(a), observe_state(n))
         for l, pointer in enumerate(("delayer", "retriever")):
             np.testing.assert_allclose(state.log_w[l], reference.log_weights(l), atol=1e-9)

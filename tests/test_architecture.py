@@ -81,9 +81,14 @@ def test_there_is_no_import_cycle():
 
 
 def test_domains_hold_declarations_mechanisms_and_pictures_not_agents():
-    """No numba in domains/: the agents' loops are the generic ones of inference.agents."""
+    """No numba in domains/: the agents' loops are the generic ones of inference.agents. The one
+    exception is the benchmarks' hand-written reference loop of the game, which only the game's
+    benchmarks (and its own test) import."""
+    reference = "domains.deictic_game.reference"
     numba_users = [name for name, path in modules().items() if name.startswith("domains") and "numba" in runtime_imports_all(path)]
-    assert numba_users == []
+    assert numba_users == [reference]
+    importers = sorted(a for a, b in import_graph().edges if b == reference)
+    assert importers == ["domains.deictic_game.bench"]
 
 
 def runtime_imports_all(path: Path) -> set[str]:

@@ -84,3 +84,55 @@ def test_the_generated_batch_probability_is_eq2_bit_for_bit(name, parameters, fe
         log_probability_batch(mdp, next_states, bad, actions, features)
     with pytest.raises(fmdp.DomainError, match="action indices"):
         log_probability_batch(mdp, next_states, states, np.full(len(states), len(mdp.actions)), features)
+
+
+@pytest.mark.parametrize("name, schema_name, ratio", [("deictic_game", "fetch", False), ("deictic_game", "fetch", True), ("pursuit", "evade", False)])
+def test_the_generated_candidates_kernel_equals_the_table_kernel(name, schema_name, ratio):
+    """The weight components' projected likelihoods (eq. 3) as generated code: every candidate's
+    log P^l_O and the auxiliary values left in x equal the table-driven kernel's, float for float."""
+    from fmdp.compile.jit import candidates_log_probability
+    from inference.compiled import CompiledSchema
+    from inference.readings import Identification
+
+    schema = fmdp.make(name).schemas[schema_name]
+    compiled = CompiledSchema.build(schema, Identification.KNOWLEDGE, ratio)
+    kernel, model = (compiled.kernels[1], schema.reference) if ratio else (compiled.kernels[0], schema.option_mdp)
+    assert kernel is not candidates_log_probability  # generated
+    groups, flat = compiled.arrays[14] if ratio else compiled.arrays[8], flat_model(model)
+    arrays = (groups, flat.meta, flat.bases, flat.parents, flat.argmax, flat.log_prob)
+    rng = np.random.default_rng(1)
+    cards = model.space.cards
+    for trial in range(300):
+        x = np.zeros(flat.n_columns, dtype=np.int64)
+        x[: 2 * len(cards)] = np.concatenate([rng.integers(0, cards), rng.integers(0, cards)])
+        k = int(rng.integers(len(groups[1])))
+        n_slots = int(groups[1][k, 2])
+        columns = groups[2][k, :n_slots, 0]
+        values = np.stack([rng.integers(0, cards[columns], size=(8, n_slots)), rng.integers(0, cards[columns], size=(8, n_slots))], axis=-1)
+        out_table, out_generated = np.zeros((2, 8)), np.zeros((2, 8))
+        x_table, x_generated = x.copy(), x.copy()
+        action, sign = int(rng.integers(len(model.actions))), float(rng.choice([1.0, -1.0]))
+        candidates_log_probability(k, x_table, values, 8, action, np.log(0.01), sign, out_table, *arrays)
+        kernel(k, x_generated, values, 8, action, np.log(0.01), sign, out_generated, *arrays)
+        np.testing.assert_array_equal(out_generated, out_table)
+        np.testing.assert_array_equal(x_generated, x_table)
+
+
+def test_a_posterior_too_large_to_generate_uses_the_table_kernel_with_the_same_weights(monkeypatch):
+    from fmdp.compile.jit import candidates_log_probability
+    from inference.compiled import CompiledPosterior
+    from inference.weights import FactoredPosterior
+
+    world = fmdp.make("deictic_game", N_ADVERSARIES=4, DELAYER=2, RETRIEVER=3)
+    rng = np.random.default_rng(2)
+    S = world.sample_initial(rng, 400)
+    A = rng.integers(0, 4, 400)
+    N = world.sample_batch(S, A, rng)
+    generated = FactoredPosterior(world.schemas["fetch"], identification="none")
+    generated.update_batch(S, A, N)
+    monkeypatch.setattr(codegen, "MAX_NODES", 1)
+    fallback = FactoredPosterior(world.schemas["fetch"], identification="none")
+    assert CompiledPosterior(fallback).schema.kernels[0] is candidates_log_probability
+    fallback.update_batch(S, A, N)
+    for l in range(2):
+        np.testing.assert_array_equal(fallback.log_weights(l), generated.log_weights(l))

@@ -16,7 +16,7 @@ from fmdp.compile.jit import FastRandom
 from inference import FactoredPosterior
 from inference.agents import AgentConfig, AgentKernels, _draw_roles, _q_episodes, relabelling, run_dos, run_if, run_q
 from inference.analysis import simulate
-from inference.compiled import bind, observe
+from inference.compiled import bind
 
 PURSUIT = Path(fmdp.formats.catalog.domain_path("pursuit"))
 
@@ -52,7 +52,7 @@ def test_the_agents_posterior_through_a_relabelling_is_inferences(kernels):
                                       forgetting=config.forgetting)
         for s, a, n in zip(S, A, N):
             bind(state.arrays, compiled.schema.arrays)
-            observe(np.concatenate([s, n]), len(s), world_at, int(a), state.arrays, compiled.schema.arrays, compiled.settings)
+            compiled.observe(np.concatenate([s, n]), len(s), world_at, int(a), state)
             reference.update(s[world_at], int(a), n[world_at])
         for l, component in enumerate(kernels.schema.components):
             np.testing.assert_allclose(state.log_w[l], reference.log_weights(l), atol=1e-9)

@@ -90,14 +90,14 @@ def test_two_pointers_never_bind_one_object(mode):
         step = FactoredPosterior(twin_schema(), identification=mode, **options)
         compiled = CompiledPosterior(FactoredPosterior(twin_schema(), identification=mode, **options))
         state = compiled.new_state()
-        from inference.compiled import bind, observe
+        from inference.compiled import bind
 
         for s, a, n in transitions:
             b = step.binding(s)
             assert b[0] != b[1]
             bind(state.arrays, compiled.schema.arrays)
             assert state.chosen[0] != state.chosen[1] and tuple(state.chosen) == b  # the compiled binding is the same
-            observe(np.concatenate([s, n]), 4, np.arange(4), a, state.arrays, compiled.schema.arrays, compiled.settings)
+            compiled.observe(np.concatenate([s, n]), 4, np.arange(4), a, state)
             step.update(s, a, n)
         identified = [step.identified(p) for p in "pq"]
         assert None in identified or identified[0] != identified[1]

@@ -6,6 +6,7 @@ import resource
 import time
 import tracemalloc
 import warnings
+from dataclasses import replace
 
 import numpy as np
 
@@ -14,6 +15,9 @@ from fmdp.cli.benchmarks import median_seconds
 from fmdp.cli.benchmarks import print_row as _row
 from fmdp.compile.codegen import random_rollout
 from fmdp.compile.jit import FastRandom
+
+from . import reference
+from .reference import GameRules
 
 
 def game(quick: bool = False) -> int:
@@ -34,7 +38,13 @@ def game(quick: bool = False) -> int:
     random_rollout(world, 1000, fast, 1000)  # compile (cached on disk after the first run)
     t_jit = median_seconds(lambda: random_rollout(world, steps, fast, 1000), 3)
     jit_rate = steps / t_jit
-    _row("world steps, compiled loop, generated step (random policy)", f"{jit_rate:,.0f} /s", "(target >= 2,000,000)")
+    _row("world steps, compiled loop, generated step (random policy)", f"{jit_rate:,.0f} /s", "(target >= 8,000,000)")
+    rules = GameRules.of(world)
+    state = np.array([1], dtype=np.uint64)
+    reference.rollout(1000, 1000, state, *rules.arrays)
+    t_reference = median_seconds(lambda: reference.rollout(steps, 1000, state, *rules.arrays), 3)
+    _row("world steps, hand-written numba loop of the same rules (reference)", f"{steps / t_reference:,.0f} /s",
+         f"fmdp/reference = {t_reference / t_jit:.2f}")
     from fmdp.compile.jit import _random_rollout, flat_episodes, flat_model, table_step
 
     flat = flat_model(world)
@@ -82,15 +92,29 @@ def agents(quick: bool = False) -> int:
     run_dos(kernels, agent_config(episodes=20, nlearn=10), 0)
     episodes = 300 if quick else 1500
     print("fmdp bench agents — the deictic game, one core")
+    rates = {}
     for label, config in (("no instruction, knowledge, projected", agent_config(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9)),
                           ("no instruction, knowledge, ratio", agent_config(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9, likelihood="ratio")),
                           ("every episode instructed (no weights)", agent_config(episodes=episodes, nlearn=0, instruction_prob=1.0, greedy_every=10**9)),
                           ("weights every step (identify none)", agent_config(episodes=episodes // 5, nlearn=0, instruction_prob=0.0, greedy_every=10**9, identify="none"))):
+        run_if(kernels, replace(config, episodes=2), 1)  # compile this reading's loop
         start = time.perf_counter()
         out = run_if(kernels, config, 1)
         t = time.perf_counter() - start
         weighing = sum(int(out[f"{p}_block_updates"].sum()) for p in ("delayer", "retriever"))
-        _row(f"IF loop, {label}", f"{out['steps'].sum() / t:,.0f} steps/s", f"({weighing / out['steps'].sum():.2f} pointer updates of 8 likelihoods per step)")
+        rates[label] = out["steps"].sum() / t
+        _row(f"IF loop, {label}", f"{rates[label]:,.0f} steps/s", f"({weighing / out['steps'].sum():.2f} pointer updates of 8 likelihoods per step)")
+    world = kernels.world
+    rules, option = GameRules.of(world), kernels.option
+    log_table = reference.move_log_table(rules.option_room, option.parameters["CHASE"])
+    q, state = kernels.new_q(), np.array([1], dtype=np.uint64)
+    n_steps = 300_000 if quick else 1_500_000
+    run = lambda n: reference.agent_steps(n, int(world.parameters["STEP_LIMIT"]), 0.1, np.log(world.parameters["NU"]), q, log_table, state,
+                                          rules.option_strides, *rules.arrays)
+    run(1000)
+    t_reference = median_seconds(lambda: run(n_steps), 3)
+    _row("agent loop, weights every step, hand-written numba (reference)", f"{n_steps / t_reference:,.0f} steps/s",
+         f"fmdp/reference = {rates['weights every step (identify none)'] * t_reference / n_steps:.2f} (fmdp target >= 3,500,000)")
     nlearn = 5000 if quick else 20000
     start = time.perf_counter()
     out = run_dos(kernels, agent_config(episodes=1, nlearn=nlearn), 2)

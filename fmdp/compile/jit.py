@@ -16,6 +16,7 @@ the compiled loop (numpy's generators cost about three times as much there; docs
 
 from __future__ import annotations
 
+import functools
 import weakref
 from dataclasses import dataclass
 
@@ -25,7 +26,7 @@ import numpy as np
 from fmdp.errors import DomainError
 from fmdp.model.compiled import CompiledModel
 
-__all__ = ["FlatModel", "FastRandom", "flatten_model", "flat_model", "flat_episodes", "step_with_uniforms", "step", "table_step",
+__all__ = ["FlatModel", "FastRandom", "flatten_model", "flat_model", "flat_episodes", "step_with_uniforms", "step", "table_step", "candidates_log_probability", "no_candidates",
            "log_probability_batch", "probability_batch"]
 
 
@@ -61,6 +62,11 @@ class FlatModel:
     def arrays(self) -> tuple:
         """The sampler's arrays, in the order the kernels take them."""
         return (self.meta, self.block, self.parents, self.cumulative, self.argmax, self.first)
+
+    @functools.cached_property
+    def bases(self) -> np.ndarray:
+        """(nodes, actions): the first row of each node's table under each action (its CPD's block)."""
+        return self.block * self.meta[:, 5:6]
 
     @property
     def probability_arrays(self) -> tuple:
@@ -181,6 +187,50 @@ def nodes_log_probability(x, nodes, k, start, stop, base, meta, parents, argmax,
         else:
             total += log_prob[meta[i, 9] + row * meta[i, 8] + x[meta[i, 0]]]
     return total
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def candidates_log_probability(k, x, values, n_candidates, action, floor, sign, out, groups, meta, bases, parents, argmax,
+                               log_prob):  # pragma: no cover - compiled
+    """``out[0, c] += sign · max(floor, log P_k)`` for every candidate c of node group k: log P_k is
+    the sum of log Prob(x[node] | parents) over the group's nodes (auxiliary ones computed on the
+    way), with candidate c's values in the group's slots (``values[c, s]`` = its slice t and t+1
+    values of slot s).  The nodes before ``counts[k, 0]`` read no slot and are evaluated once.
+
+    ``groups`` = (nodes (K, N) node indices in topological order, counts (K, 3) = (context nodes,
+    nodes, slots), columns (K, S, 2) = each slot's columns in slices t and t+1); ``bases[i, a]``
+    the first row of node i's table under action a.  The projected likelihoods of a schema's weight
+    components (eq. 3) are such groups; :func:`fmdp.compile.codegen.candidates_kernel` generates
+    the same computation, term for term, as straight-line code."""
+    nodes, counts, columns = groups
+    shared = 0.0
+    for q in range(counts[k, 0]):
+        shared += _node_log_term(x, nodes[k, q], action, meta, bases, parents, argmax, log_prob)
+    for c in range(n_candidates):
+        for s in range(counts[k, 2]):
+            x[columns[k, s, 0]] = values[c, s, 0]
+            x[columns[k, s, 1]] = values[c, s, 1]
+        total = 0.0
+        for q in range(counts[k, 0], counts[k, 1]):
+            total += _node_log_term(x, nodes[k, q], action, meta, bases, parents, argmax, log_prob)
+        out[0, c] += sign * max(floor, shared + total)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def no_candidates(k, x, values, n_candidates, action, floor, sign, out, groups, meta, bases, parents, argmax, log_prob):  # pragma: no cover - compiled
+    """A candidates kernel that adds nothing (where a loop takes a second kernel it does not need)."""
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _node_log_term(x, i, action, meta, bases, parents, argmax, log_prob):  # pragma: no cover - compiled
+    """Node i's log Prob(x[node] | parents), or 0.0 for an auxiliary node, whose value it writes into x."""
+    row = bases[i, action]
+    for j in range(meta[i, 3], meta[i, 4]):
+        row += x[parents[j, 0]] * parents[j, 1]
+    if meta[i, 1]:
+        x[meta[i, 0]] = argmax[meta[i, 7] + row]
+        return 0.0
+    return log_prob[meta[i, 9] + row * meta[i, 8] + x[meta[i, 0]]]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -315,11 +365,13 @@ def _reset(x, rng_state, init_scope_start, init_scope, init_cards, init_table_st
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _terminal(values, term_start, term_position, term_mask_start, term_mask):  # pragma: no cover
+def _terminal(x, offset, term_start, term_position, term_mask_start, term_mask):  # pragma: no cover
+    """Does the state at ``x[offset:]`` meet a terminal condition? (An offset, not a slice: a view
+    costs reference counts on every call.)"""
     for c in range(len(term_start) - 1):
         holds = True
         for j in range(term_start[c], term_start[c + 1]):
-            if term_mask[term_mask_start[j] + values[term_position[j]]] == 0:
+            if term_mask[term_mask_start[j] + x[offset + term_position[j]]] == 0:
                 holds = False
                 break
         if holds:
@@ -344,7 +396,7 @@ def _random_rollout(step, n_steps, n_actions, step_limit, rng_state, m, n_column
         for j in range(m):
             x[j] = x[m + j]
         t += 1
-        if t >= step_limit or _terminal(x, term_start, term_position, term_mask_start, term_mask):
+        if t >= step_limit or _terminal(x, 0, term_start, term_position, term_mask_start, term_mask):
             finished += 1
             t = 0
             _reset(x, rng_state, init_scope_start, init_scope, init_cards, init_table_start, init_cumulative)

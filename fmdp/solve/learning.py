@@ -13,7 +13,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["q_learning", "greedy_action", "QLearner"]
+__all__ = ["q_learning", "greedy_action", "greedy_in_row", "row_max", "QLearner"]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -25,21 +25,38 @@ def q_learning(q_tm1_a: float, r_t: float, discount_t: float, q_t_max: float, al
 @numba.njit(cache=True, nogil=True)
 def greedy_action(q_s: np.ndarray, u: float) -> int:
     """argmax_a q_s[a], ties broken uniformly by the uniform ``u`` in [0, 1)."""
-    best = q_s[0]
+    return greedy_in_row(q_s.reshape((1, len(q_s))), 0, u)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def greedy_in_row(q: np.ndarray, s: int, u: float) -> int:
+    """:func:`greedy_action` of row ``s`` of a Q-table, read in place (compiled loops take no row
+    views: each costs two atomic reference counts, every step)."""
+    n = q.shape[1]
+    best = q[s, 0]
     ties = 1
-    for a in range(1, len(q_s)):
-        if q_s[a] > best:
-            best = q_s[a]
+    for a in range(1, n):
+        if q[s, a] > best:
+            best = q[s, a]
             ties = 1
-        elif q_s[a] == best:
+        elif q[s, a] == best:
             ties += 1
     pick = int(u * ties)
-    for a in range(len(q_s)):
-        if q_s[a] == best:
+    for a in range(n):
+        if q[s, a] == best:
             if pick == 0:
                 return a
             pick -= 1
-    return len(q_s) - 1
+    return n - 1
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def row_max(q: np.ndarray, s: int) -> float:
+    """max_a q[s, a], read in place."""
+    best = q[s, 0]
+    for a in range(1, q.shape[1]):
+        best = max(best, q[s, a])
+    return best
 
 
 class QLearner:
