@@ -68,10 +68,6 @@ class FlatModel:
         """(nodes, actions): the first row of each node's table under each action (its CPD's block)."""
         return self.block * self.meta[:, 5:6]
 
-    @property
-    def probability_arrays(self) -> tuple:
-        """The arrays :func:`nodes_log_probability` takes after the node list (``block`` for :func:`node_bases`)."""
-        return (self.meta, self.block, self.parents, self.argmax, self.log_prob)
 
     def node_list(self, model: CompiledModel, features) -> np.ndarray:
         """The nodes (topological order) that log P over ``features`` needs: theirs and the
@@ -160,33 +156,6 @@ def _step(x, action, uniforms, meta, block, parents, cumulative, argmax, first):
         for c in range(width):  # cumulative is non-decreasing: count the entries u passes, branch-free
             step += u >= cumulative[base + c]
         x[meta[i, 0]] = first[meta[i, 7] + row] + step
-
-
-@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def node_bases(action, nodes, k, count, meta, block, base):  # pragma: no cover - compiled
-    """``base[q]``: the first row, under ``action``, of node ``nodes[k, q]``'s table (its CPD's block)."""
-    for q in range(count):
-        i = nodes[k, q]
-        base[q] = block[i, action] * meta[i, 5]
-
-
-@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def nodes_log_probability(x, nodes, k, start, stop, base, meta, parents, argmax, log_prob):  # pragma: no cover - compiled
-    """Σ log Prob(x[node] | parents) over the nodes ``nodes[k, start:stop]`` (topological order)
-    of the transition in ``x`` (slice t and t+1 filled), auxiliary ones computed on the way, not
-    summed: log eq. 2 or its projection (-inf if a factor is 0).  ``base`` from :func:`node_bases`;
-    :meth:`FlatModel.node_list` gives the nodes a feature set needs.  Inlined into its callers."""
-    total = 0.0
-    for q in range(start, stop):
-        i = nodes[k, q]
-        row = base[q]
-        for j in range(meta[i, 3], meta[i, 4]):
-            row += x[parents[j, 0]] * parents[j, 1]
-        if meta[i, 1]:
-            x[meta[i, 0]] = argmax[meta[i, 7] + row]
-        else:
-            total += log_prob[meta[i, 9] + row * meta[i, 8] + x[meta[i, 0]]]
-    return total
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -475,18 +444,18 @@ def transition_reward(x, action, scope_start, scope, stride, table_start, table,
 
 # --- eq. 2 for batches, compiled ---------------------------------------------------------------
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _log_probability_batch(states, actions, next_states, n_columns, meta, block, parents, argmax, log_prob, out):  # pragma: no cover
-    """log P(s'_b | s_b, a_b) for every row b: :func:`nodes_log_probability` over every node."""
-    m, n = states.shape[1], meta.shape[0]
-    nodes = np.arange(n).reshape(1, n)
-    base = np.empty(n, dtype=np.int64)
+def _log_probability_batch(states, actions, next_states, n_columns, meta, bases, parents, argmax, log_prob, out):  # pragma: no cover
+    """log P(s'_b | s_b, a_b) for every row b: :func:`_node_log_term` over every node, in topological order."""
+    m = states.shape[1]
     x = np.zeros(n_columns, dtype=np.int64)
     for b in range(states.shape[0]):
         for j in range(m):
             x[j] = states[b, j]
             x[m + j] = next_states[b, j]
-        node_bases(actions[b], nodes, 0, n, meta, block, base)
-        out[b] = nodes_log_probability(x, nodes, 0, 0, n, base, meta, parents, argmax, log_prob)
+        total = 0.0
+        for i in range(meta.shape[0]):
+            total += _node_log_term(x, i, actions[b], meta, bases, parents, argmax, log_prob)
+        out[b] = total
 
 
 def batch_arguments(mdp, next_states, states, actions, check_range: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -515,7 +484,7 @@ def log_probability_batch(mdp, next_states: np.ndarray, states: np.ndarray, acti
     flat = flat_model(mdp)
     states, next_states, actions = batch_arguments(mdp, next_states, states, actions)
     out = np.empty(len(states))
-    _log_probability_batch(states, actions, next_states, flat.n_columns, flat.meta, flat.block, flat.parents, flat.argmax, flat.log_prob, out)
+    _log_probability_batch(states, actions, next_states, flat.n_columns, flat.meta, flat.bases, flat.parents, flat.argmax, flat.log_prob, out)
     return out
 
 
