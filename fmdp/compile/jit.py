@@ -172,16 +172,12 @@ def candidates_log_probability(k, x, values, n_candidates, action, floor, sign, 
     components (eq. 3) are such groups; :func:`fmdp.compile.codegen.candidates_kernel` generates
     the same computation, term for term, as straight-line code."""
     nodes, counts, columns = groups
-    shared = 0.0
-    for q in range(counts[k, 0]):
-        shared += _node_log_term(x, nodes[k, q], action, meta, bases, parents, argmax, log_prob)
+    shared = nodes_log_probability(x, nodes, k, 0, counts[k, 0], action, meta, bases, parents, argmax, log_prob)
     for c in range(n_candidates):
         for s in range(counts[k, 2]):
             x[columns[k, s, 0]] = values[c, s, 0]
             x[columns[k, s, 1]] = values[c, s, 1]
-        total = 0.0
-        for q in range(counts[k, 0], counts[k, 1]):
-            total += _node_log_term(x, nodes[k, q], action, meta, bases, parents, argmax, log_prob)
+        total = nodes_log_probability(x, nodes, k, counts[k, 0], counts[k, 1], action, meta, bases, parents, argmax, log_prob)
         out[0, c] += sign * max(floor, shared + total)
 
 
@@ -191,15 +187,23 @@ def no_candidates(k, x, values, n_candidates, action, floor, sign, out, groups, 
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _node_log_term(x, i, action, meta, bases, parents, argmax, log_prob):  # pragma: no cover - compiled
-    """Node i's log Prob(x[node] | parents), or 0.0 for an auxiliary node, whose value it writes into x."""
-    row = bases[i, action]
-    for j in range(meta[i, 3], meta[i, 4]):
-        row += x[parents[j, 0]] * parents[j, 1]
-    if meta[i, 1]:
-        x[meta[i, 0]] = argmax[meta[i, 7] + row]
-        return 0.0
-    return log_prob[meta[i, 9] + row * meta[i, 8] + x[meta[i, 0]]]
+def nodes_log_probability(x, nodes, k, start, stop, action, meta, bases, parents, argmax, log_prob):  # pragma: no cover - compiled
+    """Σ log Prob(x[node] | parents) over the nodes ``nodes[k, start:stop]`` (topological order)
+    of the transition in ``x`` (slices t and t+1 filled) under ``action``, auxiliary ones computed
+    on the way, not summed: log eq. 2 or its projection (-inf if a factor is 0).
+    :meth:`FlatModel.node_list` gives the nodes a feature set needs.  Inlined into its callers
+    (a loop per call: inlining a function per node costs several times as much)."""
+    total = 0.0
+    for q in range(start, stop):
+        i = nodes[k, q]
+        row = bases[i, action]
+        for j in range(meta[i, 3], meta[i, 4]):
+            row += x[parents[j, 0]] * parents[j, 1]
+        if meta[i, 1]:
+            x[meta[i, 0]] = argmax[meta[i, 7] + row]
+        else:
+            total += log_prob[meta[i, 9] + row * meta[i, 8] + x[meta[i, 0]]]
+    return total
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -445,17 +449,15 @@ def transition_reward(x, action, scope_start, scope, stride, table_start, table,
 # --- eq. 2 for batches, compiled ---------------------------------------------------------------
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _log_probability_batch(states, actions, next_states, n_columns, meta, bases, parents, argmax, log_prob, out):  # pragma: no cover
-    """log P(s'_b | s_b, a_b) for every row b: :func:`_node_log_term` over every node, in topological order."""
-    m = states.shape[1]
+    """log P(s'_b | s_b, a_b) for every row b: :func:`nodes_log_probability` over every node."""
+    m, n = states.shape[1], meta.shape[0]
+    nodes = np.arange(n).reshape(1, n)
     x = np.zeros(n_columns, dtype=np.int64)
     for b in range(states.shape[0]):
         for j in range(m):
             x[j] = states[b, j]
             x[m + j] = next_states[b, j]
-        total = 0.0
-        for i in range(meta.shape[0]):
-            total += _node_log_term(x, i, actions[b], meta, bases, parents, argmax, log_prob)
-        out[b] = total
+        out[b] = nodes_log_probability(x, nodes, 0, 0, n, actions[b], meta, bases, parents, argmax, log_prob)
 
 
 def batch_arguments(mdp, next_states, states, actions, check_range: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
