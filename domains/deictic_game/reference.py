@@ -194,6 +194,14 @@ def _reset(z, s, cells, ints):  # pragma: no cover - compiled
     return s
 
 
+@_jit
+def _after_step(z, t, step_limit, s, cells, ints):  # pragma: no cover - compiled
+    """After step t of an episode: a new episode at the exit or the step limit. Returns (t, stream state, 1 if one ended)."""
+    if t >= step_limit or (z[0] == ints[5] and z[1] == ints[6]):
+        return 0, _reset(z, s, cells, ints), 1
+    return t, s, 0
+
+
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def rollout(n_steps, step_limit, rng_state, agent_open, room_open, option_room, cells, ints, rates):  # pragma: no cover - compiled
     """Random actions for ``n_steps`` world steps, resetting at the exit and the step limit (as
@@ -205,11 +213,8 @@ def rollout(n_steps, step_limit, rng_state, agent_open, room_open, option_room, 
     for _ in range(n_steps):
         s, u = _uniform(s)
         s = _world_step(z, int(u * 4), s, agent_open, room_open, ints, rates)
-        t += 1
-        if t >= step_limit or (z[0] == ints[5] and z[1] == ints[6]):
-            finished += 1
-            t = 0
-            s = _reset(z, s, cells, ints)
+        t, s, ended = _after_step(z, t + 1, step_limit, s, cells, ints)
+        finished += ended
     rng_state[0] = s
     return finished
 
@@ -363,10 +368,7 @@ def agent_steps(n_steps, step_limit, epsilon, log_nu, q, log_table, rng_state, o
                     log_w[l, c] += evidence[l, c]
         _normalise(log_w, 0, n, -1)
         _normalise(log_w, 1, n, d)
-        t += 1
-        if t >= step_limit or (z1[0] == ints[5] and z1[1] == ints[6]):
-            finished += 1
-            t = 0
-            s = _reset(z1, s, cells, ints)
+        t, s, ended = _after_step(z1, t + 1, step_limit, s, cells, ints)
+        finished += ended
     rng_state[0] = s
     return finished
