@@ -1,0 +1,146 @@
+"""Bayesian estimates of a world's declared parameters from observed transitions (paper §7: the
+CHASE and HOLD of every adversary, "updated ... to be later used in identifying").
+
+A parameter θ ∈ [0, 1] of a CPD family enters the game's tables as a mixture — a chasing step
+with probability CHASE, else a walk step; a hold that persists with probability HOLD — so the
+likelihood of an observed transition over the features the parameter governs is *affine* in θ:
+
+    L_t(θ) = P_J(s'_t | s_t, a_t; θ) = a_t θ + b_t (1 − θ),   a_t = L_t(1), b_t = L_t(0).
+
+:class:`AffineParameter` reads (a_t, b_t) off the declared model itself, by loading the world
+at θ = 0 and θ = 1 and evaluating eq. 2 over the features J, and checks the affinity at θ = 1/2
+on every batch (a family that is not affine in its parameter is refused in one line).
+
+:class:`BetaMixturePosterior` is the exact posterior under a Beta(α, β) prior. Since every factor
+is a polynomial of degree one, the posterior after n informative observations is
+
+    p(θ | data) ∝ Σ_k w_k θ^(α+k−1) (1 − θ)^(β+n−k−1),   k = 0..n,
+
+a mixture of Beta(α + k, β + n − k) (the Bernstein form of Π_t L_t): the family is closed under
+the update, as a conjugate family is, and each update maps w_k to a_t w_{k−1} + b_t w_k.  A
+Bernoulli observation (b_t = 0 or a_t = 0, as for HOLD while the agent is held) moves α or β
+by one — the Beta–Bernoulli update — and a transition that says nothing (a_t = b_t) changes
+nothing; one that no θ explains (a_t = b_t = 0) is counted apart.  Weights are kept in log space; components whose mixture weight falls below
+e^−745 of the largest (under the smallest positive double) are dropped, so the posterior is
+exact to double precision while its support stays a few standard deviations wide.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+
+import numpy as np
+from scipy.special import betaln, logsumexp
+
+from fmdp.errors import DomainError
+from fmdp.model.mdp import StructuredMDP
+
+__all__ = ["AffineParameter", "BetaMixturePosterior"]
+
+#: Components whose log mixture weight is this far below the top are dropped (exp(-745) is 0 in double).
+NEGLIGIBLE = 745.0
+
+
+class AffineParameter:
+    """The coefficients (a_t, b_t) of a parameter θ's likelihood over ``features``, from the world
+    declared at θ = 0 and θ = 1 (``world_at(theta)`` loads it: e.g.
+    ``lambda c: fmdp.make("deictic_game", CHASE=c, DELAYER=3)`` with features ("x3", "y3"))."""
+
+    def __init__(self, name: str, world_at: Callable[[float], StructuredMDP], features: Iterable[str], tolerance: float = 1e-12) -> None:
+        self.name, self.features, self.tolerance = name, tuple(features), tolerance
+        self.at_one, self.at_zero, self.at_half = world_at(1.0), world_at(0.0), world_at(0.5)
+        for world in (self.at_one, self.at_zero, self.at_half):
+            world.features(self.features)  # unknown names: one located error
+
+    def coefficients(self, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(a, b) per transition: the likelihood over the features at θ = 1 and at θ = 0."""
+        a, b, half = (w.probability_batch(next_states, states, actions, self.features) for w in (self.at_one, self.at_zero, self.at_half))
+        off = np.abs(half - (a + b) / 2)
+        if off.size and off.max() > self.tolerance:
+            t = int(off.argmax())
+            raise DomainError(f"parameter {self.name}", f"a likelihood over {', '.join(self.features)} affine in it (P(1/2) = (P(0) + P(1)) / 2)",
+                              f"P(1/2) = {half[t]:.6g} against {(a[t] + b[t]) / 2:.6g} (transition {t})")
+        return a, b
+
+
+class BetaMixturePosterior:
+    """The exact posterior over θ ∈ [0, 1] from observations whose likelihood is affine in θ
+    (module docstring): a mixture of Betas, updated in log space, never approximated."""
+
+    def __init__(self, alpha: float = 1.0, beta: float = 1.0) -> None:
+        if not (alpha > 0 and beta > 0):
+            raise DomainError("prior", "Beta(alpha, beta) with alpha, beta > 0", f"Beta({alpha}, {beta})")
+        self.alpha, self.beta = float(alpha), float(beta)  # the prior, plus every Bernoulli observation
+        self.first = 0  # k of the first kept component
+        self.log_w = np.zeros(1)  # monomial weights of components first, first + 1, ...
+        self.n = 0  # mixed observations
+        self.observations = 0
+        self.impossible = 0  # transitions no value of θ explains (a = b = 0)
+
+    # --- the update ---------------------------------------------------------------------------------------
+    def observe(self, a: float, b: float) -> None:
+        """Multiply the posterior by a θ + b (1 − θ) (a, b ≥ 0).  A transition that no θ explains
+        (a = b = 0: the model is wrong about it, e.g. a benign adversary scored as the delayer
+        moving while it should hold) says nothing about θ: it is counted in :attr:`impossible`."""
+        if a < 0 or b < 0 or not np.isfinite(a + b):
+            raise DomainError("likelihood coefficients", "a, b >= 0 and finite", f"a = {a}, b = {b}")
+        self.observations += 1
+        if a == b:
+            self.impossible += a == 0.0
+            return
+        if b == 0.0:
+            self.alpha += 1.0
+            return
+        if a == 0.0:
+            self.beta += 1.0
+            return
+        grown = np.full(len(self.log_w) + 1, -np.inf)
+        grown[1:] = self.log_w + np.log(a)  # θ · component k -> k + 1
+        grown[:-1] = np.logaddexp(grown[:-1], self.log_w + np.log(b))  # (1 − θ) · component k -> k
+        self.log_w = grown
+        self.n += 1
+        self._prune()
+
+    def observe_batch(self, a: np.ndarray, b: np.ndarray) -> None:
+        """:meth:`observe` for each (a_t, b_t) in turn."""
+        for a_t, b_t in zip(np.asarray(a, dtype=float), np.asarray(b, dtype=float)):
+            self.observe(a_t, b_t)
+
+    def _prune(self) -> None:
+        log_pi = self._log_pi_unnormalised()
+        keep = np.flatnonzero(log_pi >= log_pi.max() - NEGLIGIBLE)
+        lo, hi = int(keep[0]), int(keep[-1]) + 1
+        if lo > 0 or hi < len(self.log_w):
+            self.first += lo
+            self.log_w = self.log_w[lo:hi]
+            self.log_w -= self.log_w.max()
+
+    # --- the posterior -------------------------------------------------------------------------------------
+    @property
+    def components(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(mixture weights, alphas, betas) of the kept Beta components."""
+        log_pi = self._log_pi_unnormalised()
+        k = self.first + np.arange(len(self.log_w))
+        return np.exp(log_pi - logsumexp(log_pi)), self.alpha + k, self.beta + self.n - k
+
+    def _log_pi_unnormalised(self) -> np.ndarray:
+        k = self.first + np.arange(len(self.log_w))
+        return self.log_w + betaln(self.alpha + k, self.beta + self.n - k)
+
+    def mean(self) -> float:
+        pi, a, b = self.components
+        return float(pi @ (a / (a + b)))
+
+    def variance(self) -> float:
+        pi, a, b = self.components
+        m = a / (a + b)
+        second = m * (a + 1) / (a + b + 1)
+        return float(pi @ second - self.mean() ** 2)
+
+    def pdf(self, theta: np.ndarray) -> np.ndarray:
+        """The posterior density at ``theta``."""
+        from scipy.stats import beta as beta_distribution
+
+        pi, a, b = self.components
+        theta = np.asarray(theta, dtype=float)
+        return np.tensordot(pi, beta_distribution.pdf(theta[None, ...], a.reshape(-1, *([1] * theta.ndim)), b.reshape(-1, *([1] * theta.ndim))), 1)
