@@ -35,7 +35,7 @@ from scipy.special import betaln, logsumexp
 from fmdp.errors import DomainError
 from fmdp.model.mdp import StructuredMDP
 
-__all__ = ["AffineParameter", "BetaMixturePosterior"]
+__all__ = ["AffineParameter", "BetaMixturePosterior", "log_evidence", "role_posterior"]
 
 #: Components whose log mixture weight is this far below the top are dropped (exp(-745) is 0 in double).
 NEGLIGIBLE = 745.0
@@ -70,7 +70,9 @@ class BetaMixturePosterior:
     def __init__(self, alpha: float = 1.0, beta: float = 1.0) -> None:
         if not (alpha > 0 and beta > 0):
             raise DomainError("prior", "Beta(alpha, beta) with alpha, beta > 0", f"Beta({alpha}, {beta})")
+        self.prior = (float(alpha), float(beta))
         self.alpha, self.beta = float(alpha), float(beta)  # the prior, plus every Bernoulli observation
+        self.log_scale = 0.0  # the constant factors taken out of the likelihood so far (for the evidence)
         self.first = 0  # k of the first kept component
         self.log_w = np.zeros(1)  # monomial weights of components first, first + 1, ...
         self.n = 0  # mixed observations
@@ -86,13 +88,18 @@ class BetaMixturePosterior:
             raise DomainError("likelihood coefficients", "a, b >= 0 and finite", f"a = {a}, b = {b}")
         self.observations += 1
         if a == b:
-            self.impossible += a == 0.0
+            if a == 0.0:
+                self.impossible += 1
+            else:
+                self.log_scale += np.log(a)
             return
-        if b == 0.0:
+        if b == 0.0:  # a θ
             self.alpha += 1.0
+            self.log_scale += np.log(a)
             return
-        if a == 0.0:
+        if a == 0.0:  # b (1 − θ)
             self.beta += 1.0
+            self.log_scale += np.log(b)
             return
         grown = np.full(len(self.log_w) + 1, -np.inf)
         grown[1:] = self.log_w + np.log(a)  # θ · component k -> k + 1
@@ -113,7 +120,9 @@ class BetaMixturePosterior:
         if lo > 0 or hi < len(self.log_w):
             self.first += lo
             self.log_w = self.log_w[lo:hi]
-            self.log_w -= self.log_w.max()
+        top = self.log_w.max()
+        self.log_w -= top
+        self.log_scale += top
 
     # --- the posterior -------------------------------------------------------------------------------------
     @property
@@ -126,6 +135,13 @@ class BetaMixturePosterior:
     def _log_pi_unnormalised(self) -> np.ndarray:
         k = self.first + np.arange(len(self.log_w))
         return self.log_w + betaln(self.alpha + k, self.beta + self.n - k)
+
+    def log_evidence(self) -> float:
+        """log ∫ Π_t L_t(θ) p(θ) dθ: how well "θ governs these transitions, θ unknown" explains them
+        (−inf if one of them is impossible at every θ)."""
+        if self.impossible:
+            return -np.inf
+        return float(self.log_scale + logsumexp(self._log_pi_unnormalised()) - betaln(*self.prior))
 
     def mean(self) -> float:
         pi, a, b = self.components
@@ -144,3 +160,26 @@ class BetaMixturePosterior:
         pi, a, b = self.components
         theta = np.asarray(theta, dtype=float)
         return np.tensordot(pi, beta_distribution.pdf(theta[None, ...], a.reshape(-1, *([1] * theta.ndim)), b.reshape(-1, *([1] * theta.ndim))), 1)
+
+
+def log_evidence(world: StructuredMDP, features: Iterable[str], states: np.ndarray, actions: np.ndarray, next_states: np.ndarray) -> float:
+    """log Π_t P_J(s'_t | s_t, a_t) under ``world`` (every parameter known): a fixed hypothesis's evidence."""
+    with np.errstate(divide="ignore"):
+        return float(np.log(world.probability_batch(next_states, states, actions, tuple(features))).sum())
+
+
+def role_posterior(role: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """P(candidate k plays the role | data), uniform prior, exactly one candidate playing it: each
+    candidate's log evidence as the role player (``role[k]``, e.g. :meth:`BetaMixturePosterior.log_evidence`
+    with its parameter unknown) against its log evidence otherwise (``other[k]``, e.g. :func:`log_evidence`
+    under a model where it is benign).  Model-based identification, beside eq. 3's weights."""
+    role, other = np.asarray(role, dtype=float), np.asarray(other, dtype=float)
+    if role.shape != other.shape or role.ndim != 1 or not len(role):
+        raise DomainError("evidence", "two vectors of one log evidence per candidate", f"shapes {role.shape} and {other.shape}")
+    with np.errstate(invalid="ignore"):
+        log_odds = np.where(role == -np.inf, -np.inf, role - other)  # the others' "otherwise" terms are common to every hypothesis
+    if np.isposinf(log_odds).any():  # only it can be otherwise-impossible: certain
+        return np.isposinf(log_odds) / np.isposinf(log_odds).sum()
+    if np.isneginf(log_odds).all():
+        raise DomainError("evidence", "a candidate that can play the role (finite evidence)", "every candidate refuted")
+    return np.exp(log_odds - logsumexp(log_odds))

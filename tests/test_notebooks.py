@@ -12,7 +12,8 @@ FIGURE = re.compile(r"\bplt\.(subplots|figure)\(")
 
 
 def test_there_are_notebooks():
-    assert [p.name for p in NOTEBOOKS] == ["01_declare_a_domain.ipynb", "02_weight_posteriors.ipynb", "03_likelihood_math.ipynb", "04_your_own_domain.ipynb"]
+    assert [p.name for p in NOTEBOOKS] == ["01_declare_a_domain.ipynb", "02_weight_posteriors.ipynb", "03_likelihood_math.ipynb", "04_your_own_domain.ipynb",
+                                           "05_parameter_posteriors.ipynb"]
 
 
 def executed(path: Path) -> nbformat.NotebookNode:
@@ -87,7 +88,19 @@ def check_04(text: str, book: nbformat.NotebookNode) -> None:
     assert random < mean
 
 
-CHECKS = {"01_declare_a_domain": check_01, "02_weight_posteriors": check_02, "03_likelihood_math": check_03, "04_your_own_domain": check_04}
+def check_05(text: str, book: nbformat.NotebookNode) -> None:
+    """CHASE and HOLD of the delayer near the world's 0.8 and 0.7; adversary 3 alone scores a high
+    CHASE as the delayer; the model-based posterior ends sure of it."""
+    for name, truth in (("CHASE", 0.8), ("HOLD", 0.7)):
+        mean, sd = map(float, re.search(rf"{name} of the delayer: ([0-9.]+) \+- ([0-9.]+) \(truth {truth}\)", text).groups())
+        assert abs(mean - truth) < max(3 * sd, 0.02)
+    scores = [float(v) for v in re.search(r"CHASE of each adversary scored as the delayer: ([0-9. ]+)", text).group(1).split()]
+    assert len(scores) == 8 and scores[2] > 0.6 and max(scores[:2] + scores[3:]) < 0.2
+    assert float(re.search(r"model-based: P\(adversary 3 delays\) = ([0-9.]+)", text).group(1)) > 0.99
+
+
+CHECKS = {"01_declare_a_domain": check_01, "02_weight_posteriors": check_02, "03_likelihood_math": check_03, "04_your_own_domain": check_04,
+          "05_parameter_posteriors": check_05}
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)

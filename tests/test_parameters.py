@@ -7,7 +7,7 @@ import pytest
 from scipy import integrate, stats
 
 import fmdp
-from inference.parameters import AffineParameter, BetaMixturePosterior
+from inference.parameters import AffineParameter, BetaMixturePosterior, log_evidence, role_posterior
 
 
 def quad_moments(alpha, beta, a, b):
@@ -33,6 +33,7 @@ def test_the_mixture_posterior_equals_numerical_integration():
     grid = np.linspace(0.01, 0.99, 33)
     np.testing.assert_allclose(posterior.pdf(grid), [density(t) / z for t in grid], rtol=1e-8)
     assert posterior.observations == 25 and posterior.n == 22  # 22 mixed factors, 2 Bernoulli, 1 constant
+    assert posterior.log_evidence() == pytest.approx(np.log(z), rel=1e-10)
 
 
 def test_bernoulli_observations_are_the_beta_bernoulli_update():
@@ -55,14 +56,14 @@ def test_pruning_keeps_the_long_posterior_exact_to_double_precision():
     b = np.full(T, 1 / 5)  # P(that move | walk)
     posterior = BetaMixturePosterior()
     posterior.observe_batch(a, b)
-    grid = np.linspace(0.0, 1.0, 400_001)[1:-1]
+    grid = np.linspace(0.6, 0.95, 40_001)  # the posterior's sd is about 0.006: no mass is left out
     log_p = np.zeros_like(grid)
-    for chunk in np.array_split(np.arange(T), 20):
+    for chunk in np.array_split(np.arange(T), 10):
         log_p += np.log(a[chunk, None] * grid[None, :] + b[chunk, None] * (1 - grid[None, :])).sum(axis=0)
     weights = np.exp(log_p - log_p.max())
     mean = np.trapezoid(grid * weights, grid) / np.trapezoid(weights, grid)
     assert posterior.mean() == pytest.approx(mean, abs=1e-8)
-    assert abs(posterior.mean() - theta) < 0.03
+    assert abs(posterior.mean() - theta) < 0.03 and 0.6 + 20 * posterior.variance() ** 0.5 < posterior.mean() < 0.95 - 20 * posterior.variance() ** 0.5
     assert len(posterior.components[0]) < posterior.n / 3  # the support was pruned, not the mass
 
 
@@ -129,3 +130,29 @@ def test_impossible_transitions_are_counted_and_leave_the_posterior():
     posterior = BetaMixturePosterior(2.0, 2.0)
     posterior.observe_batch([0.0, 0.5], [0.0, 0.1])
     assert posterior.impossible == 1 and posterior.observations == 2 and posterior.n == 1
+
+
+def test_the_evidence_identifies_the_delayer_with_its_chase_unknown(trajectory):
+    """Model-based identification: for each adversary k, the evidence of its moves as the delayer
+    with CHASE unknown (the Beta mixture's) against its evidence as a benign walker; the posterior
+    over which adversary delays puts more than 0.99 on the true one (3) after 12,000 steps."""
+    S, A, N = trajectory
+    role, other = [], []
+    for k in range(1, 9):
+        features = [f"x{k}", f"y{k}"]
+        others = [j for j in range(1, 9) if j != k]
+        as_delayer = AffineParameter("CHASE", lambda c, k=k: fmdp.make("deictic_game", CHASE=c, DELAYER=k, RETRIEVER=others[0]), features)
+        posterior = BetaMixturePosterior()
+        posterior.observe_batch(*as_delayer.coefficients(S, A, N))
+        role.append(posterior.log_evidence())
+        other.append(log_evidence(fmdp.make("deictic_game", DELAYER=others[0], RETRIEVER=others[1]), features, S, A, N))
+    p = role_posterior(np.array(role), np.array(other))
+    assert p.argmax() == 2 and p[2] > 0.99 and p.sum() == pytest.approx(1.0)
+
+
+def test_role_posterior_edge_cases():
+    np.testing.assert_allclose(role_posterior(np.array([0.0, np.log(3.0)]), np.zeros(2)), [0.25, 0.75])
+    np.testing.assert_array_equal(role_posterior(np.array([-np.inf, 0.0]), np.array([-np.inf, -1.0])), [0.0, 1.0])
+    np.testing.assert_array_equal(role_posterior(np.array([-1.0, -2.0]), np.array([-np.inf, 0.0])), [1.0, 0.0])
+    with pytest.raises(fmdp.DomainError, match="every candidate refuted"):
+        role_posterior(np.array([-np.inf, -np.inf]), np.zeros(2))

@@ -25,6 +25,11 @@ def test_readme_domain_and_example(tmp_path, monkeypatch):
     assert len(block("toml").strip().splitlines()) <= 28
 
 
+def python_block(containing):
+    """The README's Python block that contains ``containing``."""
+    return next(code for code in re.findall(r"```python\n(.*?)```", README, re.S) if containing in code)
+
+
 def test_readme_weights_example():
     code = re.findall(r"```python\n(.*?)```", README, re.S)[1]
     namespace = {}
@@ -34,7 +39,7 @@ def test_readme_weights_example():
 
 
 def test_readme_game_example(capsys):
-    code = re.findall(r"```python\n(.*?)```", README, re.S)[2]
+    code = python_block("DeicticGame")
     namespace = {}
     exec(code, namespace)
     assert namespace["obs"].shape == (20,) and "delayer" in namespace["info"]["roles"]
@@ -42,10 +47,16 @@ def test_readme_game_example(capsys):
 
 
 def test_readme_environment_example():
-    code = re.findall(r"```python\n(.*?)```", README, re.S)[3]
+    code = python_block("fmdp/FactoredMDP-v0")
     assert "fmdp/FactoredMDP-v0" in code
     namespace = {}
     exec(code, namespace)
     first = namespace["obs"]
     assert first.shape == (4,) and namespace["info"]["action_mask"].tolist() == [1] * 5
     assert namespace["env"].spec.id == "fmdp/coffee_robot-v0"
+
+
+def test_readme_parameters_example(capsys):
+    exec(python_block("BetaMixturePosterior"), {})
+    mean, sd = map(float, re.search(r"CHASE ([0-9.]+) \+- ([0-9.]+)", capsys.readouterr().out).groups())
+    assert abs(mean - 0.8) < max(3 * sd, 0.02) and sd < 0.03
