@@ -19,9 +19,11 @@ unpacks them once and calls the cores :func:`bind_core`, :func:`update_core` and
 :func:`identify_core` (as :func:`_scan` and the agents do): every array taken out of a tuple
 inside a loop costs a reference count per step.  :func:`bind` and
 :meth:`CompiledPosterior.observe` wrap the cores for one call.  Per component, the nodes that do
-not read the candidate's slots are evaluated once per step, not once per candidate.  The loops
-that update take the schema's two kernels as arguments (:attr:`CompiledSchema.kernels`), so numba
-compiles them once per process and kernel, not into its disk cache.
+not read the candidate's slots are evaluated once per step, not once per candidate.
+:func:`update_core` takes its two candidates kernels as arguments: the agents' loops pass the
+schema's generated ones (:attr:`CompiledSchema.kernels`; numba compiles such loops once per process
+and kernel, not into its disk cache), :func:`_scan` and :meth:`CompiledPosterior.observe` the
+table-driven one, which keeps them in numba's disk cache (no compilation in a new process).
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ import numpy as np
 
 from fmdp.deixis.schema import DeicticOptionSchema
 from fmdp.compile.codegen import candidates_kernel
-from fmdp.compile.jit import flat_model, no_candidates
+from fmdp.compile.jit import candidates_log_probability, flat_model, no_candidates
 
 from .readings import Cause, Conditioning, Identification, Likelihood
 
@@ -68,8 +70,8 @@ class CompiledSchema:
     ``groups_*`` the node groups of the candidates kernels (one per component: the nodes of its
     log P^l, those that do not read the candidate's slots first); the model arrays are
     (meta, bases, parents, argmax, log_prob).  ``kernels`` = the option and reference models'
-    candidates kernels (:func:`fmdp.compile.jit.no_candidates` for the reference when the
-    likelihood is not the ratio: it adds nothing, and compiles to nothing).
+    generated candidates kernels, for the agents' loops (:func:`fmdp.compile.jit.no_candidates` for
+    the reference when the likelihood is not the ratio: never called).
     """
 
     n_pointers: int
@@ -357,10 +359,10 @@ def update_core(evidence_o, evidence_r, xw, world_at, option_action, log_w, stat
         if oa >= 0:
             _candidate_values(values, xw, mw, world_at, comp, config_world, l)
             evidence_o(l, xo, values, n, oa, log_nu, 1.0, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o)
-            if settings[RATIO] != 0.0:  # the reference's log P of the same projections
+            if settings[RATIO] != 0.0:  # the reference's log P of the same projections (no_candidates adds none)
                 for k in range(2 * mo):
                     xr[k] = xo[k]
-            evidence_r(l, xr, values, n, oa, log_nu, -1.0, work, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r)
+            evidence_r(l, xr, values, n, oa, log_nu, -1.0, work, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r)  # unconditional: faster
         _fill(xo, xw, mw, mo, world_at, comp, slot_option, config_world, l, status[CHOSEN, l])
         _weight_step(log_w, l, work, n, excluded, settings[FORGETTING])
         status[UPDATES, l] += 1
@@ -434,25 +436,33 @@ def bind(state, schema):  # pragma: no cover - compiled
     bind_core(log_w, status, excluded, schema[0], schema[4])
 
 
-@numba.njit(nogil=True, error_model="numpy")  # not cached: specialized to the kernels it is given
-def _observe(evidence_o, evidence_r, xw, mw, world_at, action, state, schema, settings):  # pragma: no cover - compiled
-    """Steps 2 and 3 for the world transition in ``xw`` after :func:`bind`, for one call.
-    Returns a bit per component: 1 if it was updated."""
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _observe(xw, mw, world_at, action, state, schema, settings):  # pragma: no cover - compiled
+    """Steps 2 and 3 for the world transition in ``xw`` after :func:`bind`, for one call (the
+    table-driven kernels: cached on disk, no compilation per process).  Returns a bit per
+    component: 1 if it was updated."""
     log_w, status, excluded, work, values, xo, xr = state
     (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, groups_o, meta_o, bases_o, parents_o, argmax_o,
      log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r) = schema
-    updated = update_core(evidence_o, evidence_r, xw, world_at[:mw], option_action_of[action], log_w, status, excluded, work, values, xo, xr,
-                          comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o,
-                          groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
+    if settings[RATIO] != 0.0:
+        updated = update_core(candidates_log_probability, candidates_log_probability, xw, world_at[:mw], option_action_of[action], log_w, status,
+                              excluded, work, values, xo, xr, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o,
+                              log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
+    else:
+        updated = update_core(candidates_log_probability, no_candidates, xw, world_at[:mw], option_action_of[action], log_w, status,
+                              excluded, work, values, xo, xr, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o,
+                              log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
     identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
                   len(xo) - meta_o.shape[0], settings[THRESHOLD_AT])
     return updated
 
 
-@numba.njit(nogil=True, error_model="numpy")  # not cached: specialized to the kernels it is given
-def _scan(evidence_o, evidence_r, states, actions, next_states, state, schema, settings, trajectory):  # pragma: no cover
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _scan(states, actions, next_states, state, schema, settings, trajectory):  # pragma: no cover
     """``update_batch``: bind, update and identify for each recorded transition in turn; the
-    weights after each into ``trajectory``."""
+    weights after each into ``trajectory``.  The table-driven kernels, so that the loop is cached on
+    disk: a batch call costs no compilation in a new process (the agents' loops, compiled per
+    process anyway, take the generated kernels)."""
     log_w, status, excluded, work, values, xo, xr = state
     (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, groups_o, meta_o, bases_o, parents_o, argmax_o,
      log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r) = schema
@@ -466,9 +476,14 @@ def _scan(evidence_o, evidence_r, states, actions, next_states, state, schema, s
             xw[k] = states[t, k]
             xw[m + k] = next_states[t, k]
         bind_core(log_w, status, excluded, comp, conflict)
-        touched |= update_core(evidence_o, evidence_r, xw, world_at, option_action_of[actions[t]], log_w, status, excluded, work, values, xo, xr,
-                               comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o,
-                               groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
+        if settings[RATIO] != 0.0:
+            touched |= update_core(candidates_log_probability, candidates_log_probability, xw, world_at, option_action_of[actions[t]], log_w, status,
+                                   excluded, work, values, xo, xr, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o,
+                                   argmax_o, log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
+        else:
+            touched |= update_core(candidates_log_probability, no_candidates, xw, world_at, option_action_of[actions[t]], log_w, status,
+                                   excluded, work, values, xo, xr, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o,
+                                   argmax_o, log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
         identify_core(xw, m, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
                       mo, settings[THRESHOLD_AT])
         for l in range(log_w.shape[0]):
@@ -501,7 +516,7 @@ class CompiledPosterior:
     def observe(self, xw: np.ndarray, mw: int, world_at: np.ndarray, action: int, state: PosteriorState) -> int:
         """Steps 2 and 3 for the world transition in ``xw`` (slice t, then t+1, read through
         ``world_at``) after :func:`bind`; a bit per component: 1 if it was updated."""
-        return _observe(*self.schema.kernels, xw, mw, world_at, action, state.arrays, self.schema.arrays, self.settings)
+        return _observe(xw, mw, world_at, action, state.arrays, self.schema.arrays, self.settings)
 
     def load(self, sub: _Subproblem, instructed: dict[int, int]) -> PosteriorState:
         """A compiled state holding ``sub`` (and the instructed pointers)."""
@@ -535,7 +550,7 @@ class CompiledPosterior:
         state = self.load(sub, instructed)
         n = len(states)
         trajectory = np.empty((n, *state.log_w.shape))
-        touched = _scan(*self.schema.kernels, np.ascontiguousarray(states, dtype=np.int64), np.ascontiguousarray(actions, dtype=np.int64),
+        touched = _scan(np.ascontiguousarray(states, dtype=np.int64), np.ascontiguousarray(actions, dtype=np.int64),
                         np.ascontiguousarray(next_states, dtype=np.int64), state.arrays, self.schema.arrays, self.settings, trajectory)
         self.store(state, sub)
         n_conf = self.schema.arrays[0][N_CONF]

@@ -118,21 +118,22 @@ def test_the_generated_candidates_kernel_equals_the_table_kernel(name, schema_na
         np.testing.assert_array_equal(x_generated, x_table)
 
 
-def test_a_posterior_too_large_to_generate_uses_the_table_kernel_with_the_same_weights(monkeypatch):
+def test_agents_with_generated_kernels_run_exactly_as_with_the_table_kernels(monkeypatch):
+    """The agents' loop (projection, eq. 3 through the candidates kernels, identification, Q) gives
+    the same run, number for number, with the generated kernels and with the table-driven ones a
+    model too large to generate gets."""
     from fmdp.compile.jit import candidates_log_probability
-    from inference.compiled import CompiledPosterior
-    from inference.weights import FactoredPosterior
+    from inference.agents import AgentConfig, AgentKernels, run_if
 
-    world = fmdp.make("deictic_game", N_ADVERSARIES=4, DELAYER=2, RETRIEVER=3)
-    rng = np.random.default_rng(2)
-    S = world.sample_initial(rng, 400)
-    A = rng.integers(0, 4, 400)
-    N = world.sample_batch(S, A, rng)
-    generated = FactoredPosterior(world.schemas["fetch"], identification="none")
-    generated.update_batch(S, A, N)
+    config = AgentConfig(episodes=30, nlearn=0, instruction_prob=0.0, identify="none", step_limit=200, role_block=5)
+    world = fmdp.make("deictic_game", N_ADVERSARIES=4, DELAYER=1, RETRIEVER=2)
+    generated = AgentKernels(world)
+    assert generated.posterior(config).schema.kernels[0] is not candidates_log_probability
+    first = run_if(generated, config, 3)
     monkeypatch.setattr(codegen, "MAX_NODES", 1)
-    fallback = FactoredPosterior(world.schemas["fetch"], identification="none")
-    assert CompiledPosterior(fallback).schema.kernels[0] is candidates_log_probability
-    fallback.update_batch(S, A, N)
-    for l in range(2):
-        np.testing.assert_array_equal(fallback.log_weights(l), generated.log_weights(l))
+    table = AgentKernels(fmdp.make("deictic_game", N_ADVERSARIES=4, DELAYER=1, RETRIEVER=2))
+    assert table.posterior(config).schema.kernels[0] is candidates_log_probability
+    second = run_if(table, config, 3)
+    assert first.keys() == second.keys() and first["steps"].sum() > 1000
+    for key in first:
+        np.testing.assert_array_equal(first[key], second[key], err_msg=key)
