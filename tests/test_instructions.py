@@ -1,0 +1,102 @@
+"""Instructions as declared objects (inference/instructions.py) on scripted scenarios: an index
+instruction binds and freezes, a period instruction holds its pointer outside the period and moves
+it exactly as eq. 3 on the period's transitions alone; the schedules fire when declared; bad
+declarations are one located line."""
+
+import numpy as np
+import pytest
+from scipy import stats
+
+import fmdp
+from inference.instructions import (Condition, EpisodeSchedule, EventSchedule, IndexInstruction, InstructedPosterior, PeriodInstruction,
+                                    Teacher, UniformSchedule)
+from inference.weights import FactoredPosterior
+
+
+@pytest.fixture(scope="module")
+def world():
+    return fmdp.make("deictic_game", DELAYER=3, RETRIEVER=6)
+
+
+@pytest.fixture(scope="module")
+def transitions(world):
+    """Random-policy transitions from states anywhere, half of them with the agent carrying the diamond."""
+    from test_reference_game import random_states
+
+    rng = np.random.default_rng(3)
+    S = random_states(world, rng, 1500)
+    S[:, 2] = 0  # not held: the retriever chases while the agent carries
+    A = rng.integers(0, 4, len(S))
+    return S, A, world.sample_batch(S, A, rng)
+
+
+def test_an_index_instruction_binds_and_freezes_its_pointer(world, transitions):
+    S, A, N = transitions
+    binder = InstructedPosterior(FactoredPosterior(world.schemas["fetch"], identification="none"))
+    binder.instruct(IndexInstruction({"delayer": "adversary3"}))
+    before = binder.posterior.log_weights(0).copy()
+    for s, a, n in zip(S[:200], A[:200], N[:200]):
+        binder.observe(s, int(a), n)
+    assert binder.binding(S[0])[0] == 2  # adversary3 is configuration 2
+    np.testing.assert_array_equal(binder.posterior.log_weights(0), before)
+    assert not np.array_equal(binder.posterior.log_weights(1), before)  # the retriever is still inferred
+
+
+def test_a_period_instruction_moves_its_pointer_only_inside_the_period(world, transitions):
+    """With the delayer told, "watch the retriever while the agent has the diamond": the retriever's
+    weights equal eq. 3 on the carrying transitions alone (the independent oracle: a plain
+    posterior fed only those), and do not move on the others."""
+    S, A, N = transitions
+    schema = world.schemas["fetch"]
+    watched = InstructedPosterior(FactoredPosterior(schema, identification="none"))
+    watched.instruct(IndexInstruction({"delayer": "adversary3"}))
+    watched.instruct(PeriodInstruction("retriever", during={"has": ["yes"]}))
+    oracle = FactoredPosterior(schema, identification="none")
+    carrying = S[:, 3] == 1
+    assert 300 < carrying.sum() < 1200
+    for t, (s, a, n) in enumerate(zip(S, A, N)):
+        before = watched.posterior.log_weights(1).copy()
+        watched.observe(s, int(a), n)
+        if carrying[t]:
+            oracle.update(s, int(a), n, fixed={"delayer": "adversary3"})
+        else:
+            np.testing.assert_array_equal(watched.posterior.log_weights(1), before)
+    np.testing.assert_allclose(watched.posterior.log_weights(1), oracle.log_weights(1), rtol=0, atol=1e-12)
+    assert np.exp(watched.posterior.log_weights(1)).argmax() == 5  # the retriever, adversary 6, on top
+
+
+def test_schedules_fire_when_declared(world):
+    rng = np.random.default_rng(0)
+    every = EpisodeSchedule(every=3, episodes=frozenset({0}))
+    assert [e for e in range(10) if every.at_episode(e, rng)] == [0, 2, 5, 8]
+    uniform = UniformSchedule(0.3)
+    fired = sum(uniform.at_episode(e, rng) for e in range(4000))
+    assert stats.binomtest(fired, 4000, 0.3).pvalue > 1e-3
+    pickup = EventSchedule.of(world.space, {"has": ["no"], "has'": ["yes"]})
+    s = world.space.values({"ax": 1, "ay": 2, "held": 0, "has": 0, **{f"x{k}": 9 for k in range(1, 9)}, **{f"y{k}": 9 for k in range(1, 9)}})
+    picked = s.copy()
+    picked[world.space.position("has")] = 1
+    assert pickup.at_transition(s, picked) and not pickup.at_transition(s, s) and not pickup.at_transition(picked, picked)
+    teacher = Teacher(PeriodInstruction("retriever", during={"has": ["yes"]}), pickup, rng)
+    assert teacher.episode(0) is None
+    assert teacher.transition(s, picked) is teacher.instruction and teacher.transition(s, picked) is None  # once per episode
+    teacher.episode(1)
+    assert teacher.transition(s, picked) is teacher.instruction
+
+
+def test_bad_declarations_are_one_located_line(world):
+    with pytest.raises(fmdp.DomainError, match=r"schedule\.when\.hass.*did you mean 'has'"):
+        EventSchedule.of(world.space, {"hass": ["yes"]})
+    with pytest.raises(fmdp.DomainError, match=r"a state of 'has' \(no, yes\).*'yess'"):
+        Condition.of(world.space, {"has'": ["yess"]}, "schedule.when")
+    binder = InstructedPosterior(FactoredPosterior(world.schemas["fetch"]))
+    with pytest.raises(fmdp.DomainError, match="pointer.*'retreiver'.*did you mean 'retriever'"):
+        binder.instruct(PeriodInstruction("retreiver", during={"has": ["yes"]}))
+    with pytest.raises(fmdp.DomainError, match="adversary9"):
+        binder.instruct(IndexInstruction({"delayer": "adversary9"}))
+    with pytest.raises(fmdp.DomainError, match="probability"):
+        UniformSchedule(1.5)
+    with pytest.raises(fmdp.DomainError, match="every"):
+        EpisodeSchedule(every=0)
+    with pytest.raises(fmdp.DomainError, match="during"):
+        PeriodInstruction("retriever")
