@@ -17,7 +17,10 @@ eq. 3 or the ratio over each component's J (the option MDP's CPDs, evaluated exa
   episode axis is DOS's (the paper's Figure 2c).  In an instructed episode (probability
   ``instruction_prob``, drawn uniformly) the teacher names every pointer's true object, the
   instruction holds for the rest of the role block, and no weights are updated; otherwise the
-  posterior binds.  Q is learnt on the projected world at a rate set by what is known: nothing
+  posterior binds.  When the teacher speaks is a schedule: each episode with probability
+  ``instruction_prob`` (the paper's), every ``instruction_every``-th episode, or at the first
+  transition of an episode that meets ``instruction_at`` (e.g. ``"has=no,has'=yes"``, the pickup;
+  the names then hold from the next step).  Q is learnt on the projected world at a rate set by what is known: nothing
   while an *independent* pointer is unknown, α/2 while a dependent one is (the paper's "half
   the rate until the retriever is identified"), α after.
 - **IFgreedy**: every ``greedy_every``-th IF episode acts greedily with no instruction and no
@@ -48,7 +51,7 @@ block's updates and the events ``confirm-top`` refused.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numba
 import numpy as np
@@ -60,12 +63,13 @@ from fmdp.compile.jit import FastRandom, _next_uniform, _reset, _terminal, flat_
 from fmdp.solve.learning import greedy_in_row, q_learning, row_max
 from fmdp.model.mdp import StructuredMDP
 
+from .instructions import Condition
 from .compiled import (CHOSEN, IDENTIFIED, INSTRUCTED, SLOT_END, SLOT_START, UPDATES, CompiledPosterior, PosteriorState, bind_core,
                        identify_core, update_core)
 from .weights import FactoredPosterior, Identification, Likelihood
 
-__all__ = ["AgentConfig", "AgentKernels", "AGENTS", "BINDERS", "STATS", "MAX_Q_ENTRIES", "run_agent", "run_dos", "run_if", "run_q",
-           "relabelling"]
+__all__ = ["AgentConfig", "AgentKernels", "AGENTS", "BINDERS", "STATS", "MAX_Q_ENTRIES", "LATER_FIELDS", "run_agent", "run_dos", "run_if",
+           "run_q", "relabelling", "instruction_event"]
 
 #: Per role block and pointer, what a run records (see the module docstring).
 STATS = ("updates", "how", "identified", "correct", "top_at_event", "truth", "for_good", "block_updates", "refused")
@@ -94,6 +98,8 @@ class AgentConfig:
     step_limit: int = 1000  # truncation of every episode (bootstrapped, not terminal)
     role_block: int | None = None  # redraw the roles every k episodes (None: the declared truth throughout)
     binder: str = "bayes"  # bayes | oracle
+    instruction_every: int | None = None  # IF: instruct every k-th episode (a fixed schedule, in place of the uniform draws)
+    instruction_at: str | None = None  # IF: instruct at an event, e.g. "has=no,has'=yes" (the pickup), in place of the uniform draws
 
     def __post_init__(self) -> None:
         modes = [m.value for m in Identification]  # "none": the weights never stop (a benchmark's and a tracker's reading)
@@ -106,10 +112,43 @@ class AgentConfig:
                   ("nu", 0 < self.nu <= 1, "a floor in (0, 1]"), ("threshold", 0 < self.threshold <= 1, "a weight in (0, 1]"),
                   ("step_limit", self.step_limit >= 1, "an integer >= 1"),
                   ("role_block", self.role_block is None or self.role_block >= 1, "None or an integer >= 1"),
-                  ("binder", self.binder in BINDERS, f"one of {list(BINDERS)}")]
+                  ("binder", self.binder in BINDERS, f"one of {list(BINDERS)}"),
+                  ("instruction_every", self.instruction_every is None or self.instruction_every >= 1, "None or an integer >= 1"),
+                  ("instruction_at", self.instruction_at is None or (isinstance(self.instruction_at, str) and self.instruction_at.strip()),
+                   "None or a condition FEATURE=STATE[|STATE],... (primed for slice t+1)")]
         for name, ok, expected in checks:
             if not ok:
                 raise DomainError(name, expected, repr(getattr(self, name)))
+        if self.instruction_every is not None and self.instruction_at is not None:
+            raise DomainError("instruction_every", "one instruction schedule (instruction_every or instruction_at)", "both")
+
+    def settings(self) -> dict:
+        """The fields as a run's settings (its key and ``settings.json``): the fields added after
+        run files existed (:data:`LATER_FIELDS`) only when set, so that earlier run files keep their keys."""
+        return {k: v for k, v in asdict(self).items() if not (k in LATER_FIELDS and v is None)}
+
+
+#: AgentConfig fields recorded in settings only when set (see :meth:`AgentConfig.settings`).
+LATER_FIELDS = ("instruction_every", "instruction_at")
+
+
+def instruction_event(space, condition: str | None) -> tuple[np.ndarray, np.ndarray]:
+    """An instruction event (``"has=no,has'=yes"``: each world feature, primed for slice t+1, in one
+    of the ``|``-separated states) as arrays for the compiled loop: per requirement its position in
+    the observed transition (slice t, then t+1) and a 0/1 mask over the feature's states. None: no event."""
+    if condition is None:
+        return np.zeros(0, dtype=np.int64), np.zeros((0, 1), dtype=np.uint8)
+    when = {}
+    for piece in condition.split(","):
+        name, sep, states = piece.strip().partition("=")
+        if not sep or not name.strip() or not states.strip():
+            raise DomainError("instruction_at", "FEATURE=STATE[|STATE],... (primed for slice t+1)", repr(piece.strip()))
+        when[name.strip()] = [v.strip() for v in states.split("|")]
+    requirements = Condition.of(space, when, "instruction_at").requirements
+    masks = np.zeros((len(requirements), int(space.cards.max())), dtype=np.uint8)
+    for r, (_, allowed) in enumerate(requirements):
+        masks[r, list(allowed)] = 1
+    return np.array([position for position, _ in requirements], dtype=np.int64), masks
 
 
 def relabelling(schema: DeicticOptionSchema, order: np.ndarray) -> np.ndarray:
@@ -169,6 +208,10 @@ class AgentKernels:
         entries = self.world.space.size * len(self.world.actions)
         if entries > MAX_Q_ENTRIES:
             raise DomainError(f"agent q on {self.world.name!r}", f"a world Q-table of at most {MAX_Q_ENTRIES:,} entries (states x actions)", f"{entries:,}")
+
+    def trigger(self, condition: str | None) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`instruction_event` on this world."""
+        return instruction_event(self.world.space, condition)
 
     def new_q(self) -> np.ndarray:
         return np.zeros((self.option.space.size, len(self.option.actions)), dtype=np.float32)
@@ -264,7 +307,7 @@ def _track_truth(log_w, status, excluded, work, truth, for_good, updated):  # pr
 
 
 @numba.njit(nogil=True, error_model="numpy")  # not cached: specialized to the ``step`` it is given
-def _world_episode(step, evidence_o, evidence_r, q, world_at, truth, acted, for_good, ranks, lift, learn, schedule, greedy, alpha, gamma, epsilon, step_limit, rng_state,
+def _world_episode(step, evidence_o, evidence_r, trigger_at, trigger_mask, event_instruct, q, world_at, truth, acted, for_good, ranks, lift, learn, schedule, greedy, alpha, gamma, epsilon, step_limit, rng_state,
                    option_strides, mw, world_columns, world_model, world_episodes, world_rewards, post, schema, settings, stats):  # pragma: no cover
     """One world episode of the deictic agent (mw world features). ``stats`` gets (return, steps).
 
@@ -285,6 +328,7 @@ def _world_episode(step, evidence_o, evidence_r, q, world_at, truth, acted, for_
     _reset(xw, rng_state, world_episodes[0], world_episodes[1], world_episodes[2], world_episodes[3], world_episodes[4])
     total = 0.0
     steps = 0
+    told = 0.0  # the teacher spoke at an event of this episode
     limit = 0 if _terminal(xw, 0, world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8]) else step_limit
     for t in range(limit):  # an episode that starts in a terminal state is over before it starts
         weighing = False  # some pointer still unknown: the posterior binds and observes
@@ -323,12 +367,30 @@ def _world_episode(step, evidence_o, evidence_r, q, world_at, truth, acted, for_
                 q[s, a] = q_learning(q[s, a], reward, 0.0 if done else gamma, row_max(q, s_next), rate)
         total += reward
         steps += 1
+        if event_instruct and status[INSTRUCTED, 0] < 0 and _event_at(xw, mw, world_at, trigger_at, trigger_mask):
+            for l in range(n_pointers):  # the teacher names every pointer after this transition, for the rest of the block
+                status[INSTRUCTED, l] = truth[l]
+            told = 1.0
         for j in range(mw):
             xw[j] = xw[mw + j]
         if done:
             break
     stats[0] = total
     stats[1] = steps
+    stats[2] = told
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _event_at(xw, mw, world_at, trigger_at, trigger_mask):  # pragma: no cover - compiled
+    """Does the observed transition in ``xw`` meet the instruction event (:meth:`AgentKernels.trigger`)? Never if it has none."""
+    if len(trigger_at) == 0:
+        return False
+    for r in range(len(trigger_at)):
+        p = trigger_at[r]
+        value = xw[world_at[p]] if p < mw else xw[mw + world_at[p - mw]]
+        if trigger_mask[r, value] == 0:
+            return False
+    return True
 
 
 # --- runs ---------------------------------------------------------------------------------------------
@@ -362,8 +424,9 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
     for name in names:
         for stat in STATS:
             out[f"{name}_{stat}"] = np.full(n_blocks, -1, dtype=np.int64) if stat != "correct" else np.zeros(n_blocks, dtype=bool)
-    stats = np.zeros(2)
+    stats = np.zeros(3)
     acted = np.zeros(len(names), dtype=np.int64)
+    trigger_at, trigger_mask = kernels.trigger(config.instruction_at)
     for_good = np.full(len(names), -1, dtype=np.int64)
     ranks, lift = kernels.ranks(compiled), kernels.lift
     state = compiled.new_state()
@@ -382,15 +445,21 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
             if config.binder == "oracle":
                 state.instructed[:] = truth
         greedy = greedy_every is not None and (e + 1) % greedy_every == 0
-        instructed = instruct and not greedy and rng.random() < config.instruction_prob
+        teaching = instruct and not greedy
+        if config.instruction_every is not None:  # a fixed schedule
+            instructed = teaching and (e + 1) % config.instruction_every == 0
+        elif config.instruction_at is not None:  # at the event, inside the episode
+            instructed = False
+        else:  # the paper's: each episode with probability instruction_prob
+            instructed = teaching and rng.random() < config.instruction_prob
         if instructed:  # the teacher names every pointer; the names hold for the rest of the block
             state.instructed[:] = truth
-        _world_episode(kernels.world_step, *compiled.schema.kernels, q, world_at, truth, acted, for_good, ranks, lift, learn and not greedy, schedule, greedy or not learn,
+        _world_episode(kernels.world_step, *compiled.schema.kernels, trigger_at, trigger_mask, teaching and config.instruction_at is not None, q, world_at, truth, acted, for_good, ranks, lift, learn and not greedy, schedule, greedy or not learn,
                        config.alpha, kernels.option.discount, config.epsilon, config.step_limit, fast.state, kernels.option_strides,
                        kernels.world_flat.n_features, kernels.world_flat.n_columns, kernels.world_flat.arrays, kernels.world_episodes.arrays,
                        kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)
         out["returns"][e], out["steps"][e] = stats[0], int(stats[1])
-        out["instructed"][e], out["greedy"][e] = instructed, greedy
+        out["instructed"][e], out["greedy"][e] = instructed or stats[2] > 0, greedy
         if (e + 1) % block_length == 0 or e + 1 == episodes:
             _record_block(out, b, names, state, truth, for_good)
     return out

@@ -21,7 +21,7 @@ import json
 import os
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, fields
+from dataclasses import fields
 from pathlib import Path
 import numpy as np
 
@@ -65,6 +65,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--step-limit", type=int, help="truncation of every episode (default: the world's horizon, else 1000)")
     p.add_argument("--role-block", type=int, help="redraw the pointers' true objects every k episodes (default: never)")
     p.add_argument("--instruction-prob", type=float, default=d.instruction_prob, help=f"IF: probability that an episode is instructed (default {d.instruction_prob})")
+    p.add_argument("--instruction-every", type=int, default=None, metavar="K",
+                   help="IF: instruct every K-th episode instead of the uniform draws (a fixed schedule)")
+    p.add_argument("--instruction-at", default=None, metavar="CONDITION",
+                   help="IF: instruct at an event instead, e.g. \"has=no,has'=yes\": world features, primed for slice t+1, and their states")
     p.add_argument("--greedy-every", type=int, default=d.greedy_every, help=f"IFgreedy: every k-th IF episode (default {d.greedy_every})")
     p.add_argument("--binder", choices=BINDERS, default=d.binder, help="bayes: the weights of eq. 3 (default); oracle: the true binding from the start")
     p.add_argument("--identify", choices=("knowledge", "confirm-top", "threshold"), default=d.identify,
@@ -114,6 +118,15 @@ def work(shared: AgentKernels, label: str, seed: int, settings: dict) -> dict[st
     return run_agent({"DOS": "dos", "IF": "if", "Q": "q"}[label], shared, _agent_config(settings), seed)
 
 
+def _flag_errors(check) -> None:
+    """Run ``check``, naming the flag, not the field, in its one-line error."""
+    try:
+        check()
+    except DomainError as exc:
+        p = exc.problem
+        raise DomainError("--" + p.field.replace("_", "-"), p.expected, p.found, p.hint) from None
+
+
 def _plan(args: argparse.Namespace) -> tuple[Plan, AgentKernels]:
     parameters = dict(args.param)
     world = open_domain(args.world, **parameters)
@@ -124,10 +137,11 @@ def _plan(args: argparse.Namespace) -> tuple[Plan, AgentKernels]:
         shared.truth  # a teacher, an oracle and role redraws need the declared truths: refuse here, before any run
     if "q" in args.agent:
         shared.check_q()
+    _flag_errors(lambda: shared.trigger(config.instruction_at))  # a bad event: one line here, not in every worker
     labels = tuple(dict.fromkeys(LABELS[a] for a in args.agent))
     target = str(Path(args.world).resolve()) if Path(args.world).exists() else args.world
     out = output_folder(args.out or f"results/learn/{world.name}")
-    settings = {"world": target, "parameters": parameters, "schema": shared.schema.name, **asdict(config)}
+    settings = {"world": target, "parameters": parameters, "schema": shared.schema.name, **config.settings()}
     plan = Plan(f"learn/{world.name}", out, labels, runs, args.seed, settings, work="inference.learn:work", setup="inference.learn:kernels",
                 setup_args=(target, parameters, args.schema), first=("IF", "Q"), metrics="inference.run_statistics:run_metrics",
                 curve="inference.run_statistics:run_curve")

@@ -100,3 +100,77 @@ def test_bad_declarations_are_one_located_line(world):
         EpisodeSchedule(every=0)
     with pytest.raises(fmdp.DomainError, match="during"):
         PeriodInstruction("retriever")
+
+
+# --- the schedules inside the compiled agents ------------------------------------------------------------
+@pytest.fixture(scope="module")
+def game_kernels():
+    from domains.deictic_game.settings import game_kernels
+
+    return game_kernels()
+
+
+def test_a_fixed_schedule_instructs_exactly_every_kth_episode(game_kernels):
+    from domains.deictic_game.settings import agent_config
+    from inference.agents import run_if
+
+    out = run_if(game_kernels, agent_config(episodes=40, nlearn=0, instruction_every=4, greedy_every=10), 1)
+    expected = [(e + 1) % 4 == 0 and (e + 1) % 10 != 0 for e in range(40)]  # IFgreedy episodes are never instructed
+    assert out["instructed"].tolist() == expected
+    blocks = [b for b in range(4) if any(expected[10 * b: 10 * b + 10])]
+    for name in ("delayer", "retriever"):  # every block got its instruction (episodes 4 and 8 of it) unless identified first
+        assert all(out[f"{name}_how"][b] in (0, 1, 2) for b in blocks)
+        assert (out[f"{name}_how"] == 2).any()
+
+
+def test_an_event_schedule_instructs_once_per_block_when_the_event_comes(game_kernels):
+    """With the event "the agent is not held" (true at the first step of every episode) the teacher
+    speaks in the first non-greedy episode of each block and names both truths; with the pickup it
+    speaks only in episodes where the agent picked the diamond up, and never twice in a block."""
+    from domains.deictic_game.settings import agent_config
+    from inference.agents import run_if
+
+    out = run_if(game_kernels, agent_config(episodes=30, nlearn=0, instruction_at="held=no", greedy_every=1000), 2)
+    assert out["instructed"].tolist() == [e % 10 == 0 for e in range(30)]
+    for name in ("delayer", "retriever"):
+        assert ((out[f"{name}_how"] == 2) | (out[f"{name}_updates"] == 0)).all()  # told at the first step, unless identified by it
+        assert (out[f"{name}_identified"] == out[f"{name}_truth"]).all()
+    pickup = run_if(game_kernels, agent_config(episodes=200, nlearn=0, instruction_at="has=no,has'=yes", greedy_every=1000), 3)
+    told = pickup["instructed"].reshape(20, 10)
+    assert told.sum(axis=1).max() <= 1 and 0 < told.sum() < 20
+
+
+def test_the_agents_refuse_a_bad_schedule_in_one_line(game_kernels):
+    from domains.deictic_game.settings import agent_config
+    from inference.agents import run_if
+
+    with pytest.raises(fmdp.DomainError, match=r"instruction_at\.hass.*did you mean 'has'"):
+        run_if(game_kernels, agent_config(episodes=2, nlearn=0, instruction_at="hass=yes"), 0)
+    with pytest.raises(fmdp.DomainError, match="instruction_at"):
+        run_if(game_kernels, agent_config(episodes=2, nlearn=0, instruction_at="has"), 0)
+    with pytest.raises(fmdp.DomainError, match="one instruction schedule"):
+        agent_config(instruction_every=3, instruction_at="has=yes")
+    with pytest.raises(fmdp.DomainError, match="instruction_every"):
+        agent_config(instruction_every=0)
+
+
+def test_settings_keep_their_keys_unless_a_schedule_is_set():
+    from dataclasses import asdict
+
+    from inference.agents import AgentConfig
+
+    assert AgentConfig().settings() == {k: v for k, v in asdict(AgentConfig()).items() if k not in ("instruction_every", "instruction_at")}
+    assert AgentConfig(instruction_every=5).settings()["instruction_every"] == 5
+    assert AgentConfig(**AgentConfig(instruction_at="has=yes").settings()) == AgentConfig(instruction_at="has=yes")
+
+
+@pytest.mark.parametrize("command, flag", [(["reproduce", "figure2", "--quick", "--instruction-at", "hass=yes"], "--instruction-at.hass"),
+                                           (["learn", "pursuit", "--agent", "if", "--quick", "--instruction-at", "nope=1"], "--instruction-at.nope"),
+                                           (["reproduce", "figure2", "--quick", "--instruction-every", "0"], "--instruction-every")])
+def test_a_bad_schedule_at_the_command_line_is_one_line_exit_2(tmp_path, command, flag):
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "fmdp", *command, "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and proc.stderr.startswith(flag), proc.stderr
+    assert not (tmp_path / "out" / "runs").exists()

@@ -21,7 +21,6 @@ import os
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import asdict
 
 import numpy as np
 
@@ -29,7 +28,7 @@ import fmdp
 from fmdp.cli.main import _Parser, output_folder
 from fmdp.files import write_atomically
 from fmdp.cli.runs import LocalExecutor, Plan, load_runs, run_plans
-from inference.agents import AgentConfig, AgentKernels, run_dos, run_if
+from inference.agents import AgentConfig, AgentKernels, instruction_event, run_dos, run_if
 
 from . import analysis
 from .settings import agent_config
@@ -50,6 +49,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=None, help=f"game-world episodes after DOS's learning phase (default {DEFAULTS['episodes']})")
     p.add_argument("--nlearn", type=int, default=None, help=f"DOS learning-phase episodes; IF runs nlearn + episodes (default {DEFAULTS['nlearn']})")
     p.add_argument("--instruction-prob", type=float, default=0.1, help="IF: probability that an episode is instructed (default 0.1)")
+    p.add_argument("--instruction-every", type=int, default=None, metavar="K",
+                   help="IF: instruct every K-th episode instead of the uniform draws (a fixed schedule)")
+    p.add_argument("--instruction-at", default=None, metavar="CONDITION",
+                   help="IF: instruct at an event instead, e.g. \"has=no,has'=yes\" (the pickup): features, primed for slice t+1, and their states")
     p.add_argument("--greedy-every", type=int, default=10, help="IFgreedy: every k-th IF episode (default 10)")
     p.add_argument("--identify", choices=("knowledge", "confirm-top", "threshold"), default="knowledge",
                    help="what identifies a pointer: its declared confirming event (default), the event only on the top candidate, or weight >= threshold")
@@ -71,11 +74,14 @@ def _config(args: argparse.Namespace) -> tuple[int, AgentConfig]:
     if args.workers < 1:
         raise fmdp.DomainError("--workers", "at least 1 worker", str(args.workers))
     try:
-        config = agent_config(episodes=episodes, nlearn=nlearn, instruction_prob=args.instruction_prob, greedy_every=args.greedy_every,
-                             identify=args.identify, likelihood=args.likelihood, forgetting=args.forgetting)
+        config = agent_config(episodes=episodes, nlearn=nlearn, instruction_prob=args.instruction_prob, instruction_every=args.instruction_every,
+                              instruction_at=args.instruction_at, greedy_every=args.greedy_every,
+                              identify=args.identify, likelihood=args.likelihood, forgetting=args.forgetting)
+        if config.instruction_at is not None:  # a bad event: one line here, not in every worker
+            instruction_event(fmdp.make("deictic_game").space, config.instruction_at)
     except fmdp.DomainError as exc:  # name the flag, not the field
         p = exc.problem
-        raise fmdp.DomainError("--" + p.field.replace("_", "-"), p.expected, p.found) from None
+        raise fmdp.DomainError("--" + p.field.replace("_", "-"), p.expected, p.found, p.hint) from None
     return runs, config
 
 
@@ -88,7 +94,7 @@ def work(kernels: AgentKernels, algorithm: str, seed: int, settings: dict) -> di
 def _plan(args: argparse.Namespace) -> Plan:
     runs, config = _config(args)
     # IF runs first: they are the long ones (nlearn + episodes game-world episodes), so the pool stays busy
-    return Plan("figure2", output_folder(args.out), tuple(ALGORITHMS), runs, args.seed, asdict(config), work="domains.deictic_game.figure2:work",
+    return Plan("figure2", output_folder(args.out), tuple(ALGORITHMS), runs, args.seed, config.settings(), work="domains.deictic_game.figure2:work",
                 setup="domains.deictic_game.settings:game_kernels", first=("IF",), metrics="inference.run_statistics:run_metrics",
                 curve="inference.run_statistics:run_curve")
 
@@ -133,7 +139,7 @@ def summarize(results: dict[str, list[dict]], config: AgentConfig, runs: int) ->
     claims = analysis.claims(results, config.episodes, int(results["IF"][0]["role_block"]))
     for c in claims:
         c["text"] = analysis._values(c["value"])
-    return analysis.to_json({"settings": asdict(config), "runs": runs,
+    return analysis.to_json({"settings": config.settings(), "runs": runs,
                              "identification": analysis.identification_summary(results),
                              "performance": analysis.performance_summary(results, config.episodes),
                              "claims": claims})
