@@ -137,28 +137,6 @@ def flatten_model(model: CompiledModel) -> FlatModel:
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _step(x, action, uniforms, meta, block, parents, cumulative, argmax, first):  # pragma: no cover - compiled
-    """Fill slice t+1 and the auxiliary columns of ``x`` (slice t given); the t+1 nodes read
-    ``uniforms`` in topological order. The same arithmetic as CompiledModel.sample."""
-    k = 0
-    for i in range(meta.shape[0]):
-        row = block[i, action] * meta[i, 5]
-        for j in range(meta[i, 3], meta[i, 4]):
-            row += x[parents[j, 0]] * parents[j, 1]
-        if meta[i, 1]:
-            x[meta[i, 0]] = argmax[meta[i, 7] + row]
-            continue
-        u = uniforms[k]
-        k += 1
-        width = meta[i, 2] - 1
-        base = meta[i, 6] + row * width
-        step = 0
-        for c in range(width):  # cumulative is non-decreasing: count the entries u passes, branch-free
-            step += u >= cumulative[base + c]
-        x[meta[i, 0]] = first[meta[i, 7] + row] + step
-
-
-@numba.njit(cache=True, nogil=True, error_model="numpy")
 def candidates_log_probability(k, x, values, n_candidates, action, floor, sign, out, groups, meta, bases, parents, argmax,
                                log_prob):  # pragma: no cover - compiled
     """``out[0, c] += sign · max(floor, log P_k)`` for every candidate c of node group k: log P_k is
@@ -206,11 +184,13 @@ def nodes_log_probability(x, nodes, k, start, stop, action, meta, bases, parents
     return total
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def table_step(x, action, rng_state, meta, block, parents, cumulative, argmax, first):  # pragma: no cover - compiled
-    """:func:`_step` drawing its uniforms from the xorshift stream, one per slice t+1 node in
-    topological order (the order :func:`_step` consumes ``uniforms`` in).  The step the compiled
-    loops take when :mod:`fmdp.compile.codegen` has no generated one; the same signature as that."""
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _nodes_step(x, action, uniforms, rng_state, meta, block, parents, cumulative, argmax, first):  # pragma: no cover - compiled
+    """Fill slice t+1 and the auxiliary columns of ``x`` (slice t given), node by node in
+    topological order; each t+1 node takes the next of ``uniforms``, or, when ``uniforms`` is
+    empty, the next of the xorshift stream in ``rng_state``.  The same arithmetic as CompiledModel.sample."""
+    k = 0
+    given = len(uniforms) > 0
     for i in range(meta.shape[0]):
         row = block[i, action] * meta[i, 5]
         for j in range(meta[i, 3], meta[i, 4]):
@@ -218,13 +198,34 @@ def table_step(x, action, rng_state, meta, block, parents, cumulative, argmax, f
         if meta[i, 1]:
             x[meta[i, 0]] = argmax[meta[i, 7] + row]
             continue
-        u = _next_uniform(rng_state)
+        if given:
+            u = uniforms[k]
+            k += 1
+        else:
+            u = _next_uniform(rng_state)
         width = meta[i, 2] - 1
         base = meta[i, 6] + row * width
         step = 0
-        for c in range(width):
+        for c in range(width):  # cumulative is non-decreasing: count the entries u passes, branch-free
             step += u >= cumulative[base + c]
         x[meta[i, 0]] = first[meta[i, 7] + row] + step
+
+
+_STREAM = np.zeros(0)  # no given uniforms: draw from the stream
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _step(x, action, uniforms, meta, block, parents, cumulative, argmax, first):  # pragma: no cover - compiled
+    """:func:`_nodes_step` on given uniforms, one per slice t+1 node in topological order."""
+    _nodes_step(x, action, uniforms, np.zeros(1, dtype=np.uint64), meta, block, parents, cumulative, argmax, first)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def table_step(x, action, rng_state, meta, block, parents, cumulative, argmax, first):  # pragma: no cover - compiled
+    """:func:`_nodes_step` drawing its uniforms from the xorshift stream, one per slice t+1 node in
+    topological order (the order :func:`_step` consumes ``uniforms`` in).  The step the compiled
+    loops take when :mod:`fmdp.compile.codegen` has no generated one; the same signature as that."""
+    _nodes_step(x, action, _STREAM, rng_state, meta, block, parents, cumulative, argmax, first)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
