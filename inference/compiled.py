@@ -359,10 +359,10 @@ def update_core(evidence_o, evidence_r, xw, world_at, option_action, log_w, stat
         if oa >= 0:
             _candidate_values(values, xw, mw, world_at, comp, config_world, l)
             evidence_o(l, xo, values, n, oa, log_nu, 1.0, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o)
-            if settings[RATIO] != 0.0:  # the reference's log P of the same projections (no_candidates adds none)
+            if settings[RATIO] != 0.0:  # the reference's log P of the same projections
                 for k in range(2 * mo):
                     xr[k] = xo[k]
-            evidence_r(l, xr, values, n, oa, log_nu, -1.0, work, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r)  # unconditional: faster
+                evidence_r(l, xr, values, n, oa, log_nu, -1.0, work, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r)
         _fill(xo, xw, mw, mo, world_at, comp, slot_option, config_world, l, status[CHOSEN, l])
         _weight_step(log_w, l, work, n, excluded, settings[FORGETTING])
         status[UPDATES, l] += 1
@@ -444,14 +444,9 @@ def _observe(xw, mw, world_at, action, state, schema, settings):  # pragma: no c
     log_w, status, excluded, work, values, xo, xr = state
     (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, groups_o, meta_o, bases_o, parents_o, argmax_o,
      log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r) = schema
-    if settings[RATIO] != 0.0:
-        updated = update_core(candidates_log_probability, candidates_log_probability, xw, world_at[:mw], option_action_of[action], log_w, status,
-                              excluded, work, values, xo, xr, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o,
-                              log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
-    else:
-        updated = update_core(candidates_log_probability, no_candidates, xw, world_at[:mw], option_action_of[action], log_w, status,
-                              excluded, work, values, xo, xr, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o,
-                              log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
+    updated = update_core(candidates_log_probability, candidates_log_probability, xw, world_at[:mw], option_action_of[action], log_w, status,
+                          excluded, work, values, xo, xr, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o,
+                          log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
     identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
                   len(xo) - meta_o.shape[0], settings[THRESHOLD_AT])
     return updated
@@ -476,14 +471,9 @@ def _scan(states, actions, next_states, state, schema, settings, trajectory):  #
             xw[k] = states[t, k]
             xw[m + k] = next_states[t, k]
         bind_core(log_w, status, excluded, comp, conflict)
-        if settings[RATIO] != 0.0:
-            touched |= update_core(candidates_log_probability, candidates_log_probability, xw, world_at, option_action_of[actions[t]], log_w, status,
-                                   excluded, work, values, xo, xr, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o,
-                                   argmax_o, log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
-        else:
-            touched |= update_core(candidates_log_probability, no_candidates, xw, world_at, option_action_of[actions[t]], log_w, status,
-                                   excluded, work, values, xo, xr, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o,
-                                   argmax_o, log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
+        touched |= update_core(candidates_log_probability, candidates_log_probability, xw, world_at, option_action_of[actions[t]], log_w, status,
+                               excluded, work, values, xo, xr, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o,
+                               argmax_o, log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
         identify_core(xw, m, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
                       mo, settings[THRESHOLD_AT])
         for l in range(log_w.shape[0]):
