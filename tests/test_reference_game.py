@@ -125,7 +125,7 @@ def test_reference_candidate_likelihoods_equal_projected_likelihood(world, rules
         expected_d = np.maximum(np.log(nu), np.log(delayer(states, actions, next_states)))
         expected_r = np.maximum(np.log(nu), np.log(retriever(states, actions, next_states, binding[:, None])))
     option = schema.option_mdp
-    log_table = reference.move_log_table(rules.option_room, option.parameters["CHASE"])
+    log_table = reference.move_log_table(rules.option_open, option.parameters["CHASE"])
     out = np.zeros((2, 8))
     for t in range(len(states)):
         reference.candidate_logs(states[t], next_states[t], binding[t], log_table, np.log(nu), rules.ints, out)
@@ -139,7 +139,7 @@ def test_reference_loops_run_and_finish_episodes(world, rules):
     assert reference.rollout(20_000, 100, rng, *rules.arrays) >= 200 - 1
     option = world.schemas["fetch"].option_mdp
     q = np.zeros((option.space.size, 4), dtype=np.float32)
-    log_table = reference.move_log_table(rules.option_room, option.parameters["CHASE"])
+    log_table = reference.move_log_table(rules.option_open, option.parameters["CHASE"])
     finished = reference.agent_steps(5_000, 100, 0.1, np.log(0.01), q, log_table, rng, rules.option_strides, *rules.arrays)
     assert finished >= 49
 

@@ -106,7 +106,7 @@ def agents(quick: bool = False) -> int:
         _row(f"IF loop, {label}", f"{rates[label]:,.0f} steps/s", f"({weighing / out['steps'].sum():.2f} pointer updates of 8 likelihoods per step)")
     world = kernels.world
     rules, option = GameRules.of(world), kernels.option
-    log_table = reference.move_log_table(rules.option_room, option.parameters["CHASE"])
+    log_table = reference.move_log_table(rules.option_open, option.parameters["CHASE"])
     q, state = kernels.new_q(), np.array([1], dtype=np.uint64)
     n_steps = 300_000 if quick else 1_500_000
     run = lambda n: reference.agent_steps(n, int(world.parameters["STEP_LIMIT"]), 0.1, np.log(world.parameters["NU"]), q, log_table, state,

@@ -59,7 +59,7 @@ class GameRules:
 
     agent_open: np.ndarray  # (W, H) the agent's open moves per cell (:func:`open_masks` of the map)
     room_open: np.ndarray  # (w, h) the adversaries' open moves per room cell
-    option_room: np.ndarray  # (h, w) uint8: the option MDP's room (the likelihoods are the option MDP's)
+    option_open: np.ndarray  # (w, h) the option MDP's open moves per room cell (the likelihoods are the option MDP's)
     cells: np.ndarray  # (n, 2) the room's free cells (x, y): the adversaries' initial distribution
     ints: np.ndarray  # delayer, retriever (0-based), adversaries, diamond x, y, exit x, y, door x, y
     rates: np.ndarray  # slip, chase, hold, option chase, exit reward, empty exit reward
@@ -80,13 +80,13 @@ class GameRules:
         ys, xs = np.nonzero(game.room[:h, :w])
         ints = [int(p["DELAYER"]) - 1, int(p["RETRIEVER"]) - 1, n, *game.diamond, int(p["EXIT_X"]), int(p["EXIT_Y"]), int(p["DOOR_X"]), int(p["DOOR_Y"])]
         rates = [p["SLIP"], p["CHASE"], p["HOLD"], option.parameters["CHASE"], p["EXIT_REWARD"], p["EXIT_REWARD_EMPTY"]]
-        return GameRules(open_masks(game.agent_free), open_masks(game.room[:h, :w]), training.room[:h, :w].astype(np.uint8),
+        return GameRules(open_masks(game.agent_free), open_masks(game.room[:h, :w]), open_masks(training.room[:h, :w]),
                          np.stack([xs, ys], axis=1).astype(np.int64), np.array(ints, dtype=np.int64), np.array(rates, dtype=np.float64),
                          np.array(option.space.strides, dtype=np.int64))
 
     @property
     def arrays(self) -> tuple:
-        return (self.agent_open, self.room_open, self.option_room, self.cells, self.ints, self.rates)
+        return (self.agent_open, self.room_open, self.option_open, self.cells, self.ints, self.rates)
 
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -102,24 +102,9 @@ def _uniform(s):  # pragma: no cover - compiled
 
 
 @_jit
-def _open(grid, x, y, m):  # pragma: no cover - compiled
-    nx, ny = x + _DX[m], y + _DY[m]
-    return 0 <= nx < grid.shape[1] and 0 <= ny < grid.shape[0] and grid[ny, nx] != 0
-
-
-@_jit
-def _reducing(room, x, y, tx, ty):  # pragma: no cover - compiled
-    """Bit mask of the open moves that reduce the distance to (tx, ty): N if the target is above, ..."""
-    mask = 0
-    if ty < y and _open(room, x, y, 0):
-        mask |= 1
-    if ty > y and _open(room, x, y, 1):
-        mask |= 2
-    if tx > x and _open(room, x, y, 2):
-        mask |= 4
-    if tx < x and _open(room, x, y, 3):
-        mask |= 8
-    return mask
+def _reducing(moves, x, y, tx, ty):  # pragma: no cover - compiled
+    """The open moves (a 4-bit mask ``moves``) that reduce the distance from (x, y) to (tx, ty)."""
+    return moves & ((ty < y) | (ty > y) << 1 | (tx > x) << 2 | (tx < x) << 3)
 
 
 @_jit
@@ -136,7 +121,7 @@ def _adversary(room_open, x, y, mode, tx, ty, chase, s):  # pragma: no cover - c
     s, u = _uniform(s)
     moves = room_open[x, y]
     if mode == CHASE and u < chase:
-        reducing = moves & ((ty < y) | (ty > y) << 1 | (tx > x) << 2 | (tx < x) << 3)
+        reducing = _reducing(moves, x, y, tx, ty)
         n = _COUNT[reducing]
         if n == 0:
             return x, y, s
@@ -203,7 +188,7 @@ def _after_step(z, t, step_limit, s, cells, ints):  # pragma: no cover - compile
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def rollout(n_steps, step_limit, rng_state, agent_open, room_open, option_room, cells, ints, rates):  # pragma: no cover - compiled
+def rollout(n_steps, step_limit, rng_state, agent_open, room_open, option_open, cells, ints, rates):  # pragma: no cover - compiled
     """Random actions for ``n_steps`` world steps, resetting at the exit and the step limit (as
     :func:`fmdp.compile.codegen.random_rollout` does); the episodes finished."""
     z = np.zeros(4 + 2 * ints[2], dtype=np.int64)
@@ -220,34 +205,33 @@ def rollout(n_steps, step_limit, rng_state, agent_open, room_open, option_room, 
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def next_state(z, action, rng_state, agent_open, room_open, option_room, cells, ints, rates):  # pragma: no cover - compiled
+def next_state(z, action, rng_state, agent_open, room_open, option_open, cells, ints, rates):  # pragma: no cover - compiled
     """One step of ``z`` in place (for the tests)."""
     rng_state[0] = _world_step(z, action, rng_state[0], agent_open, room_open, ints, rates)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def move_probability(room, x, y, nx, ny, mode, tx, ty, chase):  # pragma: no cover - compiled
-    """P(an adversary at (x, y) ends at (nx, ny)) under ``mode`` toward (tx, ty), in ``room``."""
+def move_probability(room_open, x, y, nx, ny, mode, tx, ty, chase):  # pragma: no cover - compiled
+    """P(an adversary at (x, y) ends at (nx, ny)) under ``mode`` toward (tx, ty), in the room whose
+    open moves per cell are ``room_open`` (:func:`open_masks`)."""
     if mode == HOLD:
         return 1.0 if nx == x and ny == y else 0.0
     c = chase if mode == CHASE else 0.0
-    mask = _reducing(room, x, y, tx, ty) if c > 0.0 else 0
+    moves = room_open[x, y]
+    mask = _reducing(moves, x, y, tx, ty) if c > 0.0 else 0
     n = _bit_count(mask)
     if nx == x and ny == y:
-        stays = 1
-        for m in range(4):
-            stays += not _open(room, x, y, m)
-        return (1.0 - c) / 5 * stays + (c if n == 0 else 0.0)
+        return (1.0 - c) / 5 * (5 - _bit_count(moves)) + (c if n == 0 else 0.0)
     for m in range(4):
-        if nx == x + _DX[m] and ny == y + _DY[m] and _open(room, x, y, m):
+        if nx == x + _DX[m] and ny == y + _DY[m] and moves >> m & 1:
             return (1.0 - c) / 5 + (c / n if mask >> m & 1 else 0.0)
     return 0.0
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def move_log_table(room, chase):  # pragma: no cover - compiled
+def move_log_table(room_open, chase):  # pragma: no cover - compiled
     """log P(move | x, y, direction code, mode) for every cell, direction (sx, sy), mode and move (N, S, E, W, stay)."""
-    h, w = room.shape
+    w, h = room_open.shape
     out = np.full((w, h, 9, 3, 5), -np.inf)
     for x in range(w):
         for y in range(h):
@@ -255,7 +239,7 @@ def move_log_table(room, chase):  # pragma: no cover - compiled
                 tx, ty = x + code // 3 - 1, y + code % 3 - 1
                 for mode in range(3):
                     for m in range(5):
-                        p = move_probability(room, x, y, x + _DX[m], y + _DY[m], mode, tx, ty, chase)
+                        p = move_probability(room_open, x, y, x + _DX[m], y + _DY[m], mode, tx, ty, chase)
                         if p > 0.0:
                             out[x, y, code, mode, m] = np.log(p)
     return out
@@ -317,7 +301,7 @@ def candidate_logs(z0, z1, delayer, log_table, log_nu, ints, out):  # pragma: no
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def agent_steps(n_steps, step_limit, epsilon, log_nu, q, log_table, rng_state, option_strides, agent_open, room_open, option_room, cells, ints,
+def agent_steps(n_steps, step_limit, epsilon, log_nu, q, log_table, rng_state, option_strides, agent_open, room_open, option_open, cells, ints,
                 rates):  # pragma: no cover - compiled
     """``n_steps`` agent steps with eq. 3 over every candidate of both pointers at every step (module docstring); the episodes finished."""
     n = ints[2]
