@@ -20,7 +20,11 @@ eq. 3 or the ratio over each component's J (the option MDP's CPDs, evaluated exa
   posterior binds.  When the teacher speaks is a schedule: each episode with probability
   ``instruction_prob`` (the paper's), every ``instruction_every``-th episode, or at the first
   transition of an episode that meets ``instruction_at`` (e.g. ``"has=no,has'=yes"``, the pickup;
-  the names then hold from the next step).  Q is learnt on the projected world at a rate set by what is known: nothing
+  the names then hold from the next step).  Two more kinds of instruction (:mod:`inference.instructions`)
+  apply to DOS and IF alike: ``salient`` features start Q at their potential (a prior over Q,
+  equivalent to potential-based shaping), and ``watch`` periods (``"retriever:has=yes"``) let a
+  pointer's weights move only on the transitions that meet its period (outside, it is held at
+  its binding for the update, as an instructed pointer is).  Q is learnt on the projected world at a rate set by what is known: nothing
   while an *independent* pointer is unknown, α/2 while a dependent one is (the paper's "half
   the rate until the retriever is identified"), α after.
 - **IFgreedy**: every ``greedy_every``-th IF episode acts greedily with no instruction and no
@@ -63,13 +67,13 @@ from fmdp.compile.jit import FastRandom, _next_uniform, _reset, _terminal, flat_
 from fmdp.solve.learning import greedy_in_row, q_learning, row_max
 from fmdp.model.mdp import StructuredMDP
 
-from .instructions import Condition
+from .instructions import Condition, parse_when, period_instructions, q_prior, salient_instructions
 from .compiled import (CHOSEN, IDENTIFIED, INSTRUCTED, SLOT_END, SLOT_START, UPDATES, CompiledPosterior, PosteriorState, bind_core,
                        identify_core, update_core)
 from .weights import FactoredPosterior, Identification, Likelihood
 
 __all__ = ["AgentConfig", "AgentKernels", "AGENTS", "BINDERS", "STATS", "MAX_Q_ENTRIES", "LATER_FIELDS", "run_agent", "run_dos", "run_if",
-           "run_q", "relabelling", "instruction_event"]
+           "run_q", "relabelling", "instruction_event", "watch_arrays"]
 
 #: Per role block and pointer, what a run records (see the module docstring).
 STATS = ("updates", "how", "identified", "correct", "top_at_event", "truth", "for_good", "block_updates", "refused")
@@ -100,6 +104,8 @@ class AgentConfig:
     binder: str = "bayes"  # bayes | oracle
     instruction_every: int | None = None  # IF: instruct every k-th episode (a fixed schedule, in place of the uniform draws)
     instruction_at: str | None = None  # IF: instruct at an event, e.g. "has=no,has'=yes" (the pickup), in place of the uniform draws
+    salient: str | None = None  # DOS, IF: salient features as a prior over Q, e.g. "held=yes;has=yes:+1" (inference.instructions)
+    watch: str | None = None  # DOS, IF: period instructions, e.g. "retriever:has=yes" (its weights move only while the agent has the diamond)
 
     def __post_init__(self) -> None:
         modes = [m.value for m in Identification]  # "none": the weights never stop (a benchmark's and a tracker's reading)
@@ -115,7 +121,10 @@ class AgentConfig:
                   ("binder", self.binder in BINDERS, f"one of {list(BINDERS)}"),
                   ("instruction_every", self.instruction_every is None or self.instruction_every >= 1, "None or an integer >= 1"),
                   ("instruction_at", self.instruction_at is None or (isinstance(self.instruction_at, str) and self.instruction_at.strip()),
-                   "None or a condition FEATURE=STATE[|STATE],... (primed for slice t+1)")]
+                   "None or a condition FEATURE=STATE[|STATE],... (primed for slice t+1)"),
+                  ("salient", self.salient is None or (isinstance(self.salient, str) and self.salient.strip()),
+                   "None or salient features FEATURE=STATE[|STATE],...[:VALUE];..."),
+                  ("watch", self.watch is None or (isinstance(self.watch, str) and self.watch.strip()), "None or periods POINTER:CONDITION;...")]
         for name, ok, expected in checks:
             if not ok:
                 raise DomainError(name, expected, repr(getattr(self, name)))
@@ -129,7 +138,7 @@ class AgentConfig:
 
 
 #: AgentConfig fields recorded in settings only when set (see :meth:`AgentConfig.settings`).
-LATER_FIELDS = ("instruction_every", "instruction_at")
+LATER_FIELDS = ("instruction_every", "instruction_at", "salient", "watch")
 
 
 def instruction_event(space, condition: str | None) -> tuple[np.ndarray, np.ndarray]:
@@ -138,17 +147,35 @@ def instruction_event(space, condition: str | None) -> tuple[np.ndarray, np.ndar
     the observed transition (slice t, then t+1) and a 0/1 mask over the feature's states. None: no event."""
     if condition is None:
         return np.zeros(0, dtype=np.int64), np.zeros((0, 1), dtype=np.uint8)
-    when = {}
-    for piece in condition.split(","):
-        name, sep, states = piece.strip().partition("=")
-        if not sep or not name.strip() or not states.strip():
-            raise DomainError("instruction_at", "FEATURE=STATE[|STATE],... (primed for slice t+1)", repr(piece.strip()))
-        when[name.strip()] = [v.strip() for v in states.split("|")]
-    requirements = Condition.of(space, when, "instruction_at").requirements
-    masks = np.zeros((len(requirements), int(space.cards.max())), dtype=np.uint8)
-    for r, (_, allowed) in enumerate(requirements):
+    return _requirement_arrays(space, Condition.of(space, parse_when(condition, "instruction_at"), "instruction_at"))
+
+
+def _requirement_arrays(space, condition: Condition) -> tuple[np.ndarray, np.ndarray]:
+    """A condition's requirements as (positions in the observed transition, 0/1 masks over states)."""
+    masks = np.zeros((len(condition.requirements), int(space.cards.max())), dtype=np.uint8)
+    for r, (_, allowed) in enumerate(condition.requirements):
         masks[r, list(allowed)] = 1
-    return np.array([position for position, _ in requirements], dtype=np.int64), masks
+    return np.array([position for position, _ in condition.requirements], dtype=np.int64), masks
+
+
+def watch_arrays(schema: DeicticOptionSchema, order: np.ndarray, text: str | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Period instructions (``"retriever:has=yes"``) as arrays for the compiled loop: per component
+    (``order``: its pointer's schema index) the range of its requirements (2, L), empty for a
+    pointer with no period, then the requirements' positions and masks (:func:`instruction_event`)."""
+    space = schema.world_space
+    spans = np.zeros((2, len(order)), dtype=np.int64)
+    positions, masks = [np.zeros(0, dtype=np.int64)], [np.zeros((0, int(space.cards.max())), dtype=np.uint8)]
+    count = 0
+    for period in period_instructions(text):
+        l = int(np.flatnonzero(order == schema.pointer_index(period.pointer))[0])
+        if spans[1, l] > spans[0, l]:
+            raise DomainError(f"watch.{period.pointer}", "one period per pointer", "two")
+        at, mask = _requirement_arrays(space, Condition.of(space, period.during, f"watch.{period.pointer}"))
+        spans[:, l] = count, count + len(at)
+        positions.append(at)
+        masks.append(mask)
+        count += len(at)
+    return spans, np.concatenate(positions), np.concatenate(masks)
 
 
 def relabelling(schema: DeicticOptionSchema, order: np.ndarray) -> np.ndarray:
@@ -181,6 +208,7 @@ class AgentKernels:
         self.option_strides = np.array(self.option.space.strides, dtype=np.int64)
         self.lift = self.schema.lift_index
         self._posteriors: dict[tuple, CompiledPosterior] = {}
+        self._priors: dict[str, np.ndarray] = {}
 
     @property
     def declared_truth(self) -> np.ndarray:
@@ -209,12 +237,28 @@ class AgentKernels:
         if entries > MAX_Q_ENTRIES:
             raise DomainError(f"agent q on {self.world.name!r}", f"a world Q-table of at most {MAX_Q_ENTRIES:,} entries (states x actions)", f"{entries:,}")
 
+    def check_instructions(self, config: AgentConfig) -> None:
+        """Refuse, in one located line, an event, a period or a salient feature this world cannot read (before any run)."""
+        self.trigger(config.instruction_at)
+        watch_arrays(self.schema, np.arange(len(self.schema.pointers)), config.watch)
+        for salient in salient_instructions(config.salient):
+            salient.condition(self.option), salient.value_in(self.option)
+
     def trigger(self, condition: str | None) -> tuple[np.ndarray, np.ndarray]:
         """:func:`instruction_event` on this world."""
         return instruction_event(self.world.space, condition)
 
-    def new_q(self) -> np.ndarray:
-        return np.zeros((self.option.space.size, len(self.option.actions)), dtype=np.float32)
+    def new_q(self, salient: str | None = None) -> np.ndarray:
+        """The option MDP's Q-table at its start: zeros, or the prior of the salient features (:func:`inference.instructions.q_prior`)."""
+        if salient is None:
+            return np.zeros((self.option.space.size, len(self.option.actions)), dtype=np.float32)
+        if salient not in self._priors:
+            self._priors = {salient: q_prior(self.option, salient_instructions(salient))}  # one kept: a table is S x A
+        return self._priors[salient].copy()
+
+    def watch(self, compiled: CompiledPosterior, text: str | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:func:`watch_arrays` for ``compiled``'s component order."""
+        return watch_arrays(self.schema, compiled.schema.pointer, text)
 
     def posterior(self, config: AgentConfig) -> CompiledPosterior:
         """The compiled posterior of ``config``'s reading."""
@@ -307,7 +351,7 @@ def _track_truth(log_w, status, excluded, work, truth, for_good, updated):  # pr
 
 
 @numba.njit(nogil=True, error_model="numpy")  # not cached: specialized to the ``step`` it is given
-def _world_episode(step, evidence_o, evidence_r, trigger_at, trigger_mask, event_instruct, q, world_at, truth, acted, for_good, ranks, lift, learn, schedule, greedy, alpha, gamma, epsilon, step_limit, rng_state,
+def _world_episode(step, evidence_o, evidence_r, trigger_at, trigger_mask, event_instruct, watch_span, watch_at, watch_mask, q, world_at, truth, acted, for_good, ranks, lift, learn, schedule, greedy, alpha, gamma, epsilon, step_limit, rng_state,
                    option_strides, mw, world_columns, world_model, world_episodes, world_rewards, post, schema, settings, stats):  # pragma: no cover
     """One world episode of the deictic agent (mw world features). ``stats`` gets (return, steps).
 
@@ -349,9 +393,18 @@ def _world_episode(step, evidence_o, evidence_r, trigger_at, trigger_mask, event
         reward = transition_reward(xw, w, scope_start, scope, stride, table_start, table, applies)
         done = _terminal(xw, mw, world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8])
         if weighing:
+            held = 0  # pointers outside their period: held at their binding for this update
+            for l in range(n_pointers):
+                if watch_span[1, l] > watch_span[0, l] and status[INSTRUCTED, l] < 0 and \
+                        not _meets(xw, mw, world_at, watch_at, watch_mask, watch_span[0, l], watch_span[1, l]):
+                    status[INSTRUCTED, l] = status[CHOSEN, l]
+                    held |= 1 << l
             updated = update_core(evidence_o, evidence_r, xw, world_at, option_action_of[w], log_w, status, excluded, work, values, xo, xr,
                                   comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o,
                                   groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
+            for l in range(n_pointers):
+                if held >> l & 1:
+                    status[INSTRUCTED, l] = -1
             identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
                           mo, threshold)
             _track_truth(log_w, status, excluded, work, truth, for_good, updated)
@@ -383,12 +436,16 @@ def _world_episode(step, evidence_o, evidence_r, trigger_at, trigger_mask, event
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _event_at(xw, mw, world_at, trigger_at, trigger_mask):  # pragma: no cover - compiled
     """Does the observed transition in ``xw`` meet the instruction event (:meth:`AgentKernels.trigger`)? Never if it has none."""
-    if len(trigger_at) == 0:
-        return False
-    for r in range(len(trigger_at)):
-        p = trigger_at[r]
+    return len(trigger_at) > 0 and _meets(xw, mw, world_at, trigger_at, trigger_mask, 0, len(trigger_at))
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _meets(xw, mw, world_at, at, mask, start, stop):  # pragma: no cover - compiled
+    """Does the observed transition in ``xw`` meet requirements ``start:stop`` (positions ``at``, slice t then t+1; ``mask`` per state)?"""
+    for r in range(start, stop):
+        p = at[r]
         value = xw[world_at[p]] if p < mw else xw[mw + world_at[p - mw]]
-        if trigger_mask[r, value] == 0:
+        if mask[r, value] == 0:
             return False
     return True
 
@@ -427,6 +484,7 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
     stats = np.zeros(3)
     acted = np.zeros(len(names), dtype=np.int64)
     trigger_at, trigger_mask = kernels.trigger(config.instruction_at)
+    watch_span, watch_at, watch_mask = kernels.watch(compiled, config.watch)
     for_good = np.full(len(names), -1, dtype=np.int64)
     ranks, lift = kernels.ranks(compiled), kernels.lift
     state = compiled.new_state()
@@ -454,7 +512,8 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
             instructed = teaching and rng.random() < config.instruction_prob
         if instructed:  # the teacher names every pointer; the names hold for the rest of the block
             state.instructed[:] = truth
-        _world_episode(kernels.world_step, *compiled.schema.kernels, trigger_at, trigger_mask, teaching and config.instruction_at is not None, q, world_at, truth, acted, for_good, ranks, lift, learn and not greedy, schedule, greedy or not learn,
+        _world_episode(kernels.world_step, *compiled.schema.kernels, trigger_at, trigger_mask, teaching and config.instruction_at is not None,
+                       watch_span, watch_at, watch_mask, q, world_at, truth, acted, for_good, ranks, lift, learn and not greedy, schedule, greedy or not learn,
                        config.alpha, kernels.option.discount, config.epsilon, config.step_limit, fast.state, kernels.option_strides,
                        kernels.world_flat.n_features, kernels.world_flat.n_columns, kernels.world_flat.arrays, kernels.world_episodes.arrays,
                        kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)
@@ -489,11 +548,12 @@ def _learn(step, model_arrays, episodes_arrays, rewards_arrays, strides, n_colum
     return returns, steps
 
 
-def run_dos(kernels: AgentKernels, config: AgentConfig, seed: int) -> dict[str, np.ndarray]:
-    """Algorithm 1: the learning phase in the option MDP, then the world without Q updates."""
+def run_dos(kernels: AgentKernels, config: AgentConfig, seed: int, q: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Algorithm 1: the learning phase in the option MDP, then the world without Q updates.
+    ``q``: the option Q-table to start from (updated in place; default :meth:`AgentKernels.new_q`)."""
     rng = np.random.default_rng(seed)
     fast = FastRandom(rng)
-    q = kernels.new_q()
+    q = kernels.new_q(config.salient) if q is None else _checked_q(kernels, q)
     identity = np.arange(len(kernels.option.actions), dtype=np.int64)
     learning, _ = _learn(kernels.option_step, kernels.option_flat.arrays, kernels.option_episodes.arrays, kernels.option_rewards.arrays,
                          kernels.option_strides, kernels.option_flat.n_columns, config.nlearn, q, kernels.option.discount, identity, config, fast)
@@ -502,12 +562,22 @@ def run_dos(kernels: AgentKernels, config: AgentConfig, seed: int) -> dict[str, 
     return out
 
 
-def run_if(kernels: AgentKernels, config: AgentConfig, seed: int) -> dict[str, np.ndarray]:
-    """Algorithm 2 over ``nlearn + episodes`` episodes (DOS's axis), IFgreedy episodes interleaved (``greedy`` marks them)."""
+def run_if(kernels: AgentKernels, config: AgentConfig, seed: int, q: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Algorithm 2 over ``nlearn + episodes`` episodes (DOS's axis), IFgreedy episodes interleaved (``greedy`` marks them).
+    ``q``: the option Q-table to start from (updated in place; default :meth:`AgentKernels.new_q`)."""
     rng = np.random.default_rng(seed)
     fast = FastRandom(rng)
-    return _world_phase(kernels, config, config.nlearn + config.episodes, kernels.new_q(), rng, fast, learn=True, schedule=True,
+    q = kernels.new_q(config.salient) if q is None else _checked_q(kernels, q)
+    return _world_phase(kernels, config, config.nlearn + config.episodes, q, rng, fast, learn=True, schedule=True,
                         instruct=True, greedy_every=config.greedy_every)
+
+
+def _checked_q(kernels: AgentKernels, q: np.ndarray) -> np.ndarray:
+    shape = (kernels.option.space.size, len(kernels.option.actions))
+    if not isinstance(q, np.ndarray) or q.shape != shape or q.dtype != np.float32 or not q.flags.c_contiguous:
+        found = f"{q.dtype} {q.shape}" if isinstance(q, np.ndarray) else type(q).__name__
+        raise DomainError("q", f"a C-contiguous float32 array of shape {shape} (option states x actions)", found)
+    return q
 
 
 def run_q(kernels: AgentKernels, config: AgentConfig, seed: int) -> dict[str, np.ndarray]:

@@ -10,7 +10,20 @@ The paper lists three kinds of instruction and implements the last:
   condition (``during = {"has": ["yes"]}``); outside it the pointer keeps its binding and its
   component is held — the retriever's moves before the pickup, when it walks like a benign
   adversary, no longer dilute the evidence.
-- The salient-feature kind ("the delayer will hold you") is not built yet.
+- :class:`SalientFeatureInstruction` — the salient feature, "the delayer will hold you", "the
+  retriever will take the diamond": which states of the option MDP matter and how much, as a
+  potential Φ over them (``{"held": ["yes"]}`` worth −1: being held is bad; ``{"has": ["yes"]}``
+  worth +1: the diamond is what is at stake).  The learner takes it as a prior over Q,
+  Q₀(s, a) = Σ Φ(s), which by Wiewiora (2003) is the same learner as one shaped by the
+  potential-based reward γΦ(s') − Φ(s) of Ng, Harada & Russell (1999): Q-learning still converges
+  to the option MDP's Q*, so the instruction can only change how fast, never what, the agent
+  learns.  That is the paper's reading of the kind (§4: with it "the agent would not have to learn
+  that a delayer or retriever need to be avoided") — knowledge of *what* to avoid, not a policy.
+  The alternatives were weighed and left: a restricted feature set would drop the adversaries'
+  coordinates, which are exactly what the agent needs to avoid them; a reward term that is not a
+  potential difference would change the optimal policy (the agent would give up the diamond to
+  dodge a hold that costs less); a shaping term in the loop is, for Q-learning, the prior again,
+  at a cost per step.
 
 A :class:`Schedule` says when the teacher speaks: :class:`UniformSchedule` (each episode with a
 probability, the paper's), :class:`EpisodeSchedule` (listed episodes, or every k-th) and
@@ -31,12 +44,13 @@ import numpy as np
 
 from fmdp.deixis.schema import Binding
 from fmdp.errors import DomainError, did_you_mean
+from fmdp.model.mdp import StructuredMDP
 from fmdp.model.variables import StateSpace
 
 from .weights import FactoredPosterior
 
-__all__ = ["Condition", "IndexInstruction", "PeriodInstruction", "UniformSchedule", "EpisodeSchedule", "EventSchedule", "Teacher",
-           "InstructedPosterior"]
+__all__ = ["Condition", "IndexInstruction", "PeriodInstruction", "SalientFeatureInstruction", "UniformSchedule", "EpisodeSchedule",
+           "EventSchedule", "Teacher", "InstructedPosterior", "parse_when", "salient_instructions", "period_instructions", "q_prior"]
 
 
 @dataclass(frozen=True)
@@ -68,6 +82,26 @@ class Condition:
         values = np.concatenate([np.asarray(state), np.asarray(next_state)])
         return all(int(values[position]) in allowed for position, allowed in self.requirements)
 
+    def holds_on_space(self, space: StateSpace) -> np.ndarray:
+        """Boolean per state of ``space`` (flat index order), for a condition on slice t only."""
+        index = np.arange(space.size, dtype=np.int64)
+        out = np.ones(space.size, dtype=bool)
+        for position, allowed in self.requirements:
+            out &= np.isin(index // space.strides[position] % space.cards[position], sorted(allowed))
+        return out
+
+
+def parse_when(text: str, field_name: str) -> dict[str, list[str]]:
+    """A condition written on one line, ``"has=no,has'=yes"``: each feature (primed for slice t+1)
+    in one of its ``|``-separated states, as :meth:`Condition.of` takes it."""
+    when: dict[str, list[str]] = {}
+    for piece in str(text).split(","):
+        name, sep, states = piece.strip().partition("=")
+        if not sep or not name.strip() or not states.strip():
+            raise DomainError(field_name, "FEATURE=STATE[|STATE],... (primed for slice t+1)", repr(piece.strip()))
+        when[name.strip()] = [v.strip() for v in states.split("|")]
+    return when
+
 
 @dataclass(frozen=True)
 class IndexInstruction:
@@ -92,6 +126,79 @@ class PeriodInstruction:
         if not self.during:
             raise DomainError(f"instruction {self.pointer!r}.during", "a condition on the world's features", "none")
         object.__setattr__(self, "during", MappingProxyType(dict(self.during)))
+
+
+@dataclass(frozen=True)
+class SalientFeatureInstruction:
+    """What matters: the option-MDP states that meet ``when`` (slice t only) are worth ``value``
+    more (a potential Φ; module docstring).  ``value`` None: minus the option MDP's largest
+    |reward| — "avoid these states as you would lose the largest reward"."""
+
+    when: Mapping[str, Sequence[str]]
+    value: float | None = None
+
+    def __post_init__(self) -> None:
+        if not self.when:
+            raise DomainError("salient", "a condition on the option MDP's features", "none")
+        if self.value is not None and not np.isfinite(self.value):
+            raise DomainError("salient.value", "a finite number", repr(self.value))
+        object.__setattr__(self, "when", MappingProxyType(dict(self.when)))
+
+    def potential(self, option: StructuredMDP) -> np.ndarray:
+        """Φ(s) over the option MDP's states (flat index order)."""
+        return np.where(self.condition(option).holds_on_space(option.space), self.value_in(option), 0.0)
+
+    def condition(self, option: StructuredMDP) -> Condition:
+        """The states it names, checked against the option MDP (slice t only: a potential is over states)."""
+        primed = [ref for ref in self.when if ref.endswith("'")]
+        if primed:
+            raise DomainError(f"salient.{primed[0]}", "features of the state (slice t: a potential over states)", repr(primed[0]))
+        return Condition.of(option.space, self.when, "salient")
+
+    def value_in(self, option: StructuredMDP) -> float:
+        """Φ on the states it names: ``value``, or minus the option MDP's largest |reward|."""
+        if self.value is not None:
+            return float(self.value)
+        scale = max((float(np.abs(term.table).max()) for term in option.rewards), default=0.0)
+        if scale == 0.0:
+            raise DomainError("salient.value", "a value (the option MDP has no nonzero reward to scale it by)", "none")
+        return -scale
+
+
+def q_prior(option: StructuredMDP, salient: Sequence[SalientFeatureInstruction]) -> np.ndarray:
+    """Q₀(s, a) = Σ Φ(s) over the salient-feature instructions, (S, A) float32 (zeros with none)."""
+    potential = np.zeros(option.space.size)
+    for instruction in salient:
+        potential += instruction.potential(option)
+    return np.repeat(potential.astype(np.float32)[:, None], len(option.actions), axis=1)
+
+
+def salient_instructions(text: str | None, field_name: str = "salient") -> tuple[SalientFeatureInstruction, ...]:
+    """``"held=yes;has=yes:+1"``: ``;``-separated conditions, each with an optional ``:VALUE``."""
+    if text is None:
+        return ()
+    out = []
+    for term in str(text).split(";"):
+        when, _, value = term.strip().partition(":")
+        try:
+            number = None if not value.strip() else float(value)
+        except ValueError:
+            raise DomainError(f"{field_name}.value", "a number after ':'", repr(value.strip())) from None
+        out.append(SalientFeatureInstruction(parse_when(when, field_name), number))
+    return tuple(out)
+
+
+def period_instructions(text: str | None, field_name: str = "watch") -> tuple[PeriodInstruction, ...]:
+    """``"retriever:has=yes"``: ``;``-separated POINTER:CONDITION, the condition on the world's transition."""
+    if text is None:
+        return ()
+    out = []
+    for term in str(text).split(";"):
+        pointer, sep, when = term.strip().partition(":")
+        if not sep or not pointer.strip() or not when.strip():
+            raise DomainError(field_name, "POINTER:FEATURE=STATE[|STATE],...", repr(term.strip()))
+        out.append(PeriodInstruction(pointer.strip(), parse_when(when, field_name)))
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -175,14 +282,16 @@ class Teacher:
 class InstructedPosterior:
     """A binder over a :class:`FactoredPosterior` that takes instructions as they come: index
     instructions bind (and freeze) their pointers, period instructions gate their pointer's
-    updates; both hold until :meth:`reset` (a new role block)."""
+    updates; both hold until :meth:`reset` (a new role block).  A salient-feature instruction is
+    the learner's (:func:`q_prior`), not the binder's: it is kept in :attr:`salient` and changes no weight."""
 
     def __init__(self, posterior: FactoredPosterior) -> None:
         self.posterior = posterior
         self.index: dict[str, int | str] = {}
         self.periods: dict[str, Condition] = {}
+        self.salient: list[SalientFeatureInstruction] = []
 
-    def instruct(self, instruction: IndexInstruction | PeriodInstruction) -> None:
+    def instruct(self, instruction: IndexInstruction | PeriodInstruction | SalientFeatureInstruction) -> None:
         schema = self.posterior.schema
         if isinstance(instruction, IndexInstruction):
             for pointer, config in instruction.pointers.items():
@@ -191,8 +300,11 @@ class InstructedPosterior:
         elif isinstance(instruction, PeriodInstruction):
             schema.pointer_index(instruction.pointer)
             self.periods[instruction.pointer] = Condition.of(schema.world_space, instruction.during, f"instruction {instruction.pointer!r}.during")
+        elif isinstance(instruction, SalientFeatureInstruction):
+            instruction.condition(schema.option_mdp), instruction.value_in(schema.option_mdp)  # unreadable: one located error now
+            self.salient.append(instruction)
         else:
-            raise DomainError("instruction", "an IndexInstruction or a PeriodInstruction", type(instruction).__name__)
+            raise DomainError("instruction", "an IndexInstruction, a PeriodInstruction or a SalientFeatureInstruction", type(instruction).__name__)
 
     def binding(self, state: np.ndarray) -> Binding:
         return self.posterior.binding(state, fixed=self.index)

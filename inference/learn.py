@@ -69,6 +69,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="IF: instruct every K-th episode instead of the uniform draws (a fixed schedule)")
     p.add_argument("--instruction-at", default=None, metavar="CONDITION",
                    help="IF: instruct at an event instead, e.g. \"has=no,has'=yes\": world features, primed for slice t+1, and their states")
+    p.add_argument("--salient", default=None, metavar="FEATURES",
+                   help="DOS, IF: salient features as a prior over Q, e.g. \"held=yes;has=yes:+1\" (option-MDP states and their worth; default -max|R|)")
+    p.add_argument("--watch", default=None, metavar="POINTER:CONDITION",
+                   help="DOS, IF: a period instruction, e.g. \"retriever:has=yes\" (the pointer's weights move only on transitions meeting it)")
     p.add_argument("--greedy-every", type=int, default=d.greedy_every, help=f"IFgreedy: every k-th IF episode (default {d.greedy_every})")
     p.add_argument("--binder", choices=BINDERS, default=d.binder, help="bayes: the weights of eq. 3 (default); oracle: the true binding from the start")
     p.add_argument("--identify", choices=("knowledge", "confirm-top", "threshold"), default=d.identify,
@@ -137,7 +141,7 @@ def _plan(args: argparse.Namespace) -> tuple[Plan, AgentKernels]:
         shared.truth  # a teacher, an oracle and role redraws need the declared truths: refuse here, before any run
     if "q" in args.agent:
         shared.check_q()
-    _flag_errors(lambda: shared.trigger(config.instruction_at))  # a bad event: one line here, not in every worker
+    _flag_errors(lambda: shared.check_instructions(config))  # a bad event, period or salient feature: one line here, not in every worker
     labels = tuple(dict.fromkeys(LABELS[a] for a in args.agent))
     target = str(Path(args.world).resolve()) if Path(args.world).exists() else args.world
     out = output_folder(args.out or f"results/learn/{world.name}")

@@ -159,14 +159,19 @@ def test_settings_keep_their_keys_unless_a_schedule_is_set():
 
     from inference.agents import AgentConfig
 
-    assert AgentConfig().settings() == {k: v for k, v in asdict(AgentConfig()).items() if k not in ("instruction_every", "instruction_at")}
+    later = ("instruction_every", "instruction_at", "salient", "watch")
+    assert AgentConfig().settings() == {k: v for k, v in asdict(AgentConfig()).items() if k not in later}
+    assert AgentConfig(salient="held=yes").settings()["salient"] == "held=yes"
     assert AgentConfig(instruction_every=5).settings()["instruction_every"] == 5
     assert AgentConfig(**AgentConfig(instruction_at="has=yes").settings()) == AgentConfig(instruction_at="has=yes")
 
 
 @pytest.mark.parametrize("command, flag", [(["reproduce", "figure2", "--quick", "--instruction-at", "hass=yes"], "--instruction-at.hass"),
                                            (["learn", "pursuit", "--agent", "if", "--quick", "--instruction-at", "nope=1"], "--instruction-at.nope"),
-                                           (["reproduce", "figure2", "--quick", "--instruction-every", "0"], "--instruction-every")])
+                                           (["reproduce", "figure2", "--quick", "--instruction-every", "0"], "--instruction-every"),
+                                           (["reproduce", "figure2", "--quick", "--watch", "retriever:hass=yes"], "--watch.retriever.hass"),
+                                           (["learn", "deictic_game", "--quick", "--salient", "held=maybe"], "--salient.held"),
+                                           (["learn", "deictic_game", "--quick", "--salient", "held=yes:much"], "--salient.value")])
 def test_a_bad_schedule_at_the_command_line_is_one_line_exit_2(tmp_path, command, flag):
     import subprocess
     import sys
@@ -174,3 +179,86 @@ def test_a_bad_schedule_at_the_command_line_is_one_line_exit_2(tmp_path, command
     proc = subprocess.run([sys.executable, "-m", "fmdp", *command, "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and proc.stderr.startswith(flag), proc.stderr
     assert not (tmp_path / "out" / "runs").exists()
+
+
+# --- salient features: a prior over Q (a potential), and period instructions inside the compiled agents ----
+def test_a_salient_feature_is_a_potential_over_the_option_states(game_kernels):
+    """Φ by hand on every option state, decoded independently of the space's strides: -1 (minus the
+    largest |reward|) where the agent is held, +1 where it has the diamond, their sum where both."""
+    from inference.instructions import SalientFeatureInstruction, q_prior, salient_instructions
+
+    option = game_kernels.option
+    told = salient_instructions("held=yes;has=yes:+1")
+    assert told == (SalientFeatureInstruction({"held": ["yes"]}), SalientFeatureInstruction({"has": ["yes"]}, 1.0))
+    q0 = q_prior(option, told)
+    rng = np.random.default_rng(0)
+    index = rng.integers(0, option.space.size, 3000)
+    for i in index:
+        assignment = option.space.assignment(np.unravel_index(int(i), tuple(option.space.cards)))  # the last feature fastest
+        expected = -1.0 * (assignment["held"] == "yes") + 1.0 * (assignment["has"] == "yes")
+        assert (q0[i] == expected).all()
+    assert q0.shape == (option.space.size, len(option.actions)) and q0.dtype == np.float32
+
+
+def test_a_q_prior_learns_as_the_potential_shaped_learner_does():
+    """Wiewiora (2003), the reason for reading the salient feature as a prior: Q-learning from
+    Q0 = Φ(s) on the rewards r, and Q-learning from 0 on r + γΦ(s') - Φ(s), see the same
+    transitions and keep Q_prior - Φ(s) = Q_shaped after every update (so they act alike)."""
+    from fmdp.solve.learning import q_learning
+
+    rng = np.random.default_rng(5)
+    n_states, n_actions, gamma, alpha = 12, 3, 0.9, 0.3
+    phi = rng.normal(size=n_states)
+    prior = np.repeat(phi[:, None], n_actions, axis=1)
+    shaped = np.zeros((n_states, n_actions))
+    for _ in range(3000):
+        s, a, s2 = rng.integers(n_states), rng.integers(n_actions), rng.integers(n_states)
+        r, done = rng.normal(), rng.random() < 0.1  # a terminal next state: Φ = 0 there, no bootstrap
+        prior[s, a] = q_learning(prior[s, a], r, 0.0 if done else gamma, prior[s2].max(), alpha)
+        bonus = (0.0 if done else gamma * phi[s2]) - phi[s]
+        shaped[s, a] = q_learning(shaped[s, a], r + bonus, 0.0 if done else gamma, shaped[s2].max(), alpha)
+        np.testing.assert_allclose(prior - phi[:, None], shaped, atol=1e-9)
+
+
+def test_the_agents_start_from_the_salient_prior(game_kernels):
+    """config.salient reaches the agents' Q-table: the run equals the one started from the prior
+    built by hand, and differs from the run started from zeros."""
+    from domains.deictic_game.settings import agent_config
+    from inference.agents import run_dos, run_if
+    from inference.instructions import SalientFeatureInstruction, q_prior
+
+    told = agent_config(episodes=120, nlearn=0, instruction_prob=0.0, salient="held=yes")
+    plain = agent_config(episodes=120, nlearn=0, instruction_prob=0.0)
+    by_hand = q_prior(game_kernels.option, [SalientFeatureInstruction({"held": ["yes"]}, -1.0)])
+    with_prior, from_hand, from_zeros = run_if(game_kernels, told, 4), run_if(game_kernels, plain, 4, q=by_hand), run_if(game_kernels, plain, 4)
+    for key in with_prior:
+        np.testing.assert_array_equal(with_prior[key], from_hand[key])
+    assert not np.array_equal(with_prior["steps"], from_zeros["steps"])
+    dos = agent_config(episodes=20, nlearn=300, salient="held=yes")
+    np.testing.assert_array_equal(run_dos(game_kernels, dos, 2)["learning_returns"],
+                                  run_dos(game_kernels, agent_config(episodes=20, nlearn=300), 2, q=by_hand.copy())["learning_returns"])
+
+
+def test_a_watched_pointer_moves_only_inside_its_period_in_the_agents(game_kernels):
+    """"Watch the retriever while the agent has the diamond" inside the compiled IF: a period that
+    always holds changes nothing; a period that never holds (the agent on a wall cell) leaves the
+    retriever with no update while the event still identifies it; the has=yes period counts fewer
+    updates."""
+    from domains.deictic_game.settings import agent_config
+    from inference.agents import run_if
+
+    def run(watch):
+        return run_if(game_kernels, agent_config(episodes=150, nlearn=0, instruction_prob=0.0, watch=watch), 6)
+
+    plain, always, never, carrying = run(None), run("retriever:held=no|yes"), run("retriever:ax=12,ay=0"), run("retriever:has=yes")
+    for key in plain:
+        np.testing.assert_array_equal(plain[key], always[key])
+    assert (never["retriever_block_updates"] == 0).all() and (never["retriever_how"] == 1).any()
+    assert (carrying["retriever_block_updates"] <= plain["retriever_block_updates"]).all()
+    assert carrying["retriever_block_updates"].sum() < plain["retriever_block_updates"].sum() / 5
+    with pytest.raises(fmdp.DomainError, match=r"watch\.retriever\.hass.*did you mean 'has'"):
+        run("retriever:hass=yes")
+    with pytest.raises(fmdp.DomainError, match="retriver"):
+        run("retriver:has=yes")
+    with pytest.raises(fmdp.DomainError, match=r"salient\.held'"):
+        run_if(game_kernels, agent_config(episodes=2, nlearn=0, salient="held'=yes"), 0)

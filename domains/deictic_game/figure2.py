@@ -28,10 +28,10 @@ import fmdp
 from fmdp.cli.main import _Parser, output_folder
 from fmdp.files import write_atomically
 from fmdp.cli.runs import LocalExecutor, Plan, load_runs, run_plans
-from inference.agents import AgentConfig, AgentKernels, instruction_event, run_dos, run_if
+from inference.agents import AgentConfig, AgentKernels, run_dos, run_if
 
 from . import analysis
-from .settings import agent_config
+from .settings import agent_config, game_kernels
 
 __all__ = ["main", "plan", "summarize", "work"]
 
@@ -53,6 +53,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="IF: instruct every K-th episode instead of the uniform draws (a fixed schedule)")
     p.add_argument("--instruction-at", default=None, metavar="CONDITION",
                    help="IF: instruct at an event instead, e.g. \"has=no,has'=yes\" (the pickup): features, primed for slice t+1, and their states")
+    p.add_argument("--salient", default=None, metavar="FEATURES",
+                   help="DOS, IF: salient features as a prior over Q, e.g. \"held=yes;has=yes:+1\" (option-MDP states and their worth; default -max|R|)")
+    p.add_argument("--watch", default=None, metavar="POINTER:CONDITION",
+                   help="DOS, IF: a period instruction, e.g. \"retriever:has=yes\" (the pointer's weights move only on transitions meeting it)")
     p.add_argument("--greedy-every", type=int, default=10, help="IFgreedy: every k-th IF episode (default 10)")
     p.add_argument("--identify", choices=("knowledge", "confirm-top", "threshold"), default="knowledge",
                    help="what identifies a pointer: its declared confirming event (default), the event only on the top candidate, or weight >= threshold")
@@ -75,10 +79,9 @@ def _config(args: argparse.Namespace) -> tuple[int, AgentConfig]:
         raise fmdp.DomainError("--workers", "at least 1 worker", str(args.workers))
     try:
         config = agent_config(episodes=episodes, nlearn=nlearn, instruction_prob=args.instruction_prob, instruction_every=args.instruction_every,
-                              instruction_at=args.instruction_at, greedy_every=args.greedy_every,
+                              instruction_at=args.instruction_at, salient=args.salient, watch=args.watch, greedy_every=args.greedy_every,
                               identify=args.identify, likelihood=args.likelihood, forgetting=args.forgetting)
-        if config.instruction_at is not None:  # a bad event: one line here, not in every worker
-            instruction_event(fmdp.make("deictic_game").space, config.instruction_at)
+        game_kernels().check_instructions(config)  # a bad event, period or salient feature: one line here, not in every worker
     except fmdp.DomainError as exc:  # name the flag, not the field
         p = exc.problem
         raise fmdp.DomainError("--" + p.field.replace("_", "-"), p.expected, p.found, p.hint) from None
