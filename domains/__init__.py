@@ -24,7 +24,10 @@ BENCHMARKS = {
     "agents": ("domains.deictic_game.bench:agents", "the DOS/IF agent loop per second with the weights of eq. 3 (projected, ratio, instructed)"),
 }
 EXPERIMENTS = {"figure2": ("domains.deictic_game.figure2:main", "Figure 2 of the paper: DOS vs IF and IFgreedy in the deictic game, with its four claims",
-                           "domains.deictic_game.figure2:plan")}
+                           "domains.deictic_game.figure2:plan"),
+               "instructions": ("domains.deictic_game.instruction_kinds:main",
+                                "the instruction kinds of paper §4 (index, salient feature, period) against none: IF in the deictic game",
+                                "domains.deictic_game.instruction_kinds:plan")}
 
 
 def register() -> None:

@@ -90,13 +90,20 @@ def check_04(text: str, book: nbformat.NotebookNode) -> None:
 
 def check_05(text: str, book: nbformat.NotebookNode) -> None:
     """CHASE and HOLD of the delayer near the world's 0.8 and 0.7; adversary 3 alone scores a high
-    CHASE as the delayer; the model-based posterior ends sure of it."""
+    CHASE as the delayer; the model-based posterior ends sure of it; the watched retriever moves
+    only on the carrying transitions and ends on the truth; a salient prior on the diamond learns faster."""
     for name, truth in (("CHASE", 0.8), ("HOLD", 0.7)):
         mean, sd = map(float, re.search(rf"{name} of the delayer: ([0-9.]+) \+- ([0-9.]+) \(truth {truth}\)", text).groups())
         assert abs(mean - truth) < max(3 * sd, 0.02)
     scores = [float(v) for v in re.search(r"CHASE of each adversary scored as the delayer: ([0-9. ]+)", text).group(1).split()]
     assert len(scores) == 8 and scores[2] > 0.6 and max(scores[:2] + scores[3:]) < 0.2
     assert float(re.search(r"model-based: P\(adversary 3 delays\) = ([0-9.]+)", text).group(1)) > 0.99
+    period = {name: re.search(rf"period, {name}: (\d+) retriever updates \((\d+) carrying transitions of (\d+)\); P\(true retriever\) = ([0-9.]+)",
+                              text).groups() for name in ("watched", "plain")}
+    assert period["watched"][0] == period["watched"][1] and int(period["plain"][0]) == int(period["plain"][2])  # updates only in the period
+    assert float(period["watched"][3]) > 0.99 and abs(float(period["watched"][3]) - float(period["plain"][3])) < 0.01
+    salient = dict(re.findall(r"(none|held=yes|has=yes:\+1|both) ([0-9.]+)", text.split("salient features, mean return")[1].splitlines()[0]))
+    assert float(salient["has=yes:+1"]) > float(salient["none"]) + 0.05 and float(salient["both"]) > float(salient["none"]) + 0.05
 
 
 CHECKS = {"01_declare_a_domain": check_01, "02_weight_posteriors": check_02, "03_likelihood_math": check_03, "04_your_own_domain": check_04,
