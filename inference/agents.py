@@ -73,7 +73,7 @@ from .compiled import (CHOSEN, IDENTIFIED, INSTRUCTED, SLOT_END, SLOT_START, UPD
 from .weights import FactoredPosterior, Identification, Likelihood
 
 __all__ = ["AgentConfig", "AgentKernels", "AGENTS", "BINDERS", "STATS", "MAX_Q_ENTRIES", "LATER_FIELDS", "run_agent", "run_dos", "run_if",
-           "run_q", "relabelling", "instruction_event", "watch_arrays"]
+           "run_q", "relabelling", "instruction_event", "watch_arrays", "TransitionBuffer"]
 
 #: Per role block and pointer, what a run records (see the module docstring).
 STATS = ("updates", "how", "identified", "correct", "top_at_event", "truth", "for_good", "block_updates", "refused")
@@ -351,7 +351,8 @@ def _track_truth(log_w, status, excluded, work, truth, for_good, updated):  # pr
 
 
 @numba.njit(nogil=True, error_model="numpy")  # not cached: specialized to the ``step`` it is given
-def _world_episode(step, evidence_o, evidence_r, trigger_at, trigger_mask, event_instruct, watch_span, watch_at, watch_mask, q, world_at, truth, acted, for_good, ranks, lift, learn, schedule, greedy, alpha, gamma, epsilon, step_limit, rng_state,
+def _world_episode(step, evidence_o, evidence_r, trigger_at, trigger_mask, event_instruct, watch_span, watch_at, watch_mask, kept, kept_actions,
+                   kept_count, q, world_at, truth, acted, for_good, ranks, lift, learn, schedule, greedy, alpha, gamma, epsilon, step_limit, rng_state,
                    option_strides, mw, world_columns, world_model, world_episodes, world_rewards, post, schema, settings, stats):  # pragma: no cover
     """One world episode of the deictic agent (mw world features). ``stats`` gets (return, steps).
 
@@ -392,6 +393,11 @@ def _world_episode(step, evidence_o, evidence_r, trigger_at, trigger_mask, event
         step(xw, w, rng_state, meta, block, parents, cumulative, argmax, first)
         reward = transition_reward(xw, w, scope_start, scope, stride, table_start, table, applies)
         done = _terminal(xw, mw, world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8])
+        if kept_count[0] < kept.shape[0] and _all_instructed(status):  # a transition whose roles the teacher named: kept for estimation
+            for j in range(2 * mw):
+                kept[kept_count[0], j] = xw[j]
+            kept_actions[kept_count[0]] = w
+            kept_count[0] += 1
         if weighing:
             held = 0  # pointers outside their period: held at their binding for this update
             for l in range(n_pointers):
@@ -434,6 +440,14 @@ def _world_episode(step, evidence_o, evidence_r, trigger_at, trigger_mask, event
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _all_instructed(status):  # pragma: no cover - compiled
+    for l in range(status.shape[1]):
+        if status[INSTRUCTED, l] < 0:
+            return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _event_at(xw, mw, world_at, trigger_at, trigger_mask):  # pragma: no cover - compiled
     """Does the observed transition in ``xw`` meet the instruction event (:meth:`AgentKernels.trigger`)? Never if it has none."""
     return len(trigger_at) > 0 and _meets(xw, mw, world_at, trigger_at, trigger_mask, 0, len(trigger_at))
@@ -464,11 +478,32 @@ def _draw_roles(kernels: AgentKernels, canonical: np.ndarray, rng: np.random.Gen
     return drawn, order
 
 
+class TransitionBuffer:
+    """World transitions whose roles the teacher had named (every pointer instructed), in the
+    world's own labels, up to ``capacity``: the evidence of :mod:`inference.estimation`."""
+
+    def __init__(self, n_features: int, capacity: int) -> None:
+        self.n_features = n_features
+        self.rows = np.zeros((capacity, 2 * n_features), dtype=np.int64)  # (s, s') as the loop's work vector holds them
+        self.actions = np.zeros(capacity, dtype=np.int64)
+        self.counter = np.zeros(1, dtype=np.int64)
+
+    @property
+    def count(self) -> int:
+        return int(self.counter[0])
+
+    def transitions(self, start: int = 0, stop: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(states, actions, next states) of the kept transitions ``start:stop``."""
+        rows = self.rows[start: self.count if stop is None else stop]
+        return rows[:, : self.n_features], self.actions[start: self.count if stop is None else stop], rows[:, self.n_features:]
+
+
 def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: np.ndarray, rng: np.random.Generator, fast: FastRandom,
-                 learn: bool, schedule: bool, instruct: bool, greedy_every: int | None) -> dict[str, np.ndarray]:
+                 learn: bool, schedule: bool, instruct: bool, greedy_every: int | None, told: TransitionBuffer | None = None) -> dict[str, np.ndarray]:
     """``episodes`` world episodes of one run: per episode return, steps, instructed, greedy; per
     role block and pointer the :data:`STATS` (see the module docstring). A pointer identified
-    before an instruction came counts as identified by its cause."""
+    before an instruction came counts as identified by its cause.  With ``told``, the transitions
+    whose roles were named go into it, and ``told_count`` records its count after each episode."""
     compiled = kernels.posterior(config)
     names = [kernels.schema.pointers[int(i)].name for i in compiled.schema.pointer]
     block_length = config.role_block or episodes
@@ -489,6 +524,9 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
     ranks, lift = kernels.ranks(compiled), kernels.lift
     state = compiled.new_state()
     world_at = truth = None
+    buffer = told if told is not None else TransitionBuffer(kernels.world_flat.n_features, 0)
+    if told is not None:
+        out["told_count"] = np.zeros(episodes, dtype=np.int64)
     for e in range(episodes):
         b = e // block_length
         if e % block_length == 0:
@@ -513,12 +551,14 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
         if instructed:  # the teacher names every pointer; the names hold for the rest of the block
             state.instructed[:] = truth
         _world_episode(kernels.world_step, *compiled.schema.kernels, trigger_at, trigger_mask, teaching and config.instruction_at is not None,
-                       watch_span, watch_at, watch_mask, q, world_at, truth, acted, for_good, ranks, lift, learn and not greedy, schedule, greedy or not learn,
+                       watch_span, watch_at, watch_mask, buffer.rows, buffer.actions, buffer.counter, q, world_at, truth, acted, for_good, ranks, lift, learn and not greedy, schedule, greedy or not learn,
                        config.alpha, kernels.option.discount, config.epsilon, config.step_limit, fast.state, kernels.option_strides,
                        kernels.world_flat.n_features, kernels.world_flat.n_columns, kernels.world_flat.arrays, kernels.world_episodes.arrays,
                        kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)
         out["returns"][e], out["steps"][e] = stats[0], int(stats[1])
         out["instructed"][e], out["greedy"][e] = instructed or stats[2] > 0, greedy
+        if told is not None:
+            out["told_count"][e] = told.count
         if (e + 1) % block_length == 0 or e + 1 == episodes:
             _record_block(out, b, names, state, truth, for_good)
     return out

@@ -1,26 +1,36 @@
-"""``fmdp reproduce instructions``: the three kinds of instruction of paper §4, one at a time, in the
-deictic game with Figure 2's defaults (role block 10, CHASE 0.8, HOLD 0.7, ν 0.01, the confirming
-events) — IF over ``--episodes`` game-world episodes, IFgreedy every 10th.
+"""``fmdp reproduce instructions``: the three kinds of instruction of paper §4, one at a time, and
+the estimation of CHASE and HOLD of §7, in the deictic game with Figure 2's defaults (role block
+10, CHASE 0.8, HOLD 0.7, the option MDP's 0.75 and 0.75, ν 0.01, the confirming events) — IF over
+``--episodes`` game-world episodes (Figure 2's 80,000), IFgreedy every 10th.
 
-Arms (each an :class:`inference.agents.AgentConfig`, declared in :data:`ARMS`, recorded in the
-run folder's ``settings.json``):
+Arms (:data:`ARMS`: each an :class:`inference.agents.AgentConfig` and the option MDP it reads,
+recorded in the run folder's ``settings.json``):
 
 - ``none``: no instruction — the pointers are found by eq. 3 and the confirming events alone;
-- ``index``: the paper's IF, both indices told in an episode with probability 0.1;
+- ``index``: the paper's IF, both indices told in an episode with probability 0.1 (the option
+  MDP's CHASE and HOLD: the paper's "common constant");
 - ``salient``: the salient features "the delayer will hold you" and "the retriever will take the
   diamond" as a prior over Q (held = yes worth −1, has = yes worth +1: a potential,
   :class:`inference.instructions.SalientFeatureInstruction`), no index;
 - ``period``: "watch the retriever while the agent has the diamond" (its weights move only then), no index;
-- ``all``: the three together.
+- ``all``: the three together;
+- ``estimated``: ``index``, estimating CHASE and HOLD from the told transitions of the first
+  ``--estimate-after`` episodes and reading the option MDP at the estimates after them
+  (:func:`inference.estimation.run_if_estimating`);
+- ``exact``: ``index`` with the option MDP at the world's own CHASE and HOLD (what perfect estimates give).
+
+``--chase-range LO,HI`` and ``--hold-range LO,HI`` make the worlds heterogeneous: each run's world
+draws its CHASE and HOLD uniformly from them (from the run's seed), so that the common constant
+is off by different amounts — the setting in which §7 asks whether estimates help.
 
 Run r of arm number i uses ``SeedSequence([seed, r, i])`` (results do not depend on
 ``--workers``); runs are written as they finish and a rerun skips them.  At the end: a summary
 table (stdout, ``summary.txt``, ``summary.json``) and PNG panels with 95% bands over runs —
 ``instructions-returns.png`` (IFgreedy's return: the policy learnt so far, played greedily with
 no instruction; and IF's own), ``instructions-identification.png`` (updates to identify the
-delayer and the retriever per role block, over the blocks the weights or an event decided) and
-``instructions.png`` (all four).  The parameter-estimation arm of the plan (CHASE and HOLD
-estimated inside the agents) is not built: the estimators are :mod:`inference.parameters`'s.
+delayer and the retriever per role block, over the blocks the weights or an event decided),
+``instructions-estimates.png`` (the estimates' error over the first stage's episodes) and
+``instructions.png`` (the first four panels).
 """
 
 from __future__ import annotations
@@ -39,24 +49,32 @@ from fmdp.cli.main import _Parser, output_folder
 from fmdp.cli.runs import LocalExecutor, Plan, load_runs, run_plans
 from fmdp.files import atomic_path, write_atomically
 from inference.agents import AgentConfig, AgentKernels, run_if
+from inference.estimation import Estimated, run_if_estimating, stage_length
 from fmdp.errors import DomainError, did_you_mean
 from inference.run_statistics import block_table, estimate, nanmean_rows, returns_matrix, updates_matrix
 
 from .analysis import _cell, to_json
 from .plots import _band
-from .settings import agent_config
+from .settings import SCHEMA, agent_config, canonical_world, declared_parameters
 
 __all__ = ["ARMS", "main", "plan", "summarize", "work"]
 
 SALIENT = "held=yes;has=yes:+1"
 WATCH = "retriever:has=yes"
-#: Each arm's instructions (the rest is Figure 2's IF).
-ARMS = {"none": {"instruction_prob": 0.0}, "index": {"instruction_prob": 0.1}, "salient": {"instruction_prob": 0.0, "salient": SALIENT},
-        "period": {"instruction_prob": 0.0, "watch": WATCH}, "all": {"instruction_prob": 0.1, "salient": SALIENT, "watch": WATCH}}
+#: Each arm's instructions (the rest is Figure 2's IF) and the option MDP's CHASE and HOLD it reads:
+#: declared (the common constant), estimated (§7) or exact (the world's).
+ARMS = {"none": {"config": {"instruction_prob": 0.0}}, "index": {"config": {"instruction_prob": 0.1}},
+        "salient": {"config": {"instruction_prob": 0.0, "salient": SALIENT}}, "period": {"config": {"instruction_prob": 0.0, "watch": WATCH}},
+        "all": {"config": {"instruction_prob": 0.1, "salient": SALIENT, "watch": WATCH}},
+        "estimated": {"config": {"instruction_prob": 0.1}, "option": "estimated"}, "exact": {"config": {"instruction_prob": 0.1}, "option": "exact"}}
+#: What the ``estimated`` arm estimates: the canonical delayer (adversary 1 of the world the agents relabel) and the hold.
+ESTIMATED = (Estimated("CHASE", "OPTION_CHASE", ("x1", "y1")), Estimated("HOLD", "OPTION_HOLD", ("held",)))
+PARAMETERS = ("CHASE", "HOLD")
 POINTERS = ("delayer", "retriever")
-DEFAULTS = {"runs": 20, "episodes": 40_000}
-QUICK = {"runs": 3, "episodes": 300}
-COLORS = {"none": "tab:gray", "index": "tab:blue", "salient": "tab:orange", "period": "tab:green", "all": "tab:red"}
+DEFAULTS = {"runs": 12, "episodes": 80_000, "estimate_after": 4_000}
+QUICK = {"runs": 3, "episodes": 300, "estimate_after": 100}
+COLORS = {"none": "tab:gray", "index": "tab:blue", "salient": "tab:orange", "period": "tab:green", "all": "tab:red", "estimated": "tab:purple",
+          "exact": "tab:brown"}
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -65,11 +83,25 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", type=int, default=None, help=f"independent runs per arm (default {DEFAULTS['runs']})")
     p.add_argument("--episodes", type=int, default=None, help=f"game-world episodes of each IF run (default {DEFAULTS['episodes']:,})")
     p.add_argument("--arms", default=",".join(ARMS), help=f"comma-separated arms among {', '.join(ARMS)} (default: all)")
+    p.add_argument("--estimate-after", type=int, default=None,
+                   help=f"estimated: the episodes whose told transitions are the evidence (default {DEFAULTS['estimate_after']:,})")
+    p.add_argument("--chase-range", type=_range, default=None, metavar="LO,HI", help="draw each run's world CHASE uniformly in [LO, HI] (default: 0.8)")
+    p.add_argument("--hold-range", type=_range, default=None, metavar="LO,HI", help="draw each run's world HOLD uniformly in [LO, HI] (default: 0.7)")
     p.add_argument("--seed", type=int, default=0, help="the experiment seed: run r of arm i uses SeedSequence([seed, r, i]) (default 0)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes; the results do not depend on it (default: the number of cores)")
     p.add_argument("--out", default="results/instructions", help="output folder (default results/instructions)")
     p.add_argument("--quick", action="store_true", help=f"a small preset {QUICK}: a smoke test of the pipeline, not a measurement")
     return p
+
+
+def _range(text: str) -> list[float]:
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LO,HI (two numbers), found {text!r}") from None
+    if not 0.0 <= lo <= hi <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected 0 <= LO <= HI <= 1, found {text!r}")
+    return [lo, hi]
 
 
 def _arms(text: str) -> tuple[str, ...]:
@@ -83,13 +115,17 @@ def _arms(text: str) -> tuple[str, ...]:
 
 def _plan(args: argparse.Namespace) -> Plan:
     preset = QUICK if args.quick else DEFAULTS
-    runs, episodes = (preset[k] if getattr(args, k) is None else getattr(args, k) for k in ("runs", "episodes"))
-    for flag, value in (("--runs", runs), ("--episodes", episodes), ("--workers", args.workers)):
+    runs, episodes, after = (preset[k] if getattr(args, k) is None else getattr(args, k) for k in ("runs", "episodes", "estimate_after"))
+    for flag, value in (("--runs", runs), ("--episodes", episodes), ("--workers", args.workers), ("--estimate-after", after)):
         if value < 1:
             raise DomainError(flag, "an integer >= 1", str(value))
     arms = _arms(args.arms)
-    configs = {arm: agent_config(episodes=episodes, nlearn=0, **ARMS[arm]) for arm in arms}
-    return Plan("instructions", output_folder(args.out), arms, runs, args.seed, {"arms": {a: c.settings() for a, c in configs.items()}},
+    configs = {arm: agent_config(episodes=episodes, nlearn=0, **ARMS[arm]["config"]) for arm in arms}
+    if "estimated" in arms and stage_length(after, configs["estimated"]) >= episodes:
+        raise DomainError("--estimate-after", f"fewer episodes than the run's {episodes:,} (whole role blocks)", str(after))
+    settings = {"arms": {a: {**c.settings(), "option": ARMS[a].get("option", "declared")} for a, c in configs.items()},
+                "world": {"CHASE": args.chase_range, "HOLD": args.hold_range}, "estimate_after": after}
+    return Plan("instructions", output_folder(args.out), arms, runs, args.seed, settings,
                 work="domains.deictic_game.instruction_kinds:work", setup="domains.deictic_game.settings:game_kernels")
 
 
@@ -98,9 +134,29 @@ def plan(argv: Sequence[str]) -> Plan:
     return _plan(_parser().parse_args(argv))
 
 
+def world_parameters(settings: dict, seed: int) -> dict[str, float]:
+    """The run's world CHASE and HOLD: drawn uniformly from the declared ranges (from the run's seed), else the game's."""
+    rng = np.random.default_rng([seed, 1])  # apart from the run's own stream
+    return {name: float(rng.uniform(*settings["world"][name])) if settings["world"][name] else float(declared_parameters()[name])
+            for name in PARAMETERS}
+
+
 def work(kernels: AgentKernels, arm: str, seed: int, settings: dict) -> dict[str, np.ndarray]:
-    """One IF run of ``arm`` (a worker's task, :mod:`fmdp.cli.runs`)."""
-    return run_if(kernels, AgentConfig(**settings["arms"][arm]), seed)
+    """One IF run of ``arm`` (a worker's task, :mod:`fmdp.cli.runs`), with the run's CHASE, HOLD and option MDP recorded."""
+    entry = dict(settings["arms"][arm])
+    option = entry.pop("option")
+    config = AgentConfig(**entry)
+    world = world_parameters(settings, seed)
+    if option == "estimated":
+        return run_if_estimating(canonical_world, world, SCHEMA, config, seed, ESTIMATED, settings["estimate_after"])
+    values = {f"OPTION_{name}": world[name] for name in PARAMETERS} if option == "exact" else {}
+    if option == "exact" or any(settings["world"].values()):
+        kernels = AgentKernels(canonical_world(**world, **values), SCHEMA)
+    out = run_if(kernels, config, seed)
+    option_parameters = kernels.schema.option_mdp.parameters
+    for name in PARAMETERS:
+        out[f"truth_{name}"], out[f"option_{name}"] = np.array(world[name]), np.array(float(option_parameters[name]))
+    return out
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -143,27 +199,33 @@ def _pointer_summary(runs: list[dict], pointer: str) -> dict:
 
 
 def summarize(results: dict[str, list[dict]]) -> dict:
-    """Per arm: returns over the last fifth (IF, IFgreedy) and per pointer the identification figures."""
+    """Per arm: returns over all episodes and the last fifth (IF, IFgreedy), per pointer the
+    identification figures, and the option MDP's error in CHASE and HOLD (|option − world|)."""
     return {"runs": len(next(iter(results.values()))), "episodes": len(next(iter(results.values()))[0]["returns"]),
-            "arms": {arm: {"settings": {k: v for k, v in ARMS[arm].items()},
+            "arms": {arm: {"settings": ARMS[arm],
+                           "IF return, all episodes": estimate(returns_matrix(runs, "IF")[0].mean(axis=1)),
                            "IF return, last fifth": estimate(_last_fifth(runs, "IF")),
                            "IFgreedy return, last fifth": estimate(_last_fifth(runs, "IFgreedy")),
+                           **{f"{name} error": estimate([abs(float(r[f"option_{name}"]) - float(r[f"truth_{name}"])) for r in runs])
+                              for name in PARAMETERS},
                            **{pointer: _pointer_summary(runs, pointer) for pointer in POINTERS}}
                      for arm, runs in results.items()}}
 
 
 def format_summary(summary: dict) -> str:
     lines = [f"Instruction kinds (paper §4) — IF in the deictic game, {summary['runs']} runs per arm, {summary['episodes']:,} episodes each;",
-             "returns: means over the last fifth of the episodes (IFgreedy: played greedily, uninstructed); updates: eq. 3 updates",
-             "to identify, over the blocks the weights or an event decided; told / never: share of blocks; [a, b]: 95% intervals over runs.", "",
-             f"  {'arm':8} {'IF return':>24} {'IFgreedy return':>24}"]
+             "returns: means over all episodes and over the last fifth (IFgreedy: played greedily, uninstructed); errors: |the option MDP's",
+             "value - the world's| after estimation; updates: eq. 3 updates to identify, over the blocks the weights or an event decided;",
+             "told / never: share of blocks; [a, b]: 95% intervals over runs.", "",
+             f"  {'arm':9} {'IF return, all':>24} {'IF return, last fifth':>24} {'IFgreedy return':>24} {'CHASE error':>24} {'HOLD error':>24}"]
     for arm, entry in summary["arms"].items():
-        lines.append(f"  {arm:8} {_cell(entry['IF return, last fifth'], 3):>24} {_cell(entry['IFgreedy return, last fifth'], 3):>24}")
+        lines.append(f"  {arm:9} {_cell(entry['IF return, all episodes'], 3):>24} {_cell(entry['IF return, last fifth'], 3):>24} "
+                     f"{_cell(entry['IFgreedy return, last fifth'], 3):>24} {_cell(entry['CHASE error'], 3):>24} {_cell(entry['HOLD error'], 3):>24}")
     for pointer in POINTERS:
-        lines += ["", f"  {pointer:8} {'updates to identify':>24} {'accuracy':>24} {'told':>6} {'never':>6} {'updates per block':>18}"]
+        lines += ["", f"  {pointer:9} {'updates to identify':>24} {'accuracy':>24} {'told':>6} {'never':>6} {'updates per block':>18}"]
         for arm, entry in summary["arms"].items():
             p = entry[pointer]
-            lines.append(f"  {arm:8} {_cell(p['updates to identify'], 1):>24} {_cell(p['accuracy'], 3):>24} {_mean(p['told']):>6} "
+            lines.append(f"  {arm:9} {_cell(p['updates to identify'], 1):>24} {_cell(p['accuracy'], 3):>24} {_mean(p['told']):>6} "
                          f"{_mean(p['never']):>6} {_mean(p['updates per block'], 0):>18}")
     lines += ["", "arms: " + "; ".join(f"{arm} {entry['settings']}" for arm, entry in summary["arms"].items())]
     if "wall_seconds_this_invocation" in summary:
@@ -178,7 +240,8 @@ def _mean(value, digits: int = 2) -> str:
 
 # --- the panels ---------------------------------------------------------------------------------------------------
 def plot(results: dict[str, list[dict]], out: Path) -> list[Path]:
-    """instructions-returns.png, instructions-identification.png and instructions.png (all four panels)."""
+    """instructions-returns.png, instructions-identification.png, instructions.png (those four panels)
+    and, with the estimated arm, instructions-estimates.png."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -206,9 +269,24 @@ def plot(results: dict[str, list[dict]], out: Path) -> list[Path]:
         ax.set_title(f"{pointer}: updates to identify per block, mean of {runs} runs, 95% band", fontsize=9)
         ax.legend(fontsize=8)
 
+    def estimates_panel(ax):
+        runs_ = results["estimated"]
+        for name, color in zip(PARAMETERS, ("tab:purple", "tab:olive")):
+            error = np.stack([np.abs(r[f"estimate_{name}"] - float(r[f"truth_{name}"])) for r in runs_])
+            _band(ax, np.arange(1, error.shape[1] + 1), error, f"|{name} estimate - world's|", color, 1)
+            common = np.mean([abs(float(declared_parameters()[f"OPTION_{name}"]) - float(r[f"truth_{name}"])) for r in runs_])
+            ax.axhline(common, color=color, ls="--", lw=0.8, label=f"{name}: the common constant's error")
+        ax.set_xscale("log")
+        ax.set_xlabel("episode of the estimation stage (log scale)")
+        ax.set_ylabel("absolute error")
+        ax.set_title(f"estimated: posterior mean's error over episodes, mean of {len(runs_)} runs, 95% band", fontsize=9)
+        ax.legend(fontsize=8)
+
     figures = {"instructions-returns.png": [lambda ax: returns_panel(ax, "IFgreedy"), lambda ax: returns_panel(ax, "IF")],
                "instructions-identification.png": [lambda ax: identification_panel(ax, p) for p in POINTERS]}
     figures["instructions.png"] = figures["instructions-returns.png"] + figures["instructions-identification.png"]
+    if "estimated" in results:
+        figures["instructions-estimates.png"] = [estimates_panel]
     paths = []
     for name, draws in figures.items():
         fig, axes = plt.subplots(1, len(draws), figsize=(6.5 * len(draws), 4.3), dpi=100, squeeze=False)

@@ -18,7 +18,9 @@ A domain file declares, in this order of dependence::
                     table | mechanism + args (the initial distribution is the product of the
                     entries; default: uniform over S)
     [[schemas]]     deictic option schemas over this world: name, option (an option-MDP file
-                    relative to this one, or a registered name), background = {option feature =
+                    relative to this one, or a registered name), option_parameters = {NAME = value or
+                    the name of one of this world's parameters} (the option MDP loaded with them),
+                    background = {option feature =
                     world feature}, actions = {option action = world action}, subproblem, and
                     distinct (default true: pointers never bind configurations sharing a world
                     feature), reference = {option, parameters} (the background model of the ratio
@@ -75,7 +77,7 @@ ENTRY_KEYS = {
     "admissible": {"actions", "except", "when", "foreach", "note"},
     "terminal": {"when", "foreach", "note"},
     "initial": {"variable", "variables", "state", "distribution", "table", "mechanism", "args", "foreach"},
-    "schemas": {"name", "option", "background", "actions", "pointers", "subproblem", "distinct", "reference", "note"},  # no foreach
+    "schemas": {"name", "option", "option_parameters", "background", "actions", "pointers", "subproblem", "distinct", "reference", "note"},  # no foreach
 }
 POINTER_KEYS = {"name", "slots", "configurations", "confirm", "truth", "note"}
 EVENT_KEYS = {"when", "same"}
@@ -594,7 +596,8 @@ class _Builder:
                 name = self._required(entry, "name", field, str)
                 if name in schemas:
                     raise DomainError(f"{field}.name", "distinct schema names", f"{name!r} twice")
-                option = self._option_mdp(self._required(entry, "option", field, str), f"{field}.option")
+                overrides = self._option_parameters(entry["option_parameters"], f"{field}.option_parameters") if "option_parameters" in entry else {}
+                option = self._option_with(self._required(entry, "option", field, str), f"{field}.option", f"{field}.option_parameters", overrides)
                 background = self._required(entry, "background", field, Mapping) if "background" in entry else {}
                 actions = self._required(entry, "actions", field, Mapping) if "actions" in entry else {}
                 subproblem = self._required(entry, "subproblem", field, list) if "subproblem" in entry else []
@@ -622,6 +625,13 @@ class _Builder:
             raise DomainError(field, "an option-MDP file (a registered name needs fmdp.load, which knows the names)", repr(target))
         return load_toml(self.names(target), self.ancestors, self.names, **overrides)
 
+    def _option_parameters(self, entry: Any, field: str) -> dict[str, Any]:
+        """``option_parameters = {CHASE = "OPTION_CHASE", SLIP = 0.1}``: a value, or the name of one of
+        this world's parameters (so that ``fmdp.make(world, OPTION_CHASE=0.8)`` reaches the option MDP)."""
+        if not isinstance(entry, Mapping):
+            raise DomainError(field, "a table {NAME = value or a parameter of this world}", type(entry).__name__)
+        return {name: self.parameters[value] if isinstance(value, str) and value in self.parameters else value for name, value in entry.items()}
+
     @staticmethod
     def _check_table(entry: Any, field: str, expected: str, keys: set[str]) -> None:
         """A sub-table of a schema: a table, with no key but ``keys``."""
@@ -636,12 +646,18 @@ class _Builder:
         self._check_table(entry, field, "a table {option = file, parameters = {...}}", REFERENCE_KEYS)
         target = self._required(entry, "option", field, str)
         parameters = self._required(entry, "parameters", field, Mapping) if "parameters" in entry else {}
+        return self._option_with(target, f"{field}.option", f"{field}.parameters", dict(parameters))
+
+    def _option_with(self, target: str, field: str, overrides_field: str, overrides: dict[str, Any]) -> StructuredMDP:
+        """An option MDP loaded with parameter overrides; an error the overrides cause is located at ``overrides_field``."""
+        if not overrides:
+            return self._option_mdp(target, field)
         try:
-            return self._option_mdp(target, f"{field}.option", **dict(parameters))
+            return self._option_mdp(target, field, **overrides)
         except DomainError as exc:  # the option file loads on its own (as the schema's option): the overrides are this file's mistake
             def here(p: Problem) -> Problem:
                 inside = "" if p.field.startswith("parameter override") else f"{Path(p.source).name if p.source else target}: "
-                return Problem(f"{field}.parameters: {inside}{p.field}", p.expected, p.found, p.hint)
+                return Problem(f"{overrides_field}: {inside}{p.field}", p.expected, p.found, p.hint)
 
             raise DomainErrors([here(p) for p in exc.problems]) from None
 

@@ -1,0 +1,107 @@
+"""Estimating a world's declared parameters inside an IF run, and using the estimates (paper §7).
+
+The paper's next step: with the roles named by the teacher, estimate the adversaries' CHASE and
+HOLD from what they do, and use the estimates where the agents otherwise assume "a common
+constant".  :func:`run_if_estimating` is that IF run in two stages:
+
+1. the first ``after`` episodes (rounded up to whole role blocks and IFgreedy cycles) are IF as
+   usual, the option MDP at its declared parameters; every world transition whose roles the
+   teacher had named (all pointers instructed) is kept (:class:`inference.agents.TransitionBuffer`,
+   up to ``capacity``), in the world's own labels;
+2. the posterior of each :class:`Estimated` parameter is computed from them exactly
+   (:class:`inference.parameters.BetaMixturePosterior`, uniform prior, the likelihood's
+   coefficients read off the world declared at θ = 0 and 1 by :class:`inference.parameters.AffineParameter`),
+   and the rest of the run plays with the option MDP's parameters set to the posterior means —
+   which moves eq. 3's likelihoods (IF learns on the world itself; the option MDP is the model its
+   weights read).  Q carries over: the option MDP's states do not change.
+
+The run records, besides the agents' own arrays, per episode of stage 1 each parameter's
+posterior mean and standard deviation after it (``estimate_NAME``, ``estimate_sd_NAME``: the
+estimate over episodes), the world's value (``truth_NAME``) and the value stage 2 used
+(``option_NAME``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from fmdp.compile.jit import FastRandom
+from fmdp.errors import DomainError
+from fmdp.model.mdp import StructuredMDP
+
+from .agents import AgentConfig, AgentKernels, TransitionBuffer, _world_phase
+from .parameters import AffineParameter, BetaMixturePosterior
+
+__all__ = ["Estimated", "run_if_estimating", "stage_length", "estimates_over_episodes"]
+
+
+@dataclass(frozen=True)
+class Estimated:
+    """A parameter to estimate: its name among the world's parameters, the option-MDP parameter the
+    estimate sets (a world parameter that reaches the option, e.g. ``OPTION_CHASE``), and the world
+    features its likelihood reads (the canonical role player's: ``("x1", "y1")`` for the delayer)."""
+
+    name: str
+    option: str
+    features: tuple[str, ...]
+
+
+def stage_length(after: int, config: AgentConfig) -> int:
+    """``after`` rounded up to whole role blocks, IFgreedy cycles and fixed-schedule periods, so that
+    stage 2 continues the run's schedules where stage 1 left them."""
+    period = math.lcm(config.role_block or 1, config.greedy_every, config.instruction_every or 1)
+    return -(-after // period) * period
+
+
+def estimates_over_episodes(parameter: AffineParameter, buffer: TransitionBuffer, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray, BetaMixturePosterior]:
+    """The posterior mean and sd after each episode (``counts``: the buffer's count after it), and the final posterior."""
+    a, b = parameter.coefficients(*buffer.transitions())
+    posterior = BetaMixturePosterior()
+    means, sds = np.zeros(len(counts)), np.zeros(len(counts))
+    seen = 0
+    for e, count in enumerate(counts):
+        if count > seen:
+            posterior.observe_batch(a[seen:count], b[seen:count])
+            seen = int(count)
+        means[e], sds[e] = posterior.mean(), posterior.variance() ** 0.5
+    return means, sds, posterior
+
+
+def run_if_estimating(make_world: Callable[..., StructuredMDP], parameters: Mapping, schema: str | None, config: AgentConfig, seed: int,
+                      estimated: Sequence[Estimated], after: int, capacity: int = 20_000) -> dict[str, np.ndarray]:
+    """IF over ``nlearn + episodes`` episodes that estimates ``estimated`` in its first ``after``
+    and plays the rest on the option MDP at the estimates (module docstring).  ``make_world(**p)``
+    loads the world (``parameters`` and the estimates' option parameters among ``p``)."""
+    total = config.nlearn + config.episodes
+    first = stage_length(after, config)
+    if not 0 < first < total:
+        raise DomainError("estimate_after", f"a first stage of 1 to {total - 1} episodes (whole role blocks: {first} here)", str(after))
+    kernels = AgentKernels(make_world(**parameters), schema)
+    rng = np.random.default_rng(seed)
+    fast = FastRandom(rng)
+    q = kernels.new_q(config.salient)
+    buffer = TransitionBuffer(len(kernels.world.space), capacity)
+    phase = dict(learn=True, schedule=True, instruct=True, greedy_every=config.greedy_every)
+    out = _world_phase(kernels, config, first, q, rng, fast, told=buffer, **phase)
+    counts = out.pop("told_count")
+    found = {}
+    if buffer.count == 0:  # no episode was instructed: nothing to estimate from, the declared values stay
+        raise DomainError("estimation", "instructed episodes in the first stage (the estimates need the roles named)",
+                          f"none in {first} episodes")
+    for parameter in estimated:
+        affine = AffineParameter(parameter.name, lambda theta: make_world(**{**parameters, parameter.name: theta}), parameter.features)
+        means, sds, posterior = estimates_over_episodes(affine, buffer, counts)
+        out[f"estimate_{parameter.name}"], out[f"estimate_sd_{parameter.name}"] = means, sds
+        out[f"truth_{parameter.name}"] = np.array(float(kernels.world.parameters[parameter.name]))
+        found[parameter.option] = float(posterior.mean())
+        out[f"option_{parameter.name}"] = np.array(found[parameter.option])
+    out["told_transitions"] = np.array(buffer.count)
+    rest = _world_phase(AgentKernels(make_world(**{**parameters, **found}), schema), config, total - first, q, rng, fast, **phase)
+    for key, value in rest.items():
+        if key != "role_block":
+            out[key] = np.concatenate([out[key], value])
+    return out
