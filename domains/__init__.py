@@ -26,7 +26,7 @@ BENCHMARKS = {
 EXPERIMENTS = {"figure2": ("domains.deictic_game.figure2:main", "Figure 2 of the paper: DOS vs IF and IFgreedy in the deictic game, with its four claims",
                            "domains.deictic_game.figure2:plan"),
                "instructions": ("domains.deictic_game.instruction_kinds:main",
-                                "the instruction kinds of paper §4 (index, salient feature, period) against none: IF in the deictic game",
+                                "the instruction kinds of paper §4 (index, salient feature, period) and the estimates of §7: IF in the deictic game",
                                 "domains.deictic_game.instruction_kinds:plan")}
 
 

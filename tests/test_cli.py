@@ -175,9 +175,11 @@ def _undocumented(parser, where):
 
 def test_every_option_of_every_command_has_help():
     from domains.deictic_game.figure2 import _parser as figure2_parser
+    from domains.deictic_game.instruction_kinds import _parser as instructions_parser
     from fmdp.cli.main import build_parser
 
-    assert _undocumented(build_parser(), "fmdp") + _undocumented(figure2_parser(), "fmdp reproduce figure2") == []
+    assert _undocumented(build_parser(), "fmdp") + _undocumented(figure2_parser(), "fmdp reproduce figure2") + \
+        _undocumented(instructions_parser(), "fmdp reproduce instructions") == []
 
 
 def test_type_errors_name_kinds_in_words(tmp_path):

@@ -83,16 +83,17 @@ def test_the_option_parameters_reach_the_option_mdp_and_a_bad_one_is_located():
         fmdp.make("deictic_game", OPTION_CHASE=1.5)
 
 
-def test_the_experiments_worlds_and_option_mdps():
-    """Heterogeneous worlds: CHASE and HOLD from the ranges, by the run's seed; the exact arm's option
-    MDP is the world's, the index arm's the declared common constant."""
+def test_the_experiments_worlds_and_option_mdps(tmp_path):
+    """Heterogeneous worlds: CHASE and HOLD from the ranges, one world per run number, the same for
+    every arm; the exact arm's option MDP is the world's, the index arm's the declared common constant."""
     from domains.deictic_game.instruction_kinds import _parser, _plan, work, world_parameters
+    from fmdp.cli.runs import run_seed
 
-    plan = _plan(_parser().parse_args(["--quick", "--arms", "index,exact", "--chase-range", "0.5,0.6", "--hold-range", "0.8,0.9", "--episodes", "40",
-                                          "--out", "/tmp/unused"]))
-    draws = [world_parameters(plan.settings, seed) for seed in range(50)]
-    assert all(0.5 <= d["CHASE"] <= 0.6 and 0.8 <= d["HOLD"] <= 0.9 for d in draws)
-    assert world_parameters(plan.settings, 7) == draws[7] and len({d["CHASE"] for d in draws}) == 50
-    exact, index = work(None, "exact", 7, plan.settings), work(None, "index", 7, plan.settings)
+    plan = _plan(_parser().parse_args(["--runs", "40", "--arms", "index,exact", "--chase-range", "0.5,0.6", "--hold-range", "0.8,0.9",
+                                       "--episodes", "40", "--out", str(tmp_path / "unused")]))
+    draws = [world_parameters(plan.settings, run_seed(0, r, 0)) for r in range(40)]
+    assert all(0.5 <= d["CHASE"] <= 0.6 and 0.8 <= d["HOLD"] <= 0.9 for d in draws) and len({d["CHASE"] for d in draws}) == 40
+    assert all(world_parameters(plan.settings, run_seed(0, r, 1)) == draws[r] for r in range(40))  # paired: run r of every arm
+    exact, index = work(None, "exact", run_seed(0, 7, 1), plan.settings), work(None, "index", run_seed(0, 7, 0), plan.settings)
     assert float(exact["option_CHASE"]) == float(exact["truth_CHASE"]) == draws[7]["CHASE"]
     assert float(index["option_CHASE"]) == 0.75 and float(index["truth_HOLD"]) == draws[7]["HOLD"]

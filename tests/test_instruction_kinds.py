@@ -14,29 +14,31 @@ from conftest import assert_same_runs, run_files
 
 
 def reproduce(out, *extra):
-    return [sys.executable, "-m", "fmdp", "reproduce", "instructions", "--runs", "2", "--episodes", "40", "--out", str(out), *extra]
+    return [sys.executable, "-m", "fmdp", "reproduce", "instructions", "--runs", "2", "--episodes", "40", "--estimate-after", "20", "--out", str(out), *extra]
 
 
 def test_the_experiment_runs_its_arms_the_same_on_any_number_of_workers_and_resumes(tmp_path):
     for workers in (1, 2):
         done = subprocess.run(reproduce(tmp_path / f"w{workers}", "--workers", str(workers)), capture_output=True, text=True, timeout=600)
         assert done.returncode == 0, done.stderr
-    assert_same_runs(run_files(tmp_path / "w1"), run_files(tmp_path / "w2"), 10)
-    for png in ("instructions-returns.png", "instructions-identification.png", "instructions.png"):
+    assert_same_runs(run_files(tmp_path / "w1"), run_files(tmp_path / "w2"), 14)
+    for png in ("instructions-returns.png", "instructions-identification.png", "instructions.png", "instructions-estimates.png"):
         assert (tmp_path / "w1" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     summary = json.loads((tmp_path / "w1" / "summary.json").read_text())
-    assert list(summary["arms"]) == ["none", "index", "salient", "period", "all"]
+    assert list(summary["arms"]) == ["none", "index", "salient", "period", "all", "estimated", "exact"]
+    assert summary["arms"]["exact"]["CHASE error"]["mean"] == 0.0 and summary["arms"]["index"]["CHASE error"]["mean"] == 0.05  # |0.75 - 0.8|
     assert summary["arms"]["salient"]["settings"]["salient"] and summary["arms"]["period"]["settings"]["watch"] == "retriever:has=yes"
     assert summary["arms"]["none"]["retriever"]["told"]["mean"] == 0.0  # no instruction in the arm without
     settings = json.loads((tmp_path / "w1" / "settings.json").read_text())
     assert settings["arms"]["period"]["watch"] == "retriever:has=yes" and settings["arms"]["none"]["instruction_prob"] == 0.0
     again = subprocess.run(reproduce(tmp_path / "w1", "--workers", "1"), capture_output=True, text=True, timeout=600)
-    assert again.returncode == 0 and "10 runs already done" in again.stderr
+    assert again.returncode == 0 and "14 runs already done" in again.stderr
     assert again.stdout.split("wall time")[0] == done.stdout.split("wall time")[0].replace(str(tmp_path / "w2"), str(tmp_path / "w1"))
 
 
 def _made_up_run(how, correct, updates, returns, greedy):
-    run = {"returns": np.array(returns, dtype=float), "greedy": np.array(greedy, dtype=bool), "role_block": np.array(2)}
+    run = {"returns": np.array(returns, dtype=float), "greedy": np.array(greedy, dtype=bool), "role_block": np.array(2),
+           "truth_CHASE": np.array(0.8), "option_CHASE": np.array(0.75), "truth_HOLD": np.array(0.7), "option_HOLD": np.array(0.72)}
     for pointer in ("delayer", "retriever"):
         run[f"{pointer}_how"], run[f"{pointer}_correct"] = np.array(how), np.array(correct, dtype=bool)
         run[f"{pointer}_updates"], run[f"{pointer}_block_updates"] = np.array(updates), np.array(updates) + 1
@@ -60,10 +62,13 @@ def test_the_summary_is_the_runs_own_figures():
     assert d["updates per block"].mean == pytest.approx((np.mean([11, 31, 6, 0]) + np.mean([21, 41, 61, 8])) / 2)
     assert arm["IF return, last fifth"].mean == pytest.approx((1 + 0) / 2)  # episodes 9 (IF) and 10 (greedy) are the last fifth
     assert arm["IFgreedy return, last fifth"].mean == pytest.approx((0.5 + 1) / 2)
+    assert arm["IF return, all episodes"].mean == pytest.approx((1 / 9 + 0) / 2)
+    assert arm["CHASE error"].mean == pytest.approx(0.05) and arm["HOLD error"].mean == pytest.approx(0.02)
 
 
 @pytest.mark.parametrize("extra, start", [(["--arms", "nonee"], "--arms: expected arms among"), (["--runs", "0"], "--runs"),
-                                          (["--episodes", "-3"], "--episodes"), (["--workers", "0"], "--workers")])
+                                          (["--episodes", "-3"], "--episodes"), (["--workers", "0"], "--workers"),
+                                          (["--estimate-after", "40"], "--estimate-after"), (["--chase-range", "0.9,0.2"], "fmdp reproduce instructions: ")])
 def test_a_bad_option_is_one_line_exit_2(tmp_path, extra, start):
     proc = subprocess.run(reproduce(tmp_path / "bad", *extra), capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and proc.stderr.startswith(start), proc.stderr

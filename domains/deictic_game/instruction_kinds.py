@@ -19,9 +19,10 @@ recorded in the run folder's ``settings.json``):
   (:func:`inference.estimation.run_if_estimating`);
 - ``exact``: ``index`` with the option MDP at the world's own CHASE and HOLD (what perfect estimates give).
 
-``--chase-range LO,HI`` and ``--hold-range LO,HI`` make the worlds heterogeneous: each run's world
-draws its CHASE and HOLD uniformly from them (from the run's seed), so that the common constant
-is off by different amounts — the setting in which §7 asks whether estimates help.
+``--chase-range LO,HI`` and ``--hold-range LO,HI`` make the worlds heterogeneous: run r's world
+draws its CHASE and HOLD uniformly from them (from ``SeedSequence([seed, r])``: run r of every arm
+plays the same world, so arms compare paired), and the common constant is off by different
+amounts — the setting in which §7 asks whether estimates help.
 
 Run r of arm number i uses ``SeedSequence([seed, r, i])`` (results do not depend on
 ``--workers``); runs are written as they finish and a rerun skips them.  At the end: a summary
@@ -46,11 +47,11 @@ from pathlib import Path
 import numpy as np
 
 from fmdp.cli.main import _Parser, output_folder
-from fmdp.cli.runs import LocalExecutor, Plan, load_runs, run_plans
+from fmdp.cli.runs import LocalExecutor, Plan, load_runs, run_plans, run_seed
+from fmdp.errors import DomainError, did_you_mean
 from fmdp.files import atomic_path, write_atomically
 from inference.agents import AgentConfig, AgentKernels, run_if
 from inference.estimation import Estimated, run_if_estimating, stage_length
-from fmdp.errors import DomainError, did_you_mean
 from inference.run_statistics import block_table, estimate, nanmean_rows, returns_matrix, updates_matrix
 
 from .analysis import _cell, to_json
@@ -79,7 +80,8 @@ COLORS = {"none": "tab:gray", "index": "tab:blue", "salient": "tab:orange", "per
 
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(prog="fmdp reproduce instructions",
-                description="The instruction kinds of paper §4 (index, salient feature, period) against none, IF in the deictic game.")
+                description="The instruction kinds of paper §4 (index, salient feature, period) and the CHASE and HOLD estimates of §7: "
+                            "IF in the deictic game with Figure 2's defaults.")
     p.add_argument("--runs", type=int, default=None, help=f"independent runs per arm (default {DEFAULTS['runs']})")
     p.add_argument("--episodes", type=int, default=None, help=f"game-world episodes of each IF run (default {DEFAULTS['episodes']:,})")
     p.add_argument("--arms", default=",".join(ARMS), help=f"comma-separated arms among {', '.join(ARMS)} (default: all)")
@@ -125,6 +127,9 @@ def _plan(args: argparse.Namespace) -> Plan:
         raise DomainError("--estimate-after", f"fewer episodes than the run's {episodes:,} (whole role blocks)", str(after))
     settings = {"arms": {a: {**c.settings(), "option": ARMS[a].get("option", "declared")} for a, c in configs.items()},
                 "world": {"CHASE": args.chase_range, "HOLD": args.hold_range}, "estimate_after": after}
+    if args.chase_range or args.hold_range:  # run r of every arm plays the same drawn world: paired comparisons
+        settings["worlds"] = [draw_world(settings["world"], args.seed, r) for r in range(runs)]
+        settings["run_of_seed"] = {str(run_seed(args.seed, r, i)): r for i in range(len(arms)) for r in range(runs)}
     return Plan("instructions", output_folder(args.out), arms, runs, args.seed, settings,
                 work="domains.deictic_game.instruction_kinds:work", setup="domains.deictic_game.settings:game_kernels")
 
@@ -134,11 +139,17 @@ def plan(argv: Sequence[str]) -> Plan:
     return _plan(_parser().parse_args(argv))
 
 
+def draw_world(ranges: dict, seed: int, run: int) -> dict[str, float]:
+    """Run ``run``'s world CHASE and HOLD: uniform in the declared ranges (from ``SeedSequence([seed, run])``, whatever the arm), else the game's."""
+    rng = np.random.default_rng([seed, run])
+    return {name: float(rng.uniform(*ranges[name])) if ranges[name] else float(declared_parameters()[name]) for name in PARAMETERS}
+
+
 def world_parameters(settings: dict, seed: int) -> dict[str, float]:
-    """The run's world CHASE and HOLD: drawn uniformly from the declared ranges (from the run's seed), else the game's."""
-    rng = np.random.default_rng([seed, 1])  # apart from the run's own stream
-    return {name: float(rng.uniform(*settings["world"][name])) if settings["world"][name] else float(declared_parameters()[name])
-            for name in PARAMETERS}
+    """The world CHASE and HOLD of the run whose seed is ``seed``."""
+    if "worlds" not in settings:
+        return {name: float(declared_parameters()[name]) for name in PARAMETERS}
+    return settings["worlds"][settings["run_of_seed"][str(seed)]]
 
 
 def work(kernels: AgentKernels, arm: str, seed: int, settings: dict) -> dict[str, np.ndarray]:
@@ -283,14 +294,16 @@ def plot(results: dict[str, list[dict]], out: Path) -> list[Path]:
         ax.legend(fontsize=8)
 
     figures = {"instructions-returns.png": [lambda ax: returns_panel(ax, "IFgreedy"), lambda ax: returns_panel(ax, "IF")],
-               "instructions-identification.png": [lambda ax: identification_panel(ax, p) for p in POINTERS]}
+               "instructions-identification.png": [lambda ax, p=p: identification_panel(ax, p) for p in POINTERS]}
     figures["instructions.png"] = figures["instructions-returns.png"] + figures["instructions-identification.png"]
     if "estimated" in results:
         figures["instructions-estimates.png"] = [estimates_panel]
     paths = []
     for name, draws in figures.items():
-        fig, axes = plt.subplots(1, len(draws), figsize=(6.5 * len(draws), 4.3), dpi=100, squeeze=False)
-        for ax, draw in zip(axes[0], draws):
+        rows = 2 if len(draws) == 4 else 1
+        columns = len(draws) // rows
+        fig, axes = plt.subplots(rows, columns, figsize=(6.5 * columns, 4.3 * rows), dpi=100, squeeze=False)
+        for ax, draw in zip(axes.flat, draws):
             draw(ax)
         fig.tight_layout()
         with atomic_path(Path(out) / name) as tmp:
