@@ -220,7 +220,17 @@ def summarize(results: dict[str, list[dict]]) -> dict:
                            **{f"{name} error": estimate([abs(float(r[f"option_{name}"]) - float(r[f"truth_{name}"])) for r in runs])
                               for name in PARAMETERS},
                            **{pointer: _pointer_summary(runs, pointer) for pointer in POINTERS}}
-                     for arm, runs in results.items()}}
+                     for arm, runs in results.items()},
+            "against index": _against_index(results)}
+
+
+def _against_index(results: dict[str, list[dict]]) -> dict:
+    """Each arm's IFgreedy return over the last fifth minus the index arm's, run r against run r
+    (paired when the worlds are: heterogeneous runs share run r's world)."""
+    if "index" not in results:
+        return {}
+    base = _last_fifth(results["index"], "IFgreedy")
+    return {arm: estimate(_last_fifth(runs, "IFgreedy") - base) for arm, runs in results.items() if arm != "index"}
 
 
 def format_summary(summary: dict) -> str:
@@ -238,6 +248,9 @@ def format_summary(summary: dict) -> str:
             p = entry[pointer]
             lines.append(f"  {arm:9} {_cell(p['updates to identify'], 1):>24} {_cell(p['accuracy'], 3):>24} {_mean(p['told']):>6} "
                          f"{_mean(p['never']):>6} {_mean(p['updates per block'], 0):>18}")
+    if summary.get("against index"):
+        lines += ["", "  IFgreedy return (last fifth) minus the index arm's, run r against run r:"]
+        lines += [f"  {arm:9} {_cell(value, 3):>24}" for arm, value in summary["against index"].items()]
     lines += ["", "arms: " + "; ".join(f"{arm} {entry['settings']}" for arm, entry in summary["arms"].items())]
     if "wall_seconds_this_invocation" in summary:
         lines.append(f"wall time of this invocation: {summary['wall_seconds_this_invocation']} s")
