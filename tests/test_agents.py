@@ -13,7 +13,7 @@ import pytest
 
 from conftest import assert_same_runs, live_processes, run_files
 from domains.deictic_game.settings import agent_config, game_kernels
-from inference.agents import _world_episode, _world_phase, relabelling, run_dos, run_if
+from inference.agents import TransitionBuffer, _world_episode, _world_phase, relabelling, run_dos, run_if
 from fmdp.compile.jit import FastRandom
 
 
@@ -28,9 +28,11 @@ def one_step(kernels, q, identified, alpha=0.2):
     compiled = kernels.posterior(agent_config())
     state = compiled.new_state()
     state.identified[:] = identified
-    stats = np.zeros(2)
+    stats = np.zeros(3)  # return, steps, told
     truth = np.array([0, 1])
-    _world_episode(kernels.world_step, *compiled.schema.kernels, *kernels.trigger(None), False, q, np.arange(len(kernels.world.space)), truth, np.zeros(2, dtype=np.int64), np.full(2, -1),
+    buffer = TransitionBuffer(kernels.world_flat.n_features, 0)
+    _world_episode(kernels.world_step, *compiled.schema.kernels, *kernels.trigger(None), False, *kernels.watch(compiled, None), buffer.rows,
+                   buffer.actions, buffer.counter, q, np.arange(len(kernels.world.space)), truth, np.zeros(2, dtype=np.int64), np.full(2, -1),
                    kernels.ranks(compiled), kernels.lift, True, True, False, alpha, kernels.option.discount, 0.1, 1, FastRandom(np.random.default_rng(0)).state, kernels.option_strides,
                   kernels.world_flat.n_features, kernels.world_flat.n_columns, kernels.world_flat.arrays, kernels.world_episodes.arrays,
                   kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)
