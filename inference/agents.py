@@ -374,6 +374,11 @@ def _world_episode(step, evidence_o, evidence_r, trigger_at, trigger_mask, event
     total = 0.0
     steps = 0
     told = 0.0  # the teacher spoke at an event of this episode
+    watching = False  # some pointer has a period
+    for l in range(n_pointers):
+        if watch_span[1, l] > watch_span[0, l]:
+            watching = True
+    keeping = kept.shape[0] > 0
     limit = 0 if _terminal(xw, 0, world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8]) else step_limit
     for t in range(limit):  # an episode that starts in a terminal state is over before it starts
         weighing = False  # some pointer still unknown: the posterior binds and observes
@@ -393,14 +398,14 @@ def _world_episode(step, evidence_o, evidence_r, trigger_at, trigger_mask, event
         step(xw, w, rng_state, meta, block, parents, cumulative, argmax, first)
         reward = transition_reward(xw, w, scope_start, scope, stride, table_start, table, applies)
         done = _terminal(xw, mw, world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8])
-        if kept_count[0] < kept.shape[0] and _all_instructed(status):  # a transition whose roles the teacher named: kept for estimation
+        if keeping and kept_count[0] < kept.shape[0] and _all_instructed(status):  # a transition whose roles the teacher named: kept for estimation
             for j in range(2 * mw):
                 kept[kept_count[0], j] = xw[j]
             kept_actions[kept_count[0]] = w
             kept_count[0] += 1
         if weighing:
             held = 0  # pointers outside their period: held at their binding for this update
-            for l in range(n_pointers):
+            for l in range(n_pointers if watching else 0):
                 if watch_span[1, l] > watch_span[0, l] and status[INSTRUCTED, l] < 0 and \
                         not _meets(xw, mw, world_at, watch_at, watch_mask, watch_span[0, l], watch_span[1, l]):
                     status[INSTRUCTED, l] = status[CHOSEN, l]
@@ -408,7 +413,7 @@ def _world_episode(step, evidence_o, evidence_r, trigger_at, trigger_mask, event
             updated = update_core(evidence_o, evidence_r, xw, world_at, option_action_of[w], log_w, status, excluded, work, values, xo, xr,
                                   comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o,
                                   groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
-            for l in range(n_pointers):
+            for l in range(n_pointers if held else 0):
                 if held >> l & 1:
                     status[INSTRUCTED, l] = -1
             identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
