@@ -264,15 +264,15 @@ class Teacher:
     """An instruction and when it is given: call :meth:`episode` at each episode's start and
     :meth:`transition` after each step; each returns the instruction when it is given, else None."""
 
-    def __init__(self, instruction: IndexInstruction | PeriodInstruction, schedule, rng: np.random.Generator) -> None:
+    def __init__(self, instruction: IndexInstruction | PeriodInstruction | SalientFeatureInstruction, schedule, rng: np.random.Generator) -> None:
         self.instruction, self.schedule, self.rng = instruction, schedule, rng
         self._spoken = False
 
-    def episode(self, number: int) -> IndexInstruction | PeriodInstruction | None:
+    def episode(self, number: int) -> IndexInstruction | PeriodInstruction | SalientFeatureInstruction | None:
         self._spoken = False
         return self.instruction if self.schedule.at_episode(number, self.rng) else None
 
-    def transition(self, state: np.ndarray, next_state: np.ndarray) -> IndexInstruction | PeriodInstruction | None:
+    def transition(self, state: np.ndarray, next_state: np.ndarray) -> IndexInstruction | PeriodInstruction | SalientFeatureInstruction | None:
         if self._spoken or not self.schedule.at_transition(state, next_state):
             return None
         self._spoken = True

@@ -131,7 +131,8 @@ def _plan(args: argparse.Namespace) -> Plan:
         settings["worlds"] = [draw_world(settings["world"], args.seed, r) for r in range(runs)]
         settings["run_of_seed"] = {str(run_seed(args.seed, r, i)): r for i in range(len(arms)) for r in range(runs)}
     return Plan("instructions", output_folder(args.out), arms, runs, args.seed, settings,
-                work="domains.deictic_game.instruction_kinds:work", setup="domains.deictic_game.settings:game_kernels")
+                work="domains.deictic_game.instruction_kinds:work", setup="domains.deictic_game.settings:game_kernels",
+                metrics="inference.run_statistics:run_metrics", curve="inference.run_statistics:run_curve")
 
 
 def plan(argv: Sequence[str]) -> Plan:
