@@ -17,8 +17,9 @@ The paper lists three kinds of instruction and implements the last:
   Q₀(s, a) = Σ Φ(s), which by Wiewiora (2003) is the same learner as one shaped by the
   potential-based reward γΦ(s') − Φ(s) of Ng, Harada & Russell (1999): Q-learning still converges
   to the option MDP's Q*, so the instruction can only change how fast, never what, the agent
-  learns.  That is the paper's reading of the kind (§4: with it "the agent would not have to learn
-  that a delayer or retriever need to be avoided") — knowledge of *what* to avoid, not a policy.
+  learns.  That is how we read the paper's kind (§4: told the salient feature, the agent no longer
+  has to find out that the delayer and the retriever are to be avoided) — knowledge of *what* to
+  avoid, not a policy.
   The alternatives were weighed and left: a restricted feature set would drop the adversaries'
   coordinates, which are exactly what the agent needs to avoid them; a reward term that is not a
   potential difference would change the optimal policy (the agent would give up the diamond to
