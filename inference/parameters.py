@@ -35,7 +35,7 @@ from scipy.special import betaln, logsumexp
 from fmdp.errors import DomainError
 from fmdp.model.mdp import StructuredMDP
 
-__all__ = ["AffineParameter", "BetaMixturePosterior", "log_evidence", "role_posterior"]
+__all__ = ["AffineParameter", "BetaMixturePosterior", "RoleIdentification", "log_evidence", "role_posterior"]
 
 #: Components whose log mixture weight is this far below the top are dropped (exp(-745) is 0 in double).
 NEGLIGIBLE = 745.0
@@ -183,3 +183,44 @@ def role_posterior(role: np.ndarray, other: np.ndarray) -> np.ndarray:
     if np.isneginf(log_odds).all():
         raise DomainError("evidence", "a candidate that can play the role (finite evidence)", "every candidate refuted")
     return np.exp(log_odds - logsumexp(log_odds))
+
+
+class RoleIdentification:
+    """Model-based identification of one pointer's role, beside eq. 3's weights: for each of its
+    configurations k, the evidence of k's features as the role player with ``parameter`` unknown
+    (a :class:`BetaMixturePosterior` over the coefficients of ``role_world(k, θ)``) against their
+    evidence in ``other_world(k)`` (k not playing it), turned into P(k plays the role | data) by
+    :func:`role_posterior`; each candidate's parameter estimate comes with it.  For the game's
+    delayer: ``role_world = lambda k, c: fmdp.make("deictic_game", DELAYER=k + 1, RETRIEVER=..., CHASE=c)``."""
+
+    def __init__(self, schema, pointer: str, parameter: str, role_world: Callable[[int, float], StructuredMDP],
+                 other_world: Callable[[int], StructuredMDP], prior: tuple[float, float] = (1.0, 1.0)) -> None:
+        declared = schema.pointers[schema.pointer_index(pointer)]
+        self.pointer, self.labels = pointer, tuple(declared.labels)
+        self.features = [tuple(c) for c in declared.configurations]
+        self.affine = [AffineParameter(parameter, lambda theta, k=k: role_world(k, theta), f) for k, f in enumerate(self.features)]
+        self.others = [other_world(k) for k in range(len(self.features))]
+        self.posteriors = [BetaMixturePosterior(*prior) for _ in self.features]
+        self.other_log = np.zeros(len(self.features))
+
+    def observe_batch(self, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray) -> None:
+        """Every candidate's two evidences, on B transitions (s, a, s')."""
+        for k, (affine, posterior, other) in enumerate(zip(self.affine, self.posteriors, self.others)):
+            posterior.observe_batch(*affine.coefficients(states, actions, next_states))
+            self.other_log[k] += log_evidence(other, self.features[k], states, actions, next_states)
+
+    def observe(self, state: np.ndarray, action: int, next_state: np.ndarray) -> None:
+        self.observe_batch(np.asarray(state)[None], np.array([action]), np.asarray(next_state)[None])
+
+    def probabilities(self) -> np.ndarray:
+        """P(candidate k plays the role | data), uniform prior over the candidates."""
+        return role_posterior(np.array([p.log_evidence() for p in self.posteriors]), self.other_log)
+
+    def identified(self, threshold: float = 0.9) -> str | None:
+        """The label of the candidate whose probability reached ``threshold``, else None."""
+        p = self.probabilities()
+        return self.labels[int(p.argmax())] if p.max() >= threshold else None
+
+    def estimates(self) -> np.ndarray:
+        """Each candidate's posterior mean of the parameter, as if it played the role."""
+        return np.array([p.mean() for p in self.posteriors])

@@ -7,7 +7,7 @@ import pytest
 from scipy import integrate, stats
 
 import fmdp
-from inference.parameters import AffineParameter, BetaMixturePosterior, log_evidence, role_posterior
+from inference.parameters import AffineParameter, BetaMixturePosterior, RoleIdentification, log_evidence, role_posterior
 
 
 def quad_moments(alpha, beta, a, b):
@@ -148,6 +148,17 @@ def test_the_evidence_identifies_the_delayer_with_its_chase_unknown(trajectory):
         other.append(log_evidence(fmdp.make("deictic_game", DELAYER=others[0], RETRIEVER=others[1]), features, S, A, N))
     p = role_posterior(np.array(role), np.array(other))
     assert p.argmax() == 2 and p[2] > 0.99 and p.sum() == pytest.approx(1.0)
+    # the streaming identifier (batches of 500, then one transition at a time) gives the same posterior
+    world = fmdp.make("deictic_game", DELAYER=3)
+    identifier = RoleIdentification(world.schemas["fetch"], "delayer", "CHASE",
+                                    lambda k, c: fmdp.make("deictic_game", CHASE=c, DELAYER=k + 1, RETRIEVER=(k + 1) % 8 + 1),
+                                    lambda k: fmdp.make("deictic_game", DELAYER=(k + 1) % 8 + 1, RETRIEVER=(k + 2) % 8 + 1))
+    for start in range(0, len(S) - 3, 500):
+        identifier.observe_batch(S[start: min(start + 500, len(S) - 3)], A[start: min(start + 500, len(S) - 3)], N[start: min(start + 500, len(S) - 3)])
+    for t in range(len(S) - 3, len(S)):
+        identifier.observe(S[t], int(A[t]), N[t])
+    np.testing.assert_allclose(identifier.probabilities(), p, rtol=1e-9, atol=1e-300)
+    assert identifier.identified(0.99) == "adversary3" and abs(identifier.estimates()[2] - 0.8) < 0.05
 
 
 def test_role_posterior_edge_cases():
