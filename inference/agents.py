@@ -73,7 +73,7 @@ from .compiled import (CHOSEN, IDENTIFIED, INSTRUCTED, SLOT_END, SLOT_START, UPD
 from .weights import FactoredPosterior, Identification, Likelihood
 
 __all__ = ["AgentConfig", "AgentKernels", "AGENTS", "BINDERS", "STATS", "MAX_Q_ENTRIES", "LATER_FIELDS", "run_agent", "run_dos", "run_if",
-           "run_q", "relabelling", "instruction_event", "watch_arrays", "TransitionBuffer"]
+           "run_q", "relabelling", "instruction_event", "watch_arrays", "check_instructions", "TransitionBuffer"]
 
 #: Per role block and pointer, what a run records (see the module docstring).
 STATS = ("updates", "how", "identified", "correct", "top_at_event", "truth", "for_good", "block_updates", "refused")
@@ -178,6 +178,15 @@ def watch_arrays(schema: DeicticOptionSchema, order: np.ndarray, text: str | Non
     return spans, np.concatenate(positions), np.concatenate(masks)
 
 
+def check_instructions(schema: DeicticOptionSchema, config: AgentConfig) -> None:
+    """Refuse, in one located line, an event, a period or a salient feature the schema's world or
+    option MDP cannot read (before any run: nothing is compiled)."""
+    instruction_event(schema.world_space, config.instruction_at)
+    watch_arrays(schema, np.arange(len(schema.pointers)), config.watch)
+    for salient in salient_instructions(config.salient):
+        salient.condition(schema.option_mdp), salient.value_in(schema.option_mdp)
+
+
 def relabelling(schema: DeicticOptionSchema, order: np.ndarray) -> np.ndarray:
     """Where each observed world feature is in the world's own state: object i of the observation
     is the world's object ``order[i]``, objects being the configurations the pointers share."""
@@ -238,11 +247,8 @@ class AgentKernels:
             raise DomainError(f"agent q on {self.world.name!r}", f"a world Q-table of at most {MAX_Q_ENTRIES:,} entries (states x actions)", f"{entries:,}")
 
     def check_instructions(self, config: AgentConfig) -> None:
-        """Refuse, in one located line, an event, a period or a salient feature this world cannot read (before any run)."""
-        self.trigger(config.instruction_at)
-        watch_arrays(self.schema, np.arange(len(self.schema.pointers)), config.watch)
-        for salient in salient_instructions(config.salient):
-            salient.condition(self.option), salient.value_in(self.option)
+        """:func:`check_instructions` on this world's schema."""
+        check_instructions(self.schema, config)
 
     def trigger(self, condition: str | None) -> tuple[np.ndarray, np.ndarray]:
         """:func:`instruction_event` on this world."""

@@ -62,12 +62,12 @@ def estimates_over_episodes(parameter: AffineParameter, buffer: TransitionBuffer
     a, b = parameter.coefficients(*buffer.transitions())
     posterior = BetaMixturePosterior()
     means, sds = np.zeros(len(counts)), np.zeros(len(counts))
-    seen = 0
+    seen, mean, sd = 0, posterior.mean(), posterior.variance() ** 0.5
     for e, count in enumerate(counts):
-        if count > seen:
+        if count > seen:  # the moments change only when the posterior does
             posterior.observe_batch(a[seen:count], b[seen:count])
-            seen = int(count)
-        means[e], sds[e] = posterior.mean(), posterior.variance() ** 0.5
+            seen, mean, sd = int(count), posterior.mean(), posterior.variance() ** 0.5
+        means[e], sds[e] = mean, sd
     return means, sds, posterior
 
 

@@ -174,13 +174,16 @@ def q_prior(option: StructuredMDP, salient: Sequence[SalientFeatureInstruction])
     return np.repeat(potential.astype(np.float32)[:, None], len(option.actions), axis=1)
 
 
+def _terms(text: str | None) -> list[str]:
+    """The ``;``-separated terms of a one-line declaration (none for None)."""
+    return [] if text is None else [term.strip() for term in str(text).split(";")]
+
+
 def salient_instructions(text: str | None, field_name: str = "salient") -> tuple[SalientFeatureInstruction, ...]:
     """``"held=yes;has=yes:+1"``: ``;``-separated conditions, each with an optional ``:VALUE``."""
-    if text is None:
-        return ()
     out = []
-    for term in str(text).split(";"):
-        when, _, value = term.strip().partition(":")
+    for term in _terms(text):
+        when, _, value = term.partition(":")
         try:
             number = None if not value.strip() else float(value)
         except ValueError:
@@ -191,13 +194,11 @@ def salient_instructions(text: str | None, field_name: str = "salient") -> tuple
 
 def period_instructions(text: str | None, field_name: str = "watch") -> tuple[PeriodInstruction, ...]:
     """``"retriever:has=yes"``: ``;``-separated POINTER:CONDITION, the condition on the world's transition."""
-    if text is None:
-        return ()
     out = []
-    for term in str(text).split(";"):
-        pointer, sep, when = term.strip().partition(":")
+    for term in _terms(text):
+        pointer, sep, when = term.partition(":")
         if not sep or not pointer.strip() or not when.strip():
-            raise DomainError(field_name, "POINTER:FEATURE=STATE[|STATE],...", repr(term.strip()))
+            raise DomainError(field_name, "POINTER:FEATURE=STATE[|STATE],...", repr(term))
         out.append(PeriodInstruction(pointer.strip(), parse_when(when, field_name)))
     return tuple(out)
 

@@ -64,15 +64,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--nlearn", type=int, help=f"DOS's learning-phase episodes in the option MDP (default {DEFAULTS['nlearn']})")
     p.add_argument("--step-limit", type=int, help="truncation of every episode (default: the world's horizon, else 1000)")
     p.add_argument("--role-block", type=int, help="redraw the pointers' true objects every k episodes (default: never)")
-    p.add_argument("--instruction-prob", type=float, default=d.instruction_prob, help=f"IF: probability that an episode is instructed (default {d.instruction_prob})")
-    p.add_argument("--instruction-every", type=int, default=None, metavar="K",
-                   help="IF: instruct every K-th episode instead of the uniform draws (a fixed schedule)")
-    p.add_argument("--instruction-at", default=None, metavar="CONDITION",
-                   help="IF: instruct at an event instead, e.g. \"has=no,has'=yes\": world features, primed for slice t+1, and their states")
-    p.add_argument("--salient", default=None, metavar="FEATURES",
-                   help="DOS, IF: salient features as a prior over Q, e.g. \"held=yes;has=yes:+1\" (option-MDP states and their worth; default -max|R|)")
-    p.add_argument("--watch", default=None, metavar="POINTER:CONDITION",
-                   help="DOS, IF: a period instruction, e.g. \"retriever:has=yes\" (the pointer's weights move only on transitions meeting it)")
+    add_instruction_options(p)
     p.add_argument("--greedy-every", type=int, default=d.greedy_every, help=f"IFgreedy: every k-th IF episode (default {d.greedy_every})")
     p.add_argument("--binder", choices=BINDERS, default=d.binder, help="bayes: the weights of eq. 3 (default); oracle: the true binding from the start")
     p.add_argument("--identify", choices=("knowledge", "confirm-top", "threshold"), default=d.identify,
@@ -88,6 +80,20 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output folder (default results/learn/WORLD)")
     p.add_argument("--quick", action="store_true", help=f"a small preset {QUICK} (explicit options win)")
     return p
+
+
+def add_instruction_options(p: argparse.ArgumentParser) -> None:
+    """The instruction options of the agents' commands (``fmdp learn``, ``fmdp reproduce figure2``): AgentConfig's fields."""
+    d = AgentConfig()
+    p.add_argument("--instruction-prob", type=float, default=d.instruction_prob, help=f"IF: probability that an episode is instructed (default {d.instruction_prob})")
+    p.add_argument("--instruction-every", type=int, default=None, metavar="K",
+                   help="IF: instruct every K-th episode instead of the uniform draws (a fixed schedule)")
+    p.add_argument("--instruction-at", default=None, metavar="CONDITION",
+                   help="IF: instruct at an event instead, e.g. \"has=no,has'=yes\": world features, primed for slice t+1, and their states")
+    p.add_argument("--salient", default=None, metavar="FEATURES",
+                   help="DOS, IF: salient features as a prior over Q, e.g. \"held=yes;has=yes:+1\" (option-MDP states and their worth; default -max|R|)")
+    p.add_argument("--watch", default=None, metavar="POINTER:CONDITION",
+                   help="DOS, IF: a period instruction, e.g. \"retriever:has=yes\" (the pointer's weights move only on transitions meeting it)")
 
 
 def _settings(args: argparse.Namespace, world: fmdp.StructuredMDP) -> tuple[int, AgentConfig]:

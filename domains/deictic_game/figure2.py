@@ -28,10 +28,11 @@ import fmdp
 from fmdp.cli.main import _Parser, output_folder
 from fmdp.files import write_atomically
 from fmdp.cli.runs import LocalExecutor, Plan, load_runs, run_plans
-from inference.agents import AgentConfig, AgentKernels, run_dos, run_if
+from inference.agents import AgentConfig, AgentKernels, check_instructions, run_dos, run_if
+from inference.learn import add_instruction_options
 
 from . import analysis
-from .settings import agent_config, game_kernels
+from .settings import SCHEMA, agent_config, canonical_world
 
 __all__ = ["main", "plan", "summarize", "work"]
 
@@ -48,15 +49,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", type=int, default=None, help=f"independent runs per algorithm (default {DEFAULTS['runs']})")
     p.add_argument("--episodes", type=int, default=None, help=f"game-world episodes after DOS's learning phase (default {DEFAULTS['episodes']})")
     p.add_argument("--nlearn", type=int, default=None, help=f"DOS learning-phase episodes; IF runs nlearn + episodes (default {DEFAULTS['nlearn']})")
-    p.add_argument("--instruction-prob", type=float, default=0.1, help="IF: probability that an episode is instructed (default 0.1)")
-    p.add_argument("--instruction-every", type=int, default=None, metavar="K",
-                   help="IF: instruct every K-th episode instead of the uniform draws (a fixed schedule)")
-    p.add_argument("--instruction-at", default=None, metavar="CONDITION",
-                   help="IF: instruct at an event instead, e.g. \"has=no,has'=yes\" (the pickup): features, primed for slice t+1, and their states")
-    p.add_argument("--salient", default=None, metavar="FEATURES",
-                   help="DOS, IF: salient features as a prior over Q, e.g. \"held=yes;has=yes:+1\" (option-MDP states and their worth; default -max|R|)")
-    p.add_argument("--watch", default=None, metavar="POINTER:CONDITION",
-                   help="DOS, IF: a period instruction, e.g. \"retriever:has=yes\" (the pointer's weights move only on transitions meeting it)")
+    add_instruction_options(p)
     p.add_argument("--greedy-every", type=int, default=10, help="IFgreedy: every k-th IF episode (default 10)")
     p.add_argument("--identify", choices=("knowledge", "confirm-top", "threshold"), default="knowledge",
                    help="what identifies a pointer: its declared confirming event (default), the event only on the top candidate, or weight >= threshold")
@@ -81,7 +74,7 @@ def _config(args: argparse.Namespace) -> tuple[int, AgentConfig]:
         config = agent_config(episodes=episodes, nlearn=nlearn, instruction_prob=args.instruction_prob, instruction_every=args.instruction_every,
                               instruction_at=args.instruction_at, salient=args.salient, watch=args.watch, greedy_every=args.greedy_every,
                               identify=args.identify, likelihood=args.likelihood, forgetting=args.forgetting)
-        game_kernels().check_instructions(config)  # a bad event, period or salient feature: one line here, not in every worker
+        check_instructions(canonical_world().schemas[SCHEMA], config)  # a bad event, period or salient feature: one line here, not in every worker
     except fmdp.DomainError as exc:  # name the flag, not the field
         p = exc.problem
         raise fmdp.DomainError("--" + p.field.replace("_", "-"), p.expected, p.found, p.hint) from None
