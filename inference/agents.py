@@ -55,6 +55,7 @@ block's updates and the events ``confirm-top`` refused.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numba
@@ -67,6 +68,7 @@ from fmdp.compile.jit import FastRandom, _next_uniform, _reset, _terminal, flat_
 from fmdp.solve.learning import greedy_in_row, q_learning, row_max
 from fmdp.model.mdp import StructuredMDP
 
+from .unknown import UnknownParameter, parse_unknown, unknown_parameters
 from .instructions import Condition, parse_when, period_instructions, q_prior, salient_instructions
 from .compiled import (CHOSEN, IDENTIFIED, INSTRUCTED, SLOT_END, SLOT_START, UPDATES, CompiledPosterior, PosteriorState, bind_core,
                        identify_core, update_core)
@@ -106,6 +108,7 @@ class AgentConfig:
     instruction_at: str | None = None  # IF: instruct at an event, e.g. "has=no,has'=yes" (the pickup), in place of the uniform draws
     salient: str | None = None  # DOS, IF: salient features as a prior over Q, e.g. "held=yes;has=yes:+1" (inference.instructions)
     watch: str | None = None  # DOS, IF: period instructions, e.g. "retriever:has=yes" (its weights move only while the agent has the diamond)
+    unknown: str | None = None  # option-MDP parameters integrated out per candidate, e.g. "OPTION_CHASE,OPTION_HOLD" (inference.unknown)
 
     def __post_init__(self) -> None:
         modes = [m.value for m in Identification]  # "none": the weights never stop (a benchmark's and a tracker's reading)
@@ -124,7 +127,8 @@ class AgentConfig:
                    "None or a condition FEATURE=STATE[|STATE],... (primed for slice t+1)"),
                   ("salient", self.salient is None or (isinstance(self.salient, str) and self.salient.strip()),
                    "None or salient features FEATURE=STATE[|STATE],...[:VALUE];..."),
-                  ("watch", self.watch is None or (isinstance(self.watch, str) and self.watch.strip()), "None or periods POINTER:CONDITION;...")]
+                  ("watch", self.watch is None or (isinstance(self.watch, str) and self.watch.strip()), "None or periods POINTER:CONDITION;..."),
+                  ("unknown", self.unknown is None or (isinstance(self.unknown, str) and self.unknown.strip()), "None or world parameters NAME[,NAME...]")]
         for name, ok, expected in checks:
             if not ok:
                 raise DomainError(name, expected, repr(getattr(self, name)))
@@ -138,7 +142,7 @@ class AgentConfig:
 
 
 #: AgentConfig fields recorded in settings only when set (see :meth:`AgentConfig.settings`).
-LATER_FIELDS = ("instruction_every", "instruction_at", "salient", "watch")
+LATER_FIELDS = ("instruction_every", "instruction_at", "salient", "watch", "unknown")
 
 
 def instruction_event(space, condition: str | None) -> tuple[np.ndarray, np.ndarray]:
@@ -198,15 +202,16 @@ def relabelling(schema: DeicticOptionSchema, order: np.ndarray) -> np.ndarray:
 
 class AgentKernels:
     """A world, its schema and option MDP as flat arrays and compiled steps, built once per process
-    and shared by runs (a compiled posterior per reading, cached)."""
+    and shared by runs (a compiled posterior per reading, cached).  ``make_world(**overrides)``
+    reloads the world with other parameters: the readings with unknown parameters need it."""
 
-    def __init__(self, world: StructuredMDP, schema: str | None = None) -> None:
+    def __init__(self, world: StructuredMDP, schema: str | None = None, make_world: Callable[..., StructuredMDP] | None = None) -> None:
         if not world.schemas:
             raise DomainError(f"world {world.name!r}", "a world with a deictic option schema ([[schemas]])", "none")
         name = schema if schema is not None else next(iter(world.schemas))
         if name not in world.schemas:
             raise DomainError("schema", f"one of {', '.join(world.schemas)}", repr(name))
-        self.world, self.schema = world, world.schemas[name]
+        self.world, self.schema, self.make_world = world, world.schemas[name], make_world
         self.option = self.schema.option_mdp
         if any(len(c.pointers) > 1 for c in self.schema.components):
             raise DomainError(f"schema {name!r}", "weight components of one pointer each (the compiled agents)", "a mutually dependent set")
@@ -268,12 +273,19 @@ class AgentKernels:
 
     def posterior(self, config: AgentConfig) -> CompiledPosterior:
         """The compiled posterior of ``config``'s reading."""
-        key = (config.nu, config.threshold, config.identify, config.likelihood, config.forgetting)
+        key = (config.nu, config.threshold, config.identify, config.likelihood, config.forgetting, config.unknown)
         if key not in self._posteriors:
             posterior = FactoredPosterior(self.schema, nu=config.nu, threshold=config.threshold, identification=config.identify,
                                           likelihood=config.likelihood, forgetting=config.forgetting)
-            self._posteriors[key] = CompiledPosterior(posterior)
+            self._posteriors[key] = CompiledPosterior(posterior, self.unknown(config.unknown))
         return self._posteriors[key]
+
+    def unknown(self, text: str | None) -> tuple[UnknownParameter, ...]:
+        """:func:`inference.unknown.unknown_parameters` of ``text`` on this world (refused without ``make_world``)."""
+        names = parse_unknown(text)
+        if names and self.make_world is None:
+            raise DomainError("unknown", "agent kernels built with make_world (the option MDP is reloaded at 0 and 1)", "none")
+        return unknown_parameters(self.make_world, self.schema.name, names) if names else ()
 
     def ranks(self, compiled: CompiledPosterior) -> np.ndarray:
         """Per component: 0 for an independent pointer (no learning while it is unknown), 1 for a dependent one (α/2)."""
@@ -369,9 +381,10 @@ def _world_episode(step, evidence_o, evidence_r, trigger_at, trigger_mask, event
     """
     meta, block, parents, cumulative, argmax, first = world_model
     scope_start, scope, stride, table_start, table, applies = world_rewards
-    log_w, status, excluded, work, values, xo, xr = post
+    log_w, status, excluded, work, values, xo, xr, grid, scratch = post
     (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, groups_o, meta_o, bases_o, parents_o, argmax_o,
-     log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r) = schema
+     log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, log_unknown, theta) = schema
+    unknown = (log_unknown, theta, grid, scratch)
     mo = len(xo) - meta_o.shape[0]
     threshold = settings[1]
     n_pointers = len(acted)
@@ -417,7 +430,7 @@ def _world_episode(step, evidence_o, evidence_r, trigger_at, trigger_mask, event
                     status[INSTRUCTED, l] = status[CHOSEN, l]
                     held |= 1 << l
             updated = update_core(evidence_o, evidence_r, xw, world_at, option_action_of[w], log_w, status, excluded, work, values, xo, xr,
-                                  comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o,
+                                  unknown, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o,
                                   groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
             for l in range(n_pointers if held else 0):
                 if held >> l & 1:

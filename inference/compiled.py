@@ -39,6 +39,7 @@ from fmdp.compile.codegen import candidates_kernel
 from fmdp.compile.jit import candidates_log_probability, flat_model, no_candidates
 
 from .readings import Cause, Conditioning, Identification, Likelihood
+from .unknown import NODES, UnknownParameter, quadrature, uniform_prior
 
 if TYPE_CHECKING:  # the compiled face reads a posterior's settings and sub-problems; it never builds one
     from .weights import FactoredPosterior, _Subproblem
@@ -54,8 +55,8 @@ _MODES = {Identification.THRESHOLD: THRESHOLD, Identification.KNOWLEDGE: KNOWLED
 N_CONF, MODE, SLOT_START, SLOT_END, REQ_START, REQ_END, SAME_START, SAME_END = range(8)
 #: Rows of the state's ``status`` table (L columns).
 IDENTIFIED, CAUSE, INSTRUCTED, UPDATES, IDENTIFIED_AFTER, TOP_AT_EVENT, REFUSED, CHOSEN, PINNED = range(9)
-#: Entries of the ``settings`` array.
-NU, THRESHOLD_AT, FORGETTING, KEEP_UPDATING, RATIO = range(5)
+#: Entries of the ``settings`` array (MODEL: 1 when some option parameter is unknown, :mod:`inference.unknown`).
+NU, THRESHOLD_AT, FORGETTING, KEEP_UPDATING, RATIO, MODEL = range(6)
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,7 +64,8 @@ class CompiledSchema:
     """A schema's projection, conflicts, events and likelihood tables as packed arrays (component order).
 
     ``arrays`` = (comp, bg, slot_option, config_world, conflict, events, event_mask,
-    option_action_of, groups_o, *option model arrays, groups_r, *reference model arrays):
+    option_action_of, groups_o, *option model arrays, groups_r, *reference model arrays,
+    log_unknown, theta):
     ``comp`` holds per component the rows named by this module's constants; ``bg`` the
     background's option and world positions (2, B); ``events`` the event requirements
     ``(position, mask offset, reads only the background)`` then the equal pairs ``(a, b, -1)``;
@@ -72,6 +74,12 @@ class CompiledSchema:
     (meta, bases, parents, argmax, log_prob).  ``kernels`` = the option and reference models'
     generated candidates kernels, for the agents' loops (:func:`fmdp.compile.jit.no_candidates` for
     the reference when the likelihood is not the ratio: never called).
+
+    With P unknown parameters (:mod:`inference.unknown`), ``groups_o`` has after the L components'
+    groups, per component l, the group of its features no unknown parameter governs (row
+    L + l (P + 1)) and the group of those parameter p governs (row L + l (P + 1) + 1 + p);
+    ``log_unknown[p, v]`` is the option model's log table with parameter p at v = 0, 1 (same layout),
+    ``theta`` the quadrature nodes of the per-candidate posteriors.
     """
 
     n_pointers: int
@@ -82,9 +90,10 @@ class CompiledSchema:
     reference_columns: int
     max_slots: int
     max_configurations: int
+    n_unknown: int = 0
 
     @staticmethod
-    def build(schema: DeicticOptionSchema, identification: Identification, ratio: bool) -> CompiledSchema:
+    def build(schema: DeicticOptionSchema, identification: Identification, ratio: bool, unknown: tuple[UnknownParameter, ...] = ()) -> CompiledSchema:
         order = [schema.pointer_index(c.pointers[0]) for c in schema.components]
         n = len(order)
         comp = np.zeros((8, n), dtype=np.int64)
@@ -116,12 +125,21 @@ class CompiledSchema:
             slot = slot_option[comp[SLOT_START, l]: comp[SLOT_END, l]]
             columns[l, : len(slot)] = np.stack([slot, slot + mo], axis=1)
         n_slots = comp[SLOT_END] - comp[SLOT_START]
-        groups_o = _node_groups(flat_o, option.compiled[0], schema, slots, mo, columns, n_slots)
-        groups_r = _node_groups(flat_r, reference.compiled[0], schema, slots, mo, columns, n_slots)
+        features = [c.features for c in schema.components]
+        groups_r = _node_groups(flat_r, reference.compiled[0], features, slots, mo, columns, n_slots)
+        rows = list(range(n))  # the group rows' components
+        for l, c in enumerate(schema.components):  # with unknown parameters: each component's features split by what governs them
+            governed = [frozenset(c.features) & u.governed for u in unknown]  # checked affine by inference.unknown.unknown_parameters
+            features += [set(c.features) - set().union(*governed)] + governed if unknown else []
+            rows += [l] * (len(unknown) + 1) if unknown else []
+        groups_o = _node_groups(flat_o, option.compiled[0], features, [slots[l] for l in rows], mo, columns[rows], n_slots[rows])
+        log_unknown = np.zeros((len(unknown), 2, len(flat_o.log_prob)))
+        for p, u in enumerate(unknown):
+            log_unknown[p] = flat_model(u.at_zero).log_prob, flat_model(u.at_one).log_prob
         arrays = (comp, bg, slot_option, config_world, conflict, events, event_mask, schema.option_action_of.astype(np.int64), groups_o,
-                  *_model_arrays(flat_o), groups_r, *_model_arrays(flat_r))
+                  *_model_arrays(flat_o), groups_r, *_model_arrays(flat_r), log_unknown, quadrature(NODES)[0])
         kernels = (candidates_kernel(flat_o, groups_o), candidates_kernel(flat_r, groups_r) if ratio else no_candidates)
-        return CompiledSchema(n, np.array(order, dtype=np.int64), arrays, kernels, flat_o.n_columns, flat_r.n_columns, s_max, d_max)
+        return CompiledSchema(n, np.array(order, dtype=np.int64), arrays, kernels, flat_o.n_columns, flat_r.n_columns, s_max, d_max, len(unknown))
 
 
 def _model_arrays(flat) -> tuple:
@@ -129,14 +147,15 @@ def _model_arrays(flat) -> tuple:
     return (flat.meta, flat.bases, flat.parents, flat.argmax, flat.log_prob)
 
 
-def _node_groups(flat, model, schema: DeicticOptionSchema, slots: list[set[int]], mo: int, columns: np.ndarray, n_slots: np.ndarray) -> tuple:
-    """The candidates kernel's groups, one per component: the nodes its log P^l needs (padded),
-    first those that read none of the candidate's slots (directly or through auxiliary nodes),
-    then the others, each part in topological order; counts (context, nodes, slots); the slots' columns."""
+def _node_groups(flat, model, features: list, slots: list[set[int]], mo: int, columns: np.ndarray, n_slots: np.ndarray) -> tuple:
+    """The candidates kernel's groups, one per feature set (a component's, with its candidate's
+    ``slots``): the nodes its log P needs (padded), first those that read none of the candidate's
+    slots (directly or through auxiliary nodes), then the others, each part in topological order;
+    counts (context, nodes, slots); the slots' columns."""
     by_column = {nd.column: k for k, nd in enumerate(model.nodes)}
     rows, counts = [], []
-    for l, c in enumerate(schema.components):
-        needed = flat.node_list(model, c.features).tolist()
+    for l, group in enumerate(features):
+        needed = flat.node_list(model, group).tolist()
         reads = {s for s in slots[l]} | {s + mo for s in slots[l]}
         candidate: set[int] = set()
         for k in needed:  # topological order: a node reads the candidate if a parent does
@@ -146,7 +165,7 @@ def _node_groups(flat, model, schema: DeicticOptionSchema, slots: list[set[int]]
         context = [k for k in needed if k not in candidate]
         rows.append(context + [k for k in needed if k in candidate])
         counts.append((len(context), len(needed), int(n_slots[l])))
-    nodes = np.zeros((len(rows), max(len(r) for r in rows)), dtype=np.int64)
+    nodes = np.zeros((len(rows), max(1, max(len(r) for r in rows))), dtype=np.int64)
     for l, r in enumerate(rows):
         nodes[l, : len(r)] = r
     return nodes, np.array(counts, dtype=np.int64).reshape(-1, 3), columns
@@ -177,10 +196,12 @@ def _event_arrays(schema: DeicticOptionSchema, order: list[int], background_posi
 class PosteriorState:
     """The mutable state of a compiled posterior (one value of ψ): weights and identification.
 
-    ``arrays`` = (log_w, status, excluded, work, values, xo, xr): ``status`` holds per component
+    ``arrays`` = (log_w, status, excluded, work, values, xo, xr, grid, scratch): ``status`` holds per component
     the rows named by this module's constants (identified, cause, instructed, updates, ...);
     ``work`` the evidence (row 0) and the admissible log-mass (row 1); ``values`` (the
-    candidates' slot values), ``xo`` and ``xr`` are scratch for the likelihoods.
+    candidates' slot values), ``xo`` and ``xr`` are scratch for the likelihoods.  With unknown
+    parameters, ``grid[l, c, p]`` is candidate c's posterior over parameter p as quadrature masses
+    (summing to 1; :attr:`prior` at each reset) and ``scratch`` holds a step's P(θ = 1), P(θ = 0).
     """
 
     def __init__(self, compiled: CompiledSchema) -> None:
@@ -193,14 +214,22 @@ class PosteriorState:
         self.values = np.zeros((d_max, compiled.max_slots, 2), dtype=np.int64)
         self.xo = np.zeros(compiled.option_columns, dtype=np.int64)
         self.xr = np.zeros(compiled.reference_columns, dtype=np.int64)
+        self.prior = np.broadcast_to(uniform_prior(), (n, d_max, compiled.n_unknown, NODES)).copy()
+        self.grid = self.prior.copy()
+        self.scratch = np.zeros((2, d_max))
         self.reset()
 
     @property
     def arrays(self) -> tuple:
-        return (self.log_w, self.status, self.excluded, self.work, self.values, self.xo, self.xr)
+        return (self.log_w, self.status, self.excluded, self.work, self.values, self.xo, self.xr, self.grid, self.scratch)
+
+    def estimates(self) -> np.ndarray:
+        """Each candidate's posterior mean of each unknown parameter, (L, C, P): its estimate as if it played the role."""
+        return self.grid @ quadrature(NODES)[0]
 
     def reset(self) -> None:
-        """Uniform weights, nothing identified or instructed, no updates."""
+        """Uniform weights, nothing identified or instructed, no updates; the unknown parameters' posteriors at their prior."""
+        self.grid[:] = self.prior
         for l, n in enumerate(self.n_conf):
             self.log_w[l, :] = -np.inf
             self.log_w[l, :n] = -np.log(n)
@@ -335,15 +364,17 @@ def _candidate_values(values, xw, mw, world_at, comp, config_world, l):  # pragm
 
 
 @numba.njit(nogil=True, error_model="numpy", inline="always")  # not cached: specialized to the kernels it is given
-def update_core(evidence_o, evidence_r, xw, world_at, option_action, log_w, status, excluded, work, values, xo, xr, comp, bg, slot_option,
-                config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r,
-                settings):  # pragma: no cover - compiled
+def update_core(evidence_o, evidence_r, xw, world_at, option_action, log_w, status, excluded, work, values, xo, xr, unknown, comp, bg,
+                slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o, groups_r, meta_r, bases_r, parents_r, argmax_r,
+                log_r, settings):  # pragma: no cover - compiled
     """Step 2, after :func:`bind_core`: project the world transition in ``xw`` under the binding,
     and update every component that is not frozen (eq. 3 or the ratio, excluded candidates
     held, forgetting), its candidates' log P^l by the kernels ``evidence_o`` (option model) and
     ``evidence_r`` (reference), under ``option_action`` (the option action the world's lifts, -1
-    if none: no evidence).  Returns a bit per component: 1 if it was updated.  (Inlined into its
-    callers, whose kernels are then direct calls; its arguments stay under numba's limit for that.)"""
+    if none: no evidence).  With unknown parameters (``settings[MODEL]``) the numerator is each
+    candidate's marginal likelihood step (:func:`_marginal_evidence`).  Returns a bit per component:
+    1 if it was updated.  (Inlined into its callers, whose kernels are then direct calls.)"""
+    log_unknown, theta, grid, scratch = unknown
     log_nu = np.log(settings[NU])
     mw = len(world_at)
     mo = len(xo) - meta_o.shape[0]  # columns: 2 M + auxiliary; nodes: M + auxiliary
@@ -358,7 +389,21 @@ def update_core(evidence_o, evidence_r, xw, world_at, option_action, log_w, stat
             work[0, c] = 0.0  # a world action no option action lifts to: no evidence
         if oa >= 0:
             _candidate_values(values, xw, mw, world_at, comp, config_world, l)
-            evidence_o(l, xo, values, n, oa, log_nu, 1.0, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o)
+            if settings[MODEL] == 0.0:
+                evidence_o(l, xo, values, n, oa, log_nu, 1.0, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o)
+            else:  # the features no unknown parameter governs, then each parameter's factor integrated over the candidate's posterior
+                first = status.shape[1] + l * (log_unknown.shape[0] + 1)
+                evidence_o(first, xo, values, n, oa, -np.inf, 1.0, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o)
+                for p in range(log_unknown.shape[0]):
+                    for v in range(2):
+                        for c in range(n):
+                            scratch[v, c] = 0.0
+                        evidence_o(first + 1 + p, xo, values, n, oa, -np.inf, 1.0, scratch[v:], groups_o, meta_o, bases_o, parents_o, argmax_o,
+                                   log_unknown[p, v])
+                    for c in range(n):
+                        work[0, c] += _marginal_evidence(grid, l, c, p, theta, scratch[1, c], scratch[0, c])
+                for c in range(n):
+                    work[0, c] = max(log_nu, work[0, c])
             if settings[RATIO] != 0.0:  # the reference's log P of the same projections
                 for k in range(2 * mo):
                     xr[k] = xo[k]
@@ -368,6 +413,24 @@ def update_core(evidence_o, evidence_r, xw, world_at, option_action, log_w, stat
         status[UPDATES, l] += 1
         updated |= 1 << l
     return updated
+
+
+@_jit
+def _marginal_evidence(grid, l, c, p, theta, log_a, log_b):  # pragma: no cover - compiled
+    """log E[a θ + b (1 − θ)] under candidate c's posterior over parameter p (quadrature masses
+    ``grid[l, c, p]``), which the step then updates by Bayes' rule; ``log_a``, ``log_b``: the
+    factor's log P at θ = 1 and 0.  A step no θ explains (both 0) leaves the posterior as it was."""
+    top = max(log_a, log_b)
+    if top == -np.inf:
+        return -np.inf
+    a = np.exp(log_a - top)
+    b = np.exp(log_b - top)
+    mean = 0.0
+    for g in range(len(theta)):
+        mean += grid[l, c, p, g] * (b + (a - b) * theta[g])
+    for g in range(len(theta)):
+        grid[l, c, p, g] *= (b + (a - b) * theta[g]) / mean
+    return top + np.log(mean)
 
 
 @_jit
@@ -432,8 +495,7 @@ def identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_opti
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def bind(state, schema):  # pragma: no cover - compiled
     """The binding every pointer has now (into the state's ``status[CHOSEN]``), for one call."""
-    log_w, status, excluded, work, values, xo, xr = state
-    bind_core(log_w, status, excluded, schema[0], schema[4])
+    bind_core(state[0], state[1], state[2], schema[0], schema[4])
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -441,12 +503,12 @@ def _observe(xw, mw, world_at, action, state, schema, settings):  # pragma: no c
     """Steps 2 and 3 for the world transition in ``xw`` after :func:`bind`, for one call (the
     table-driven kernels: cached on disk, no compilation per process).  Returns a bit per
     component: 1 if it was updated."""
-    log_w, status, excluded, work, values, xo, xr = state
+    log_w, status, excluded, work, values, xo, xr, grid, scratch = state
     (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, groups_o, meta_o, bases_o, parents_o, argmax_o,
-     log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r) = schema
+     log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, log_unknown, theta) = schema
     updated = update_core(candidates_log_probability, candidates_log_probability, xw, world_at[:mw], option_action_of[action], log_w, status,
-                          excluded, work, values, xo, xr, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o,
-                          log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
+                          excluded, work, values, xo, xr, (log_unknown, theta, grid, scratch), comp, bg, slot_option, config_world, groups_o, meta_o,
+                          bases_o, parents_o, argmax_o, log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
     identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
                   len(xo) - meta_o.shape[0], settings[THRESHOLD_AT])
     return updated
@@ -458,9 +520,9 @@ def _scan(states, actions, next_states, state, schema, settings, trajectory):  #
     weights after each into ``trajectory``.  The table-driven kernels, so that the loop is cached on
     disk: a batch call costs no compilation in a new process (the agents' loops, compiled per
     process anyway, take the generated kernels)."""
-    log_w, status, excluded, work, values, xo, xr = state
+    log_w, status, excluded, work, values, xo, xr, grid, scratch = state
     (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, groups_o, meta_o, bases_o, parents_o, argmax_o,
-     log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r) = schema
+     log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, log_unknown, theta) = schema
     m = states.shape[1]
     mo = len(xo) - meta_o.shape[0]
     xw = np.zeros(2 * m, dtype=np.int64)
@@ -472,8 +534,8 @@ def _scan(states, actions, next_states, state, schema, settings, trajectory):  #
             xw[m + k] = next_states[t, k]
         bind_core(log_w, status, excluded, comp, conflict)
         touched |= update_core(candidates_log_probability, candidates_log_probability, xw, world_at, option_action_of[actions[t]], log_w, status,
-                               excluded, work, values, xo, xr, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o,
-                               argmax_o, log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
+                               excluded, work, values, xo, xr, (log_unknown, theta, grid, scratch), comp, bg, slot_option, config_world, groups_o,
+                               meta_o, bases_o, parents_o, argmax_o, log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
         identify_core(xw, m, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
                       mo, settings[THRESHOLD_AT])
         for l in range(log_w.shape[0]):
@@ -485,13 +547,16 @@ def _scan(states, actions, next_states, state, schema, settings, trajectory):  #
 class CompiledPosterior:
     """The compiled face of a :class:`FactoredPosterior` (its schema and settings)."""
 
-    def __init__(self, posterior: FactoredPosterior) -> None:
+    def __init__(self, posterior: FactoredPosterior, unknown: tuple[UnknownParameter, ...] = ()) -> None:
+        """``unknown``: option-MDP parameters integrated out per candidate (:mod:`inference.unknown`; the
+        model-based reading, against the reference under ``ratio``) — a reading the compiled face alone has."""
         if not self.supports(posterior):
             raise ValueError("the compiled posterior needs single-pointer components, no ψ(s) and ARGMAX conditioning")
         self.posterior = posterior
         self.ratio = posterior.likelihood is Likelihood.RATIO
-        self.schema = CompiledSchema.build(posterior.schema, posterior.identification, self.ratio)
-        self.settings = np.array([posterior.nu, posterior.threshold, posterior.forgetting, float(posterior.keep_updating), float(self.ratio)])
+        self.schema = CompiledSchema.build(posterior.schema, posterior.identification, self.ratio, tuple(unknown))
+        self.settings = np.array([posterior.nu, posterior.threshold, posterior.forgetting, float(posterior.keep_updating), float(self.ratio),
+                                  float(bool(unknown))])
 
     @staticmethod
     def supports(posterior: FactoredPosterior) -> bool:

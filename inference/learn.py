@@ -83,7 +83,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def add_instruction_options(p: argparse.ArgumentParser) -> None:
-    """The instruction options of the agents' commands (``fmdp learn``, ``fmdp reproduce figure2``): AgentConfig's fields."""
+    """The instruction options of the agents' commands (``fmdp learn``, ``fmdp reproduce figure2``), and ``--unknown``: AgentConfig's fields."""
     d = AgentConfig()
     p.add_argument("--instruction-prob", type=float, default=d.instruction_prob, help=f"IF: probability that an episode is instructed (default {d.instruction_prob})")
     p.add_argument("--instruction-every", type=int, default=None, metavar="K",
@@ -94,6 +94,14 @@ def add_instruction_options(p: argparse.ArgumentParser) -> None:
                    help="DOS, IF: salient features as a prior over Q, e.g. \"held=yes;has=yes:+1\" (option-MDP states and their worth; default -max|R|)")
     p.add_argument("--watch", default=None, metavar="POINTER:CONDITION",
                    help="DOS, IF: a period instruction, e.g. \"retriever:has=yes\" (the pointer's weights move only on transitions meeting it)")
+    p.add_argument("--unknown", default=None, metavar="PARAMETERS",
+                   help="model-based identification: world parameters that set the option MDP's, integrated out per candidate, e.g. OPTION_CHASE")
+
+
+def flag_name(field: str) -> str:
+    """An AgentConfig field as its command-line flag, what follows a dot kept (``unknown.OPTION_HOLD`` -> ``--unknown.OPTION_HOLD``)."""
+    head, dot, rest = field.partition(".")
+    return "--" + head.replace("_", "-") + dot + rest
 
 
 def _settings(args: argparse.Namespace, world: fmdp.StructuredMDP) -> tuple[int, AgentConfig]:
@@ -110,13 +118,13 @@ def _settings(args: argparse.Namespace, world: fmdp.StructuredMDP) -> tuple[int,
         return runs, AgentConfig(**values)
     except DomainError as exc:  # name the flag, not the field
         p = exc.problem
-        raise DomainError("--" + p.field.replace("_", "-"), p.expected, p.found) from None
+        raise DomainError(flag_name(p.field), p.expected, p.found) from None
 
 
 # --- the runs (each worker's share, through fmdp.cli.runs) --------------------------------------------------------
 def kernels(world: str, parameters: dict, schema: str | None) -> AgentKernels:
     """A worker's compiled world, built once per process."""
-    return AgentKernels(open_domain(world, **parameters), schema)
+    return AgentKernels(open_domain(world, **parameters), schema, lambda **other: open_domain(world, **{**parameters, **other}))
 
 
 def _agent_config(settings: dict) -> AgentConfig:
@@ -134,14 +142,15 @@ def _flag_errors(check) -> None:
         check()
     except DomainError as exc:
         p = exc.problem
-        raise DomainError("--" + p.field.replace("_", "-"), p.expected, p.found, p.hint) from None
+        raise DomainError(flag_name(p.field), p.expected, p.found, p.hint) from None
 
 
 def _plan(args: argparse.Namespace) -> tuple[Plan, AgentKernels]:
     parameters = dict(args.param)
     world = open_domain(args.world, **parameters)
-    shared = AgentKernels(world, args.schema)  # refuses a world without a usable schema, here and not in a worker
+    shared = AgentKernels(world, args.schema, lambda **other: open_domain(args.world, **{**parameters, **other}))  # refuses a world without a usable schema, here
     runs, config = _settings(args, world)
+    _flag_errors(lambda: shared.posterior(config))  # unknown parameters the option MDP cannot take: one line here
     teacher = bool({"if", "ifgreedy"} & set(args.agent))
     if teacher or ("dos" in args.agent and (config.binder == "oracle" or config.role_block is not None)):
         shared.truth  # a teacher, an oracle and role redraws need the declared truths: refuse here, before any run

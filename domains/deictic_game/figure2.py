@@ -29,7 +29,8 @@ from fmdp.cli.main import _Parser, output_folder
 from fmdp.files import write_atomically
 from fmdp.cli.runs import LocalExecutor, Plan, load_runs, run_plans
 from inference.agents import AgentConfig, AgentKernels, check_instructions, run_dos, run_if
-from inference.learn import add_instruction_options
+from inference.learn import add_instruction_options, flag_name
+from inference.unknown import parse_unknown, unknown_parameters
 
 from . import analysis
 from .settings import SCHEMA, agent_config, canonical_world
@@ -73,11 +74,13 @@ def _config(args: argparse.Namespace) -> tuple[int, AgentConfig]:
     try:
         config = agent_config(episodes=episodes, nlearn=nlearn, instruction_prob=args.instruction_prob, instruction_every=args.instruction_every,
                               instruction_at=args.instruction_at, salient=args.salient, watch=args.watch, greedy_every=args.greedy_every,
-                              identify=args.identify, likelihood=args.likelihood, forgetting=args.forgetting)
+                              identify=args.identify, likelihood=args.likelihood, forgetting=args.forgetting, unknown=args.unknown)
         check_instructions(canonical_world().schemas[SCHEMA], config)  # a bad event, period or salient feature: one line here, not in every worker
+        if config.unknown is not None:  # parameters the option MDP cannot take
+            unknown_parameters(canonical_world, SCHEMA, parse_unknown(config.unknown))
     except fmdp.DomainError as exc:  # name the flag, not the field
         p = exc.problem
-        raise fmdp.DomainError("--" + p.field.replace("_", "-"), p.expected, p.found, p.hint) from None
+        raise fmdp.DomainError(flag_name(p.field), p.expected, p.found, p.hint) from None
     return runs, config
 
 

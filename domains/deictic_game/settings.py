@@ -34,5 +34,6 @@ def canonical_world(**world_parameters: Any) -> fmdp.StructuredMDP:
 
 
 def game_kernels(**world_parameters: Any) -> AgentKernels:
-    """:func:`canonical_world`, its schema and option MDP, compiled for the agents."""
-    return AgentKernels(canonical_world(**world_parameters), SCHEMA)
+    """:func:`canonical_world`, its schema and option MDP, compiled for the agents (able to reload
+    the world with other parameters, for the readings with unknown option parameters)."""
+    return AgentKernels(canonical_world(**world_parameters), SCHEMA, lambda **other: canonical_world(**{**world_parameters, **other}))
