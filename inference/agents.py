@@ -68,6 +68,7 @@ from fmdp.compile.jit import FastRandom, _next_uniform, _reset, _terminal, flat_
 from fmdp.solve.learning import greedy_in_row, q_learning, row_max
 from fmdp.model.mdp import StructuredMDP
 
+from .objects import ObjectParameters
 from .unknown import UnknownParameter, parse_unknown, unknown_parameters
 from .instructions import Condition, parse_when, period_instructions, q_prior, salient_instructions
 from .compiled import (CHOSEN, IDENTIFIED, INSTRUCTED, SLOT_END, SLOT_START, UPDATES, CompiledPosterior, PosteriorState, bind_core,
@@ -504,12 +505,14 @@ def _draw_roles(kernels: AgentKernels, canonical: np.ndarray, rng: np.random.Gen
 
 class TransitionBuffer:
     """World transitions whose roles the teacher had named (every pointer instructed), in the
-    world's own labels, up to ``capacity``: the evidence of :mod:`inference.estimation`."""
+    world's own labels, up to ``capacity``, with the objects that played the roles (observed
+    labels, which per-object parameters follow): the evidence of :mod:`inference.estimation`."""
 
-    def __init__(self, n_features: int, capacity: int) -> None:
+    def __init__(self, n_features: int, capacity: int, n_pointers: int = 0) -> None:
         self.n_features = n_features
         self.rows = np.zeros((capacity, 2 * n_features), dtype=np.int64)  # (s, s') as the loop's work vector holds them
         self.actions = np.zeros(capacity, dtype=np.int64)
+        self.roles = np.full((capacity, n_pointers), -1, dtype=np.int64)  # per row, each pointer's true object (observed labels, schema order)
         self.counter = np.zeros(1, dtype=np.int64)
 
     @property
@@ -523,11 +526,14 @@ class TransitionBuffer:
 
 
 def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: np.ndarray, rng: np.random.Generator, fast: FastRandom,
-                 learn: bool, schedule: bool, instruct: bool, greedy_every: int | None, told: TransitionBuffer | None = None) -> dict[str, np.ndarray]:
+                 learn: bool, schedule: bool, instruct: bool, greedy_every: int | None, told: TransitionBuffer | None = None,
+                 objects: ObjectParameters | None = None, prior: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """``episodes`` world episodes of one run: per episode return, steps, instructed, greedy; per
     role block and pointer the :data:`STATS` (see the module docstring). A pointer identified
     before an instruction came counts as identified by its cause.  With ``told``, the transitions
-    whose roles were named go into it, and ``told_count`` records its count after each episode."""
+    whose roles were named go into it, and ``told_count`` records its count after each episode.
+    ``objects``: per-object parameters (the world's tables follow each block's role draw);
+    ``prior``: the unknown parameters' prior per component and candidate (:attr:`PosteriorState.prior`)."""
     compiled = kernels.posterior(config)
     names = [kernels.schema.pointers[int(i)].name for i in compiled.schema.pointer]
     block_length = config.role_block or episodes
@@ -547,7 +553,11 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
     for_good = np.full(len(names), -1, dtype=np.int64)
     ranks, lift = kernels.ranks(compiled), kernels.lift
     state = compiled.new_state()
+    if prior is not None:
+        state.prior[:] = prior
     world_at = truth = None
+    world_model = kernels.world_flat.arrays
+    block_start = 0
     buffer = told if told is not None else TransitionBuffer(kernels.world_flat.n_features, 0)
     if told is not None:
         out["told_count"] = np.zeros(episodes, dtype=np.int64)
@@ -558,7 +568,11 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
                 drawn, order = _draw_roles(kernels, canonical, rng)
                 world_at = relabelling(kernels.schema, order)
             else:
-                drawn, world_at = canonical, np.arange(len(kernels.world.space))
+                drawn, world_at, order = canonical, np.arange(len(kernels.world.space)), np.arange(len(kernels.schema.pointers[0].configurations))
+            if objects is not None:
+                world_model = objects.arrays(order)
+            if told is not None:
+                block_start = told.count
             truth = drawn[compiled.schema.pointer]
             state.reset()
             for_good[:] = -1
@@ -577,12 +591,13 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
         _world_episode(kernels.world_step, *compiled.schema.kernels, trigger_at, trigger_mask, teaching and config.instruction_at is not None,
                        watch_span, watch_at, watch_mask, buffer.rows, buffer.actions, buffer.counter, q, world_at, truth, acted, for_good, ranks, lift, learn and not greedy, schedule, greedy or not learn,
                        config.alpha, kernels.option.discount, config.epsilon, config.step_limit, fast.state, kernels.option_strides,
-                       kernels.world_flat.n_features, kernels.world_flat.n_columns, kernels.world_flat.arrays, kernels.world_episodes.arrays,
+                       kernels.world_flat.n_features, kernels.world_flat.n_columns, world_model, kernels.world_episodes.arrays,
                        kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)
         out["returns"][e], out["steps"][e] = stats[0], int(stats[1])
         out["instructed"][e], out["greedy"][e] = instructed or stats[2] > 0, greedy
         if told is not None:
             out["told_count"][e] = told.count
+            told.roles[block_start: told.count] = drawn
         if (e + 1) % block_length == 0 or e + 1 == episodes:
             _record_block(out, b, names, state, truth, for_good)
     return out
@@ -612,28 +627,33 @@ def _learn(step, model_arrays, episodes_arrays, rewards_arrays, strides, n_colum
     return returns, steps
 
 
-def run_dos(kernels: AgentKernels, config: AgentConfig, seed: int, q: np.ndarray | None = None) -> dict[str, np.ndarray]:
+def run_dos(kernels: AgentKernels, config: AgentConfig, seed: int, q: np.ndarray | None = None,
+            objects: ObjectParameters | None = None) -> dict[str, np.ndarray]:
     """Algorithm 1: the learning phase in the option MDP, then the world without Q updates.
-    ``q``: the option Q-table to start from (updated in place; default :meth:`AgentKernels.new_q`)."""
+    ``q``: the option Q-table to start from (updated in place; default :meth:`AgentKernels.new_q`);
+    ``objects``: per-object parameters of the world (:class:`inference.objects.ObjectParameters`)."""
     rng = np.random.default_rng(seed)
     fast = FastRandom(rng)
     q = kernels.new_q(config.salient) if q is None else _checked_q(kernels, q)
     identity = np.arange(len(kernels.option.actions), dtype=np.int64)
     learning, _ = _learn(kernels.option_step, kernels.option_flat.arrays, kernels.option_episodes.arrays, kernels.option_rewards.arrays,
                          kernels.option_strides, kernels.option_flat.n_columns, config.nlearn, q, kernels.option.discount, identity, config, fast)
-    out = _world_phase(kernels, config, config.episodes, q, rng, fast, learn=False, schedule=False, instruct=False, greedy_every=None)
+    out = _world_phase(kernels, config, config.episodes, q, rng, fast, learn=False, schedule=False, instruct=False, greedy_every=None,
+                       objects=objects)
     out["learning_returns"] = learning
     return out
 
 
-def run_if(kernels: AgentKernels, config: AgentConfig, seed: int, q: np.ndarray | None = None) -> dict[str, np.ndarray]:
+def run_if(kernels: AgentKernels, config: AgentConfig, seed: int, q: np.ndarray | None = None,
+           objects: ObjectParameters | None = None) -> dict[str, np.ndarray]:
     """Algorithm 2 over ``nlearn + episodes`` episodes (DOS's axis), IFgreedy episodes interleaved (``greedy`` marks them).
-    ``q``: the option Q-table to start from (updated in place; default :meth:`AgentKernels.new_q`)."""
+    ``q``: the option Q-table to start from (updated in place; default :meth:`AgentKernels.new_q`);
+    ``objects``: per-object parameters of the world (:class:`inference.objects.ObjectParameters`)."""
     rng = np.random.default_rng(seed)
     fast = FastRandom(rng)
     q = kernels.new_q(config.salient) if q is None else _checked_q(kernels, q)
     return _world_phase(kernels, config, config.nlearn + config.episodes, q, rng, fast, learn=True, schedule=True,
-                        instruct=True, greedy_every=config.greedy_every)
+                        instruct=True, greedy_every=config.greedy_every, objects=objects)
 
 
 def _checked_q(kernels: AgentKernels, q: np.ndarray) -> np.ndarray:

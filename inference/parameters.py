@@ -52,13 +52,15 @@ class AffineParameter:
         for world in (self.at_one, self.at_zero, self.at_half):
             world.features(self.features)  # unknown names: one located error
 
-    def coefficients(self, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(a, b) per transition: the likelihood over the features at θ = 1 and at θ = 0."""
-        a, b, half = (w.probability_batch(next_states, states, actions, self.features) for w in (self.at_one, self.at_zero, self.at_half))
+    def coefficients(self, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray,
+                     features: Iterable[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(a, b) per transition: the likelihood over the features (or ``features``: another set θ governs) at θ = 1 and at θ = 0."""
+        features = self.features if features is None else tuple(features)
+        a, b, half = (w.probability_batch(next_states, states, actions, features) for w in (self.at_one, self.at_zero, self.at_half))
         off = np.abs(half - (a + b) / 2)
         if off.size and off.max() > self.tolerance:
             t = int(off.argmax())
-            raise DomainError(f"parameter {self.name}", f"a likelihood over {', '.join(self.features)} affine in it (P(1/2) = (P(0) + P(1)) / 2)",
+            raise DomainError(f"parameter {self.name}", f"a likelihood over {', '.join(features)} affine in it (P(1/2) = (P(0) + P(1)) / 2)",
                               f"P(1/2) = {half[t]:.6g} against {(a[t] + b[t]) / 2:.6g} (transition {t})")
         return a, b
 

@@ -17,12 +17,21 @@ recorded in the run folder's ``settings.json``):
 - ``estimated``: ``index``, estimating CHASE and HOLD from the told transitions of the first
   ``--estimate-after`` episodes and reading the option MDP at the estimates after them
   (:func:`inference.estimation.run_if_estimating`);
-- ``exact``: ``index`` with the option MDP at the world's own CHASE and HOLD (what perfect estimates give).
+- ``exact``: ``index`` with the option MDP at the world's own CHASE and HOLD (what perfect estimates
+  give; with per-adversary values, at their means);
+- ``model``: ``index`` with model-based identification: the option MDP's CHASE integrated out per
+  candidate (``AgentConfig.unknown``, :mod:`inference.unknown`), from a uniform prior each block;
+- ``model-estimated``: ``estimated`` and ``model`` together: after the first stage each candidate's
+  prior over CHASE is its own adversary's posterior (per adversary, from the transitions in which
+  the teacher had named it).
 
 ``--chase-range LO,HI`` and ``--hold-range LO,HI`` make the worlds heterogeneous: run r's world
 draws its CHASE and HOLD uniformly from them (from ``SeedSequence([seed, r])``: run r of every arm
 plays the same world, so arms compare paired), and the common constant is off by different
-amounts — the setting in which §7 asks whether estimates help.
+amounts — the setting in which §7 asks whether estimates help.  With ``--per-adversary`` each of
+the 8 adversaries draws its own CHASE and HOLD (used whenever it plays the delayer or the
+retriever: :class:`inference.objects.ObjectParameters`), and the estimated arms estimate each
+adversary's apart (``object_estimate_*``; the summary's "per-adversary error").
 
 Run r of arm number i uses ``SeedSequence([seed, r, i])`` (results do not depend on
 ``--workers``); runs are written as they finish and a rerun skips them.  At the end: a summary
@@ -52,11 +61,12 @@ from fmdp.errors import DomainError, did_you_mean
 from fmdp.files import atomic_path, write_atomically
 from inference.agents import AgentConfig, AgentKernels, run_if
 from inference.estimation import Estimated, run_if_estimating, stage_length
+from inference.objects import ObjectParameters
 from inference.run_statistics import block_table, estimate, nanmean_rows, returns_matrix, updates_matrix
 
 from .analysis import _cell, to_json
 from .plots import _band
-from .settings import SCHEMA, agent_config, canonical_world, declared_parameters
+from .settings import SCHEMA, agent_config, canonical_world, declared_parameters, game_kernels
 
 __all__ = ["ARMS", "main", "plan", "summarize", "work"]
 
@@ -67,15 +77,20 @@ WATCH = "retriever:has=yes"
 ARMS = {"none": {"config": {"instruction_prob": 0.0}}, "index": {"config": {"instruction_prob": 0.1}},
         "salient": {"config": {"instruction_prob": 0.0, "salient": SALIENT}}, "period": {"config": {"instruction_prob": 0.0, "watch": WATCH}},
         "all": {"config": {"instruction_prob": 0.1, "salient": SALIENT, "watch": WATCH}},
-        "estimated": {"config": {"instruction_prob": 0.1}, "option": "estimated"}, "exact": {"config": {"instruction_prob": 0.1}, "option": "exact"}}
-#: What the ``estimated`` arm estimates: the canonical delayer (adversary 1 of the world the agents relabel) and the hold.
-ESTIMATED = (Estimated("CHASE", "OPTION_CHASE", ("x1", "y1")), Estimated("HOLD", "OPTION_HOLD", ("held",)))
+        "estimated": {"config": {"instruction_prob": 0.1}, "option": "estimated"}, "exact": {"config": {"instruction_prob": 0.1}, "option": "exact"},
+        "model": {"config": {"instruction_prob": 0.1, "unknown": "OPTION_CHASE"}},
+        "model-estimated": {"config": {"instruction_prob": 0.1, "unknown": "OPTION_CHASE"}, "option": "estimated"}}
+#: What the estimated arms estimate: pooled, from the canonical delayer (adversary 1 of the world the agents relabel) and the hold;
+#: per adversary, from the features it moves (or holds) when it plays each role.
+ESTIMATED = (Estimated("CHASE", "OPTION_CHASE", ("x1", "y1"), {"delayer": ("x1", "y1"), "retriever": ("x2", "y2")}),
+             Estimated("HOLD", "OPTION_HOLD", ("held",), {"delayer": ("held",)}))
 PARAMETERS = ("CHASE", "HOLD")
 POINTERS = ("delayer", "retriever")
+N_ADVERSARIES = 8
 DEFAULTS = {"runs": 12, "episodes": 80_000, "estimate_after": 4_000}
 QUICK = {"runs": 3, "episodes": 300, "estimate_after": 100}
 COLORS = {"none": "tab:gray", "index": "tab:blue", "salient": "tab:orange", "period": "tab:green", "all": "tab:red", "estimated": "tab:purple",
-          "exact": "tab:brown"}
+          "exact": "tab:brown", "model": "tab:pink", "model-estimated": "tab:cyan"}
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -89,6 +104,7 @@ def _parser() -> argparse.ArgumentParser:
                    help=f"estimated: the episodes whose told transitions are the evidence (default {DEFAULTS['estimate_after']:,})")
     p.add_argument("--chase-range", type=_range, default=None, metavar="LO,HI", help="draw each run's world CHASE uniformly in [LO, HI] (default: 0.8)")
     p.add_argument("--hold-range", type=_range, default=None, metavar="LO,HI", help="draw each run's world HOLD uniformly in [LO, HI] (default: 0.7)")
+    p.add_argument("--per-adversary", action="store_true", help="with the ranges: each adversary draws its own CHASE and HOLD (default: one per run)")
     p.add_argument("--seed", type=int, default=0, help="the experiment seed: run r of arm i uses SeedSequence([seed, r, i]) (default 0)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes; the results do not depend on it (default: the number of cores)")
     p.add_argument("--out", default="results/instructions", help="output folder (default results/instructions)")
@@ -122,13 +138,16 @@ def _plan(args: argparse.Namespace) -> Plan:
         if value < 1:
             raise DomainError(flag, "an integer >= 1", str(value))
     arms = _arms(args.arms)
+    if args.per_adversary and not (args.chase_range or args.hold_range):
+        raise DomainError("--per-adversary", "--chase-range or --hold-range (the ranges each adversary draws from)", "neither")
     configs = {arm: agent_config(episodes=episodes, nlearn=0, **ARMS[arm]["config"]) for arm in arms}
-    if "estimated" in arms and stage_length(after, configs["estimated"]) >= episodes:
+    if any(ARMS[a].get("option") == "estimated" and stage_length(after, configs[a]) >= episodes for a in arms):
         raise DomainError("--estimate-after", f"fewer episodes than the run's {episodes:,} (whole role blocks)", str(after))
     settings = {"arms": {a: {**c.settings(), "option": ARMS[a].get("option", "declared")} for a, c in configs.items()},
                 "world": {"CHASE": args.chase_range, "HOLD": args.hold_range}, "estimate_after": after}
     if args.chase_range or args.hold_range:  # run r of every arm plays the same drawn world: paired comparisons
-        settings["worlds"] = [draw_world(settings["world"], args.seed, r) for r in range(runs)]
+        settings["worlds"] = [draw_world(settings["world"], args.seed, r, N_ADVERSARIES if args.per_adversary else None) for r in range(runs)]
+        settings["per_adversary"] = bool(args.per_adversary)
         settings["run_of_seed"] = {str(run_seed(args.seed, r, i)): r for i in range(len(arms)) for r in range(runs)}
     return Plan("instructions", output_folder(args.out), arms, runs, args.seed, settings,
                 work="domains.deictic_game.instruction_kinds:work", setup="domains.deictic_game.settings:game_kernels",
@@ -140,10 +159,13 @@ def plan(argv: Sequence[str]) -> Plan:
     return _plan(_parser().parse_args(argv))
 
 
-def draw_world(ranges: dict, seed: int, run: int) -> dict[str, float]:
-    """Run ``run``'s world CHASE and HOLD: uniform in the declared ranges (from ``SeedSequence([seed, run])``, whatever the arm), else the game's."""
+def draw_world(ranges: dict, seed: int, run: int, adversaries: int | None = None) -> dict:
+    """Run ``run``'s world CHASE and HOLD: uniform in the declared ranges (from ``SeedSequence([seed, run])``, whatever the arm), else the
+    game's; with ``adversaries``, one value per adversary (lists)."""
     rng = np.random.default_rng([seed, run])
-    return {name: float(rng.uniform(*ranges[name])) if ranges[name] else float(declared_parameters()[name]) for name in PARAMETERS}
+    size = adversaries or 1
+    drawn = {name: rng.uniform(*ranges[name], size=size) if ranges[name] else np.full(size, float(declared_parameters()[name])) for name in PARAMETERS}
+    return {name: [float(v) for v in values] if adversaries else float(values[0]) for name, values in drawn.items()}
 
 
 def world_parameters(settings: dict, seed: int) -> dict[str, float]:
@@ -159,15 +181,22 @@ def work(kernels: AgentKernels, arm: str, seed: int, settings: dict) -> dict[str
     option = entry.pop("option")
     config = AgentConfig(**entry)
     world = world_parameters(settings, seed)
+    objects = world if settings.get("per_adversary") else None  # per-adversary values: the world's tables follow the role draws
+    common = {name: float(np.mean(v)) for name, v in world.items()} if objects else world  # the declared world's (and "exact"'s) values
     if option == "estimated":
-        return run_if_estimating(canonical_world, world, SCHEMA, config, seed, ESTIMATED, settings["estimate_after"])
-    values = {f"OPTION_{name}": world[name] for name in PARAMETERS} if option == "exact" else {}
-    if option == "exact" or any(settings["world"].values()):
-        kernels = AgentKernels(canonical_world(**world, **values), SCHEMA)
-    out = run_if(kernels, config, seed)
-    option_parameters = kernels.schema.option_mdp.parameters
+        out = run_if_estimating(canonical_world, {} if objects else world, SCHEMA, config, seed, ESTIMATED, settings["estimate_after"], objects=objects)
+    else:
+        values = {f"OPTION_{name}": common[name] for name in PARAMETERS} if option == "exact" else {}
+        if option == "exact" or (any(settings["world"].values()) and not objects):
+            kernels = game_kernels(**common, **values)
+        out = run_if(kernels, config, seed, objects=ObjectParameters(canonical_world, SCHEMA, objects) if objects else None)
+        option_parameters = kernels.schema.option_mdp.parameters
+        for name in PARAMETERS:
+            out[f"option_{name}"] = np.array(float(option_parameters[name]))
     for name in PARAMETERS:
-        out[f"truth_{name}"], out[f"option_{name}"] = np.array(world[name]), np.array(float(option_parameters[name]))
+        out[f"truth_{name}"] = np.array(common[name])
+        if f"object_estimate_{name}" in out:
+            out[f"object_truth_{name}"] = np.asarray(objects[name] if objects else [world[name]] * N_ADVERSARIES, dtype=float)
     return out
 
 
@@ -220,9 +249,18 @@ def summarize(results: dict[str, list[dict]]) -> dict:
                            "IFgreedy return, last fifth": estimate(_last_fifth(runs, "IFgreedy")),
                            **{f"{name} error": estimate([abs(float(r[f"option_{name}"]) - float(r[f"truth_{name}"])) for r in runs])
                               for name in PARAMETERS},
+                           **{f"{name} per-adversary error": estimate([_object_error(r, name) for r in runs])
+                              for name in PARAMETERS if f"object_estimate_{name}" in runs[0]},
                            **{pointer: _pointer_summary(runs, pointer) for pointer in POINTERS}}
                      for arm, runs in results.items()},
             "against index": _against_index(results)}
+
+
+def _object_error(run: dict, name: str) -> float:
+    """The mean over the adversaries the teacher named at least once of |their estimate − their value|."""
+    told = np.asarray(run[f"object_told_{name}"]) > 0
+    error = np.abs(np.asarray(run[f"object_estimate_{name}"]) - np.asarray(run[f"object_truth_{name}"]))
+    return float(error[told].mean()) if told.any() else float("nan")
 
 
 def _against_index(results: dict[str, list[dict]]) -> dict:
@@ -239,19 +277,24 @@ def format_summary(summary: dict) -> str:
              "returns: means over all episodes and over the last fifth (IFgreedy: played greedily, uninstructed); errors: |the option MDP's",
              "value - the world's| after estimation; updates: eq. 3 updates to identify, over the blocks the weights or an event decided;",
              "told / never: share of blocks; [a, b]: 95% intervals over runs.", "",
-             f"  {'arm':9} {'IF return, all':>24} {'IF return, last fifth':>24} {'IFgreedy return':>24} {'CHASE error':>24} {'HOLD error':>24}"]
+             f"  {'arm':15} {'IF return, all':>24} {'IF return, last fifth':>24} {'IFgreedy return':>24} {'CHASE error':>24} {'HOLD error':>24}"]
     for arm, entry in summary["arms"].items():
-        lines.append(f"  {arm:9} {_cell(entry['IF return, all episodes'], 3):>24} {_cell(entry['IF return, last fifth'], 3):>24} "
+        lines.append(f"  {arm:15} {_cell(entry['IF return, all episodes'], 3):>24} {_cell(entry['IF return, last fifth'], 3):>24} "
                      f"{_cell(entry['IFgreedy return, last fifth'], 3):>24} {_cell(entry['CHASE error'], 3):>24} {_cell(entry['HOLD error'], 3):>24}")
     for pointer in POINTERS:
-        lines += ["", f"  {pointer:9} {'updates to identify':>24} {'accuracy':>24} {'told':>6} {'never':>6} {'updates per block':>18}"]
+        lines += ["", f"  {pointer:15} {'updates to identify':>24} {'accuracy':>24} {'told':>6} {'never':>6} {'updates per block':>18}"]
         for arm, entry in summary["arms"].items():
             p = entry[pointer]
-            lines.append(f"  {arm:9} {_cell(p['updates to identify'], 1):>24} {_cell(p['accuracy'], 3):>24} {_mean(p['told']):>6} "
+            lines.append(f"  {arm:15} {_cell(p['updates to identify'], 1):>24} {_cell(p['accuracy'], 3):>24} {_mean(p['told']):>6} "
                          f"{_mean(p['never']):>6} {_mean(p['updates per block'], 0):>18}")
+    per_object = [(arm, name, entry[f"{name} per-adversary error"]) for arm, entry in summary["arms"].items() for name in PARAMETERS
+                  if f"{name} per-adversary error" in entry]
+    if per_object:
+        lines += ["", "  per-adversary estimates: mean |estimate - value| over the adversaries named at least once:"]
+        lines += [f"  {arm:15} {name:6} {_cell(value, 3):>24}" for arm, name, value in per_object]
     if summary.get("against index"):
         lines += ["", "  IFgreedy return (last fifth) minus the index arm's, run r against run r:"]
-        lines += [f"  {arm:9} {_cell(value, 3):>24}" for arm, value in summary["against index"].items()]
+        lines += [f"  {arm:15} {_cell(value, 3):>24}" for arm, value in summary["against index"].items()]
     lines += ["", "arms: " + "; ".join(f"{arm} {entry['settings']}" for arm, entry in summary["arms"].items())]
     if "wall_seconds_this_invocation" in summary:
         lines.append(f"wall time of this invocation: {summary['wall_seconds_this_invocation']} s")
