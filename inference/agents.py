@@ -508,12 +508,18 @@ class TransitionBuffer:
     world's own labels, up to ``capacity``, with the objects that played the roles (observed
     labels, which per-object parameters follow): the evidence of :mod:`inference.estimation`."""
 
-    def __init__(self, n_features: int, capacity: int, n_pointers: int = 0) -> None:
+    def __init__(self, n_features: int, capacity: int) -> None:
         self.n_features = n_features
         self.rows = np.zeros((capacity, 2 * n_features), dtype=np.int64)  # (s, s') as the loop's work vector holds them
         self.actions = np.zeros(capacity, dtype=np.int64)
-        self.roles = np.full((capacity, n_pointers), -1, dtype=np.int64)  # per row, each pointer's true object (observed labels, schema order)
         self.counter = np.zeros(1, dtype=np.int64)
+        self.roles = np.zeros((capacity, 0), dtype=np.int64)  # per row, each pointer's true object (observed labels, schema order)
+
+    def record_roles(self, start: int, roles: np.ndarray) -> None:
+        """The rows from ``start`` on were told under ``roles`` (one object per pointer)."""
+        if self.roles.shape[1] != len(roles):
+            self.roles = np.full((len(self.rows), len(roles)), -1, dtype=np.int64)
+        self.roles[start: self.count] = roles
 
     @property
     def count(self) -> int:
@@ -597,7 +603,7 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
         out["instructed"][e], out["greedy"][e] = instructed or stats[2] > 0, greedy
         if told is not None:
             out["told_count"][e] = told.count
-            told.roles[block_start: told.count] = drawn
+            told.record_roles(block_start, drawn)
         if (e + 1) % block_length == 0 or e + 1 == episodes:
             _record_block(out, b, names, state, truth, for_good)
     return out

@@ -11,7 +11,8 @@ constant".  :func:`run_if_estimating` is that IF run in two stages:
 2. the posterior of each :class:`Estimated` parameter is computed from them exactly
    (:class:`inference.parameters.BetaMixturePosterior`, uniform prior, the likelihood's
    coefficients read off the world declared at θ = 0 and 1 by :class:`inference.parameters.AffineParameter`),
-   and the rest of the run plays with the option MDP's parameters set to the posterior means —
+   and the rest of the run plays with the option MDP's parameters set to the posterior means (as
+   declared if no instruction came: the estimates are then the prior's) —
    which moves eq. 3's likelihoods (IF learns on the world itself; the option MDP is the model its
    weights read).  Q carries over: the option MDP's states do not change.
 
@@ -71,7 +72,7 @@ def stage_length(after: int, config: AgentConfig) -> int:
 
 def estimates_over_episodes(parameter: AffineParameter, buffer: TransitionBuffer, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray, BetaMixturePosterior]:
     """The posterior mean and sd after each episode (``counts``: the buffer's count after it), and the final posterior."""
-    a, b = parameter.coefficients(*buffer.transitions())
+    a, b = parameter.coefficients(*buffer.transitions()) if buffer.count else (np.zeros(0), np.zeros(0))
     posterior = BetaMixturePosterior()
     means, sds = np.zeros(len(counts)), np.zeros(len(counts))
     seen, mean, sd = 0, posterior.mean(), posterior.variance() ** 0.5
@@ -90,7 +91,7 @@ def _per_object(affine: AffineParameter, buffer: TransitionBuffer, schema, param
     states, actions, next_states = buffer.transitions()
     roles = buffer.roles[: buffer.count]
     posteriors, told = [BetaMixturePosterior() for _ in range(n)], np.zeros(n, dtype=np.int64)
-    for pointer, features in parameter.by_pointer.items():
+    for pointer, features in parameter.by_pointer.items() if buffer.count else ():
         column = roles[:, schema.pointer_index(pointer)]
         a, b = affine.coefficients(states, actions, next_states, features)
         for k in range(n):
@@ -134,21 +135,19 @@ def run_if_estimating(make_world: Callable[..., StructuredMDP], parameters: Mapp
     rng = np.random.default_rng(seed)
     fast = FastRandom(rng)
     q = kernels.new_q(config.salient)
-    buffer = TransitionBuffer(len(kernels.world.space), capacity, len(kernels.schema.pointers))
+    buffer = TransitionBuffer(len(kernels.world.space), capacity)
     phase = dict(learn=True, schedule=True, instruct=True, greedy_every=config.greedy_every, objects=per_object)
     out = _world_phase(kernels, config, first, q, rng, fast, told=buffer, **phase)
     counts = out.pop("told_count")
     found, posteriors = {}, {}
-    if buffer.count == 0:  # no episode was instructed: nothing to estimate from, the declared values stay
-        raise DomainError("estimation", "instructed episodes in the first stage (the estimates need the roles named)",
-                          f"none in {first} episodes")
-    for parameter in estimated:
+    for parameter in estimated:  # no told transition (no instruction came): the prior's estimates, the option MDP as declared
         affine = AffineParameter(parameter.name, lambda theta: make_world(**{**parameters, parameter.name: theta}), parameter.features)
         means, sds, posterior = estimates_over_episodes(affine, buffer, counts)
         out[f"estimate_{parameter.name}"], out[f"estimate_sd_{parameter.name}"] = means, sds
         out[f"truth_{parameter.name}"] = np.array(float(kernels.world.parameters[parameter.name]))
-        found[parameter.option] = float(posterior.mean())
-        out[f"option_{parameter.name}"] = np.array(found[parameter.option])
+        if buffer.count:
+            found[parameter.option] = float(posterior.mean())
+        out[f"option_{parameter.name}"] = np.array(found.get(parameter.option, float(kernels.world.parameters[parameter.option])))
         if parameter.by_pointer:
             posteriors[parameter.option] = _per_object(affine, buffer, kernels.schema, parameter, out)
             if objects and parameter.name in objects:

@@ -7,11 +7,13 @@ import numpy as np
 import pytest
 
 import fmdp
-from domains.deictic_game.settings import agent_config, canonical_world, game_kernels
+from domains.deictic_game.settings import SCHEMA, agent_config, canonical_world, game_kernels
 from inference.agents import TransitionBuffer, _world_phase, run_if
 from inference.estimation import Estimated, run_if_estimating, stage_length
 
 ESTIMATED = (Estimated("CHASE", "OPTION_CHASE", ("x1", "y1")), Estimated("HOLD", "OPTION_HOLD", ("held",)))
+ESTIMATED_PER_OBJECT = (Estimated("CHASE", "OPTION_CHASE", ("x1", "y1"), {"delayer": ("x1", "y1"), "retriever": ("x2", "y2")}),
+                        Estimated("HOLD", "OPTION_HOLD", ("held",), {"delayer": ("held",)}))
 WORLD = {"CHASE": 0.6, "HOLD": 0.85}  # away from the option MDP's 0.75 and 0.75
 
 
@@ -63,9 +65,7 @@ def test_the_kept_transitions_are_the_worlds_own_and_only_the_told_ones():
     none = TransitionBuffer(len(kernels.world.space), 100)
     _world_phase(kernels, agent_config(episodes=20, nlearn=0, instruction_prob=0.0), 20, kernels.new_q(), rng, FastRandom(rng), learn=True,
                  schedule=True, instruct=True, greedy_every=10, told=none)
-    assert none.count == 0
-    with pytest.raises(fmdp.DomainError, match="estimation"):
-        run_if_estimating(canonical_world, WORLD, "fetch", agent_config(episodes=60, nlearn=0, instruction_prob=0.0), 0, ESTIMATED, after=20)
+    assert none.count == 0  # and run_if_estimating then keeps the declared option MDP (below)
 
 
 def test_stage_lengths_keep_the_schedules_aligned():
@@ -97,3 +97,12 @@ def test_the_experiments_worlds_and_option_mdps(tmp_path):
     exact, index = work(None, "exact", run_seed(0, 7, 1), plan.settings), work(None, "index", run_seed(0, 7, 0), plan.settings)
     assert float(exact["option_CHASE"]) == float(exact["truth_CHASE"]) == draws[7]["CHASE"]
     assert float(index["option_CHASE"]) == 0.75 and float(index["truth_HOLD"]) == draws[7]["HOLD"]
+
+
+def test_a_first_stage_without_instructions_keeps_the_declared_option():
+    """No told transition: the estimates are the uniform prior's, the option MDP stays as declared, the run goes on."""
+    config = agent_config(episodes=40, nlearn=0, instruction_prob=0.0)
+    out = run_if_estimating(canonical_world, {}, SCHEMA, config, 2, ESTIMATED_PER_OBJECT, 20)
+    assert int(out["told_transitions"]) == 0 and len(out["returns"]) == 40
+    assert np.all(out["estimate_CHASE"] == 0.5) and float(out["option_CHASE"]) == 0.75 and float(out["option_HOLD"]) == 0.75
+    assert np.all(out["object_estimate_CHASE"] == 0.5) and np.all(out["object_told_CHASE"] == 0)

@@ -21,18 +21,18 @@ def test_the_experiment_runs_its_arms_the_same_on_any_number_of_workers_and_resu
     for workers in (1, 2):
         done = subprocess.run(reproduce(tmp_path / f"w{workers}", "--workers", str(workers)), capture_output=True, text=True, timeout=600)
         assert done.returncode == 0, done.stderr
-    assert_same_runs(run_files(tmp_path / "w1"), run_files(tmp_path / "w2"), 14)
+    assert_same_runs(run_files(tmp_path / "w1"), run_files(tmp_path / "w2"), 18)
     for png in ("instructions-returns.png", "instructions-identification.png", "instructions.png", "instructions-estimates.png"):
         assert (tmp_path / "w1" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     summary = json.loads((tmp_path / "w1" / "summary.json").read_text())
-    assert list(summary["arms"]) == ["none", "index", "salient", "period", "all", "estimated", "exact"]
+    assert list(summary["arms"]) == ["none", "index", "salient", "period", "all", "estimated", "exact", "model", "model-estimated"]
     assert summary["arms"]["exact"]["CHASE error"]["mean"] == 0.0 and summary["arms"]["index"]["CHASE error"]["mean"] == 0.05  # |0.75 - 0.8|
     assert summary["arms"]["salient"]["settings"]["config"]["salient"] and summary["arms"]["period"]["settings"]["config"]["watch"] == "retriever:has=yes"
     assert summary["arms"]["none"]["retriever"]["told"]["mean"] == 0.0  # no instruction in the arm without
     settings = json.loads((tmp_path / "w1" / "settings.json").read_text())
     assert settings["arms"]["period"]["watch"] == "retriever:has=yes" and settings["arms"]["none"]["instruction_prob"] == 0.0
     again = subprocess.run(reproduce(tmp_path / "w1", "--workers", "1"), capture_output=True, text=True, timeout=600)
-    assert again.returncode == 0 and "14 runs already done" in again.stderr
+    assert again.returncode == 0 and "18 runs already done" in again.stderr
     assert again.stdout.split("wall time")[0] == done.stdout.split("wall time")[0].replace(str(tmp_path / "w2"), str(tmp_path / "w1"))
 
 
