@@ -44,7 +44,7 @@ from .unknown import NODES, UnknownParameter, quadrature, uniform_prior
 if TYPE_CHECKING:  # the compiled face reads a posterior's settings and sub-problems; it never builds one
     from .weights import FactoredPosterior, _Subproblem
 
-__all__ = ["CompiledPosterior", "CompiledSchema", "PosteriorState", "bind", "bind_core", "update_core", "identify_core",
+__all__ = ["CompiledPosterior", "CompiledSchema", "PosteriorState", "bind", "bind_core", "update_core", "update_core_unknown", "identify_core",
            "THRESHOLD", "KNOWLEDGE", "CONFIRM_TOP", "NEVER"]
 
 #: Identification codes of the compiled steps (per pointer: a pointer with no event uses THRESHOLD).
@@ -363,56 +363,76 @@ def _candidate_values(values, xw, mw, world_at, comp, config_world, l):  # pragm
             values[c, s - start, 1] = xw[mw + w]
 
 
-@numba.njit(nogil=True, error_model="numpy", inline="always")  # not cached: specialized to the kernels it is given
-def update_core(evidence_o, evidence_r, xw, world_at, option_action, log_w, status, excluded, work, values, xo, xr, unknown, comp, bg,
-                slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o, groups_r, meta_r, bases_r, parents_r, argmax_r,
-                log_r, settings):  # pragma: no cover - compiled
-    """Step 2, after :func:`bind_core`: project the world transition in ``xw`` under the binding,
-    and update every component that is not frozen (eq. 3 or the ratio, excluded candidates
-    held, forgetting), its candidates' log P^l by the kernels ``evidence_o`` (option model) and
-    ``evidence_r`` (reference), under ``option_action`` (the option action the world's lifts, -1
-    if none: no evidence).  With unknown parameters (``settings[MODEL]``) the numerator is each
-    candidate's marginal likelihood step (:func:`_marginal_evidence`).  Returns a bit per component:
-    1 if it was updated.  (Inlined into its callers, whose kernels are then direct calls.)"""
+def _update_core(marginal: bool):
+    """:func:`update_core` (eq. 3 with the option MDP as declared) or, with ``marginal``, :func:`update_core_unknown`
+    (its parameters integrated out: :func:`marginal_numerator`): two compiled functions, so that the declared reading's
+    loop carries none of the other's code."""
+
+    @numba.njit(nogil=True, error_model="numpy", inline="always")  # not cached: specialized to the kernels it is given
+    def update(evidence_o, evidence_r, xw, world_at, option_action, log_w, status, excluded, work, values, xo, xr, unknown, comp, bg, slot_option,
+               config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o, reference, settings):  # pragma: no cover - compiled
+        """Step 2, after :func:`bind_core`: project the world transition in ``xw`` under the binding,
+        and update every component that is not frozen (eq. 3 or the ratio, excluded candidates
+        held, forgetting), its candidates' log P^l by the kernels ``evidence_o`` (option model) and
+        ``evidence_r`` (reference), under ``option_action`` (the option action the world's lifts, -1
+        if none: no evidence; ``reference`` = the reference model's groups and arrays); with unknown
+        parameters the option model's term is :func:`marginal_numerator`.  Returns a bit per component:
+        1 if it was updated.  (Inlined into its callers, whose kernels are then direct calls.)"""
+        log_nu = np.log(settings[NU])
+        mw = len(world_at)
+        mo = len(xo) - meta_o.shape[0]  # columns: 2 M + auxiliary; nodes: M + auxiliary
+        _fill_binding(xo, xw, mw, mo, world_at, status, comp, bg, slot_option, config_world)
+        oa = option_action
+        updated = 0
+        for l in range(status.shape[1]):
+            if status[INSTRUCTED, l] >= 0 or (status[IDENTIFIED, l] >= 0 and settings[KEEP_UPDATING] == 0.0):
+                continue
+            n = comp[N_CONF, l]
+            for c in range(n):
+                work[0, c] = 0.0  # a world action no option action lifts to: no evidence
+            if oa >= 0:
+                _candidate_values(values, xw, mw, world_at, comp, config_world, l)
+                if marginal:  # a constant of this compiled function
+                    marginal_numerator(l, xo, values, n, oa, log_nu, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o, unknown, status.shape[1])
+                else:
+                    evidence_o(l, xo, values, n, oa, log_nu, 1.0, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o)
+                if settings[RATIO] != 0.0:  # the reference's log P of the same projections
+                    for k in range(2 * mo):
+                        xr[k] = xo[k]
+                    groups_r, meta_r, bases_r, parents_r, argmax_r, log_r = reference
+                    evidence_r(l, xr, values, n, oa, log_nu, -1.0, work, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r)
+            _fill(xo, xw, mw, mo, world_at, comp, slot_option, config_world, l, status[CHOSEN, l])
+            _weight_step(log_w, l, work, n, excluded, settings[FORGETTING])
+            status[UPDATES, l] += 1
+            updated |= 1 << l
+        return updated
+
+    return update
+
+
+update_core = _update_core(False)
+update_core_unknown = _update_core(True)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def marginal_numerator(l, xo, values, n, oa, log_nu, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o, unknown,
+                       n_components):  # pragma: no cover - compiled
+    """The numerator with unknown parameters: the features no unknown parameter governs, then each
+    parameter's factor integrated over the candidate's posterior (:func:`_marginal_evidence`), floored at ν.
+    The table-driven kernel (a global, not the generated one passed in): the loops that call it stay cached on disk."""
+    evidence_o = candidates_log_probability
     log_unknown, theta, grid, scratch = unknown
-    log_nu = np.log(settings[NU])
-    mw = len(world_at)
-    mo = len(xo) - meta_o.shape[0]  # columns: 2 M + auxiliary; nodes: M + auxiliary
-    _fill_binding(xo, xw, mw, mo, world_at, status, comp, bg, slot_option, config_world)
-    oa = option_action
-    updated = 0
-    for l in range(status.shape[1]):
-        if status[INSTRUCTED, l] >= 0 or (status[IDENTIFIED, l] >= 0 and settings[KEEP_UPDATING] == 0.0):
-            continue
-        n = comp[N_CONF, l]
+    first = n_components + l * (log_unknown.shape[0] + 1)
+    evidence_o(first, xo, values, n, oa, -np.inf, 1.0, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o)
+    for p in range(log_unknown.shape[0]):
+        for v in range(2):
+            for c in range(n):
+                scratch[v, c] = 0.0
+            evidence_o(first + 1 + p, xo, values, n, oa, -np.inf, 1.0, scratch[v:], groups_o, meta_o, bases_o, parents_o, argmax_o, log_unknown[p, v])
         for c in range(n):
-            work[0, c] = 0.0  # a world action no option action lifts to: no evidence
-        if oa >= 0:
-            _candidate_values(values, xw, mw, world_at, comp, config_world, l)
-            if settings[MODEL] == 0.0:
-                evidence_o(l, xo, values, n, oa, log_nu, 1.0, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o)
-            else:  # the features no unknown parameter governs, then each parameter's factor integrated over the candidate's posterior
-                first = status.shape[1] + l * (log_unknown.shape[0] + 1)
-                evidence_o(first, xo, values, n, oa, -np.inf, 1.0, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o)
-                for p in range(log_unknown.shape[0]):
-                    for v in range(2):
-                        for c in range(n):
-                            scratch[v, c] = 0.0
-                        evidence_o(first + 1 + p, xo, values, n, oa, -np.inf, 1.0, scratch[v:], groups_o, meta_o, bases_o, parents_o, argmax_o,
-                                   log_unknown[p, v])
-                    for c in range(n):
-                        work[0, c] += _marginal_evidence(grid, l, c, p, theta, scratch[1, c], scratch[0, c])
-                for c in range(n):
-                    work[0, c] = max(log_nu, work[0, c])
-            if settings[RATIO] != 0.0:  # the reference's log P of the same projections
-                for k in range(2 * mo):
-                    xr[k] = xo[k]
-                evidence_r(l, xr, values, n, oa, log_nu, -1.0, work, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r)
-        _fill(xo, xw, mw, mo, world_at, comp, slot_option, config_world, l, status[CHOSEN, l])
-        _weight_step(log_w, l, work, n, excluded, settings[FORGETTING])
-        status[UPDATES, l] += 1
-        updated |= 1 << l
-    return updated
+            work[0, c] += _marginal_evidence(grid, l, c, p, theta, scratch[1, c], scratch[0, c])
+    for c in range(n):
+        work[0, c] = max(log_nu, work[0, c])
 
 
 @_jit
@@ -506,9 +526,15 @@ def _observe(xw, mw, world_at, action, state, schema, settings):  # pragma: no c
     log_w, status, excluded, work, values, xo, xr, grid, scratch = state
     (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, groups_o, meta_o, bases_o, parents_o, argmax_o,
      log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, log_unknown, theta) = schema
-    updated = update_core(candidates_log_probability, candidates_log_probability, xw, world_at[:mw], option_action_of[action], log_w, status,
-                          excluded, work, values, xo, xr, (log_unknown, theta, grid, scratch), comp, bg, slot_option, config_world, groups_o, meta_o,
-                          bases_o, parents_o, argmax_o, log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
+    unknown, reference, at = (log_unknown, theta, grid, scratch), (groups_r, meta_r, bases_r, parents_r, argmax_r, log_r), world_at[:mw]
+    if settings[MODEL] == 0.0:
+        updated = update_core(candidates_log_probability, candidates_log_probability, xw, at, option_action_of[action], log_w, status, excluded, work,
+                              values, xo, xr, unknown, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o,
+                              reference, settings)
+    else:
+        updated = update_core_unknown(candidates_log_probability, candidates_log_probability, xw, at, option_action_of[action], log_w, status,
+                                      excluded, work, values, xo, xr, unknown, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o,
+                                      parents_o, argmax_o, log_o, reference, settings)
     identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
                   len(xo) - meta_o.shape[0], settings[THRESHOLD_AT])
     return updated
@@ -533,9 +559,10 @@ def _scan(states, actions, next_states, state, schema, settings, trajectory):  #
             xw[k] = states[t, k]
             xw[m + k] = next_states[t, k]
         bind_core(log_w, status, excluded, comp, conflict)
-        touched |= update_core(candidates_log_probability, candidates_log_probability, xw, world_at, option_action_of[actions[t]], log_w, status,
-                               excluded, work, values, xo, xr, (log_unknown, theta, grid, scratch), comp, bg, slot_option, config_world, groups_o,
-                               meta_o, bases_o, parents_o, argmax_o, log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, settings)
+        touched |= update_core(candidates_log_probability, candidates_log_probability, xw, world_at, option_action_of[actions[t]],
+                               log_w, status, excluded, work, values, xo, xr, (log_unknown, theta, grid, scratch), comp, bg, slot_option,
+                               config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o, (groups_r, meta_r, bases_r, parents_r, argmax_r,
+                               log_r), settings)
         identify_core(xw, m, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
                       mo, settings[THRESHOLD_AT])
         for l in range(log_w.shape[0]):

@@ -96,7 +96,11 @@ def agents(quick: bool = False) -> int:
     for label, config in (("no instruction, knowledge, projected", agent_config(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9)),
                           ("no instruction, knowledge, ratio", agent_config(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9, likelihood="ratio")),
                           ("every episode instructed (no weights)", agent_config(episodes=episodes, nlearn=0, instruction_prob=1.0, greedy_every=10**9)),
-                          ("weights every step (identify none)", agent_config(episodes=episodes // 5, nlearn=0, instruction_prob=0.0, greedy_every=10**9, identify="none"))):
+                          ("weights every step (identify none)", agent_config(episodes=episodes // 5, nlearn=0, instruction_prob=0.0, greedy_every=10**9, identify="none")),
+                          ("no instruction, knowledge, CHASE unknown (model-based)",
+                           agent_config(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9, unknown="OPTION_CHASE")),
+                          ("weights every step, CHASE unknown (model-based)",
+                           agent_config(episodes=episodes // 5, nlearn=0, instruction_prob=0.0, greedy_every=10**9, identify="none", unknown="OPTION_CHASE"))):
         run_if(kernels, replace(config, episodes=2), 1)  # compile this reading's loop
         start = time.perf_counter()
         out = run_if(kernels, config, 1)
