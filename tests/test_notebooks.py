@@ -91,7 +91,8 @@ def check_04(text: str, book: nbformat.NotebookNode) -> None:
 def check_05(text: str, book: nbformat.NotebookNode) -> None:
     """CHASE and HOLD of the delayer near the world's 0.8 and 0.7; adversary 3 alone scores a high
     CHASE as the delayer; the model-based posterior ends sure of it; the watched retriever moves
-    only on the carrying transitions and ends on the truth; a salient prior on the diamond learns faster."""
+    only on the carrying transitions and ends on the truth; a salient prior on the diamond learns faster;
+    the compiled model-based reading finds the delayer and its CHASE."""
     for name, truth in (("CHASE", 0.8), ("HOLD", 0.7)):
         mean, sd = map(float, re.search(rf"{name} of the delayer: ([0-9.]+) \+- ([0-9.]+) \(truth {truth}\)", text).groups())
         assert abs(mean - truth) < max(3 * sd, 0.02)
@@ -104,6 +105,9 @@ def check_05(text: str, book: nbformat.NotebookNode) -> None:
     assert float(period["watched"][3]) > 0.99 and abs(float(period["watched"][3]) - float(period["plain"][3])) < 0.01
     salient = dict(re.findall(r"(none|held=yes|has=yes:\+1|both) ([0-9.]+)", text.split("salient features, mean return")[1].splitlines()[0]))
     assert float(salient["has=yes:+1"]) > float(salient["none"]) + 0.05 and float(salient["both"]) > float(salient["none"]) + 0.05
+    assert float(re.search(r"compiled, CHASE unknown: P\(adversary 3 delays\) = ([0-9.]+)", text).group(1)) > 0.99
+    compiled = [float(v) for v in re.search(r"each candidate's CHASE as the delayer \(compiled\): ([0-9. ]+)", text).group(1).split()]
+    assert abs(compiled[2] - 0.8) < 0.1 and max(compiled[:2] + compiled[3:]) < 0.2  # the delayer's own CHASE; the others look like walkers
 
 
 CHECKS = {"01_declare_a_domain": check_01, "02_weight_posteriors": check_02, "03_likelihood_math": check_03, "04_your_own_domain": check_04,
