@@ -159,7 +159,7 @@ def test_settings_keep_their_keys_unless_a_schedule_is_set():
 
     from inference.agents import AgentConfig
 
-    later = ("instruction_every", "instruction_at", "salient", "watch")
+    later = ("instruction_every", "instruction_at", "salient", "watch", "unknown")
     assert AgentConfig().settings() == {k: v for k, v in asdict(AgentConfig()).items() if k not in later}
     assert AgentConfig(salient="held=yes").settings()["salient"] == "held=yes"
     assert AgentConfig(instruction_every=5).settings()["instruction_every"] == 5
