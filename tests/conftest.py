@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import warnings
 from pathlib import Path
 
@@ -14,6 +15,13 @@ from fmdp.model.mdp import StructuredMDP
 from fmdp.model.network import TwoSliceTBN, next_name
 from fmdp.model.pgmpy_face import pgmpy_node
 from fmdp.model.variables import StateSpace, Variable
+
+# A suite started in the background by a non-interactive shell (`nohup bash .ci/run &`) inherits
+# SIGINT ignored, and so would every command a test starts: the Ctrl-C tests send SIGINT to those
+# commands as a terminal would, so the suite takes SIGINT back (a handled signal is default again
+# in an exec'd child).
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 # The IPPC 2011 and classic SPUDD files live beside the project (CI always has them): a test that
 # needs them fails, never skips, when they are missing.
