@@ -55,7 +55,7 @@ def test_a_factor_that_is_not_affine_is_refused(chase):
 def oracle(world, chase, states, actions, next_states, likelihood):
     """The delayer's log weights after each step and each candidate's CHASE estimate, computed apart."""
     schema = world.schemas[SCHEMA]
-    option, reference = schema.option_mdp, schema.reference
+    reference = schema.reference
     oa = schema.option_action_of[actions]
     n = len(schema.pointers[0].configurations)
     steps = np.zeros((len(states), n))
