@@ -128,10 +128,10 @@ class CompiledSchema:
         features = [c.features for c in schema.components]
         groups_r = _node_groups(flat_r, reference.compiled[0], features, slots, mo, columns, n_slots)
         rows = list(range(n))  # the group rows' components
-        for l, c in enumerate(schema.components):  # with unknown parameters: each component's features split by what governs them
+        for l, c in enumerate(schema.components if unknown else ()):  # each component's features split by what governs them
             governed = [frozenset(c.features) & u.governed for u in unknown]  # checked affine by inference.unknown.unknown_parameters
-            features += [set(c.features) - set().union(*governed)] + governed if unknown else []
-            rows += [l] * (len(unknown) + 1) if unknown else []
+            features += [frozenset(c.features) - frozenset().union(*governed), *governed]
+            rows += [l] * (len(unknown) + 1)
         groups_o = _node_groups(flat_o, option.compiled[0], features, [slots[l] for l in rows], mo, columns[rows], n_slots[rows])
         log_unknown = np.zeros((len(unknown), 2, len(flat_o.log_prob)))
         for p, u in enumerate(unknown):

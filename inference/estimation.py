@@ -141,7 +141,7 @@ def run_if_estimating(make_world: Callable[..., StructuredMDP], parameters: Mapp
     counts = out.pop("told_count")
     found, posteriors = {}, {}
     for parameter in estimated:  # no told transition (no instruction came): the prior's estimates, the option MDP as declared
-        affine = AffineParameter(parameter.name, lambda theta: make_world(**{**parameters, parameter.name: theta}), parameter.features)
+        affine = AffineParameter(parameter.name, lambda theta: world_with(**{parameter.name: theta}), parameter.features)
         means, sds, posterior = estimates_over_episodes(affine, buffer, counts)
         out[f"estimate_{parameter.name}"], out[f"estimate_sd_{parameter.name}"] = means, sds
         out[f"truth_{parameter.name}"] = np.array(float(kernels.world.parameters[parameter.name]))

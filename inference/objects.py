@@ -24,6 +24,8 @@ from fmdp.compile.jit import WIDTH, flatten_model
 from fmdp.errors import DomainError
 from fmdp.model.mdp import StructuredMDP
 
+from .parameters import governed_nodes
+
 __all__ = ["ObjectParameters"]
 
 
@@ -44,8 +46,7 @@ class ObjectParameters:
                 raise DomainError(f"objects.{name}", f"{self.n_objects} values in (0, 1), one per object", repr(v.tolist()))
         self.model = world.compiled[0]
         self.base = flatten_model(self.model)
-        owner = {tuple(int(p) for p in row): k for k, row in enumerate(configurations)}
-        self.governed = self._governed(make_world, {int(p): k for row, k in owner.items() for p in row})
+        self.governed = self._governed(make_world, {int(p): k for k, row in enumerate(configurations) for p in row})
         self.rows = {i: self._slices(flatten_model(make_world(**{n: float(v[i]) for n, v in self.values.items()}).compiled[0]))
                      for i in range(self.n_objects)}
         self.cumulative = self.base.cumulative.copy()  # rewritten per role draw
@@ -56,11 +57,8 @@ class ObjectParameters:
         m = self.model.n_features
         out: dict[int, int] = {}
         for name in self.values:
-            zero, one = (flatten_model(make_world(**{name: v}).compiled[0]) for v in (0.0, 1.0))
-            for i, node in enumerate(nodes):
-                start = int(zero.meta[i, 9])
-                if node.auxiliary or np.array_equal(zero.log_prob[start: start + node.prob.size], one.log_prob[start: start + node.prob.size]):
-                    continue
+            for i in governed_nodes(make_world(**{name: 0.0}), make_world(**{name: 1.0})):
+                node = nodes[i]
                 owners = {object_of[node.column - m]} if node.column - m in object_of else self._read_objects(i, columns, object_of, m)
                 if len(owners) != 1:
                     raise DomainError(f"objects.{name}", "nodes that belong to one object (its feature, or reading one object's features)",

@@ -32,13 +32,26 @@ from collections.abc import Callable, Iterable
 import numpy as np
 from scipy.special import betaln, logsumexp
 
+from fmdp.compile.jit import flat_model
 from fmdp.errors import DomainError
 from fmdp.model.mdp import StructuredMDP
 
-__all__ = ["AffineParameter", "BetaMixturePosterior", "RoleIdentification", "log_evidence", "role_posterior"]
+__all__ = ["AffineParameter", "BetaMixturePosterior", "RoleIdentification", "governed_nodes", "log_evidence", "role_posterior"]
 
 #: Components whose log mixture weight is this far below the top are dropped (exp(-745) is 0 in double).
 NEGLIGIBLE = 745.0
+
+
+def governed_nodes(at_zero: StructuredMDP, at_one: StructuredMDP) -> list[int]:
+    """The stochastic nodes (indices in the compiled model) whose tables differ between one model
+    declared with a parameter at 0 and at 1: the nodes the parameter governs."""
+    zero, one = flat_model(at_zero), flat_model(at_one)
+    out = []
+    for i, node in enumerate(at_zero.compiled[0].nodes):
+        rows = slice(int(zero.meta[i, 9]), int(zero.meta[i, 9]) + node.prob.size)
+        if not node.auxiliary and not np.array_equal(zero.log_prob[rows], one.log_prob[rows]):
+            out.append(i)
+    return out
 
 
 class AffineParameter:

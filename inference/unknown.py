@@ -35,6 +35,8 @@ from fmdp.compile.jit import flat_model
 from fmdp.errors import DomainError
 from fmdp.model.mdp import StructuredMDP
 
+from .parameters import governed_nodes
+
 __all__ = ["NODES", "UnknownParameter", "unknown_parameters", "parse_unknown", "quadrature", "uniform_prior"]
 
 #: Gauss–Legendre nodes of the per-candidate posterior over each unknown parameter.
@@ -97,6 +99,7 @@ def unknown_parameters(make_world: Callable[..., StructuredMDP], schema: str, na
     component's factor checked affine."""
     world = make_world()
     declared = world.schemas[schema].option_mdp
+    components = [frozenset(c.features) for c in world.schemas[schema].components]
     out, owner = [], {}
     for name in names:
         if name not in world.parameters:
@@ -105,17 +108,13 @@ def unknown_parameters(make_world: Callable[..., StructuredMDP], schema: str, na
         governed = set()
         for option in at.values():
             _check_layout(declared, option, name)
-        zero, one = flat_model(at[0.0]), flat_model(at[1.0])
-        for i, node in enumerate(at[0.0].compiled[0].nodes):
-            start, stop = int(zero.meta[i, 9]), int(zero.meta[i, 9]) + node.prob.size
-            if node.auxiliary or np.array_equal(zero.log_prob[start:stop], one.log_prob[start:stop]):
-                continue
+        for i in governed_nodes(at[0.0], at[1.0]):
+            node = at[0.0].compiled[0].nodes[i]
             if node.name in owner:
                 raise DomainError(f"unknown.{name}", "features governed by one unknown parameter each", f"{node.name} also by {owner[node.name]}")
             owner[node.name] = name
             governed.add(node.name)
         parameter = UnknownParameter(name, at[0.0], at[0.5], at[1.0], frozenset(governed))
-        components = [frozenset(c.features) for c in world.schemas[schema].components]
         if not any(parameter.governed & c for c in components):
             raise DomainError(f"unknown.{name}", f"a parameter that governs some weight component's features ({', '.join(sorted(frozenset().union(*components)))})",
                               f"only {', '.join(sorted(governed))}" if governed else "no table changes with it")
