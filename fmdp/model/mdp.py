@@ -23,7 +23,7 @@ from fmdp.model.flat import FlatMDP, flatten
 from fmdp.model.network import TwoSliceTBN
 from fmdp.model.variables import StateSpace
 
-__all__ = ["Condition", "InitialFactor", "RewardTerm", "StructuredMDP", "FlatMDP", "FLAT_LIMIT_BYTES"]  # FlatMDP: from fmdp.model.flat
+__all__ = ["Condition", "Predicate", "InitialFactor", "RewardTerm", "StructuredMDP", "FlatMDP", "FLAT_LIMIT_BYTES"]  # FlatMDP: from fmdp.model.flat
 
 #: Default ceiling on the memory of :meth:`StructuredMDP.to_flat` (P[A,S,S] plus R[S,A]).
 FLAT_LIMIT_BYTES = 2 * 1024**3
@@ -44,6 +44,29 @@ class Condition:
         for position, allowed in self.requirements:
             ok &= np.isin(values[:, position], list(allowed))
         return ok
+
+
+@dataclass(frozen=True, eq=False)
+class Predicate:
+    """Any condition over a few state features: ``table[s[scope]]``, a boolean table over their
+    states (what a conjunction of :class:`Condition` cannot say, e.g. an RDDL precondition)."""
+
+    scope: tuple[int, ...]
+    table: np.ndarray
+
+    def __post_init__(self) -> None:
+        table = np.array(self.table, dtype=bool)
+        if table.ndim != len(self.scope):
+            raise DomainError("predicate", f"a boolean table with one axis per feature of {list(self.scope)}", f"shape {list(table.shape)}")
+        table.setflags(write=False)
+        object.__setattr__(self, "scope", tuple(int(i) for i in self.scope))
+        object.__setattr__(self, "table", table)
+
+    def holds(self, values: np.ndarray) -> np.ndarray:
+        """Boolean per row of ``values`` (B, M)."""
+        if not self.scope:
+            return np.full(len(values), bool(self.table))
+        return self.table[tuple(values[:, i] for i in self.scope)]
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,7 +130,7 @@ class StructuredMDP:
     actions: tuple[str, ...]
     networks: Mapping[str, TwoSliceTBN]
     rewards: tuple[RewardTerm, ...] = ()
-    admissible: Mapping[str, tuple[Condition, ...]] = field(default_factory=dict)
+    admissible: Mapping[str, tuple[Condition | Predicate, ...]] = field(default_factory=dict)
     initial: tuple[InitialFactor, ...] | None = None  # None: uniform over S
     terminal: tuple[Condition, ...] = ()
     discount: float = 1.0

@@ -1,0 +1,156 @@
+"""Where an RDDL problem comes from, and pyRDDLGym's parse of it.
+
+A problem is named by a *spec*: ``rddl:Name/1`` (a problem of rddlrepository and an instance id;
+``rddl:Name`` takes instance 1, or the problem's only instance), ``domain.rddl,instance.rddl``
+(two files, optionally after ``rddl:``) or one ``.rddl`` file holding both.  :func:`read` returns
+the parsed :class:`Problem`: pyRDDLGym's lifted model plus the texts, so that errors can name the
+file and line of a CPF, pvariable or keyword.  pyRDDLGym and rddlrepository are the optional
+``fmdp[rddl]`` extra; without them a spec is refused in one line saying how to install them.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import re
+import warnings
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+from fmdp.errors import DomainError, did_you_mean
+from fmdp.files import read_text_file
+
+__all__ = ["PREFIX", "Problem", "is_rddl_spec", "read", "repository_problems"]
+
+PREFIX = "rddl:"
+INSTALL = "pip install 'fmdp[rddl]' (pyRDDLGym and rddlrepository)"
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """A parsed RDDL domain and instance."""
+
+    name: str  # "SysAdmin_MDP_ippc2011/1" or the instance's name
+    model: object  # pyRDDLGym's RDDLLiftedModel
+    domain_path: str
+    instance_path: str | None
+    domain_text: str
+    instance_text: str
+
+    @property
+    def source(self) -> str:
+        return self.domain_path if self.instance_path is None else f"{self.domain_path},{self.instance_path}"
+
+    def line_of(self, pattern: str, in_instance: bool = False) -> tuple[str, int] | None:
+        """(file, line) of the first match of the regex ``pattern`` (None when not found)."""
+        for path, text in ((self.instance_path, self.instance_text),) if in_instance else ((self.domain_path, self.domain_text),):
+            if path is None:
+                path, text = self.domain_path, self.domain_text
+            match = re.search(pattern, _without_comments(text))
+            if match:
+                return path, text.count("\n", 0, match.start()) + 1
+        return None
+
+    def where(self, what: str, pattern: str | None, in_instance: bool = False) -> tuple[str, str]:
+        """(source, field) naming the line of ``pattern`` when found: ``("d.rddl", "line 12 (cpf running')")``."""
+        found = self.line_of(pattern, in_instance) if pattern else None
+        if found is None:
+            return self.source, what
+        return found[0], f"line {found[1]} ({what})"
+
+
+def _without_comments(text: str) -> str:
+    """The text with // comments blanked (same length, so offsets keep their lines)."""
+    return re.sub(r"//[^\n]*", lambda m: " " * len(m.group(0)), text)
+
+
+def is_rddl_spec(target: str | Path) -> bool:
+    text = str(target)
+    return text.startswith(PREFIX) or any(part.strip().endswith(".rddl") for part in text.split(","))
+
+
+def _require():
+    try:
+        import pyRDDLGym  # noqa: F401
+        import rddlrepository  # noqa: F401
+    except ImportError:
+        raise DomainError("rddl", f"pyRDDLGym and rddlrepository installed ({INSTALL})", "them missing") from None
+
+
+@lru_cache(maxsize=1)
+def _manager():
+    _require()
+    from rddlrepository.core.manager import RDDLRepoManager
+
+    with _quiet():
+        return RDDLRepoManager(rebuild=False)
+
+
+def repository_problems() -> list[str]:
+    """Every problem name of rddlrepository."""
+    return sorted(_manager().list_problems())
+
+
+@contextlib.contextmanager
+def _quiet():
+    """pyRDDLGym and its parser generator print warnings; a loader prints nothing."""
+    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        warnings.simplefilter("ignore")
+        yield
+
+
+@lru_cache(maxsize=1)
+def _parser():
+    from ply import yacc
+    from pyRDDLGym.core.parser.parser import RDDLParser
+
+    with _quiet():
+        parser = RDDLParser()
+        parser.build(debug=False, write_tables=False, errorlog=yacc.NullLogger())
+    return parser
+
+
+def _files(spec: str) -> tuple[str, Path, Path | None]:
+    """(name, domain file, instance file or None) for a spec."""
+    body = spec[len(PREFIX):] if spec.startswith(PREFIX) else spec
+    parts = [p.strip() for p in body.split(",")]
+    if all(p.endswith(".rddl") for p in parts) and 1 <= len(parts) <= 2:
+        domain = Path(parts[0])
+        instance = Path(parts[1]) if len(parts) == 2 else None
+        return (instance or domain).stem, domain, instance
+    if len(parts) != 1:
+        raise DomainError("rddl", "rddl:Problem/instance, domain.rddl,instance.rddl or one .rddl file", repr(spec))
+    name, _, instance = body.partition("/")
+    manager = _manager()
+    problems = manager.list_problems()
+    if name not in problems:
+        raise DomainError("rddl", "a problem of rddlrepository (fmdp rddl list names them)", repr(name), did_you_mean(name, problems))
+    info = manager.get_problem(name)
+    instances = [str(i) for i in info.list_instances()]
+    if not instance:
+        instance = "1" if "1" in instances else instances[0]
+    if instance not in instances:
+        raise DomainError(f"rddl {name}", f"an instance of {name} ({', '.join(instances)})", repr(instance))
+    return f"{name}/{instance}", Path(info.get_domain()), Path(info.get_instance(instance))
+
+
+def read(spec: str) -> Problem:
+    """Parse the problem a spec names (pyRDDLGym's reader, parser and lifted model)."""
+    _require()
+    name, domain, instance = _files(spec)
+    domain_text = read_text_file(domain, "RDDL domain file")
+    instance_text = read_text_file(instance, "RDDL instance file") if instance is not None else domain_text
+    from pyRDDLGym.core.compiler.model import RDDLLiftedModel
+    from pyRDDLGym.core.parser.reader import RDDLReader
+
+    source = str(domain) if instance is None else f"{domain},{instance}"
+    try:
+        with _quiet():
+            text = RDDLReader(str(domain), str(instance) if instance is not None else None).rddltxt
+            ast = _parser().parse(text)
+            model = RDDLLiftedModel(ast)
+    except Exception as exc:  # pyRDDLGym's own errors: parse errors, undefined objects, ...
+        message = " ".join(str(exc).split())[:300] or type(exc).__name__
+        raise DomainError("rddl", "an RDDL domain and instance pyRDDLGym reads", f"{type(exc).__name__}: {message}", source=source) from None
+    return Problem(name, model, str(domain), str(instance) if instance is not None else None, domain_text, instance_text)
