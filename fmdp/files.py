@@ -24,8 +24,11 @@ MAX_NUMBER_TEXT = 400  # digits in one number: a 50 MB number would take minutes
 _LONG_NUMBER = re.compile(r"[0-9_]{%d,}" % (MAX_NUMBER_TEXT + 1))
 
 
-def read_text_file(path: Path, what: str) -> str:
-    """The UTF-8 text of ``path``, or a DomainError naming the file and what is wrong with it."""
+def read_text_file(path: Path, what: str, undecodable: str = "strict") -> str:
+    """The UTF-8 text of ``path``, or a DomainError naming the file and what is wrong with it.
+
+    ``undecodable="replace"`` reads bytes that are not UTF-8 as U+FFFD (for a format whose own
+    reader decides where they may be: RDDL allows them in comments)."""
     source = str(path)
     try:
         if not path.exists():
@@ -36,7 +39,7 @@ def read_text_file(path: Path, what: str) -> str:
         size = path.stat().st_size
         if size > MAX_FILE_BYTES:
             raise DomainError("file", f"a {what} of at most {MAX_FILE_BYTES:,} bytes (put big tables in .npy files)", f"{size:,} bytes", source=source)
-        text = path.read_bytes().decode("utf-8")
+        text = path.read_bytes().decode("utf-8", errors=undecodable)
     except OSError as exc:
         raise DomainError("file", f"a readable {what}", exc.strerror or str(exc), source=source) from None
     except UnicodeDecodeError as exc:

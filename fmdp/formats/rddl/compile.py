@@ -30,7 +30,6 @@ distributions, unbounded integers, and tables past :data:`MAX_TABLE_ENTRIES`.
 
 from __future__ import annotations
 
-import itertools
 import math
 import re
 import sys
@@ -41,6 +40,7 @@ import networkx as nx
 import numpy as np
 
 from fmdp.errors import DomainError
+from fmdp.formats.rddl.actions import TooMany, search
 from fmdp.formats.rddl.evaluate import RDDLValueError, evaluate, fluents, kind_of, specialize
 from fmdp.formats.rddl.ground import Grounder, UnsupportedConstruct
 from fmdp.formats.rddl.source import Problem
@@ -53,7 +53,6 @@ from fmdp.model.variables import StateSpace, Variable
 __all__ = ["compile_problem", "MAX_JOINT_ACTIONS", "MAX_TABLE_ENTRIES", "MAX_INT_VALUES", "feature_name", "action_name"]
 
 MAX_JOINT_ACTIONS = 4096  # each joint action is one 2-TBN
-MAX_CANDIDATE_ACTIONS = 2**20  # action sets enumerated before action-only preconditions filter them
 MAX_TABLE_ENTRIES = 2**25  # (rows x values) of one evaluated CPF, reward term or condition
 MAX_INT_VALUES = 1024  # values of one integer state fluent
 MAX_INT_ROUNDS = 64  # rounds of the reachable-values closure of integer fluents
@@ -127,8 +126,8 @@ class _Compiler:
             if prange == "real":
                 raise self.error(f"pvariable {name}", rf"\b{re.escape(name)}\s*(\([^)]*\))?\s*:", "a state fluent of range bool, int or an enumerated type", f"the real-valued state fluent {name!r}")
         for name, prange in m.action_ranges.items():
-            if prange != "bool":
-                raise self.error(f"pvariable {name}", rf"\b{re.escape(name)}\s*(\([^)]*\))?\s*:", "boolean action fluents", f"the {prange}-valued action fluent {name!r}")
+            if prange != "bool" and prange not in self.grounder.objects:
+                raise self.error(f"pvariable {name}", rf"\b{re.escape(name)}\s*(\([^)]*\))?\s*:", "boolean or enum-valued action fluents", f"the {prange}-valued action fluent {name!r}")
 
     def _check_names(self) -> None:
         seen: dict[str, Key] = {}
@@ -153,41 +152,46 @@ class _Compiler:
         return self.grounder.number(values, self.model.state_ranges[name])
 
     # --- joint actions ------------------------------------------------------------------------
-    def joint_actions(self, action_only: list) -> list[dict[Key, float]]:
-        """Every admissible set of non-default action fluents, as full assignments of the action keys."""
+    def joint_actions(self, action_only: list, state_dependent: list) -> list[dict[Key, float]]:
+        """Every assignment of the action fluents with at most max-nondef-actions off their default
+        that the action-only preconditions allow (:func:`fmdp.formats.rddl.actions.search`)."""
         keys = self.action_keys
-        defaults = np.array([float(bool(self._action_default(k))) for k in keys])
+        defaults = [self._action_default(k) for k in keys]
+        choices = [self._declared_action_values(k) for k in keys]
         limit = min(int(self.model.max_allowed_actions), len(keys))
-        count = sum(math.comb(len(keys), k) for k in range(limit + 1))
-        if count > MAX_CANDIDATE_ACTIONS:
-            raise self.error("max-nondef-actions", r"max-nondef-actions", f"at most {MAX_CANDIDATE_ACTIONS:,} sets of at most max-nondef-actions action fluents",
-                             f"{count:,} ({len(keys)} action fluents, max-nondef-actions {limit})")
-        sets = [c for k in range(limit + 1) for c in itertools.combinations(range(len(keys)), k)]
-        matrix = np.tile(defaults, (len(sets), 1))
-        for row, chosen in enumerate(sets):
-            matrix[row, list(chosen)] = 1.0 - defaults[list(chosen)]
-        keep = np.ones(len(sets), dtype=bool)
-        env = {k: column(matrix[:, j], "bool") for j, k in enumerate(keys)}
-        for expr, label in action_only:
-            try:
-                value = evaluate(expr, env)
-            except RDDLValueError as exc:
-                raise self.error(label, None, "a precondition that can be evaluated", str(exc)) from None
-            keep &= np.broadcast_to(value.probability_true() > 0.5, keep.shape)
-        rows = np.flatnonzero(keep)
-        if len(rows) > MAX_JOINT_ACTIONS:
-            raise self.error("max-nondef-actions", r"max-nondef-actions", f"at most {MAX_JOINT_ACTIONS:,} joint actions (one 2-TBN each)", f"{len(rows):,}")
-        return [dict(zip(keys, matrix[r])) for r in rows]
+        state_bounds = {k: (float(d.min()), float(d.max())) for k, d in self.domains.items()  # an integer's range is not known yet
+                        if self.model.state_ranges[k[0]] != "int"}
+        try:
+            return search(keys, choices, defaults, limit, [e for e, _ in action_only], [e for e, _ in state_dependent],
+                          state_bounds, MAX_JOINT_ACTIONS)
+        except TooMany:
+            raise self.error("max-nondef-actions", r"max-nondef-actions", f"at most {MAX_JOINT_ACTIONS:,} joint actions (one 2-TBN each)",
+                             f"more ({len(keys)} action fluents, max-nondef-actions {limit})") from None
+        except RDDLValueError as exc:
+            raise self.error("action-preconditions", r"action-preconditions", "preconditions with a meaning on every joint action", str(exc)) from None
 
-    def _action_default(self, key: Key):
+    def _declared_action_values(self, key: Key) -> np.ndarray:
+        prange = self.model.action_ranges[key[0]]
+        if prange == "bool":
+            return np.array([0.0, 1.0])
+        return np.arange(len(self.grounder.objects[prange]), dtype=np.float64)
+
+    def _action_default(self, key: Key) -> float:
         name, objs = key
         values = self.model.action_fluents[name]
         if self.model.variable_params[name]:
             values = values[self.grounder.groundings(name).index(objs)]
-        return values
+        return self.grounder.number(values, self.model.action_ranges[name])
 
     def action_label(self, assignment: dict[Key, float]) -> str:
-        return action_name(self.names[k] for k, v in assignment.items() if bool(v) != bool(self._action_default(k)))
+        """``reboot__c1`` for a boolean fluent set true, ``move=up`` for an enum one off its default."""
+        on = []
+        for k, v in assignment.items():
+            if v == self._action_default(k):
+                continue
+            prange = self.model.action_ranges[k[0]]
+            on.append(self.names[k] if prange == "bool" else f"{self.names[k]}={self.grounder.objects[prange][int(v)]}")
+        return action_name(on)
 
     # --- grounding ----------------------------------------------------------------------------
     def cpf(self, key: Key):
@@ -251,7 +255,7 @@ class _Build(_Compiler):
     def mdp(self) -> StructuredMDP:
         model = self.model
         pre_action, pre_state = self._preconditions()
-        joint = self.joint_actions(pre_action)
+        joint = self.joint_actions(pre_action, pre_state)
         nodes = self._nodes()
         for _ in range(MAX_INT_ROUNDS):
             if not self._evaluate_nodes(nodes, joint):

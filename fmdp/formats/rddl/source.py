@@ -135,12 +135,22 @@ def _files(spec: str) -> tuple[str, Path, Path | None]:
     return f"{name}/{instance}", Path(info.get_domain()), Path(info.get_instance(instance))
 
 
+def _read_text(path: Path, what: str) -> str:
+    """The file's text; bytes that are not UTF-8 are allowed in // comments only (as pyRDDLGym reads them)."""
+    text = read_text_file(path, what, undecodable="replace")
+    bad = _without_comments(text).find("\ufffd")
+    if bad >= 0:
+        line = text.count("\n", 0, bad) + 1
+        raise DomainError(f"line {line}", "UTF-8 text (other bytes only inside // comments)", "undecodable bytes", source=str(path))
+    return text
+
+
 def read(spec: str) -> Problem:
     """Parse the problem a spec names (pyRDDLGym's reader, parser and lifted model)."""
     _require()
     name, domain, instance = _files(spec)
-    domain_text = read_text_file(domain, "RDDL domain file")
-    instance_text = read_text_file(instance, "RDDL instance file") if instance is not None else domain_text
+    domain_text = _read_text(domain, "RDDL domain file")
+    instance_text = _read_text(instance, "RDDL instance file") if instance is not None else domain_text
     from pyRDDLGym.core.compiler.model import RDDLLiftedModel
     from pyRDDLGym.core.parser.reader import RDDLReader
 
