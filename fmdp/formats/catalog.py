@@ -1,7 +1,8 @@
 """The catalog of registered domains: names → declaration files, and loading any domain.
 
-``fmdp.make("sysadmin", n=4)`` loads a registered domain with parameter overrides and
-``fmdp.load(path)`` any domain file (TOML or SPUDD).  Packages built on fmdp (``domains``)
+``fmdp.make("sysadmin", n=4)`` loads a registered domain with parameter overrides,
+``fmdp.make("rddl:SysAdmin_MDP_ippc2011/1")`` an RDDL problem of rddlrepository, and
+``fmdp.load(path)`` any domain file (TOML, SPUDD or RDDL).  Packages built on fmdp (``domains``)
 register their entries from an entry point in the group ``fmdp.plugins`` (the Gymnasium
 ``entry_point`` pattern), loaded on the first look-up, so fmdp never imports a higher layer;
 :func:`resolve` turns their ``"module:function"`` strings into objects.
@@ -73,8 +74,21 @@ def domain_path(name: str) -> Path:
         raise DomainError("domain", f"a registered domain ({', '.join(sorted(_DOMAINS)) or 'none'}) or a file path", repr(name), did_you_mean(name, _DOMAINS)) from None
 
 
+def _load_rddl(spec: str, overrides: dict) -> StructuredMDP:
+    from fmdp.formats.rddl import load_rddl
+
+    if overrides:
+        raise DomainError(spec, "no parameter overrides (an RDDL instance fixes its non-fluents)", ", ".join(overrides))
+    return load_rddl(spec)
+
+
 def load(path: str | Path, **overrides: Any) -> StructuredMDP:
-    """Load any domain file: TOML (parameters may be overridden by keyword) or SPUDD (.spudd, .dat)."""
+    """Load any domain file: TOML (parameters may be overridden by keyword), SPUDD (.spudd, .dat)
+    or RDDL (``domain.rddl,instance.rddl``, or one .rddl file holding both)."""
+    from fmdp.formats.rddl.source import is_rddl_spec
+
+    if is_rddl_spec(path):
+        return _load_rddl(str(path), overrides)
     if Path(path).suffix in (".spudd", ".dat"):
         from fmdp.formats.spudd import load_spudd
 
@@ -87,7 +101,12 @@ def load(path: str | Path, **overrides: Any) -> StructuredMDP:
 
 
 def open_domain(target: str | Path, **overrides: Any) -> StructuredMDP:
-    """A domain from a file path (TOML or SPUDD) or a registered name, with parameter overrides."""
+    """A domain from a file path (TOML, SPUDD or RDDL), an RDDL problem of rddlrepository
+    (``rddl:Wildfire_MDP_ippc2014/1``) or a registered name, with parameter overrides."""
+    from fmdp.formats.rddl.source import is_rddl_spec
+
+    if is_rddl_spec(target):
+        return _load_rddl(str(target), overrides)
     path = Path(target)
     if path.suffix in (".toml", ".spudd", ".dat") or path.exists():
         return load(path, **overrides)
@@ -95,5 +114,10 @@ def open_domain(target: str | Path, **overrides: Any) -> StructuredMDP:
 
 
 def make(name: str, **overrides: Any) -> StructuredMDP:
-    """Load the registered domain ``name`` with parameter overrides (``make("sysadmin", n=4)``)."""
+    """Load the registered domain ``name`` with parameter overrides (``make("sysadmin", n=4)``),
+    or an RDDL problem (``make("rddl:Wildfire_MDP_ippc2014/1")``)."""
+    from fmdp.formats.rddl.source import PREFIX
+
+    if str(name).startswith(PREFIX):
+        return _load_rddl(str(name), overrides)
     return load(domain_path(name), **overrides)

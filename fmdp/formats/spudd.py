@@ -486,8 +486,8 @@ def write_spudd(mdp: StructuredMDP, path: str | Path | None = None) -> str:
     """SPUDD text for ``mdp`` (rddlsim's dialect when every variable is true/false, else classic).
 
     Arcs within slice t+1 are written as branches on primed variables (which this reader takes
-    back). Not written, since SPUDD cannot say them: terminal states, and in the classic dialect
-    the initial distribution (the file says so in a comment). Refused (a DomainError): auxiliary
+    back). Not written, since SPUDD cannot say them: terminal states, ψ (the admissible actions),
+    and in the classic dialect the initial distribution (the file says so in a comment). Refused (a DomainError): auxiliary
     nodes, rewards that read s'.
     """
     boolean = all(set(v.states) == {"true", "false"} for v in mdp.space)
@@ -499,6 +499,8 @@ def write_spudd(mdp: StructuredMDP, path: str | Path | None = None) -> str:
     lines = [f"// exported by fmdp from {mdp.source or mdp.name}"]
     if mdp.terminal:
         lines.append("// the model's terminal states are not written: SPUDD has no way to say them")
+    if any(mdp.admissible.values()):
+        lines.append("// the model's admissible actions (psi) are not written: SPUDD has no way to say them")
     if not boolean:
         lines.append("// classic SPUDD has no init: the initial distribution is not written")
     lines.append("(variables")

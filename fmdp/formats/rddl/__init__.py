@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from fmdp.formats.rddl.source import PREFIX, is_rddl_spec, repository_problems
 
-__all__ = ["load_rddl", "is_rddl_spec", "repository_problems", "PREFIX"]
+__all__ = ["load_rddl", "import_rddl", "is_rddl_spec", "repository_problems", "PREFIX"]
 
 
 def load_rddl(spec: str) -> "StructuredMDP":  # noqa: F821
@@ -22,3 +22,14 @@ def load_rddl(spec: str) -> "StructuredMDP":  # noqa: F821
     from fmdp.formats.rddl.source import read
 
     return compile_problem(read(str(spec)))
+
+
+def import_rddl(spec: str):
+    """(model, problem, grounding): the StructuredMDP, pyRDDLGym's parse of the problem and the
+    :class:`~fmdp.formats.rddl.compile.Grounding` that names pyRDDLGym's fluents and actions."""
+    from fmdp.formats.rddl.compile import compile_with_grounding
+    from fmdp.formats.rddl.source import read
+
+    problem = read(str(spec))
+    mdp, grounding = compile_with_grounding(problem)
+    return mdp, problem, grounding

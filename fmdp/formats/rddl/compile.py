@@ -50,7 +50,7 @@ from fmdp.model.mdp import Condition, InitialFactor, Predicate, RewardTerm, Stru
 from fmdp.model.network import TwoSliceTBN
 from fmdp.model.variables import StateSpace, Variable
 
-__all__ = ["compile_problem", "MAX_JOINT_ACTIONS", "MAX_TABLE_ENTRIES", "MAX_INT_VALUES", "feature_name", "action_name"]
+__all__ = ["compile_problem", "compile_with_grounding", "Grounding", "MAX_JOINT_ACTIONS", "MAX_TABLE_ENTRIES", "MAX_INT_VALUES", "feature_name", "action_name"]
 
 MAX_JOINT_ACTIONS = 4096  # each joint action is one 2-TBN
 MAX_TABLE_ENTRIES = 2**25  # (rows x values) of one evaluated CPF, reward term or condition
@@ -183,6 +183,9 @@ class _Compiler:
             values = values[self.grounder.groundings(name).index(objs)]
         return self.grounder.number(values, self.model.action_ranges[name])
 
+    def _changed(self, assignment: dict[Key, float]) -> int:
+        return sum(v != self._action_default(k) for k, v in assignment.items())
+
     def action_label(self, assignment: dict[Key, float]) -> str:
         """``reboot__c1`` for a boolean fluent set true, ``move=up`` for an enum one off its default."""
         on = []
@@ -241,12 +244,51 @@ def _projection(assignment: dict, keys: tuple) -> tuple:
     return tuple(assignment[k] for k in keys)
 
 
+@dataclass(frozen=True)
+class Grounding:
+    """How the model's features and actions name pyRDDLGym's ground fluents.
+
+    ``features[i]`` is feature i's pyRDDLGym name (``running___c1``; a random intermediate
+    fluent's name too) and ``values[i]`` the RDDL value of each of its states (False/True, an
+    integer, an object name); ``hidden`` the features pyRDDLGym's state does not hold (random
+    intermediate fluents); ``actions[label]`` the non-default action fluents of a joint action.
+    """
+
+    features: tuple[str, ...]
+    values: tuple[tuple, ...]
+    hidden: frozenset[str]
+    actions: dict[str, dict[str, object]]
+
+    def state(self, observation) -> np.ndarray:
+        """The value vector of a pyRDDLGym state dictionary (hidden features at index 0)."""
+        out = np.zeros(len(self.features), dtype=np.int64)
+        for i, (name, values) in enumerate(zip(self.features, self.values)):
+            if name in self.hidden:
+                continue
+            value = observation[name]
+            value = value.item() if hasattr(value, "item") else value
+            value = value[1:] if isinstance(value, str) and value.startswith("@") else value
+            out[i] = values.index(value)
+        return out
+
+    def action(self, label: str) -> dict[str, object]:
+        """pyRDDLGym's action dictionary of a joint action."""
+        return dict(self.actions[label])
+
+
 def compile_problem(problem: Problem) -> StructuredMDP:
     """The StructuredMDP of a parsed RDDL problem (see the module docstring for the reading)."""
+    return compile_with_grounding(problem)[0]
+
+
+def compile_with_grounding(problem: Problem) -> tuple[StructuredMDP, Grounding]:
+    """The StructuredMDP and how its features and actions name pyRDDLGym's fluents."""
     limit = sys.getrecursionlimit()
     sys.setrecursionlimit(max(limit, 20_000))  # ground expressions of the big IPPC instances nest deeply
     try:
-        return _Build(problem).mdp()
+        build = _Build(problem)
+        mdp = build.mdp()
+        return mdp, build.grounding
     finally:
         sys.setrecursionlimit(limit)
 
@@ -258,10 +300,13 @@ class _Build(_Compiler):
         joint = self.joint_actions(pre_action, pre_state)
         nodes = self._nodes()
         for _ in range(MAX_INT_ROUNDS):
-            if not self._evaluate_nodes(nodes, joint):
+            grown = self._evaluate_nodes(nodes, joint)
+            if not grown:
                 break
         else:
-            raise self.error("cpfs", None, f"integer state fluents reaching at most {MAX_INT_VALUES} values", "no fixed point")
+            domain = self.domains[grown[0]]
+            raise self.cpf_error((grown[0][0] + "'", grown[0][1]), f"an integer fluent bounded by its CPF (its reachable values settling within {MAX_INT_ROUNDS} steps)",
+                                 f"values {domain.min():g}..{domain.max():g} still growing (an unbounded integer)")
         features = self.state_keys + [n.key for n in nodes if n.kind == "hidden"]
         space = StateSpace(tuple(self._variable(k) for k in features))
         position = {k: i for i, k in enumerate(features)}
@@ -270,7 +315,7 @@ class _Build(_Compiler):
         self.ref = self._references(nodes)
         labels, networks, admissible, kept = [], {}, {}, []
         shared: dict = {}
-        for assignment in joint:
+        for assignment in sorted(joint, key=lambda a: (self._changed(a), self.action_label(a))):
             label = self.action_label(assignment)
             conditions = self._admissible(pre_state, assignment, position)
             if conditions is None:  # a precondition false in every state
@@ -289,12 +334,37 @@ class _Build(_Compiler):
         rewards = self._rewards(kept, position, len(features))
         terminal = self._terminal(position)
         initial = tuple(InitialFactor((position[k],), self._one_hot(k, space)) for k in features)
+        self.grounding = self._grounding(features, dict(zip(labels, kept)))
         horizon = int(model.horizon) if model.horizon and model.horizon > 0 else None
         parameters = {"max_nondef_actions": int(model.max_allowed_actions), "rddl": self.problem.name}
         name = _identifier(self.problem.name.replace("/", "_inst_"))
         return StructuredMDP(name=name, space=space, actions=tuple(labels), networks=networks, rewards=tuple(rewards),
                              admissible=admissible, initial=initial, terminal=tuple(terminal), discount=float(model.discount),
                              horizon=horizon, parameters=parameters, source=self.problem.source)
+
+    def _grounding(self, features: list[Key], joint: dict[str, dict]) -> Grounding:
+        from pyRDDLGym.core.compiler.model import RDDLPlanningModel
+
+        ground = lambda key: RDDLPlanningModel.ground_var(key[0], key[1])  # noqa: E731
+        values = []
+        for key in features:
+            prange = self.model.variable_ranges[key[0]]
+            domain = self.domains[key]
+            if prange == "bool":
+                values.append(tuple(bool(v) for v in domain))
+            elif prange in self.grounder.objects:
+                values.append(tuple(self.grounder.objects[prange][int(v)] for v in domain))
+            else:
+                values.append(tuple(int(v) if float(v).is_integer() else float(v) for v in domain))
+        actions = {}
+        for label, assignment in joint.items():
+            on = {}
+            for k, v in assignment.items():
+                if v != self._action_default(k):
+                    prange = self.model.action_ranges[k[0]]
+                    on[ground(k)] = bool(v) if prange == "bool" else self.grounder.objects[prange][int(v)]
+            actions[label] = on
+        return Grounding(tuple(ground(k) for k in features), tuple(values), frozenset(ground(k) for k in self.hidden), actions)
 
     # --- nodes --------------------------------------------------------------------------------
     def _nodes(self) -> list[_Node]:
@@ -317,9 +387,10 @@ class _Build(_Compiler):
             raise self.error("cpfs", None, "CPFs without cyclic dependencies", " -> ".join(_show(k) for k in cycle)) from None
         return [nodes[k] for k in order]
 
-    def _evaluate_nodes(self, nodes: list[_Node], joint: list[dict]) -> bool:
-        """Evaluate every CPF on every action projection; True when an integer domain grew (run again)."""
-        grew = False
+    def _evaluate_nodes(self, nodes: list[_Node], joint: list[dict]) -> list[Key]:
+        """Evaluate every CPF on every action projection; the integer fluents whose reachable values
+        grew (evaluate again when there are any)."""
+        grew = []
         for node in nodes:
             node.results = {}
             supports = []
@@ -344,7 +415,7 @@ class _Build(_Compiler):
                     if len(merged) > MAX_INT_VALUES:
                         raise self.cpf_error(node.key, f"an integer fluent bounded by its CPF (at most {MAX_INT_VALUES} reachable values)", "more (an unbounded integer)")
                     self.domains[state] = merged
-                    grew = True
+                    grew.append(state)
                 self.domains[node.key] = self.domains[state]
             else:
                 random = any(not v.deterministic for _, v in node.results.values())

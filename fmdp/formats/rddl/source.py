@@ -125,7 +125,7 @@ def _files(spec: str) -> tuple[str, Path, Path | None]:
     manager = _manager()
     problems = manager.list_problems()
     if name not in problems:
-        raise DomainError("rddl", "a problem of rddlrepository (fmdp rddl list names them)", repr(name), did_you_mean(name, problems))
+        raise DomainError("rddl", f"a problem of rddlrepository ({len(problems)}, e.g. SysAdmin_MDP_ippc2011; README, RDDL)", repr(name), did_you_mean(name, problems))
     info = manager.get_problem(name)
     instances = [str(i) for i in info.list_instances()]
     if not instance:
@@ -161,6 +161,29 @@ def read(spec: str) -> Problem:
             ast = _parser().parse(text)
             model = RDDLLiftedModel(ast)
     except Exception as exc:  # pyRDDLGym's own errors: parse errors, undefined objects, ...
-        message = " ".join(str(exc).split())[:300] or type(exc).__name__
-        raise DomainError("rddl", "an RDDL domain and instance pyRDDLGym reads", f"{type(exc).__name__}: {message}", source=source) from None
+        raise _pyrddlgym_error(exc, source, [(domain, domain_text), (instance, instance_text)]) from None
+    if instance is not None and not spec.startswith(PREFIX) or instance is None:
+        name = getattr(model.ast.instance, "name", None) or name
     return Problem(name, model, str(domain), str(instance) if instance is not None else None, domain_text, instance_text)
+
+
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+
+
+def _pyrddlgym_error(exc: Exception, source: str, files: list) -> DomainError:
+    """pyRDDLGym's error in one line, located in the file and line of the text it points at
+    (its own line numbers count the domain and instance joined, comments removed)."""
+    text = _ANSI.sub("", str(exc))
+    message = " ".join(text.split())[:300] or type(exc).__name__
+    marked = re.search(r">>\s*([^\n]{4,})", text)
+    if marked:
+        words = marked.group(1).split()[:6]
+        pattern = r"\s+".join(re.escape(w) for w in words)
+        for path, body in files:
+            if path is None:
+                continue
+            found = re.search(pattern, _without_comments(body))
+            if found:
+                line = body.count("\n", 0, found.start()) + 1
+                return DomainError(f"line {line}", "RDDL that pyRDDLGym reads", f"{type(exc).__name__}: {message}", source=str(path))
+    return DomainError("rddl", "an RDDL domain and instance pyRDDLGym reads", f"{type(exc).__name__}: {message}", source=source)
