@@ -389,3 +389,33 @@ def test_gymnasium_environment_of_an_rddl_problem():
         obs, reward, terminated, truncated, info = env.step(0)
         total += reward
     assert total > 0 and info["action_mask"].shape == (11,)
+
+
+def test_render_draws_any_domain(tmp_path):
+    run = _fmdp("render", TOY, "--out", str(tmp_path / "toy.png"), "--seed", "3", "--steps", "4")
+    assert run.returncode == 0, run.stderr
+    data = (tmp_path / "toy.png").read_bytes()
+    assert data.startswith(b"\x89PNG\r\n\x1a\n") and len(data) > 500
+    run = _fmdp("render", "rddl:Nothing_here", "--out", str(tmp_path / "x.png"))
+    assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1
+
+
+def test_spudd_export_composes_auxiliary_nodes_and_refuses_what_spudd_cannot_say(tmp_path):
+    from fmdp.formats.spudd import write_spudd
+
+    toy, _, _ = import_rddl(TOY)
+    with pytest.raises(DomainError, match="SPUDD rewards do not read s'"):
+        write_spudd(toy)
+    # the same dynamics with a reward over s only: lit (an auxiliary node) is composed into count's CPD
+    spec = _variant(tmp_path, "reward = lit - 0.5 * (sum_{?c : cell} [ toggle(?c) ]) + [mode' == @high];",
+                    "reward = lit - 0.5 * (sum_{?c : cell} [ toggle(?c) ]) + [mode == @high];")
+    mdp = load_rddl(spec)
+    assert mdp.networks["noop"].auxiliary
+    text = write_spudd(mdp)
+    assert "admissible actions (psi) are not written" in text
+    back = fmdp.formats.spudd.parse_spudd(text, "toy.spudd")
+    x = mdp.space.all_values()
+    for a in mdp.actions:
+        y = mdp.sample_batch(x, a, np.random.default_rng(1))
+        np.testing.assert_allclose(back.probability_batch(y, x, a), mdp.probability_batch(y, x, a), rtol=1e-12)
+        np.testing.assert_allclose(back.reward_batch(x, a), mdp.reward_batch(x, a), rtol=0, atol=1e-12)

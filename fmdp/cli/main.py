@@ -167,11 +167,17 @@ def cmd_prob(args: argparse.Namespace) -> int:
 
 
 def cmd_render(args: argparse.Namespace) -> int:
-    from fmdp.cli.registry import renderer
-
-    render = renderer(args.domain)
     if args.steps < 0:
         raise DomainError("--steps", "a number of steps >= 0", str(args.steps))
+    if args.domain in renderer_names():  # a domain with a picture of its own
+        from fmdp.cli.registry import renderer
+
+        render = renderer(args.domain)
+    else:  # any other domain: its features and values
+        from fmdp.render.state_picture import render_state_png
+
+        mdp = open_domain(args.domain, args.param)
+        render = lambda out, seed, steps: render_state_png(mdp, out, seed=seed, steps=steps)  # noqa: E731
     out = output_file(args.out)
     try:
         written = render(str(out), seed=args.seed, steps=args.steps)
@@ -247,7 +253,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="import MODULE's mechanisms and let domain files name it (files never choose code themselves)")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     param = dict(type=_parameter, action="append", default=[], metavar="NAME=VALUE", help="override a declared parameter (repeatable)")
-    domain = dict(metavar="domain", help=f"a domain file (.toml, .spudd, .dat) or a registered name: {', '.join(domain_names())}")
+    domain = dict(metavar="domain", help="a domain file (.toml, .spudd, .dat; RDDL: domain.rddl,instance.rddl), an RDDL problem "
+                                         f"(rddl:Wildfire_MDP_ippc2014/1) or a registered name: {', '.join(domain_names())}")
 
     p = sub.add_parser("check", help="validate a domain (file or registered name), as fmdp.load would")
     p.add_argument("file", **domain)
@@ -286,8 +293,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=cmd_export)
 
     p = sub.add_parser("render", help="write a PNG picture of a domain's state")
-    p.add_argument("domain", help=f"a registered domain with a picture: {', '.join(renderer_names())}")
+    p.add_argument("domain", help=f"a domain (as for info); those with a picture of their own: {', '.join(renderer_names())}; "
+                                  "any other is drawn as its features and values")
     p.add_argument("--out", required=True, help="the PNG file to write")
+    p.add_argument("--param", **param)
     p.add_argument("--seed", type=int, default=0, help="the seed of the random steps (default 0)")
     p.add_argument("--steps", type=int, default=20, help="random steps before the picture")
     p.set_defaults(run=cmd_render)

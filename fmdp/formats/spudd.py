@@ -487,13 +487,12 @@ def write_spudd(mdp: StructuredMDP, path: str | Path | None = None) -> str:
 
     Arcs within slice t+1 are written as branches on primed variables (which this reader takes
     back). Not written, since SPUDD cannot say them: terminal states, ψ (the admissible actions),
-    and in the classic dialect the initial distribution (the file says so in a comment). Refused (a DomainError): auxiliary
-    nodes, rewards that read s'.
+    and in the classic dialect the initial distribution (the file says so in a comment). Auxiliary
+    nodes, which SPUDD has not, are composed into the CPDs that read them (:func:`without_auxiliary`).
+    Refused (a DomainError): rewards that read s', and composed tables past :data:`MAX_TABLE_ENTRIES`.
     """
     boolean = all(set(v.states) == {"true", "false"} for v in mdp.space)
-    for action, net in mdp.networks.items():
-        if net.auxiliary:
-            raise DomainError(f"export {mdp.name}", "a model without auxiliary nodes (SPUDD has none)", f"auxiliary nodes in {action!r}")
+    cpds_of = {action: without_auxiliary(net, f"export {mdp.name}") for action, net in mdp.networks.items()}
     if mdp.reward_reads_next_state:
         raise DomainError(f"export {mdp.name}", "a reward over s (SPUDD rewards do not read s')", "a term over s'")
     lines = [f"// exported by fmdp from {mdp.source or mdp.name}"]
@@ -514,9 +513,8 @@ def write_spudd(mdp: StructuredMDP, path: str | Path | None = None) -> str:
         lines.append("]")
     for a, action in enumerate(mdp.actions):
         lines.append(f"action {action}")
-        net = mdp.networks[action]
         for v in mdp.space:
-            cpd = net.cpds[v.name]
+            cpd = cpds_of[action][v.name]
             parents = [(p, mdp.space.variable(p.rstrip("'")).states) for p in cpd.parents]
             if boolean:
                 def leaf(assign, cpd=cpd, v=v):
@@ -541,6 +539,51 @@ def write_spudd(mdp: StructuredMDP, path: str | Path | None = None) -> str:
     if path is not None:
         Path(path).write_text(text)
     return text
+
+
+def without_auxiliary(net: TwoSliceTBN, field: str) -> dict[str, CPD]:
+    """The CPDs of the state features with every auxiliary parent replaced by the slice t and t+1
+    features it is a function of (its table composed in): the same P(s' | s, a), no auxiliary node."""
+    if not net.auxiliary:
+        return dict(net.cpds)
+    aux = {a.name for a in net.auxiliary}
+    resolved: dict[str, tuple[tuple[str, ...], np.ndarray]] = {}  # aux -> (feature parents, value index per assignment)
+    for child in net.order:
+        if child in aux:
+            cpd = net.cpds[child]
+            parents, table = _compose(net, cpd.parents, cpd.table, resolved, field, child)
+            resolved[child] = (parents, table.argmax(axis=-1))
+    out = {}
+    for v in net.space:
+        cpd = net.cpds[v.name]
+        if any(p in aux for p in cpd.parents):
+            parents, table = _compose(net, cpd.parents, cpd.table, resolved, field, v.name)
+            cpd = CPD(v.name, parents, table, origin=cpd.origin)
+        out[v.name] = cpd
+    return out
+
+
+def _compose(net: TwoSliceTBN, parents: tuple[str, ...], table: np.ndarray, resolved: dict, field: str, child: str):
+    """(feature parents, table over them) of a table whose parents may be resolved auxiliary nodes."""
+    features = []
+    for p in parents:
+        for q in (resolved[p][0] if p in resolved else (p,)):
+            if q not in features:
+                features.append(q)
+    cards = [net.node_variable(q).card for q in features]
+    rows = math.prod(cards)
+    if rows * table.shape[-1] > MAX_TABLE_ENTRIES:
+        raise DomainError(field, f"a CPD of {child!r} without auxiliary nodes of at most {MAX_TABLE_ENTRIES:,} numbers", f"{rows * table.shape[-1]:,}")
+    grid = np.indices(cards).reshape(len(cards), -1) if features else np.zeros((0, 1), dtype=np.int64)
+    index = []
+    for p in parents:
+        if p in resolved:
+            sub, values = resolved[p]
+            index.append(values[tuple(grid[features.index(q)] for q in sub)] if sub else np.full(grid.shape[1], int(values)))
+        else:
+            index.append(grid[features.index(p)])
+    composed = table[tuple(index)] if parents else np.broadcast_to(table, (grid.shape[1], table.shape[-1]))
+    return tuple(features), composed.reshape(*cards, table.shape[-1])
 
 
 def _term_tree(mdp: StructuredMDP, term: RewardTerm, sign: float) -> str:
