@@ -33,8 +33,10 @@ from fmdp.model.network import TwoSliceTBN
 
 __all__ = ["CompiledNode", "CompiledModel"]
 
-#: A merged table may hold at most this many times the entries of the CPDs it stacks.
+#: A merged table may hold at most this many times the entries of the CPDs it stacks, or
+#: :data:`MERGE_SMALL_ENTRIES` entries, whichever is more (small tables always merge).
 MERGE_GROWTH_LIMIT = 4
+MERGE_SMALL_ENTRIES = 2**18
 
 #: Transitions per chunk: small enough that a chunk's work arrays stay in cache (measured best
 #: between 8k and 16k on these machines; whole 400k batches run at half the speed).
@@ -127,8 +129,9 @@ class CompiledModel:
     def build(networks: Sequence[TwoSliceTBN], cache: dict | None = None) -> CompiledModel | None:
         """Compile ``networks`` (same state space and auxiliary nodes) together.
 
-        Returns None when their arcs together are cyclic or a stacked table would exceed
-        :data:`MERGE_GROWTH_LIMIT` times the entries of its CPDs; one network always compiles.
+        Returns None when their arcs together are cyclic or a stacked table would exceed both
+        :data:`MERGE_GROWTH_LIMIT` times the entries of its CPDs and :data:`MERGE_SMALL_ENTRIES`;
+        one network always compiles.
         ``cache`` (keyed by CPD identity) lets models that share a CPD share its tables.
         """
         first = networks[0]
@@ -270,7 +273,7 @@ def _compile_node(child: str, networks: Sequence[TwoSliceTBN], cache: dict) -> C
     cards = [first.node_variable(p).card for p in union]
     card = cpds[0].table.shape[-1]
     block_size = int(np.prod(cards, dtype=np.int64)) * card
-    if len(cpds) > 1 and block_size * len(cpds) > MERGE_GROWTH_LIMIT * sum(c.table.size for c in cpds):
+    if len(cpds) > 1 and block_size * len(cpds) > max(MERGE_GROWTH_LIMIT * sum(c.table.size for c in cpds), MERGE_SMALL_ENTRIES):
         return None
     if len(cpds) == 1:
         if id(cpds[0]) not in cache:
