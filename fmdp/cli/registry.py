@@ -46,13 +46,13 @@ class _Targets:
 _BENCHMARKS = _Targets("benchmark", "a benchmark", {
     "kernel": ("fmdp.cli.benchmarks:kernel", "eq. 2 probabilities and sampling per second against pgmpy; loading; bytes"),
     "spudd": ("fmdp.cli.benchmarks:spudd", "parse and compile the IPPC files, solve each instance that fits, V*(s0)"),
-    "rddl": ("fmdp.formats.rddl.bench:rddl", "import RDDL problems; fmdp's compiled step and environment against pyRDDLGym's simulator"),
+    "rddl": ("fmdp.cli.benchmarks:rddl", "import RDDL problems; fmdp's compiled step and environment against pyRDDLGym's simulator"),
 })
 _RENDERERS = _Targets("render", "a domain with a renderer")
 _EXPERIMENTS = _Targets("reproduce", "an experiment")
 _COMMANDS = _Targets("command", "a command", {
     "sweep": ("fmdp.cli.sweep:main", "an experiment over a grid of its options, on local processes or Dask (fmdp sweep --help)"),
-    "rddl": ("fmdp.formats.rddl.survey:main", "rddlrepository's problems: list them, or import (and solve) each and tabulate (fmdp rddl --help)"),
+    "rddl": ("fmdp.cli.rddl_survey:main", "rddlrepository's problems: list them, or import (and solve) each and tabulate (fmdp rddl --help)"),
 })
 _PLANS = _Targets("sweep", "an experiment that can be swept")
 

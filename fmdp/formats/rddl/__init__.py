@@ -10,12 +10,17 @@ expression, :mod:`~fmdp.formats.rddl.evaluate` evaluates it exactly on every par
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from fmdp.formats.rddl.source import PREFIX, is_rddl_spec, repository_problems
+
+if TYPE_CHECKING:
+    from fmdp.model.mdp import StructuredMDP
 
 __all__ = ["load_rddl", "import_rddl", "is_rddl_spec", "repository_problems", "PREFIX"]
 
 
-def load_rddl(spec: str) -> "StructuredMDP":  # noqa: F821
+def load_rddl(spec: str) -> StructuredMDP:
     """The StructuredMDP of an RDDL problem: ``rddl:Name/instance``, ``domain.rddl,instance.rddl``
     or one ``.rddl`` file with both (see :mod:`fmdp.formats.rddl.source`)."""
     from fmdp.formats.rddl.compile import compile_problem

@@ -41,7 +41,7 @@ import numpy as np
 
 from fmdp.errors import DomainError
 from fmdp.formats.rddl.actions import TooMany, search
-from fmdp.formats.rddl.evaluate import RDDLValueError, evaluate, fluents, kind_of, specialize
+from fmdp.formats.rddl.evaluate import RDDLValueError, evaluate, fluents, specialize
 from fmdp.formats.rddl.ground import Grounder, UnsupportedConstruct
 from fmdp.formats.rddl.source import Problem
 from fmdp.formats.rddl.values import Values, column

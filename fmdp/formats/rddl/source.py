@@ -42,19 +42,21 @@ class Problem:
     def source(self) -> str:
         return self.domain_path if self.instance_path is None else f"{self.domain_path},{self.instance_path}"
 
-    def line_of(self, pattern: str, in_instance: bool = False) -> tuple[str, int] | None:
-        """(file, line) of the first match of the regex ``pattern`` (None when not found)."""
-        for path, text in ((self.instance_path, self.instance_text),) if in_instance else ((self.domain_path, self.domain_text),):
-            if path is None:
-                path, text = self.domain_path, self.domain_text
+    def line_of(self, pattern: str) -> tuple[str, int] | None:
+        """(file, line) of the first match of the regex ``pattern``, in the domain file, then the
+        instance file (None when not found); comments are not searched."""
+        files = [(self.domain_path, self.domain_text)]
+        if self.instance_path is not None:
+            files.append((self.instance_path, self.instance_text))
+        for path, text in files:
             match = re.search(pattern, _without_comments(text))
             if match:
                 return path, text.count("\n", 0, match.start()) + 1
         return None
 
-    def where(self, what: str, pattern: str | None, in_instance: bool = False) -> tuple[str, str]:
+    def where(self, what: str, pattern: str | None) -> tuple[str, str]:
         """(source, field) naming the line of ``pattern`` when found: ``("d.rddl", "line 12 (cpf running')")``."""
-        found = self.line_of(pattern, in_instance) if pattern else None
+        found = self.line_of(pattern) if pattern else None
         if found is None:
             return self.source, what
         return found[0], f"line {found[1]} ({what})"
@@ -70,12 +72,12 @@ def is_rddl_spec(target: str | Path) -> bool:
     return text.startswith(PREFIX) or any(part.strip().endswith(".rddl") for part in text.split(","))
 
 
-def _require():
-    try:
-        import pyRDDLGym  # noqa: F401
-        import rddlrepository  # noqa: F401
-    except ImportError:
-        raise DomainError("rddl", f"pyRDDLGym and rddlrepository installed ({INSTALL})", "them missing") from None
+def _require() -> None:
+    from importlib.util import find_spec
+
+    missing = [name for name in ("pyRDDLGym", "rddlrepository") if find_spec(name) is None]
+    if missing:
+        raise DomainError("rddl", f"pyRDDLGym and rddlrepository installed ({INSTALL})", f"{' and '.join(missing)} missing")
 
 
 @lru_cache(maxsize=1)

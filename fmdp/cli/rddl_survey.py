@@ -16,7 +16,6 @@ import math
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 from fmdp.errors import DomainError
 
@@ -62,7 +61,7 @@ def _row(name: str, instance: str, result: dict) -> str:
 
 
 def _child(spec: str, solve_seconds: float, memory_gib: float, timeout: float) -> dict:
-    code = ("import json, sys; from fmdp.formats.rddl.survey import survey; "
+    code = ("import json, sys; from fmdp.cli.rddl_survey import survey; "
             f"print(json.dumps(survey({spec!r}, {solve_seconds!r}, {memory_gib!r})))")
     try:
         run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout)
