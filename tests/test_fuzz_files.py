@@ -1,7 +1,7 @@
 """Seeded mutation fuzzing of domain files: a mutant loads a valid model or is refused in located lines.
 
-Mutants of the project's own TOML domains and of SPUDD files (the test data and the IPPC/classic
-files shipped beside the project) go through :func:`fmdp.load`.  Each must either give a model
+Mutants of the project's own TOML domains, of SPUDD files (the test data and the IPPC/classic
+files shipped beside the project) and of the toy RDDL problem go through :func:`fmdp.load`.  Each must either give a model
 that passes an independent validity check (every CPD row a distribution, finite rewards, an
 initial distribution, a discount in [0, 1], a whole horizon) or raise :class:`fmdp.DomainError`
 whose every line names the mutant file — never another exception, never more than a few seconds.
@@ -155,6 +155,19 @@ def test_spudd_mutants(tmp_path, source):
         _write(target, mutate(text, rng))
         counts[outcome(target)] += 1
     assert counts["refused"] > 0, counts
+
+
+def test_rddl_mutants(tmp_path):
+    """Mutants of the toy RDDL domain and instance, as one .rddl file (read through pyRDDLGym's parser)."""
+    data = ROOT / "tests/data/rddl"
+    text = (data / "toy_domain.rddl").read_text() + "\n" + (data / "toy_instance.rddl").read_text()
+    rng = np.random.default_rng(200)
+    counts = Counter()
+    for k in range(60):
+        target = tmp_path / f"mutant{k}.rddl"
+        _write(target, mutate(text, rng))
+        counts[outcome(target)] += 1
+    assert counts["refused"] > 0 and counts["loaded"] > 0, counts
 
 
 def test_mutants_through_the_command_line(tmp_path):

@@ -419,3 +419,15 @@ def test_spudd_export_composes_auxiliary_nodes_and_refuses_what_spudd_cannot_say
         y = mdp.sample_batch(x, a, np.random.default_rng(1))
         np.testing.assert_allclose(back.probability_batch(y, x, a), mdp.probability_batch(y, x, a), rtol=1e-12)
         np.testing.assert_allclose(back.reward_batch(x, a), mdp.reward_batch(x, a), rtol=0, atol=1e-12)
+
+
+def test_readme_rddl_example():
+    import re
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    code = next(c for c in re.findall(r"```python\n(.*?)```", readme, re.S) if "import_rddl" in c)
+    namespace = {}
+    exec(code, namespace)
+    assert namespace["mdp"].actions[:3] == ("noop", "reboot__c1", "reboot__c10")
+    assert namespace["grounding"].action("reboot__c3") == {"reboot___c3": True}
+    assert len(namespace["wildfire"].space) == 18

@@ -42,7 +42,7 @@ import numpy as np
 from fmdp.errors import DomainError
 from fmdp.formats.rddl.actions import TooMany, search
 from fmdp.formats.rddl.evaluate import RDDLValueError, evaluate, fluents, specialize
-from fmdp.formats.rddl.ground import Grounder, UnsupportedConstruct
+from fmdp.formats.rddl.ground import BadExpression, Grounder, UnsupportedConstruct
 from fmdp.formats.rddl.source import Problem
 from fmdp.formats.rddl.values import Values, column
 from fmdp.model.cpd import CPD
@@ -56,6 +56,7 @@ MAX_JOINT_ACTIONS = 4096  # each joint action is one 2-TBN
 MAX_TABLE_ENTRIES = 2**25  # (rows x values) of one evaluated CPF, reward term or condition
 MAX_INT_VALUES = 1024  # values of one integer state fluent
 MAX_INT_ROUNDS = 64  # rounds of the reachable-values closure of integer fluents
+MAX_DEPTH = 20_000  # Python frames for grounding and evaluating one expression
 
 Key = tuple  # (fluent name, objects); the name is primed for slice t+1
 
@@ -205,6 +206,8 @@ class _Compiler:
             return self.grounder.ground(expr, sub)
         except UnsupportedConstruct as exc:
             raise self.cpf_error(key, "a finite discrete construct", str(exc)) from None
+        except BadExpression as exc:
+            raise self.cpf_error(key, exc.expected, exc.found) from None
         except RDDLValueError as exc:
             raise self.cpf_error(key, "an expression with a meaning", str(exc)) from None
 
@@ -284,11 +287,14 @@ def compile_problem(problem: Problem) -> StructuredMDP:
 def compile_with_grounding(problem: Problem) -> tuple[StructuredMDP, Grounding]:
     """The StructuredMDP and how its features and actions name pyRDDLGym's fluents."""
     limit = sys.getrecursionlimit()
-    sys.setrecursionlimit(max(limit, 20_000))  # ground expressions of the big IPPC instances nest deeply
+    sys.setrecursionlimit(max(limit, MAX_DEPTH))  # ground expressions of the big IPPC instances nest deeply
     try:
         build = _Build(problem)
         mdp = build.mdp()
         return mdp, build.grounding
+    except RecursionError:
+        raise DomainError("cpfs", f"expressions nested less than about {MAX_DEPTH // 2:,} levels deep", "deeper nesting",
+                          source=problem.source) from None
     finally:
         sys.setrecursionlimit(limit)
 
@@ -493,6 +499,8 @@ class _Build(_Compiler):
             return self.grounder.ground(expr, {}, self._inline)
         except UnsupportedConstruct as exc:
             raise self.error(what, pattern, "a finite discrete construct", str(exc)) from None
+        except BadExpression as exc:
+            raise self.error(what, pattern, exc.expected, exc.found) from None
         except RDDLValueError as exc:
             raise self.error(what, pattern, "an expression with a meaning", str(exc)) from None
 

@@ -16,7 +16,7 @@ from collections.abc import Callable, Mapping
 
 from fmdp.formats.rddl.evaluate import kind_of, result_kind, specialize
 
-__all__ = ["Grounder", "UnsupportedConstruct", "value_kind", "FINITE_DISTRIBUTIONS"]
+__all__ = ["Grounder", "UnsupportedConstruct", "BadExpression", "value_kind", "FINITE_DISTRIBUTIONS"]
 
 FINITE_DISTRIBUTIONS = ("Bernoulli", "KronDelta", "Discrete", "UnnormDiscrete", "Binomial")
 _BOOLEAN = {"^": "^", "&": "^", "|": "|", "~": "~", "=>": "=>", "<=>": "<=>"}
@@ -24,6 +24,14 @@ _BOOLEAN = {"^": "^", "&": "^", "|": "|", "~": "~", "=>": "=>", "<=>": "<=>"}
 
 class UnsupportedConstruct(ValueError):
     """An RDDL construct outside the finite discrete fragment fmdp compiles (the message names it)."""
+
+
+class BadExpression(ValueError):
+    """An expression pyRDDLGym's parser let through that has no meaning: what was expected and found."""
+
+    def __init__(self, expected: str, found: str) -> None:
+        super().__init__(f"expected {expected}, found {found}")
+        self.expected, self.found = expected, found
 
 
 def value_kind(prange: str) -> str:
@@ -81,6 +89,8 @@ class Grounder:
             return ("c", float(value), kind)
         if group == "pvar":
             return self._pvar(args, sub, inline)
+        if group in ("arithmetic", "boolean", "relational"):
+            _check_arity(name, len(args))
         if group == "arithmetic":
             parts = [g(a) for a in args]
             if name == "-" and len(parts) == 1:
@@ -117,6 +127,13 @@ class Grounder:
             return self._random(name, args, sub, inline)
         raise UnsupportedConstruct(f"{group} {name!r} expressions" if group != "UNKOWN" else "an expression pyRDDLGym does not name")
 
+    def _literal(self, literal: str, ptype: str | None) -> float:
+        """The index of an object literal (``@low``), checked to be an object (of ``ptype`` if given)."""
+        obj = _strip(literal) if isinstance(literal, str) else literal
+        if obj not in self.object_index or (ptype is not None and self.object_type.get(obj) != ptype):
+            raise BadExpression(f"an object{f' of type {ptype!r}' if ptype else ''}", repr(literal))
+        return float(self.object_index[obj])
+
     def _binary(self, name: str, parts: list):
         return ("op", name, tuple(parts), result_kind(name, [kind_of(p) for p in parts]))
 
@@ -148,7 +165,13 @@ class Grounder:
         key = (name, objs)
         ftype = self.model.variable_types.get(name)
         if ftype is None:
-            raise UnsupportedConstruct(f"the undeclared pvariable {name!r}")
+            raise BadExpression("a declared pvariable", repr(name))
+        types = self.model.variable_params[name]
+        if len(objs) != len(types):
+            raise BadExpression(f"{name}({', '.join(types)}): {len(types)} argument(s)", f"{len(objs)}")
+        for obj, ptype in zip(objs, types):
+            if self.object_type.get(obj) != ptype:
+                raise BadExpression(f"an object of type {ptype!r} as an argument of {name}", repr(obj))
         if ftype == "non-fluent":
             value, kind = self.nonfluents[key]
             return ("c", value, kind)
@@ -163,6 +186,8 @@ class Grounder:
     def _typed_objects(self, typed: list[tuple[str, str]]) -> list[dict]:
         subs = [{}]
         for var, ptype in typed:
+            if ptype not in self.objects:
+                raise BadExpression("a declared type", repr(ptype))
             subs = [{**s, var: obj} for s in subs for obj in self.objects[ptype]]
         return subs
 
@@ -198,7 +223,7 @@ class Grounder:
                 default = self._ground(value, sub, inline)
                 continue
             literal, body = value
-            branches.append((float(self.object_index[_strip(literal)]), self._ground(body, sub, inline)))
+            branches.append((self._literal(literal, None), self._ground(body, sub, inline)))
         kinds = {kind_of(b) for _, b in branches} | ({kind_of(default)} if default is not None else set())
         del subject_kind
         return ("switch", subject, tuple(branches), default, kinds.pop() if len(kinds) == 1 else "real")
@@ -215,9 +240,18 @@ class Grounder:
             (_, enum_type), *cases = args
             if not cases or not isinstance(cases[0], tuple):
                 raise UnsupportedConstruct(f"a {name} over a pvariable of probabilities")
-            ground = tuple((float(self.object_index[_strip(obj)]), g(p)) for _, (obj, p) in cases)
+            if enum_type not in self.objects:
+                raise BadExpression("an enumerated type", repr(enum_type))
+            ground = tuple((self._literal(obj, enum_type), g(p)) for _, (obj, p) in cases)
             return ("discrete", enum_type, ground, name == "UnnormDiscrete")
         raise UnsupportedConstruct(f"the {name} distribution (fmdp compiles only finite ones: {', '.join(FINITE_DISTRIBUTIONS)})")
+
+
+def _check_arity(op: str, n: int) -> None:
+    unary = {"-", "~"}
+    if op == "~" and n != 1 or op in ("+", "*", "^", "&", "|") and n < 2 or op not in unary | {"+", "*", "^", "&", "|"} and n != 2 \
+            or op == "-" and n not in (1, 2):
+        raise BadExpression(f"the operator {op!r} with {'one operand' if op == '~' else 'two operands'}", f"{n}")
 
 
 def _join(a: str, b: str) -> str:
