@@ -336,9 +336,22 @@ class StructuredMDP:
         return out
 
     def reward(self, state: State, action: Action, next_state: State | None = None) -> float:
-        """R(s, a) or, when the reward reads the next state, R(s, a, s')."""
-        next_values = None if next_state is None else self.values(next_state)[None]
-        return float(self.reward_batch(self.values(state)[None], self.action_index(action), next_values)[0])
+        """R(s, a) or, when the reward reads the next state, R(s, a, s'): the terms that apply to
+        ``a``, added in order (the same sum as :meth:`reward_batch`, without its per-call arrays)."""
+        a = self.action_index(action)
+        row = self.values(state)
+        if self.reward_reads_next_state:
+            if next_state is None:
+                raise DomainError("reward", "next states (a reward term reads x')", "none")
+            row = np.concatenate([row, self.values(next_state)])
+        total = 0.0
+        for term in self._terms_by_action[a]:
+            total += float(term.table[tuple(int(row[i]) for i in term.scope)]) if term.scope else float(term.table)
+        return total
+
+    @cached_property
+    def _terms_by_action(self) -> tuple[tuple[RewardTerm, ...], ...]:
+        return tuple(tuple(t for t in self.rewards if t.actions is None or a in t.actions) for a in range(len(self.actions)))
 
     def admissible_batch(self, states: np.ndarray, actions) -> np.ndarray:
         """(s, a) ∈ ψ for each row: every condition declared for the row's action holds."""
