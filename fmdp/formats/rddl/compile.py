@@ -1,6 +1,6 @@
 """A ground RDDL problem compiled into a :class:`~fmdp.model.mdp.StructuredMDP` (one 2-TBN per joint action).
 
-The reading, piece by piece (README "RDDL"):
+The reading, piece by piece (docs/rddl.md has it in full):
 
 - **State features**: every ground state fluent of range bool (states ``false, true``), an enum or
   object type (its objects) or int (the values reachable from the initial state under the CPFs,
@@ -33,7 +33,6 @@ from __future__ import annotations
 import math
 import re
 import sys
-from collections.abc import Iterable
 from dataclasses import dataclass
 
 import networkx as nx
@@ -43,6 +42,7 @@ from fmdp.errors import DomainError
 from fmdp.formats.rddl.actions import TooMany, search
 from fmdp.formats.rddl.evaluate import RDDLValueError, evaluate, fluents, specialize
 from fmdp.formats.rddl.ground import BadExpression, Grounder, UnsupportedConstruct
+from fmdp.formats.rddl.naming import Grounding, action_name, feature_name, identifier
 from fmdp.formats.rddl.source import Problem
 from fmdp.formats.rddl.values import Values, column
 from fmdp.model.cpd import CPD
@@ -50,7 +50,7 @@ from fmdp.model.mdp import Condition, InitialFactor, Predicate, RewardTerm, Stru
 from fmdp.model.network import TwoSliceTBN
 from fmdp.model.variables import StateSpace, Variable
 
-__all__ = ["compile_problem", "compile_with_grounding", "Grounding", "MAX_JOINT_ACTIONS", "MAX_TABLE_ENTRIES", "MAX_INT_VALUES", "feature_name", "action_name"]
+__all__ = ["compile_problem", "compile_with_grounding", "MAX_JOINT_ACTIONS", "MAX_TABLE_ENTRIES", "MAX_INT_VALUES"]
 
 MAX_JOINT_ACTIONS = 4096  # each joint action is one 2-TBN
 MAX_TABLE_ENTRIES = 2**25  # (rows x values) of one evaluated CPF, reward term or condition
@@ -61,21 +61,24 @@ MAX_DEPTH = 20_000  # Python frames for grounding and evaluating one expression
 Key = tuple  # (fluent name, objects); the name is primed for slice t+1
 
 
-def feature_name(name: str, objects: Iterable[str]) -> str:
-    """rddlsim's SPUDD name of a ground fluent: ``running__c1``, ``obstacle_at__x1_y2``."""
-    base = _identifier(name)
-    objects = [_identifier(o) for o in objects]
-    return f"{base}__{'_'.join(objects)}" if objects else base
+def compile_problem(problem: Problem) -> StructuredMDP:
+    """The StructuredMDP of a parsed RDDL problem (see the module docstring for the reading)."""
+    return compile_with_grounding(problem)[0]
 
 
-def action_name(fluents_on: Iterable[str]) -> str:
-    names = sorted(fluents_on)
-    return "___".join(names) if names else "noop"
-
-
-def _identifier(text: str) -> str:
-    out = re.sub(r"\W", "_", text.replace("-", "_"))
-    return out if out and not out[0].isdigit() else f"_{out}"
+def compile_with_grounding(problem: Problem) -> tuple[StructuredMDP, Grounding]:
+    """The StructuredMDP and how its features and actions name pyRDDLGym's fluents."""
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(limit, MAX_DEPTH))  # ground expressions of the big IPPC instances nest deeply
+    try:
+        build = _Builder(problem)
+        mdp = build.mdp()
+        return mdp, build.grounding
+    except RecursionError:
+        raise DomainError("cpfs", f"expressions nested less than about {MAX_DEPTH // 2:,} levels deep", "deeper nesting",
+                          source=problem.source) from None
+    finally:
+        sys.setrecursionlimit(limit)
 
 
 @dataclass
@@ -91,7 +94,9 @@ class _Node:
     actions: tuple = ()  # the action keys it reads
 
 
-class _Compiler:
+class _Builder:
+    """One problem's compilation: its ground fluents and their values, then the model."""
+
     def __init__(self, problem: Problem) -> None:
         self.problem = problem
         self.model = model = problem.model
@@ -238,68 +243,6 @@ class _Compiler:
         return self.cpf_error(node_key, expected, found) if node_key is not None else self.error(what, None, expected, found)
 
 
-def _show(key: Key) -> str:
-    name, objs = key
-    return f"{name}({', '.join(objs)})" if objs else name
-
-
-def _projection(assignment: dict, keys: tuple) -> tuple:
-    return tuple(assignment[k] for k in keys)
-
-
-@dataclass(frozen=True)
-class Grounding:
-    """How the model's features and actions name pyRDDLGym's ground fluents.
-
-    ``features[i]`` is feature i's pyRDDLGym name (``running___c1``; a random intermediate
-    fluent's name too) and ``values[i]`` the RDDL value of each of its states (False/True, an
-    integer, an object name); ``hidden`` the features pyRDDLGym's state does not hold (random
-    intermediate fluents); ``actions[label]`` the non-default action fluents of a joint action.
-    """
-
-    features: tuple[str, ...]
-    values: tuple[tuple, ...]
-    hidden: frozenset[str]
-    actions: dict[str, dict[str, object]]
-
-    def state(self, observation) -> np.ndarray:
-        """The value vector of a pyRDDLGym state dictionary (hidden features at index 0)."""
-        out = np.zeros(len(self.features), dtype=np.int64)
-        for i, (name, values) in enumerate(zip(self.features, self.values)):
-            if name in self.hidden:
-                continue
-            value = observation[name]
-            value = value.item() if hasattr(value, "item") else value
-            value = value[1:] if isinstance(value, str) and value.startswith("@") else value
-            out[i] = values.index(value)
-        return out
-
-    def action(self, label: str) -> dict[str, object]:
-        """pyRDDLGym's action dictionary of a joint action."""
-        return dict(self.actions[label])
-
-
-def compile_problem(problem: Problem) -> StructuredMDP:
-    """The StructuredMDP of a parsed RDDL problem (see the module docstring for the reading)."""
-    return compile_with_grounding(problem)[0]
-
-
-def compile_with_grounding(problem: Problem) -> tuple[StructuredMDP, Grounding]:
-    """The StructuredMDP and how its features and actions name pyRDDLGym's fluents."""
-    limit = sys.getrecursionlimit()
-    sys.setrecursionlimit(max(limit, MAX_DEPTH))  # ground expressions of the big IPPC instances nest deeply
-    try:
-        build = _Build(problem)
-        mdp = build.mdp()
-        return mdp, build.grounding
-    except RecursionError:
-        raise DomainError("cpfs", f"expressions nested less than about {MAX_DEPTH // 2:,} levels deep", "deeper nesting",
-                          source=problem.source) from None
-    finally:
-        sys.setrecursionlimit(limit)
-
-
-class _Build(_Compiler):
     def mdp(self) -> StructuredMDP:
         model = self.model
         pre_action, pre_state = self._preconditions()
@@ -343,7 +286,7 @@ class _Build(_Compiler):
         self.grounding = self._grounding(features, dict(zip(labels, kept)))
         horizon = int(model.horizon) if model.horizon and model.horizon > 0 else None
         parameters = {"max_nondef_actions": int(model.max_allowed_actions), "rddl": self.problem.name}
-        name = _identifier(self.problem.name.replace("/", "_inst_"))
+        name = identifier(self.problem.name.replace("/", "_inst_"))
         return StructuredMDP(name=name, space=space, actions=tuple(labels), networks=networks, rewards=tuple(rewards),
                              admissible=admissible, initial=initial, terminal=tuple(terminal), discount=float(model.discount),
                              horizon=horizon, parameters=parameters, source=self.problem.source)
@@ -597,6 +540,15 @@ class _Build(_Compiler):
             holds = (value.probability_true() > 0.5).reshape([len(self.domains[p]) for p in parents])
             out.extend(Condition(tuple(r)) for r in _disjunction(holds, [position[p] for p in parents]))
         return out
+
+
+def _show(key: Key) -> str:
+    name, objs = key
+    return f"{name}({', '.join(objs)})" if objs else name
+
+
+def _projection(assignment: dict, keys: tuple) -> tuple:
+    return tuple(assignment[k] for k in keys)
 
 
 def _number_name(v: float) -> str:
