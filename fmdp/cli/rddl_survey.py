@@ -34,14 +34,14 @@ def survey(spec: str, solve_seconds: float, memory_gib: float) -> dict:
     try:
         mdp = load_rddl(spec)
     except DomainError as exc:
-        return {"error": f"{exc.problem.field}: {exc.problem.found}"}
+        return {"error": f"{exc.problem.field}: expected {exc.problem.expected}, found {exc.problem.found}"}
     seconds = time.perf_counter() - start
     out = {"features": len(mdp.space), "states": math.prod(int(c) for c in mdp.space.cards), "actions": len(mdp.actions),
            "largest_cpd": max(c.table.size for net in mdp.networks.values() for c in net.cpds.values()), "import": seconds,
            "horizon": mdp.horizon}
     need = 4 * 8 * len(mdp.actions) * out["states"]  # rewards, Q, ψ and backups: (A, S) arrays
     if out["states"] > MAX_STATES:
-        out["reason"] = f"|S| = 2^{math.log2(out['states']):.1f}, past the exact solver's 2^24"
+        out["reason"] = f"2^{math.log2(out['states']):.1f} states, past the exact solver's 2^24"
     elif need > memory_gib * 2**30:
         out["reason"] = f"the solver's (A, S) arrays need {need / 2**30:.0f} GiB"
     else:

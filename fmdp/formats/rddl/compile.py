@@ -217,31 +217,27 @@ class _Builder:
             raise self.cpf_error(key, "an expression with a meaning", str(exc)) from None
 
     # --- evaluation ---------------------------------------------------------------------------
-    def evaluate_on(self, expr, parents: list[Key], what: str, node_key: Key | None = None) -> Values:
-        """``expr`` on every assignment of ``parents`` (last parent fastest)."""
+    def evaluate_on(self, expr, parents: list[Key], what: str, node_key: Key | None = None, pattern: str | None = None) -> Values:
+        """``expr`` on every assignment of ``parents`` (last parent fastest); errors name the CPF of
+        ``node_key``, or ``what`` at the line ``pattern`` finds."""
+        fail = (lambda expected, found: self.cpf_error(node_key, expected, found)) if node_key is not None else \
+            (lambda expected, found: self.error(what, pattern, expected, found))
         cards = [len(self.domains[p]) for p in parents]
         rows = math.prod(cards)
-        if rows * max(2, len(parents)) > MAX_TABLE_ENTRIES:
-            raise self._size_error(what, node_key, rows, parents)
+        if rows * max(2, len(parents)) > MAX_TABLE_ENTRIES:  # the parents' assignments, before any value
+            raise fail(f"at most {MAX_TABLE_ENTRIES:,} numbers for the assignments of the fluents it reads",
+                       f"{rows:,} assignments of {len(parents)} fluents")
         grid = np.indices(cards).reshape(len(cards), -1) if parents else np.zeros((0, 1), dtype=np.int64)
         env = {p: column(self.domains[p][grid[i]], "") for i, p in enumerate(parents)}
         try:
             value = evaluate(expr, env)
         except RDDLValueError as exc:
-            if node_key is not None:
-                raise self.cpf_error(node_key, "an expression with a meaning on every parent assignment", str(exc)) from None
-            raise self.error(what, None, "an expression with a meaning on every assignment", str(exc)) from None
+            raise fail("an expression with a meaning on every assignment of the fluents it reads", str(exc)) from None
         if value.values.size > MAX_TABLE_ENTRIES:
-            raise self._size_error(what, node_key, value.values.size, parents)
+            raise fail(f"a table of at most {MAX_TABLE_ENTRIES:,} entries", f"{value.values.size:,}")
         if value.rows == 1 and rows > 1:
             value = Values(np.repeat(value.values, rows, axis=0), np.repeat(value.probs, rows, axis=0), value.kind)
         return value
-
-    def _size_error(self, what, node_key, rows, parents) -> DomainError:
-        expected = f"a table of at most {MAX_TABLE_ENTRIES:,} entries"
-        found = f"{rows:,} rows over {len(parents)} fluents"
-        return self.cpf_error(node_key, expected, found) if node_key is not None else self.error(what, None, expected, found)
-
 
     def mdp(self) -> StructuredMDP:
         model = self.model
@@ -473,7 +469,7 @@ class _Builder:
         for proj, members in groups.items():
             fixed = specialize(expr, dict(zip(actions, proj)))
             parents = self._parents(fixed)
-            value = self.evaluate_on(fixed, parents, "reward")
+            value = self.evaluate_on(fixed, parents, "reward", pattern=r"\breward\s*=")
             if not value.deterministic:
                 raise self.error("reward", r"\breward\s*=", "a deterministic reward", "a random one")
             table = value.values[:, 0].reshape([len(self.domains[p]) for p in parents]) * scale
@@ -510,7 +506,7 @@ class _Builder:
                 continue
             parents = self._parents(fixed)
             self._current_only(parents, label)
-            value = self.evaluate_on(fixed, parents, label)
+            value = self.evaluate_on(fixed, parents, label, pattern=r"action-preconditions|state-action-constraints")
             holds = (value.probability_true() > 0.5).reshape([len(self.domains[p]) for p in parents])
             if not holds.any():
                 return None
@@ -536,7 +532,7 @@ class _Builder:
                 if expr[1] != 0:
                     out.append(Condition(()))
                 continue
-            value = self.evaluate_on(expr, parents, label)
+            value = self.evaluate_on(expr, parents, label, pattern=r"termination")
             holds = (value.probability_true() > 0.5).reshape([len(self.domains[p]) for p in parents])
             out.extend(Condition(tuple(r)) for r in _disjunction(holds, [position[p] for p in parents]))
         return out

@@ -145,7 +145,7 @@ def evaluate(node, env: Mapping[tuple, Values]) -> Values:
     if tag == "bern":
         p = evaluate(node[1], env).expectation()
         if not np.all((p >= 0) & (p <= 1)):
-            bad = p[(p < 0) | (p > 1) | np.isnan(p)][0]
+            bad = float(p[(p < 0) | (p > 1) | np.isnan(p)][0])
             raise RDDLValueError(f"a Bernoulli probability of {bad!r} (outside [0, 1])")
         v = np.broadcast_to(np.array([[0.0, 1.0]]), (len(p), 2))
         return compress(v, np.stack([1.0 - p, p], axis=1), "bool")
