@@ -358,11 +358,17 @@ class StructuredMDP:
         states = self.space.check_values(np.atleast_2d(states))
         acts = self._action_array(actions, len(states))
         out = np.ones(len(states), dtype=bool)
-        for name, conditions in self.admissible.items():
-            rows = self._applies(acts, frozenset([self.actions.index(name)]), len(states))
-            for cond in conditions:
-                out &= ~rows | cond.holds(states)
+        for a, conditions in self._conditions_by_action:
+            rows = (np.arange(len(states)) if acts == a else np.zeros(0, dtype=np.int64)) if np.ndim(acts) == 0 else np.flatnonzero(acts == a)
+            if len(rows):
+                of_a = states[rows]  # each condition on its own action's rows only
+                for cond in conditions:
+                    out[rows] &= cond.holds(of_a)
         return out
+
+    @cached_property
+    def _conditions_by_action(self) -> tuple[tuple[int, tuple], ...]:
+        return tuple((self.actions.index(name), conditions) for name, conditions in self.admissible.items() if conditions)
 
     def is_admissible(self, state: State, action: Action) -> bool:
         return bool(self.admissible_batch(self.values(state)[None], self.action_index(action))[0])
