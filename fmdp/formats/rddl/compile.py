@@ -244,41 +244,16 @@ class _Builder:
         pre_action, pre_state = self._preconditions()
         joint = self.joint_actions(pre_action, pre_state)
         nodes = self._nodes()
-        for _ in range(MAX_INT_ROUNDS):
-            grown = self._evaluate_nodes(nodes, joint)
-            if not grown:
-                break
-        else:
-            domain = self.domains[grown[0]]
-            raise self.cpf_error((grown[0][0] + "'", grown[0][1]), f"an integer fluent bounded by its CPF (its reachable values settling within {MAX_INT_ROUNDS} steps)",
-                                 f"values {domain.min():g}..{domain.max():g} still growing (an unbounded integer)")
+        self._settle(nodes, joint)
         features = self.state_keys + [n.key for n in nodes if n.kind == "hidden"]
         space = StateSpace(tuple(self._variable(k) for k in features))
         position = {k: i for i, k in enumerate(features)}
-        aux = [n for n in nodes if n.kind == "aux"]
-        aux_vars = tuple(Variable(n.name, self._state_names(n.key, n.domain)) for n in aux)
         self.ref = self._references(nodes)
-        labels, networks, admissible, kept = [], {}, {}, []
-        shared: dict = {}
-        for assignment in sorted(joint, key=lambda a: (self._changed(a), self.action_label(a))):
-            label = self.action_label(assignment)
-            conditions = self._admissible(pre_state, assignment, position)
-            if conditions is None:  # a precondition false in every state
-                continue
-            cpds = {}
-            for n in nodes:
-                parents, value = n.results[_projection(assignment, n.actions)]
-                cpds[n.name] = self._cpd(n, parents, value, shared)
-            networks[label] = TwoSliceTBN(label, space, cpds, aux_vars)
-            if conditions:
-                admissible[label] = tuple(conditions)
-            labels.append(label)
-            kept.append(assignment)
-        if not labels:
-            raise self.error("action-preconditions", None, "at least one joint action some state admits", "none")
+        networks, admissible, kept = self._networks(nodes, joint, space, pre_state, position)
+        labels = list(networks)
         rewards = self._rewards(kept, position, len(features))
         terminal = self._terminal(position)
-        initial = tuple(InitialFactor((position[k],), self._one_hot(k, space)) for k in features)
+        initial = tuple(InitialFactor((position[k],), self._one_hot(k)) for k in features)
         self.grounding = self._grounding(features, dict(zip(labels, kept)))
         horizon = int(model.horizon) if model.horizon and model.horizon > 0 else None
         parameters = {"max_nondef_actions": int(model.max_allowed_actions), "rddl": self.problem.name}
@@ -286,6 +261,36 @@ class _Builder:
         return StructuredMDP(name=name, space=space, actions=tuple(labels), networks=networks, rewards=tuple(rewards),
                              admissible=admissible, initial=initial, terminal=tuple(terminal), discount=float(model.discount),
                              horizon=horizon, parameters=parameters, source=self.problem.source)
+
+    def _settle(self, nodes: list[_Node], joint: list[dict]) -> None:
+        """Evaluate every CPF until the integer fluents' reachable values stop growing."""
+        for _ in range(MAX_INT_ROUNDS):
+            grown = self._evaluate_nodes(nodes, joint)
+            if not grown:
+                return
+        domain = self.domains[grown[0]]
+        raise self.cpf_error((grown[0][0] + "'", grown[0][1]), f"an integer fluent bounded by its CPF (its reachable values settling within {MAX_INT_ROUNDS} steps)",
+                             f"values {domain.min():g}..{domain.max():g} still growing (an unbounded integer)")
+
+    def _networks(self, nodes: list[_Node], joint: list[dict], space: StateSpace, pre_state: list, position: dict):
+        """({label: 2-TBN}, ψ, the kept joint actions' assignments), fewer non-default fluents first;
+        a joint action some precondition forbids in every state is left out."""
+        aux_vars = tuple(Variable(n.name, self._state_names(n.key, n.domain)) for n in nodes if n.kind == "aux")
+        networks, admissible, kept = {}, {}, []
+        shared: dict = {}
+        for assignment in sorted(joint, key=lambda a: (self._changed(a), self.action_label(a))):
+            conditions = self._admissible(pre_state, assignment, position)
+            if conditions is None:
+                continue
+            label = self.action_label(assignment)
+            cpds = {n.name: self._cpd(n, *n.results[_projection(assignment, n.actions)], shared) for n in nodes}
+            networks[label] = TwoSliceTBN(label, space, cpds, aux_vars)
+            if conditions:
+                admissible[label] = tuple(conditions)
+            kept.append(assignment)
+        if not networks:
+            raise self.error("action-preconditions", r"action-preconditions", "at least one joint action some state admits", "none")
+        return networks, admissible, kept
 
     def _grounding(self, features: list[Key], joint: dict[str, dict]) -> Grounding:
         from pyRDDLGym.core.compiler.model import RDDLPlanningModel
@@ -397,7 +402,7 @@ class _Builder:
             return tuple(self.grounder.objects[prange][int(v)] for v in domain)
         return tuple(_number_name(v) for v in domain)
 
-    def _one_hot(self, key: Key, space: StateSpace) -> np.ndarray:
+    def _one_hot(self, key: Key) -> np.ndarray:
         """The initial state's value of a feature: the instance's (or the default), for a random
         intermediate fluent its default (never read: slice t reads no intermediate fluent)."""
         domain = self.domains[key]
