@@ -431,3 +431,28 @@ def test_readme_rddl_example():
     assert namespace["mdp"].actions[:3] == ("noop", "reboot__c1", "reboot__c10")
     assert namespace["grounding"].action("reboot__c3") == {"reboot___c3": True}
     assert len(namespace["wildfire"].space) == 18
+
+
+def test_enum_valued_action_fluents(tmp_path):
+    """An action fluent over an enumerated type: each non-default value is its own joint action."""
+    domain = (DATA / "toy_domain.rddl").read_text()
+    for old, new in (("boost : { action-fluent, bool, default = false };", "boost : { action-fluent, grade, default = @low };"),
+                     ("default : if (boost) then @high else @mid", "default : if (boost == @high) then @high else @mid"),
+                     ("boost => (mode ~= @low);", "(boost ~= @low) => (mode ~= @low);")):
+        assert old in domain
+        domain = domain.replace(old, new)
+    (tmp_path / "domain.rddl").write_text(domain)
+    spec = f"{tmp_path / 'domain.rddl'},{DATA / 'toy_instance.rddl'}"
+    mdp, problem, grounding = import_rddl(spec)
+    assert len(mdp.actions) == 1 + 5 + 9  # at most 2 of: 3 toggles and boost off @low (2 values)
+    assert {"boost=mid", "boost=high", "boost=high___toggle__c2"} <= set(mdp.actions)
+    assert grounding.action("boost=high___toggle__c2") == {"toggle___c2": True, "boost": "high"}
+    high = _state(mdp, mode="high")
+    assert mdp.probability(_state(mdp, mode="high"), high, "boost=high", features=["mode"]) == 1.0
+    assert mdp.probability(_state(mdp, mode="mid"), high, "boost=mid", features=["mode"]) == 1.0
+    assert not mdp.is_admissible(_state(mdp, mode="low"), "boost=mid") and mdp.is_admissible(_state(mdp, mode="low"), "toggle__c1")
+    env = _environment(problem)
+    states, actions, next_states, rewards = _walk(mdp, grounding, env, steps=400, seed=2)
+    np.testing.assert_allclose(mdp.reward_batch(states, actions, next_states), rewards, rtol=0, atol=1e-12)
+    assert (_observed_probability(mdp, grounding, next_states, states, actions) > 0).all()
+    assert any("boost=" in mdp.actions[a] for a in actions)
