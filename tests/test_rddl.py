@@ -383,7 +383,7 @@ def test_gymnasium_environment_of_an_rddl_problem():
 
     env = gymnasium.make("fmdp/FactoredMDP-v0", domain="rddl:SysAdmin_MDP_ippc2011/1")
     obs, info = env.reset(seed=0)
-    assert obs.shape == (10,) and (obs == 1).all()  # every computer running
+    assert obs.shape == (10,) and (obs == 0).all()  # every computer running (true is state 0, as in SPUDD)
     total = 0.0
     for _ in range(5):
         obs, reward, terminated, truncated, info = env.step(0)

@@ -2,7 +2,7 @@
 
 The reading, piece by piece (docs/rddl.md has it in full):
 
-- **State features**: every ground state fluent of range bool (states ``false, true``), an enum or
+- **State features**: every ground state fluent of range bool (states ``true, false``), an enum or
   object type (its objects) or int (the values reachable from the initial state under the CPFs,
   at most :data:`MAX_INT_VALUES`; more is refused as unbounded).  Names follow rddlsim's SPUDD
   translations: ``running__c1``, ``obstacle_at__x1_y2`` (``-`` becomes ``_``).
@@ -57,6 +57,7 @@ MAX_TABLE_ENTRIES = 2**25  # (rows x values) of one evaluated CPF, reward term o
 MAX_INT_VALUES = 1024  # values of one integer state fluent
 MAX_INT_ROUNDS = 64  # rounds of the reachable-values closure of integer fluents
 MAX_DEPTH = 20_000  # Python frames for grounding and evaluating one expression
+TRUE_FIRST = np.array([1.0, 0.0])  # a boolean's values in state order: true, false (as rddlsim's SPUDD files list them)
 
 Key = tuple  # (fluent name, objects); the name is primed for slice t+1
 
@@ -143,9 +144,11 @@ class _Builder:
             seen[name] = key
 
     def _declared_domain(self, key: Key) -> np.ndarray:
+        """A state fluent's values in state order: bool ``true, false`` (rddlsim's SPUDD order), an
+        enum's objects, an integer's initial value (the closure adds the rest)."""
         prange = self.model.state_ranges[key[0]]
         if prange == "bool":
-            return np.array([0.0, 1.0])
+            return TRUE_FIRST.copy()
         if prange == "int":
             return np.array([self.initial_value(key)])
         return np.arange(len(self.grounder.objects[prange]), dtype=np.float64)
@@ -372,6 +375,8 @@ class _Builder:
                 node.kind = "hidden" if random else "aux"
                 if random:
                     self.hidden.add(node.key)
+                if self.model.variable_ranges[node.key[0]] == "bool" and len(support) == 2:
+                    support = TRUE_FIRST.copy()
                 node.domain = support if len(support) else np.zeros(1)
                 self.domains[node.key] = node.domain
         return grew
@@ -403,17 +408,17 @@ class _Builder:
         return tuple(_number_name(v) for v in domain)
 
     def _one_hot(self, key: Key) -> np.ndarray:
-        """The initial state's value of a feature: the instance's (or the default), for a random
-        intermediate fluent its default (never read: slice t reads no intermediate fluent)."""
+        """The initial state's value of a feature: the instance's (or the default); for a random
+        intermediate fluent, never read at slice t, its default, else false, 0 or the first object."""
         domain = self.domains[key]
         if key in self.hidden:
             default = self.model.variable_defaults.get(key[0])
-            value = self.grounder.number(default, "") if default is not None else domain[0]
+            value = self.grounder.number(default, "") if default is not None else 0.0
             value = value if value in domain else domain[0]
         else:
             value = self.initial_value(key)
         out = np.zeros(len(domain))
-        out[int(np.searchsorted(domain, value))] = 1.0
+        out[_index_in(domain, np.array([value]))[0]] = 1.0
         return out
 
     def _cpd(self, node: _Node, parents: list[Key], value: Values, shared: dict) -> CPD:
@@ -556,11 +561,17 @@ def _number_name(v: float) -> str:
     return str(int(v)) if float(v).is_integer() else repr(float(v))
 
 
+def _index_in(domain: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """The state index of each value in ``domain`` (any order; a value not in it gets a wrong index,
+    which :func:`_table` checks)."""
+    order = np.argsort(domain, kind="stable")
+    return order[np.clip(np.searchsorted(domain[order], values), 0, len(domain) - 1)]
+
+
 def _table(value: Values, domain: np.ndarray) -> np.ndarray:
     """(R, |domain|) probabilities of each row's values."""
     rows = value.rows
-    index = np.searchsorted(domain, value.values)
-    index = np.clip(index, 0, len(domain) - 1)
+    index = _index_in(domain, value.values)
     live = value.probs > 0
     if np.any(live & (domain[index] != value.values)):
         raise AssertionError("a value outside the node's domain")
