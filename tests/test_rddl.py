@@ -456,3 +456,12 @@ def test_enum_valued_action_fluents(tmp_path):
     np.testing.assert_allclose(mdp.reward_batch(states, actions, next_states), rewards, rtol=0, atol=1e-12)
     assert (_observed_probability(mdp, grounding, next_states, states, actions) > 0).all()
     assert any("boost=" in mdp.actions[a] for a in actions)
+
+
+def test_without_the_rddl_extra_a_spec_is_refused_saying_how_to_install(monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "pyRDDLGym" else real(name, *a))
+    with pytest.raises(DomainError, match=r"pip install 'fmdp\[rddl\]'.*found pyRDDLGym missing"):
+        fmdp.make("rddl:SysAdmin_MDP_ippc2011/1")
