@@ -154,11 +154,7 @@ class _Builder:
         return np.arange(len(self.grounder.objects[prange]), dtype=np.float64)
 
     def initial_value(self, key: Key) -> float:
-        name, objs = key
-        values = self.model.state_fluents[name]
-        if self.model.variable_params[name]:
-            values = values[self.grounder.groundings(name).index(objs)]
-        return self.grounder.number(values, self.model.state_ranges[name])
+        return self.grounder.value_of(self.model.state_fluents, key)
 
     # --- joint actions ------------------------------------------------------------------------
     def joint_actions(self, action_only: list, state_dependent: list) -> list[dict[Key, float]]:
@@ -186,11 +182,7 @@ class _Builder:
         return np.arange(len(self.grounder.objects[prange]), dtype=np.float64)
 
     def _action_default(self, key: Key) -> float:
-        name, objs = key
-        values = self.model.action_fluents[name]
-        if self.model.variable_params[name]:
-            values = values[self.grounder.groundings(name).index(objs)]
-        return self.grounder.number(values, self.model.action_ranges[name])
+        return self.grounder.value_of(self.model.action_fluents, key)
 
     def _changed(self, assignment: dict[Key, float]) -> int:
         return sum(v != self._action_default(k) for k, v in assignment.items())
@@ -461,13 +453,13 @@ class _Builder:
         return terms
 
     def _reward_position(self, key: Key, position: dict, m: int) -> int:
-        if key in position and key in self.state_keys:
+        if key in self.hidden:  # a random intermediate fluent: its slice t+1 value
+            return m + position[key]
+        if key in position:
             return position[key]
         state = (key[0].rstrip("'"), key[1])
         if key[0].endswith("'") and state in position:
             return m + position[state]
-        if key in position:  # a random intermediate fluent: its slice t+1 value
-            return m + position[key]
         raise self.error("reward", r"\breward\s*=", "a reward over state, next-state and action fluents", f"{_show(key)}")
 
     def _reward_term(self, expr, scale: float, joint: list[dict], position: dict, m: int) -> list[RewardTerm]:

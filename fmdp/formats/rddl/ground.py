@@ -51,6 +51,7 @@ class Grounder:
         self.objects: Mapping[str, list[str]] = model.type_to_objects
         self.object_type: Mapping[str, str] = model.object_to_type
         self.object_index: Mapping[str, int] = model.object_to_index
+        self._positions: dict[str, dict[tuple, int]] = {}
         self.nonfluents = self._nonfluent_values()
 
     # --- values ------------------------------------------------------------------------------
@@ -63,6 +64,17 @@ class Grounder:
     def groundings(self, name: str) -> list[tuple[str, ...]]:
         """The object tuples of a fluent's groundings, in pyRDDLGym's order."""
         return [tuple(objs) for objs in self.model.ground_types(self.model.variable_params[name])]
+
+    def value_of(self, values: Mapping[str, object], key: tuple) -> float:
+        """A ground fluent's value in one of pyRDDLGym's per-fluent tables (initial states, action
+        defaults: a list in grounding order, or a scalar), as the evaluator's float."""
+        name, objs = key
+        value = values[name]
+        if self.model.variable_params[name]:
+            if name not in self._positions:
+                self._positions[name] = {o: i for i, o in enumerate(self.groundings(name))}
+            value = value[self._positions[name][objs]]
+        return self.number(value, self.model.variable_ranges[name])
 
     def _nonfluent_values(self) -> dict[tuple, tuple[float, str]]:
         out = {}
