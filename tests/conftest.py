@@ -23,9 +23,8 @@ from fmdp.model.variables import StateSpace, Variable
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
-# The IPPC 2011 and classic SPUDD files live beside the project (CI always has them): a test that
-# needs them fails, never skips, when they are missing.
-SPUDD_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "spudd"
+# The IPPC 2011 and classic SPUDD files, vendored with their provenance (tests/data/spudd/README.md).
+SPUDD_DATA = Path(__file__).resolve().parent / "data" / "spudd"
 
 
 def pgmpy_conditional(mdp: StructuredMDP, state: np.ndarray, action: int) -> np.ndarray:

@@ -5,8 +5,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md", ROOT / "REPRODUCTION.md", *sorted((ROOT / "docs").glob("*.md"))]
-SOURCES = [p for folder in ("fmdp", "inference", "domains") for p in (ROOT / folder).rglob("*") if p.suffix in (".py", ".toml")]
-OUTSIDE = re.compile(r"DESIGN(\.md| §)|\.\./shared|shared/(paper|data)")
+SOURCES = [p for folder in ("fmdp", "inference", "domains", "tests") for p in (ROOT / folder).rglob("*") if p.suffix in (".py", ".toml")]
+# a citation of the design card, a path to the folder beside a clone, or a path built to reach it
+OUTSIDE = re.compile(r"DESIGN(\.md| §)|\.\./shared|shared/(paper|data)|/ *[\"']shared[\"'] */")
 LINK = re.compile(r"\]\(([^)#\s]+)(?:#[^)]*)?\)")
 
 
@@ -22,7 +23,7 @@ def test_every_relative_link_resolves():
 
 
 def test_nothing_cites_a_file_outside_the_repository():
-    cited = [f"{p.relative_to(ROOT)}: {m.group(0)}" for p in [*PAGES, *SOURCES, ROOT / "pyproject.toml"]
+    cited = [f"{p.relative_to(ROOT)}: {m.group(0)}" for p in [*PAGES, *SOURCES, ROOT / "pyproject.toml", ROOT / ".ci" / "run"]
              for m in OUTSIDE.finditer(p.read_text(encoding="utf-8"))]
     assert cited == []
 

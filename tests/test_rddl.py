@@ -26,7 +26,7 @@ from fmdp.errors import DomainError
 from fmdp.formats.rddl import import_rddl, load_rddl
 from fmdp.formats.spudd import load_spudd
 from fmdp.solve.exact import solve
-from tests.conftest import SPUDD_DATA
+from conftest import SPUDD_DATA
 
 DATA = Path(__file__).parent / "data" / "rddl"
 TOY = f"{DATA / 'toy_domain.rddl'},{DATA / 'toy_instance.rddl'}"

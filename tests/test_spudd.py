@@ -11,10 +11,10 @@ from scipy import stats
 import fmdp
 from fmdp.solve.exact import solve
 from fmdp.formats.spudd import write_spudd
+from conftest import SPUDD_DATA
 
 DATA = Path(__file__).parent / "data"
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "spudd"
-SHARED_FILES = sorted(p for p in SHARED.glob("*/*") if p.suffix in (".spudd", ".dat")) if SHARED.exists() else []
+SPUDD_FILES = sorted(p for p in SPUDD_DATA.glob("*/*") if p.suffix in (".spudd", ".dat"))
 
 
 def test_rddlsim_dialect_by_hand():
@@ -43,16 +43,14 @@ def test_classic_dialect_by_hand():
 
 
 def test_coffee_dat_is_the_toml_coffee_robot():
-    if not SHARED_FILES:
-        pytest.fail(f"{SHARED} is missing: the SPUDD files are data beside the project")
-    spudd, toml = fmdp.load(SHARED / "classic" / "coffee.dat"), fmdp.make("coffee_robot")
+    spudd, toml = fmdp.load(SPUDD_DATA / "classic" / "coffee.dat"), fmdp.make("coffee_robot")
     a, b = spudd.to_flat(), toml.to_flat()
     np.testing.assert_array_equal(a.P, b.P)
     np.testing.assert_array_equal(a.R, b.R)
 
 
-@pytest.mark.parametrize("path", SHARED_FILES, ids=lambda p: p.name)
-def test_every_shared_file_parses_with_normalised_cpts(path):
+@pytest.mark.parametrize("path", SPUDD_FILES, ids=lambda p: p.name)
+def test_every_vendored_file_parses_with_normalised_cpts(path):
     mdp = fmdp.load(path)
     for net in mdp.networks.values():
         for cpd in net.cpds.values():
@@ -142,9 +140,7 @@ def test_finite_horizon_by_hand():
 
 
 def test_uniform_random_value_matches_monte_carlo_on_sysadmin():
-    if not SHARED_FILES:
-        pytest.fail(f"{SHARED} is missing: the SPUDD files are data beside the project")
-    mdp = fmdp.load(SHARED / "ippc2011" / "sysadmin_inst_mdp__1.spudd")
+    mdp = fmdp.load(SPUDD_DATA / "ippc2011" / "sysadmin_inst_mdp__1.spudd")
     exact = solve(mdp).random_value
     rng = np.random.default_rng(0)
     n = 4000
@@ -162,11 +158,9 @@ def test_ippc_sysadmin_beside_the_toml_sysadmin():
     """Where the parameters agree the probabilities agree: every computer of the IPPC instance
     follows the TOML domain's sysadmin_running law over its own neighbours (the IPPC instance is a
     graph, not a ring), a reboot brings it up for sure, and the reward is the same."""
-    if not SHARED_FILES:
-        pytest.fail(f"{SHARED} is missing: the SPUDD files are data beside the project")
     from domains.sysadmin.mechanisms import sysadmin_running
 
-    ippc = fmdp.load(SHARED / "ippc2011" / "sysadmin_inst_mdp__1.spudd")
+    ippc = fmdp.load(SPUDD_DATA / "ippc2011" / "sysadmin_inst_mdp__1.spudd")
     toml = fmdp.make("sysadmin")
     p = toml.parameters
     for v in ippc.space:
@@ -198,9 +192,7 @@ def test_cli_solve_and_export(tmp_path):
 
 
 def test_flat_and_factored_agree_on_the_ippc_sysadmin():
-    if not SHARED_FILES:
-        pytest.fail(f"{SHARED} is missing: the SPUDD files are data beside the project")
-    mdp = fmdp.load(SHARED / "ippc2011" / "sysadmin_inst_mdp__1.spudd")
+    mdp = fmdp.load(SPUDD_DATA / "ippc2011" / "sysadmin_inst_mdp__1.spudd")
     flat, factored = solve(mdp, horizon=10, fixed_action="noop"), solve(mdp, horizon=10, fixed_action="noop", max_bytes=0)
     assert (flat.method, factored.method) == ("flat", "factored")
     for a, b in ((flat.value, factored.value), (flat.random_value, factored.random_value), (flat.fixed_value, factored.fixed_value)):
@@ -210,9 +202,7 @@ def test_flat_and_factored_agree_on_the_ippc_sysadmin():
 @pytest.mark.parametrize("instance, value", [("navigation", -9.5669), ("skill_teaching", 66.2647), ("game_of_life", 209.4349), ("sysadmin", 342.6805)])
 def test_exact_values_of_ippc_instances(instance, value):
     """V*(s0) of IPPC 2011 instance 1 (horizon 40, no discount) to 4 decimals, as the README tables it."""
-    path = SHARED / "ippc2011" / f"{instance}_inst_mdp__1.spudd"
-    if not path.exists():
-        pytest.fail(f"{SHARED} is missing: the SPUDD files are data beside the project")
+    path = SPUDD_DATA / "ippc2011" / f"{instance}_inst_mdp__1.spudd"
     run = subprocess.run([sys.executable, "-m", "fmdp", "solve", str(path)], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
     printed = float(next(line for line in run.stdout.splitlines() if line.startswith("V*(s0) = ")).split("=")[1])

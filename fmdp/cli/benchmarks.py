@@ -8,6 +8,7 @@ threaded for these operations).  pgmpy is measured in the same run on the same 2
 from __future__ import annotations
 
 import statistics
+import sys
 import tempfile
 import time
 import warnings
@@ -19,6 +20,10 @@ import numpy as np
 from fmdp.formats.catalog import load, make
 
 __all__ = ["kernel", "spudd", "rddl", "median_seconds", "print_row"]
+
+# The IPPC 2011 SPUDD files vendored with the repository (tests/data/spudd/README.md: provenance
+# and licences); FMDP_SPUDD_DATA may point ``fmdp bench spudd`` at another copy.
+VENDORED_SPUDD = Path(__file__).resolve().parents[2] / "tests" / "data" / "spudd"
 
 
 def median_seconds(fn: Callable[[], object], repeats: int) -> float:
@@ -136,10 +141,10 @@ def spudd(quick: bool = False) -> int:
 
     from fmdp.solve.exact import MAX_STATES, solve
 
-    folder = Path(os.environ.get("FMDP_SPUDD_DATA", Path(__file__).resolve().parents[2] / "shared" / "data" / "spudd"))
+    folder = Path(os.environ.get("FMDP_SPUDD_DATA", VENDORED_SPUDD))
     ippc = folder / "ippc2011"
     if not ippc.exists():
-        print(f"fmdp bench spudd: no SPUDD files in {folder} (set FMDP_SPUDD_DATA)")
+        print(f"fmdp bench spudd: no SPUDD files in {folder}/ippc2011 (the repository's tests/data/spudd, or set FMDP_SPUDD_DATA)", file=sys.stderr)
         return 2
     print(f"fmdp bench spudd — files in {folder}, one core")
     life = ippc / "game_of_life_inst_mdp__1.spudd"
