@@ -4,9 +4,13 @@ Each folder holds a ``domain.toml``; :func:`register` (the ``fmdp.plugins`` entr
 them available to :func:`fmdp.make` by folder name.
 """
 
+import tomllib
 from pathlib import Path
 
 import fmdp
+from fmdp.env.registration import install
+
+from .deictic_game import ENV_ID as GAME_ENV_ID
 
 HERE = Path(__file__).parent
 
@@ -40,22 +44,8 @@ def register() -> None:
         fmdp.register_benchmark(name, target, description)
     for name, (target, description, plan) in EXPERIMENTS.items():
         fmdp.register_experiment(name, target, description, plan)
+    step_limit = tomllib.loads((HERE / "deictic_game" / "domain.toml").read_text(encoding="utf-8"))["parameters"]["STEP_LIMIT"]
+    fmdp.register_environment(GAME_ENV_ID, "domains.deictic_game.env:DeicticGameEnv", max_episode_steps=step_limit)
 
 
-def _register_gymnasium() -> None:
-    """``fmdp/DeicticGame-v0``, ``fmdp/FactoredMDP-v0`` and ``fmdp/NAME-v0`` per domain, once ``domains`` is imported."""
-    import gymnasium
-
-    from .deictic_game.env import ENV_ID
-
-    from fmdp.env.environment import register_environments
-
-    register_environments({name: HERE / name / "domain.toml" for name in DOMAINS})
-    if ENV_ID not in gymnasium.registry:
-        import tomllib
-
-        step_limit = tomllib.loads((HERE / "deictic_game" / "domain.toml").read_text())["parameters"]["STEP_LIMIT"]
-        gymnasium.register(id=ENV_ID, entry_point="domains.deictic_game.env:DeicticGameEnv", max_episode_steps=step_limit)
-
-
-_register_gymnasium()
+install()  # the Gymnasium ids, once Gymnasium is imported (fmdp.env.registration)

@@ -13,6 +13,7 @@ from fmdp.formats.mechanisms import allow_mechanisms, mechanism
 from fmdp.model.network import TwoSliceTBN
 from fmdp.cli.registry import register_benchmark, register_command, register_experiment, register_renderer
 from fmdp.formats.catalog import domain_names, load, make, register
+from fmdp.env.registration import install as _install_gymnasium_ids, register_environment
 from fmdp.model.variables import StateSpace, Variable
 
 __all__ = [
@@ -34,5 +35,8 @@ __all__ = [
     "register_experiment",
     "register_renderer",
     "register_command",
+    "register_environment",
 ]
 __version__ = "0.1.0"
+
+_install_gymnasium_ids()  # fmdp/... ids registered the moment Gymnasium is imported (fmdp.env.registration)

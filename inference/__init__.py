@@ -36,3 +36,8 @@ def register() -> None:
                              "inference.learn:plan")
 
     fmdp.register_benchmark("weights", "inference.benchmarks:weights", "projected likelihoods P^l_O per second, batched and step by step; recovery after a role swap")
+
+
+from fmdp.env.registration import install  # noqa: E402  (fmdp's Gymnasium ids, once this plugin is initialised)
+
+install()

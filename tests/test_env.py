@@ -69,10 +69,11 @@ def test_roles_are_redrawn_every_block_and_never_repeat_an_adversary():
     assert stats.chisquare(np.bincount(delayers, minlength=9)[1:]).pvalue > 1e-3
 
 
-def test_roles_only_in_debug_info():
+def test_roles_only_in_debug_info_and_every_action_admitted():
     env = DeicticGameEnv()
     _, info = env.reset(seed=0)
-    assert info == {} and env.step(0)[4] == {}
+    assert info.keys() == {"action_mask"} and env.step(0)[4].keys() == {"action_mask"}
+    assert info["action_mask"].tolist() == [1] * env.action_space.n and env.action_masks().all()
 
 
 def test_observation_relabels_the_canonical_adversaries():

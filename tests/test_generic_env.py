@@ -106,16 +106,42 @@ state = "closed"
 """
 
 
-def test_the_action_mask_is_psi_and_an_inadmissible_step_is_refused(tmp_path):
+def _door(tmp_path):
     path = tmp_path / "door.toml"
     path.write_text(ADMISSIBLE)
-    env = FactoredMDPEnv(path)
+    return path
+
+
+def test_the_action_mask_is_psi_in_both_conventions(tmp_path):
+    env = FactoredMDPEnv(_door(tmp_path))
     obs, info = env.reset(seed=0)
-    assert info["action_mask"].tolist() == [1, 0]  # walking needs the door open
-    with pytest.raises(fmdp.DomainError, match="an action ψ admits"):
-        env.step(1)
+    assert info["action_mask"].tolist() == [1, 0] and info["action_mask"].dtype == np.int8  # walking needs the door open
+    assert env.action_masks().tolist() == [True, False] and env.action_masks().dtype == bool
+    assert all(env.action_space.sample(mask=info["action_mask"]) == 0 for _ in range(20))
     obs, reward, terminated, truncated, info = env.step(0)
     assert env.decode(obs) == {"door": "open"} and terminated and info["action_mask"].tolist() == [1, 1]
+
+
+@pytest.mark.parametrize("how, reward", [("noop", 0.0), ("penalty", -2.5)])
+def test_a_forbidden_action_does_nothing_and_says_so(tmp_path, how, reward):
+    env = FactoredMDPEnv(_door(tmp_path), invalid_action=how, invalid_penalty=-2.5)
+    obs, info = env.reset(seed=0)
+    assert "invalid_action" not in info
+    after, r, terminated, truncated, info = env.step(1)  # walk with the door closed
+    assert env.decode(after) == {"door": "closed"} and r == reward and not terminated and not truncated
+    assert info["invalid_action"] is True and info["action_mask"].tolist() == [1, 0]
+    assert env._t == 1  # the step counts toward truncation
+    assert "invalid_action" not in env.step(0)[4]  # an admitted action is a normal step
+
+
+def test_the_default_is_noop_and_raise_refuses_in_one_line(tmp_path):
+    assert FactoredMDPEnv(_door(tmp_path)).invalid_action == "noop"
+    env = FactoredMDPEnv(_door(tmp_path), invalid_action="raise")
+    env.reset(seed=0)
+    with pytest.raises(fmdp.DomainError, match="an action ψ admits"):
+        env.step(1)
+    with pytest.raises(fmdp.DomainError, match="invalid_action: expected one of 'noop', 'penalty', 'raise', found 'skip'"):
+        FactoredMDPEnv(_door(tmp_path), invalid_action="skip")
 
 
 def test_seeded_runs_repeat_and_flat_observations_decode():

@@ -26,11 +26,11 @@ import fmdp
 from fmdp.env.environment import warn_no_render_mode
 from fmdp.compile.jit import FastRandom, flat_model, step
 
+from . import ENV_ID
 from .mechanisms import parse_map
 
 __all__ = ["DeicticGameEnv", "ENV_ID", "role_permutation"]
 
-ENV_ID = "fmdp/DeicticGame-v0"
 
 
 def role_permutation(n: int, delayer: int, retriever: int) -> np.ndarray:
@@ -115,7 +115,16 @@ class DeicticGameEnv(gymnasium.Env):
         return self.observe(s_next), float(reward), bool(terminated), bool(truncated), self._info()
 
     def _info(self) -> dict[str, Any]:
-        return {"roles": self.roles} if self.debug else {}
+        mask = {"action_mask": self.action_mask()}
+        return {**mask, "roles": self.roles} if self.debug else mask
+
+    def action_mask(self) -> np.ndarray:
+        """1 for every action: the game admits each move in every state (int8, Gymnasium's convention)."""
+        return np.ones(self.action_space.n, dtype=np.int8)
+
+    def action_masks(self) -> np.ndarray:
+        """True for every action (the masked-action learners' method)."""
+        return self.action_mask().astype(bool)
 
     # --- rendering ------------------------------------------------------------------------------------
     def render(self):

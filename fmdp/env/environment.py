@@ -6,8 +6,16 @@ registered name or a SPUDD file is an environment as soon as it loads:
 - observation: the factored state as a ``MultiDiscrete`` over the variables' cardinalities, in
   the declaration's order (``flat=True``: one ``Discrete`` index, :meth:`StateSpace.encode`
   order, for domains of at most 2^62 states); :meth:`FactoredMDPEnv.decode` names the states;
-- actions: ``Discrete`` in the declaration's order; ``info["action_mask"]`` marks the actions ψ
-  admits in the current state, and stepping one it does not is refused with one located line;
+- actions: ``Discrete`` in the declaration's order. The actions ψ admits in the current state are
+  ``info["action_mask"]`` (int8, Gymnasium's convention: ``action_space.sample(mask=...)``) and
+  :meth:`FactoredMDPEnv.action_masks` (bool, the convention of masked-action learners such as
+  MaskablePPO). What a forbidden action does is ``invalid_action``:
+
+  - ``"noop"`` (the default, so that Gymnasium's checkers and random-action loops run): nothing
+    happens — the state stays, the reward is 0, the step counts toward truncation — and
+    ``info["invalid_action"]`` is True;
+  - ``"penalty"``: the same, with reward ``invalid_penalty`` (default -1.0);
+  - ``"raise"``: refused with one line naming the action (the strict reading of ψ);
 - reward R(s, a, s'); ``terminated`` when s' is terminal; ``truncated`` at the domain's horizon
   (the per-domain ids ``fmdp/NAME-v0`` carry it as ``max_episode_steps``; made directly, the
   environment truncates itself at ``horizon`` steps, or never without one);
@@ -27,11 +35,11 @@ from gymnasium import spaces
 from fmdp.errors import DomainError
 from fmdp.model.mdp import StructuredMDP
 from fmdp.formats.catalog import open_domain
+from fmdp.env.registration import GENERIC_ID
 
 __all__ = ["FactoredMDPEnv", "GENERIC_ID", "open_model", "warn_no_render_mode"]
-
-GENERIC_ID = "fmdp/FactoredMDP-v0"
 MAX_FLAT_STATES = 2**62
+INVALID_ACTIONS = ("noop", "penalty", "raise")
 
 
 def open_model(domain: str | Path | StructuredMDP, **parameters: Any) -> StructuredMDP:
@@ -48,10 +56,17 @@ class FactoredMDPEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["ansi"], "render_fps": 4}
 
-    def __init__(self, domain: str | Path | StructuredMDP, flat: bool = False, render_mode: str | None = None, **parameters: Any) -> None:
+    def __init__(self, domain: str | Path | StructuredMDP, flat: bool = False, render_mode: str | None = None,
+                 invalid_action: str = "noop", invalid_penalty: float = -1.0, **parameters: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise DomainError("render_mode", f"one of {self.metadata['render_modes']} or None", repr(render_mode))
+        if invalid_action not in INVALID_ACTIONS:
+            raise DomainError("invalid_action", f"one of {', '.join(map(repr, INVALID_ACTIONS))}", repr(invalid_action))
+        if not isinstance(invalid_penalty, (int, float)) or not np.isfinite(invalid_penalty):
+            raise DomainError("invalid_penalty", "a finite number", repr(invalid_penalty))
+        self.invalid_action, self.invalid_penalty = invalid_action, float(invalid_penalty)
         self.mdp = open_model(domain, **parameters)
+        self._constrained = bool(self.mdp.constrained_actions())  # does ψ forbid anything anywhere?
         self.render_mode, self.flat = render_mode, flat
         space = self.mdp.space
         if flat:
@@ -78,8 +93,8 @@ class FactoredMDPEnv(gymnasium.Env):
         if not self.action_space.contains(action):
             raise DomainError("action", f"an action in 0..{self.action_space.n - 1} ({', '.join(self.mdp.actions)})", repr(action))
         a = int(action)
-        if not self.mdp.is_admissible(self._state, a):
-            raise DomainError("action", "an action ψ admits in this state (info['action_mask'])", repr(self.mdp.actions[a]))
+        if self._constrained and not self.mdp.is_admissible(self._state, a):
+            return self._forbidden(a)
         s_next = self.mdp.sample(self._state, a, self.np_random)
         reward = float(self.mdp.reward(self._state, a, s_next))
         self._state, self._t = s_next, self._t + 1
@@ -87,10 +102,25 @@ class FactoredMDPEnv(gymnasium.Env):
         truncated = not terminated and self.horizon is not None and self._t >= self.horizon
         return self._observe(s_next), reward, terminated, truncated, self._info()
 
+    def _forbidden(self, a: int):
+        """A step with an action ψ forbids here, as ``invalid_action`` says (module docstring)."""
+        if self.invalid_action == "raise":
+            raise DomainError("action", "an action ψ admits in this state (info['action_mask'])", repr(self.mdp.actions[a]))
+        self._t += 1
+        truncated = self.horizon is not None and self._t >= self.horizon
+        reward = self.invalid_penalty if self.invalid_action == "penalty" else 0.0
+        return self._observe(self._state), reward, False, truncated, {**self._info(), "invalid_action": True}
+
     def action_mask(self) -> np.ndarray:
         """1 for each action ψ admits in the current state (int8, Gymnasium's mask convention)."""
+        if not self._constrained:
+            return np.ones(len(self.mdp.actions), dtype=np.int8)
         states = np.repeat(self._state[None], len(self.mdp.actions), axis=0)
         return self.mdp.admissible_batch(states, np.arange(len(self.mdp.actions))).astype(np.int8)
+
+    def action_masks(self) -> np.ndarray:
+        """True for each action ψ admits in the current state (the masked-action learners' method)."""
+        return self.action_mask().astype(bool)
 
     def decode(self, observation) -> dict[str, str]:
         """The observation as ``{variable: state name}``."""
@@ -115,20 +145,3 @@ class FactoredMDPEnv(gymnasium.Env):
 def warn_no_render_mode(example: str) -> None:
     """The warning Gymnasium's own environments give when render() is called without a render mode."""
     gymnasium.logger.warn(f"You are calling render method without specifying any render mode. You can specify the render_mode at initialization, e.g. {example}")
-
-
-def register_environments(domains: dict[str, Path]) -> None:
-    """``fmdp/FactoredMDP-v0`` and one ``fmdp/NAME-v0`` per registered domain (its horizon as max_episode_steps)."""
-    import tomllib
-
-    if GENERIC_ID not in gymnasium.registry:
-        gymnasium.register(id=GENERIC_ID, entry_point="fmdp.env.environment:FactoredMDPEnv")
-    for name, path in domains.items():
-        env_id = f"fmdp/{name}-v0"
-        if env_id in gymnasium.registry:
-            continue
-        data = tomllib.loads(path.read_text())
-        horizon = data.get("domain", {}).get("horizon")
-        horizon = data.get("parameters", {}).get(horizon, horizon) if isinstance(horizon, str) else horizon
-        gymnasium.register(id=env_id, entry_point="fmdp.env.environment:FactoredMDPEnv", kwargs={"domain": name},
-                           max_episode_steps=horizon if isinstance(horizon, int) else None)

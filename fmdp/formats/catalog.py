@@ -11,6 +11,7 @@ register their entries from an entry point in the group ``fmdp.plugins`` (the Gy
 from __future__ import annotations
 
 import importlib
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from importlib.metadata import entry_points
@@ -37,13 +38,26 @@ _plugins_loaded = False
 
 
 def load_plugins() -> None:
-    """Run every installed ``fmdp.plugins`` entry point, once."""
+    """Run every installed ``fmdp.plugins`` entry point, once.
+
+    Not while a plugin's module is part way through its import and has not yet defined its entry
+    point (``import domains`` imports fmdp first, whose import may look domains up): the next
+    look-up loads them.
+    """
     global _plugins_loaded
     if _plugins_loaded:
         return
+    points = list(entry_points(group=PLUGIN_GROUP))
+    if any(_initialising(ep.module) and not hasattr(sys.modules[ep.module], ep.attr) for ep in points):
+        return
     _plugins_loaded = True
-    for ep in entry_points(group=PLUGIN_GROUP):
+    for ep in points:
         ep.load()()
+
+
+def _initialising(module: str) -> bool:
+    """True while ``module`` is part way through its first import."""
+    return getattr(getattr(sys.modules.get(module), "__spec__", None), "_initializing", False)
 
 
 def resolve(target: str) -> Callable[..., Any]:

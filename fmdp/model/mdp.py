@@ -373,6 +373,10 @@ class StructuredMDP:
     def is_admissible(self, state: State, action: Action) -> bool:
         return bool(self.admissible_batch(self.values(state)[None], self.action_index(action))[0])
 
+    def constrained_actions(self) -> tuple[str, ...]:
+        """The actions ψ forbids in some state (those with admissibility conditions); () when ψ admits every pair."""
+        return tuple(self.actions[a] for a, _ in self._conditions_by_action)
+
     def terminal_batch(self, states: np.ndarray) -> np.ndarray:
         states = self.space.check_values(np.atleast_2d(states))
         out = np.zeros(len(states), dtype=bool)
