@@ -128,8 +128,13 @@ def test_a_closed_pipe_is_not_a_traceback():
     proc.stdout.close()
     err = proc.stderr.read().decode()
     proc.wait(timeout=60)
-    assert "Traceback" not in err and proc.returncode == 2, err
-    assert len(err.strip().splitlines()) == 1 and "broken pipe" in err
+    assert proc.returncode == 0 and err == "", err  # the reader had what it wanted: quiet, as `seq 1e9 | head -1`
+
+
+def test_a_pipe_closed_after_the_last_write_is_quiet_too():
+    run = subprocess.run(f"{sys.executable} -m fmdp export {ROOT / 'tests/data/spudd/ippc2011/game_of_life_inst_mdp__1.spudd'} | head -c 10",
+                         shell=True, capture_output=True, text=True, cwd=ROOT, executable="/bin/bash")
+    assert run.stdout == "// exporte" and run.stderr == "", run.stderr
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
@@ -146,7 +151,9 @@ def test_a_long_command_stops_on_a_signal_with_one_line(sig, code):
     finally:
         proc.kill()
     assert time.time() - sent < 15 and proc.returncode == code, err
-    assert "interrupted" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    lines = err.strip().splitlines()
+    assert lines[-1].startswith("interrupted") and "Traceback" not in err, err
+    assert all(line.startswith("solve: ") for line in lines[:-1]), err  # the progress it had shown
 
 
 def test_reproduce_and_bench_help_list_their_targets_a_line_each():
@@ -212,3 +219,61 @@ def test_explicit_options_win_over_the_quick_preset():
     assert (runs, config.episodes, config.nlearn) == (QUICK["runs"], 100, QUICK["nlearn"])
     runs, config = _config(_parser().parse_args(["--quick", "--runs", "3", "--nlearn", "50"]))
     assert (runs, config.episodes, config.nlearn) == (3, QUICK["episodes"], 50)
+
+
+# --- the command line behaves like the tools people know -----------------------------------------
+def test_version_and_bare_fmdp():
+    version = fmdp_cli("--version")
+    assert version.returncode == 0 and version.stdout.strip() == f"fmdp {fmdp.__version__}"
+    bare = fmdp_cli()
+    assert bare.returncode == 2 and bare.stdout == "" and "Traceback" not in bare.stderr
+    assert bare.stderr.startswith("usage: fmdp") and "a command is needed" in bare.stderr.splitlines()[-1]
+
+
+@pytest.mark.parametrize("args, suggestion", [
+    (["solve", "sysadmin", "--hoizon", "3"], "did you mean '--horizon'?"),
+    (["prob", "sysadmin", "--sate", "c1=up", "--action", "noop", "--next", "c1=up"], "did you mean '--state'?"),
+    (["--mechansms", "x", "check", "sysadmin"], "did you mean '--mechanisms'?"),
+    (["slove", "sysadmin"], "did you mean 'solve'?"),
+    (["bench", "--quik", "kernel"], "did you mean '--quick'?"),
+])
+def test_a_mistyped_option_or_command_gets_a_did_you_mean(args, suggestion):
+    assert_user_error(fmdp_cli(*args), suggestion)
+
+
+def test_a_variable_given_twice_in_state_is_refused():
+    run = fmdp_cli("prob", COFFEE, "--state", STATE + ",w=yes", "--action", "move", "--next", NEXT)
+    assert_user_error(run, "--state: expected each variable once, found 'w' twice (w=no and w=yes)")
+
+
+def _option_lines(help_text: str) -> list[str]:
+    """Each option's entry in an argparse --help (its lines joined), but -h and --version."""
+    entries, current = [], None
+    for line in help_text.splitlines():
+        if re.match(r"^  -", line):
+            current = [line]
+            entries.append(current)
+        elif current is not None and line.startswith("      "):
+            current.append(line)
+        else:
+            current = None
+    return [" ".join(" ".join(e).split()) for e in entries if not e[0].lstrip().startswith(("-h,", "--version"))]
+
+
+@pytest.mark.parametrize("command", [[], ["check"], ["info"], ["prob"], ["solve"], ["export"], ["render"], ["bench"], ["learn"],
+                                     ["sweep"], ["rddl", "table"], ["reproduce", "figure2"], ["reproduce", "instructions"]])
+def test_every_option_says_its_default_in_help(command):
+    run = fmdp_cli(*command, "--help")
+    assert run.returncode == 0, run.stderr
+    options = _option_lines(run.stdout)
+    assert options and [o for o in options if "default" not in o] == [], run.stdout
+
+
+def test_solve_prints_its_size_and_estimate_first_then_an_eta():
+    run = fmdp_cli("solve", ROOT / "tests/data/spudd/ippc2011/sysadmin_inst_mdp__1.spudd")
+    assert run.returncode == 0, run.stderr
+    lines = run.stderr.splitlines()
+    assert re.match(r"solve: sysadmin_inst_mdp__1: 1,024 states x 11 actions, 40 backups \(flat\); estimated [\d.]+ (s|ms) \(set-up", lines[0]), lines
+    assert all(line.startswith("solve: ") and "elapsed" in line for line in lines[1:]), lines
+    assert any(line.startswith("solve: P[A, S, S]") for line in lines) and any(line.startswith("solve: backups") for line in lines)
+    assert any(re.match(r"solve: step \d+/40, .* elapsed, ETA ", line) for line in lines), lines

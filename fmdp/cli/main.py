@@ -23,11 +23,72 @@ from fmdp.formats.catalog import open_domain as registry_open_domain
 __all__ = ["main", "output_file", "output_folder", "write_output", "Interrupted", "raise_interrupted"]
 
 
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Descriptions and epilogs as written; every option's help ends with its default."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if not action.option_strings or "default" in text or action.default is argparse.SUPPRESS or isinstance(action, argparse._HelpAction):
+            return text
+        if isinstance(action, argparse._VersionAction):
+            return text
+        default = action.default
+        if isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction)):
+            shown = "on" if default else "off"
+        elif default is None or default == []:
+            shown = "none"
+        else:
+            shown = "%(default)s"
+        return f"{text} (default: {shown})" if text else f"default: {shown}"
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line error and exit 2."""
+    """argparse with a one-line error and exit 2; a mistyped option or command gets a did-you-mean."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
+        self._raw: list[str] = []
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, f"{self.prog}: error: {message}{self._suggestion(message)}\n")
+
+    def _suggestion(self, message: str) -> str:
+        """' (did you mean --horizon?)' for an unknown option or command close to a known one."""
+        import re
+
+        options = [s for action in self._actions for s in action.option_strings]
+        commands = [c for action in self._actions if isinstance(action, argparse._SubParsersAction) for c in action.choices]
+        # an unrecognized option; else the first typed option that is no prefix of a known one (it made
+        # "--state" missing, or the next word a command); else a command that is not one
+        typed = self._raw
+        if commands:  # a parser of commands: only what precedes the command is its own
+            typed = typed[: next((k for k, a in enumerate(typed) if not a.startswith("-")), len(typed))]
+        unknown = (re.findall(r"unrecognized arguments: (\S+)", message)
+                   or [a for a in typed if a.startswith("--") and not any(o.startswith(a.split("=")[0]) for o in options)][:1]
+                   or re.findall(r"invalid choice: '([^']+)'", message))
+        if not unknown:
+            return ""
+        near = did_you_mean(unknown[0].split("=")[0], options + commands)
+        return f" ({near})" if near else ""
+
+    def parse_known_args(self, args=None, namespace=None):  # type: ignore[override]
+        self._raw = list(sys.argv[1:] if args is None else args)  # what the user typed, for _suggestion
+        return super().parse_known_args(args, namespace)
+
+    def parse_args(self, args=None, namespace=None):  # type: ignore[override]
+        namespace, extras = self.parse_known_args(args, namespace)
+        if extras:  # name the parser whose options were mistyped: the command's, not fmdp's
+            parser = self._chosen_subparser(namespace) or self
+            parser.error(f"unrecognized arguments: {' '.join(extras)}")
+        return namespace
+
+    def _chosen_subparser(self, namespace) -> "_Parser | None":
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                chosen = getattr(namespace, action.dest, None)
+                return action.choices.get(chosen) if chosen else None
+        return None
 
 
 def _parameter(text: str) -> tuple[str, object]:
@@ -50,11 +111,13 @@ def open_domain(target: str, parameters: Sequence[tuple[str, object]] = ()) -> S
 
 
 def _assignment(text: str, flag: str) -> dict[str, str]:
-    out = {}
+    out: dict[str, str] = {}
     for item in text.replace(",", " ").split():
         name, sep, value = item.partition("=")
         if not sep:
             raise DomainError(flag, "VAR=STATE pairs separated by commas", repr(item))
+        if name in out:
+            raise DomainError(flag, "each variable once", f"{name!r} twice ({name}={out[name]} and {name}={value})")
         out[name] = value
     return out
 
@@ -195,10 +258,58 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return int(experiment(args.name)(args.arguments) or 0)
 
 
+def _duration(seconds: float) -> str:
+    """A duration as people read one: 42 s, 3 min 05 s, 2 h 07 min."""
+    seconds = max(0.0, float(seconds))
+    if seconds < 1:
+        return f"{seconds * 1000:.0f} ms"
+    if seconds < 60:
+        return f"{seconds:.0f} s" if seconds >= 10 else f"{seconds:.1f} s"
+    if seconds < 3600:
+        return f"{int(seconds // 60)} min {int(seconds % 60):02d} s"
+    return f"{int(seconds // 3600)} h {int(seconds % 3600 // 60):02d} min"
+
+
+class _SolveReport:
+    """``fmdp solve``'s lines on stderr: the size and an estimate first, then what it is doing, with an ETA."""
+
+    def __init__(self, cost) -> None:
+        import time
+
+        self.clock, self.cost = time.perf_counter, cost
+        self.start = self.backups_start = self.clock()
+        self.shown = self.start - 1.0
+        self.dirty = False
+
+    def _line(self, text: str, force: bool = False) -> None:
+        now = self.clock()
+        if force or now - self.shown >= 1.0:  # at most once a second
+            self.shown = now
+            print(f"\rsolve: {text}\x1b[K" if sys.stderr.isatty() else f"solve: {text}", end="" if sys.stderr.isatty() else "\n",
+                  file=sys.stderr, flush=True)
+            self.dirty = sys.stderr.isatty()
+
+    def stage(self, what: str) -> None:
+        if what == "backups":
+            self.backups_start = self.clock()
+        self._line(f"{what} ({_duration(self.clock() - self.start)} elapsed)", force=True)
+
+    def progress(self, done: int, total: int | None, residual: float) -> None:
+        elapsed = self.clock() - self.backups_start
+        remaining = (total if total is not None else self.cost.backups) - done
+        eta = f"ETA {_duration(elapsed / done * remaining)}" if total is not None else f"at most {_duration(elapsed / done * max(remaining, 0))} more"
+        steps = f"step {done}/{total}" if total else f"iteration {done} (at most {self.cost.backups:,}), residual {residual:.3g}"
+        self._line(f"{steps}, {_duration(self.clock() - self.start)} elapsed, {eta}")
+
+    def close(self) -> None:
+        if self.dirty:
+            print(file=sys.stderr)
+
+
 def cmd_solve(args: argparse.Namespace) -> int:
     import time
 
-    from fmdp.solve.exact import solve
+    from fmdp.solve.exact import MAX_STATES, solve, solve_cost
 
     mdp = open_domain(args.domain, args.param)
     if args.horizon is not None and args.horizon < 1:
@@ -206,20 +317,21 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if args.discount is not None and not 0 <= args.discount < 1:
         raise DomainError("--discount", "a discount in [0, 1)", str(args.discount))
     fixed = args.fixed_action or ("noop" if "noop" in mdp.actions else None)
+    if fixed is not None:
+        mdp.action_index(fixed)
+    if mdp.space.size <= MAX_STATES:  # solve() refuses larger ones in one line
+        cost = solve_cost(mdp, horizon=args.horizon, discount=args.discount)
+        backups = f"{cost.backups} backups" if cost.bounded else f"at most {cost.backups:,} value-iteration backups"
+        print(f"solve: {mdp.name}: {mdp.space.size:,} states x {len(mdp.actions)} actions, {backups} ({cost.method}); "
+              f"estimated {_duration(cost.seconds)} (set-up {_duration(cost.setup_seconds)}, {_duration(cost.backup_seconds)} a backup)",
+              file=sys.stderr, flush=True)
+    report = _SolveReport(cost if mdp.space.size <= MAX_STATES else None)
     start = time.perf_counter()
-    shown = [start]
-
-    def progress(done: int, total: int | None, residual: float) -> None:
-        now = time.perf_counter()
-        if now - shown[0] >= 1.0:  # at most once a second, and only for a solve that takes that long
-            shown[0] = now
-            steps = f"step {done}/{total}" if total else f"iteration {done}, residual {residual:.3g}"
-            print(f"\rsolve: {steps}, {now - start:.0f} s elapsed", end="", file=sys.stderr, flush=True)
-
-    sol = solve(mdp, horizon=args.horizon, discount=args.discount, fixed_action=fixed, progress=progress)
+    try:
+        sol = solve(mdp, horizon=args.horizon, discount=args.discount, fixed_action=fixed, progress=report.progress, stage=report.stage)
+    finally:
+        report.close()
     seconds = time.perf_counter() - start
-    if shown[0] != start:
-        print(file=sys.stderr)
     how = f"horizon {sol.horizon}" if sol.horizon else f"discount {sol.discount:g}, {sol.iterations} iterations"
     print(f"{mdp.name}: {mdp.space.size:,} states, {len(mdp.actions)} actions; {how}; {sol.method} backups; {seconds:.2f} s")
     print(f"V*(s0) = {sol.value!r}")
@@ -248,7 +360,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from fmdp import __version__
+
     parser = _Parser(prog="fmdp", description="Factored MDPs as per-action 2-TBNs.")
+    parser.add_argument("--version", action="version", version=f"fmdp {__version__}")
     parser.add_argument("--mechanisms", action="append", default=[], metavar="MODULE",
                         help="import MODULE's mechanisms and let domain files name it (files never choose code themselves)")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -301,13 +416,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=20, help="random steps before the picture")
     p.set_defaults(run=cmd_render)
 
-    p = sub.add_parser("reproduce", help="run a registered experiment (e.g. figure2 --quick)", formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = sub.add_parser("reproduce", help="run a registered experiment (e.g. figure2 --quick)",
                        epilog=f"experiments (each has its own options: fmdp reproduce NAME --help):\n{experiment_listing()}")
     p.add_argument("name", nargs="?", help="the experiment to run (listed below)")
     p.add_argument("arguments", nargs=argparse.REMAINDER, help="the experiment's own options (see NAME --help)")
     p.set_defaults(run=cmd_reproduce)
 
-    p = sub.add_parser("bench", help="run a benchmark and print its figures", formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = sub.add_parser("bench", help="run a benchmark and print its figures",
                        epilog=f"benchmarks:\n{benchmark_listing()}")
     p.add_argument("name", help="the benchmark to run (listed below)")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
@@ -338,7 +453,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     head, rest = _split_command(argv)
-    args = build_parser().parse_args(head)
+    parser = build_parser()
+    if not argv:  # bare `fmdp`: the usage and the commands, as a user error
+        parser.print_usage(sys.stderr)
+        print("fmdp: error: a command is needed (fmdp --help describes each)", file=sys.stderr)
+        return 2
+    args = parser.parse_args(head)
     if rest is not None:  # a command of a layer above: every argument after its name is its own (--help included)
         args.arguments = rest
     previous = signal.signal(signal.SIGTERM, raise_interrupted)
@@ -355,13 +475,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:  # e.g. `fmdp info X | head -1`: the reader left; say so once, quietly
-        try:
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        except OSError:
-            pass
-        print("fmdp: the output was closed before everything was written (broken pipe)", file=sys.stderr)
-        return 2
+    except BrokenPipeError:  # `fmdp info X | head -1`: the reader has what it wanted; end quietly, as Unix tools do
+        _silence_stdout()
+        return 0
     except Exception as exc:
         if os.environ.get("FMDP_DEBUG"):
             raise
@@ -370,6 +486,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     finally:
         signal.signal(signal.SIGTERM, previous)
+        try:
+            sys.stdout.flush()  # a pipe closed after the last write fails here, not at exit
+        except BrokenPipeError:
+            _silence_stdout()
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's own flush at exit has nothing to complain of."""
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except OSError:
+        pass
 
 
 if __name__ == "__main__":

@@ -86,13 +86,15 @@ def _problems() -> list[tuple[str, str]]:
 
 
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="fmdp rddl", description="RDDL problems of rddlrepository: list them, or import every one and tabulate.")
-    sub = parser.add_subparsers(dest="what", required=True)
+    from fmdp.cli.main import _Parser
+
+    parser = _Parser(prog="fmdp rddl", description="RDDL problems of rddlrepository: list them, or import every one and tabulate.")
+    sub = parser.add_subparsers(dest="what", required=True, parser_class=_Parser)
     sub.add_parser("list", help="every problem and its instances")
     table = sub.add_parser("table", help="import (and solve where it fits) instance 1 of every problem; Markdown rows")
     table.add_argument("--out", help="the Markdown file to write (default: standard output)")
-    table.add_argument("--timeout", type=float, default=1800.0, help="seconds per problem, import and solve (default 1800)")
-    table.add_argument("--memory-gib", type=float, default=8.0, help="largest (A, S) solver arrays to attempt, GiB (default 8)")
+    table.add_argument("--timeout", type=float, default=1800.0, help="seconds per problem, import and solve")
+    table.add_argument("--memory-gib", type=float, default=8.0, help="largest (A, S) solver arrays to attempt, GiB")
     table.add_argument("--problems", nargs="*", help="only these problems (default: all)")
     args = parser.parse_args(argv)
     if args.what == "list":

@@ -45,7 +45,7 @@ def _grid(text: str) -> tuple[str, list[str]]:
 def parser() -> argparse.ArgumentParser:
     from fmdp.cli.main import _Parser
 
-    p = _Parser(prog="fmdp sweep", formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = _Parser(prog="fmdp sweep",
                 description="An experiment over the product of option values; every other argument goes to the experiment.",
                 epilog=f"sweepable experiments:\n{plan_listing()}\n\nexample: fmdp sweep learn pursuit --grid instruction-prob=0,0.1,0.5 --runs 5 --role-block 10")
     p.add_argument("experiment", help="a sweepable experiment (listed below)")
