@@ -107,7 +107,7 @@ class ProjectedLikelihood:
 
     def _score(self, option_next: np.ndarray, option_s: np.ndarray, option_a: np.ndarray) -> np.ndarray:
         """P^l_O of projected option transitions (rows)."""
-        return self.schema.option_mdp.probability_batch(option_next, option_s, option_a, self.features)
+        return self.schema.option_mdp.probability_batch(next_states=option_next, states=option_s, actions=option_a, features=self.features)
 
     def all_contexts(self, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray) -> np.ndarray:
         """(T, G, C) likelihoods under every context g (the product of the dependencies' D_i)."""
@@ -129,6 +129,6 @@ class LikelihoodRatio(ProjectedLikelihood):
         self.nu = nu
 
     def _score(self, option_next: np.ndarray, option_s: np.ndarray, option_a: np.ndarray) -> np.ndarray:
-        numerator = self.schema.option_mdp.probability_batch(option_next, option_s, option_a, self.features)
-        denominator = self.schema.reference.probability_batch(option_next, option_s, option_a, self.features)
+        numerator = self.schema.option_mdp.probability_batch(next_states=option_next, states=option_s, actions=option_a, features=self.features)
+        denominator = self.schema.reference.probability_batch(next_states=option_next, states=option_s, actions=option_a, features=self.features)
         return np.maximum(self.nu, numerator) / np.maximum(self.nu, denominator)

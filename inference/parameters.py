@@ -69,7 +69,7 @@ class AffineParameter:
                      features: Iterable[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(a, b) per transition: the likelihood over the features (or ``features``: another set θ governs) at θ = 1 and at θ = 0."""
         features = self.features if features is None else tuple(features)
-        a, b, half = (w.probability_batch(next_states, states, actions, features) for w in (self.at_one, self.at_zero, self.at_half))
+        a, b, half = (w.probability_batch(next_states=next_states, states=states, actions=actions, features=features) for w in (self.at_one, self.at_zero, self.at_half))
         off = np.abs(half - (a + b) / 2)
         if off.size and off.max() > self.tolerance:
             t = int(off.argmax())
@@ -180,7 +180,7 @@ class BetaMixturePosterior:
 def log_evidence(world: StructuredMDP, features: Iterable[str], states: np.ndarray, actions: np.ndarray, next_states: np.ndarray) -> float:
     """log Π_t P_J(s'_t | s_t, a_t) under ``world`` (every parameter known): a fixed hypothesis's evidence."""
     with np.errstate(divide="ignore"):
-        return float(np.log(world.probability_batch(next_states, states, actions, tuple(features))).sum())
+        return float(np.log(world.probability_batch(next_states=next_states, states=states, actions=actions, features=tuple(features))).sum())
 
 
 def role_posterior(role: np.ndarray, other: np.ndarray) -> np.ndarray:

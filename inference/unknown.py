@@ -76,7 +76,7 @@ class UnknownParameter:
         states = rng.integers(0, space.cards, size=(samples, len(space.cards)))
         actions = rng.integers(0, len(self.at_half.actions), size=samples)
         next_states = self.at_half.sample_batch(states, actions, rng)
-        p0, ph, p1 = (m.probability_batch(next_states, states, actions, sorted(features)) for m in (self.at_zero, self.at_half, self.at_one))
+        p0, ph, p1 = (m.probability_batch(next_states=next_states, states=states, actions=actions, features=sorted(features)) for m in (self.at_zero, self.at_half, self.at_one))
         off = np.abs(ph - (p0 + p1) / 2)
         if off.size and off.max() > AFFINE_TOLERANCE:
             raise DomainError(f"unknown.{self.name}", f"a likelihood over {', '.join(sorted(features))} affine in it (P(1/2) = (P(0) + P(1)) / 2)",

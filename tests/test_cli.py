@@ -275,5 +275,5 @@ def test_solve_prints_its_size_and_estimate_first_then_an_eta():
     lines = run.stderr.splitlines()
     assert re.match(r"solve: sysadmin_inst_mdp__1: 1,024 states x 11 actions, 40 backups \(flat\); estimated [\d.]+ (s|ms) \(set-up", lines[0]), lines
     assert all(line.startswith("solve: ") and "elapsed" in line for line in lines[1:]), lines
-    assert any(line.startswith("solve: P[A, S, S]") for line in lines) and any(line.startswith("solve: backups") for line in lines)
+    assert any(line.startswith("solve: backups (") for line in lines)  # building P took seconds: the stage after it is shown
     assert any(re.match(r"solve: step \d+/40, .* elapsed, ETA ", line) for line in lines), lines

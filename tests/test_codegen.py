@@ -75,9 +75,9 @@ def test_the_generated_batch_probability_is_eq2_bit_for_bit(name, parameters, fe
     next_states = mdp.sample_batch(states, actions, rng)
     next_states[::5] = mdp.sample_initial(rng, len(next_states[::5]))
     np.testing.assert_array_equal(log_probability_batch(mdp, next_states, states, actions, features),
-                                  mdp.log_probability_batch(next_states, states, actions, features))
+                                  mdp.log_probability_batch(next_states=next_states, states=states, actions=actions, features=features))
     np.testing.assert_allclose(probability_batch(mdp, next_states, states, actions, features),
-                               mdp.probability_batch(next_states, states, actions, features), rtol=1e-12, atol=0)
+                               mdp.probability_batch(next_states=next_states, states=states, actions=actions, features=features), rtol=1e-12, atol=0)
     bad = states.copy()
     bad[7, 0] = mdp.space.variables[0].card
     with pytest.raises(fmdp.DomainError, match=rf"state values \[{mdp.space.names[0]}\]"):

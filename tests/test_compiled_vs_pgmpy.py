@@ -14,11 +14,11 @@ def assert_matches_pgmpy(mdp, states=None):
     for a in range(len(mdp.actions)):
         for s in states:
             oracle = pgmpy_conditional(mdp, s, a)
-            ours = mdp.probability_batch(all_next, np.tile(s, (len(all_next), 1)), a)
+            ours = mdp.probability_batch(next_states=all_next, states=np.tile(s, (len(all_next), 1)), actions=a)
             np.testing.assert_allclose(ours, oracle, rtol=0, atol=1e-12)
             with np.errstate(divide="ignore"):
                 np.testing.assert_allclose(
-                    mdp.log_probability_batch(all_next, np.tile(s, (len(all_next), 1)), a), np.log(oracle), rtol=0, atol=1e-9
+                    mdp.log_probability_batch(next_states=all_next, states=np.tile(s, (len(all_next), 1)), actions=a), np.log(oracle), rtol=0, atol=1e-9
                 )
 
 
@@ -65,7 +65,7 @@ def test_merged_and_per_action_models_agree():
         states = rng.integers(0, mdp.space.cards, size=(500, 3))
         actions = rng.integers(0, 3, size=500)
         next_states = mdp.sample_batch(states, actions, rng)
-        merged = mdp.probability_batch(next_states, states, actions)
+        merged = mdp.probability_batch(next_states=next_states, states=states, actions=actions)
         for a in range(3):
             alone = CompiledModel.build([mdp.networks[mdp.actions[a]]])
             rows = actions == a
@@ -78,10 +78,10 @@ def test_single_transition_api_agrees_with_batch(coffee):
     for _ in range(50):
         s, a = coffee.sample_initial(rng), int(rng.integers(len(coffee.actions)))
         s_next = coffee.sample(s, a, rng)
-        p = coffee.probability(s_next, s, a)
+        p = coffee.probability(next_state=s_next, state=s, action=a)
         assert p > 0
-        assert p == coffee.probability_batch(s_next[None], s[None], [a])[0]
-        assert np.isclose(np.log(p), coffee.log_probability(s_next, s, a), rtol=0, atol=1e-12)
+        assert p == coffee.probability_batch(next_states=s_next[None], states=s[None], actions=[a])[0]
+        assert np.isclose(np.log(p), coffee.log_probability(next_state=s_next, state=s, action=a), rtol=0, atol=1e-12)
 
 
 def test_projected_product_is_the_product_over_the_chosen_features(coffee):
@@ -93,9 +93,9 @@ def test_projected_product_is_the_product_over_the_chosen_features(coffee):
         s_next = coffee.sample(s, a, rng)
         j = [n for n in names if rng.random() < 0.5]
         rest = [n for n in names if n not in j]
-        p_j = coffee.projected_probability(s_next, s, a, j)
-        p_rest = coffee.projected_probability(s_next, s, a, rest)
-        assert p_j * p_rest == pytest.approx(coffee.probability(s_next, s, a), abs=1e-15)
+        p_j = coffee.projected_probability(next_state=s_next, state=s, action=a, features=j)
+        p_rest = coffee.projected_probability(next_state=s_next, state=s, action=a, features=rest)
+        assert p_j * p_rest == pytest.approx(coffee.probability(next_state=s_next, state=s, action=a), abs=1e-15)
     # one feature alone is exactly its CPD entry: P(r' = yes | r = yes) = 0.63 under any action
     s = {"huc": "no", "hrc": "no", "w": "no", "r": "yes", "u": "no", "l": "office"}
-    assert coffee.projected_probability(dict(s, l="shop"), s, "move", ["r"]) == 0.63
+    assert coffee.projected_probability(next_state=dict(s, l="shop"), state=s, action="move", features=["r"]) == 0.63

@@ -66,7 +66,7 @@ def test_cpds_against_pgmpy(world):
     a = world.action_index("E")
     s_next = world.sample(s, a, rng)
     for feature in ("ax", "ay", "held", "has", "x1", "y1", "x2", "y2", "x3", "y3"):
-        ours = world.probability(s_next, s, a, [feature])
+        ours = world.probability(next_state=s_next, state=s, action=a, features=[feature])
         assert pgmpy_local_conditional(world, a, s, s_next, feature) == pytest.approx(ours, abs=1e-12)
 
 
@@ -220,7 +220,7 @@ def test_roles_as_parameters_relabel_the_canonical_world(world):
     s = world.sample_initial(rng, size=3000)
     a = rng.integers(0, 4, size=3000)
     s_next = world.sample_batch(s, a, rng)
-    np.testing.assert_allclose(other.probability_batch(relabel(s_next), relabel(s), a), world.probability_batch(s_next, s, a), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(other.probability_batch(next_states=relabel(s_next), states=relabel(s), actions=a), world.probability_batch(next_states=s_next, states=s, actions=a), rtol=1e-12, atol=0)
 
 
 def test_malformed_map_is_reported(tmp_path):
@@ -255,7 +255,7 @@ def move_distribution(world, s, action, xname, yname):
         nxt = s.copy()
         nxt[names.index(xname)], nxt[names.index(yname)] = x + dx, y + dy
         if 0 <= x + dx < world.space.variable(xname).card and 0 <= y + dy < world.space.variable(yname).card:
-            out[move] = world.probability(nxt, s, action, [xname, yname])
+            out[move] = world.probability(next_state=nxt, state=s, action=action, features=[xname, yname])
     return out
 
 
@@ -269,7 +269,7 @@ def test_chase_is_uniform_among_the_free_reducing_moves(world):
     nxt = s.copy()
     nxt[world.space.position("y1")] = 3
     for feature in ("x1", "y1"):
-        assert pgmpy_local_conditional(world, 0, s, nxt, feature) == pytest.approx(world.probability(nxt, s, 0, [feature]), abs=1e-12)
+        assert pgmpy_local_conditional(world, 0, s, nxt, feature) == pytest.approx(world.probability(next_state=nxt, state=s, action=0, features=[feature]), abs=1e-12)
 
 
 def test_chase_rule_any_is_the_earlier_rule(world):
@@ -299,7 +299,7 @@ def test_benign_adversaries_and_the_benign_retriever_are_mobile_obstacles(world,
     assert p == pytest.approx({"N": SLIP / 4, "S": SLIP / 4, "E": 0.0, "W": SLIP / 4, "s": 1 - SLIP + SLIP / 4}, abs=1e-12)
     nxt = s.copy()  # the agent stays
     for feature in ("ax", "ay"):
-        assert pgmpy_local_conditional(world, e, s, nxt, feature) == pytest.approx(world.probability(nxt, s, e, [feature]), abs=1e-12)
+        assert pgmpy_local_conditional(world, e, s, nxt, feature) == pytest.approx(world.probability(next_state=nxt, state=s, action=e, features=[feature]), abs=1e-12)
 
 
 def test_the_delayer_and_the_chasing_retriever_do_not_block(world):

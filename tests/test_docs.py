@@ -42,8 +42,8 @@ def test_the_file_format_mechanism_example_registers_a_valid_mechanism(tmp_path)
     path.write_text('[[variables]]\nname = "b"\nstates = ["empty", "half", "full"]\n[[actions]]\nname = "wait"\n'
                     '[[cpds]]\nchild = "b"\nparents = ["b"]\nmechanism = "leak"\nargs = { p = 0.8 }\n')
     mdp = fmdp.load(path)
-    assert mdp.probability({"b": "half"}, {"b": "full"}, "wait") == 0.8
-    assert mdp.probability({"b": "empty"}, {"b": "empty"}, "wait") == 1.0
+    assert mdp.probability(next_state={"b": "half"}, state={"b": "full"}, action="wait") == 0.8
+    assert mdp.probability(next_state={"b": "empty"}, state={"b": "empty"}, action="wait") == 1.0
 
 
 def test_every_source_path_the_pages_name_exists():

@@ -58,7 +58,7 @@ def test_the_kept_transitions_are_the_worlds_own_and_only_the_told_ones():
     out = _world_phase(kernels, config, 60, kernels.new_q(), rng, FastRandom(rng), learn=True, schedule=True, instruct=True, greedy_every=10,
                        told=buffer)
     S, A, N = buffer.transitions()
-    assert 0 < len(S) <= 5000 and (kernels.world.probability_batch(N, S, A) > 0).all()
+    assert 0 < len(S) <= 5000 and (kernels.world.probability_batch(next_states=N, states=S, actions=A) > 0).all()
     grew = np.diff(np.r_[0, out["told_count"]]) > 0
     instructed = out["instructed"]
     assert grew.any() and all(instructed[10 * (e // 10): e + 1].any() for e in np.flatnonzero(grew))  # names hold from the instruction to the block's end

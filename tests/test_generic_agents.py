@@ -36,7 +36,7 @@ def test_a_role_redraw_is_the_world_declared_with_the_drawn_truths(kernels):
         world_at = relabelling(kernels.schema, order)
         declared = fmdp.make("pursuit", K=5, CHASER=int(drawn[0]) + 1, FOLLOWER=int(drawn[1]) + 1)
         seen_s, seen_n = S[:, world_at], N[:, world_at]  # observed feature i is the world's feature world_at[i]
-        np.testing.assert_allclose(declared.probability_batch(seen_n, seen_s, A), kernels.world.probability_batch(N, S, A), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(declared.probability_batch(next_states=seen_n, states=seen_s, actions=A), kernels.world.probability_batch(next_states=N, states=S, actions=A), rtol=0, atol=1e-12)
         np.testing.assert_array_equal(declared.reward_batch(seen_s, A, seen_n), kernels.world.reward_batch(S, A, N))
 
 

@@ -51,7 +51,7 @@ def test_steps_follow_eq2_chi_square():
         env.unwrapped._state = start.copy()
         obs, *_ = env.step(action)
         counts[obs] += 1
-    exact = mdp.probability_batch(mdp.space.all_values(), np.tile(start, (mdp.space.size, 1)), action)
+    exact = mdp.probability_batch(next_states=mdp.space.all_values(), states=np.tile(start, (mdp.space.size, 1)), actions=action)
     support = exact > 0
     assert counts[~support].sum() == 0
     assert stats.chisquare(counts[support], exact[support] * counts.sum()).pvalue > 1e-3

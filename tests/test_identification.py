@@ -219,8 +219,8 @@ def test_ratio_likelihood_by_hand(game):
     # against the two models' own probabilities, projected by hand
     for k in (1, 4, 5, 8):
         idx = schema.projection_index((k - 1, 0))
-        p_o = schema.option_mdp.probability(n[idx], s[idx], 0, ["dx", "dy"])
-        p_r = schema.reference.probability(n[idx], s[idx], 0, ["dx", "dy"])
+        p_o = schema.option_mdp.probability(next_state=n[idx], state=s[idx], action=0, features=["dx", "dy"])
+        p_r = schema.reference.probability(next_state=n[idx], state=s[idx], action=0, features=["dx", "dy"])
         assert ratio[k - 1] == pytest.approx(max(0.01, p_o) / max(0.01, p_r), abs=1e-12)
     # the retriever, while the agent has no diamond, is scored as the reference scores it: ratio 1
     retriever = LikelihoodRatio(schema, schema.components[1], nu=0.01)(s[None], a, n[None], context=np.array([[3]]))[0]

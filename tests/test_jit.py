@@ -64,7 +64,7 @@ def test_compiled_sampler_matches_probability(coffee):
     s = coffee.space.values({"huc": "no", "hrc": "yes", "w": "no", "r": "yes", "u": "no", "l": "office"})
     draws = np.array([coffee.space.encode(step(flat, s, 0, fast)) for _ in range(20_000)])
     all_next = coffee.space.all_values()
-    expected = coffee.probability_batch(all_next, np.tile(s, (len(all_next), 1)), 0) * len(draws)
+    expected = coffee.probability_batch(next_states=all_next, states=np.tile(s, (len(all_next), 1)), actions=0) * len(draws)
     observed = np.bincount(draws, minlength=coffee.space.size)
     assert observed[expected == 0].sum() == 0
     keep = expected > 0
@@ -98,9 +98,9 @@ def test_the_compiled_batch_probability_is_eq2(name, parameters):
     actions = rng.integers(0, len(mdp.actions), size=3000)
     next_states = mdp.sample_batch(states, actions, rng)
     next_states[::7] = mdp.sample_initial(rng, len(next_states[::7]))  # many of these are impossible
-    expected = mdp.log_probability_batch(next_states, states, actions)
+    expected = mdp.log_probability_batch(next_states=next_states, states=states, actions=actions)
     np.testing.assert_array_equal(log_probability_batch(mdp, next_states, states, actions), expected)
     assert np.isfinite(expected).any() and (np.isneginf(expected).any() or name == "sysadmin")  # sysadmin: every transition possible
-    np.testing.assert_allclose(probability_batch(mdp, next_states, states, actions), mdp.probability_batch(next_states, states, actions), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(probability_batch(mdp, next_states, states, actions), mdp.probability_batch(next_states=next_states, states=states, actions=actions), rtol=1e-12, atol=0)
     one = log_probability_batch(mdp, next_states, states, 1)
-    np.testing.assert_array_equal(one, mdp.log_probability_batch(next_states, states, 1))
+    np.testing.assert_array_equal(one, mdp.log_probability_batch(next_states=next_states, states=states, actions=1))

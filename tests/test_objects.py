@@ -72,12 +72,12 @@ def test_sampled_moves_follow_the_drawn_delayer_chase(objects):
     cells = sorted({(cx, cy) for cx in range(10) for cy in range(10)})
     nexts = np.tile(state, (len(cells), 1))
     nexts[:, world.space.position("x1")], nexts[:, world.space.position("y1")] = zip(*cells)
-    p = truth.probability_batch(nexts, np.tile(state, (len(cells), 1)), np.zeros(len(cells), dtype=int), ["x1", "y1"])
+    p = truth.probability_batch(next_states=nexts, states=np.tile(state, (len(cells), 1)), actions=np.zeros(len(cells), dtype=int), features=["x1", "y1"])
     support = p > 0
     observed = np.array([counts.get(c, 0) for c in cells])
     assert observed[~support].sum() == 0
     assert chisquare(observed[support], 6000 * p[support]).pvalue > 0.001
-    other = canonical_world(CHASE=CHASE[0], HOLD=HOLD[0]).probability_batch(nexts, np.tile(state, (len(cells), 1)), np.zeros(len(cells), dtype=int), ["x1", "y1"])
+    other = canonical_world(CHASE=CHASE[0], HOLD=HOLD[0]).probability_batch(next_states=nexts, states=np.tile(state, (len(cells), 1)), actions=np.zeros(len(cells), dtype=int), features=["x1", "y1"])
     assert chisquare(observed[support], 6000 * other[support] / other[support].sum()).pvalue < 1e-6  # another adversary's CHASE is told apart
 
 

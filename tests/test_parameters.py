@@ -93,7 +93,7 @@ def test_the_coefficients_are_the_declared_model_at_any_value(trajectory):
     S, A, N = trajectory
     chase = AffineParameter("CHASE", lambda c: fmdp.make("deictic_game", CHASE=c, DELAYER=3, RETRIEVER=6), ["x3", "y3"])
     a, b = chase.coefficients(S[:2000], A[:2000], N[:2000])
-    declared = fmdp.make("deictic_game", CHASE=0.37, DELAYER=3, RETRIEVER=6).probability_batch(N[:2000], S[:2000], A[:2000], ["x3", "y3"])
+    declared = fmdp.make("deictic_game", CHASE=0.37, DELAYER=3, RETRIEVER=6).probability_batch(next_states=N[:2000], states=S[:2000], actions=A[:2000], features=["x3", "y3"])
     np.testing.assert_allclose(0.37 * a + 0.63 * b, declared, rtol=1e-12, atol=1e-15)
     assert (a != b).mean() > 0.3  # most of the delayer's moves say something about CHASE
 

@@ -107,7 +107,7 @@ def _observed_probability(mdp, grounding, next_states, states, actions) -> np.nd
     for values in itertools.product(*(range(mdp.space.cards[i]) for i in hidden)):
         full = next_states.copy()
         full[:, hidden] = values
-        total += mdp.probability_batch(full, states, actions)
+        total += mdp.probability_batch(next_states=full, states=states, actions=actions)
     return total
 
 
@@ -155,7 +155,7 @@ def _integral_transform(mdp, grounding, states, actions, next_states, rng) -> np
         for values in itertools.product(*(range(mdp.space.cards[i]) for i in at)):
             full = x.copy()
             full[:, at] = values
-            total += mdp.probability_batch(full, states, actions, features=features + hidden)
+            total += mdp.probability_batch(next_states=full, states=states, actions=actions, features=features + hidden)
         return total
 
     us, before = [], []
@@ -254,24 +254,24 @@ def test_toy_probabilities_by_hand(toy):
     s = _state(mdp)
     nxt = lambda **kw: _state(mdp, **kw)  # noqa: E731
     # c2 has a lit neighbour (c1): Bernoulli(P-FLIP = 0.3); c3's neighbour c2 is off: it persists
-    assert mdp.probability(nxt(on__c2="true"), s, "noop", features=["on__c2"]) == pytest.approx(0.3, abs=1e-15)
-    assert mdp.probability(nxt(on__c3="false"), s, "noop", features=["on__c3"]) == 1.0
-    assert mdp.probability(nxt(on__c2="true"), s, "toggle__c2", features=["on__c2"]) == 1.0
+    assert mdp.probability(next_state=nxt(on__c2="true"), state=s, action="noop", features=["on__c2"]) == pytest.approx(0.3, abs=1e-15)
+    assert mdp.probability(next_state=nxt(on__c3="false"), state=s, action="noop", features=["on__c3"]) == 1.0
+    assert mdp.probability(next_state=nxt(on__c2="true"), state=s, action="toggle__c2", features=["on__c2"]) == 1.0
     # mode low: mid exactly when the coin (drawn once) came up; count' = min(0 + lit 1 + Bern(.5)·coin, 3)
     for coin, mode, counts in (("true", "mid", {"1": 0.5, "2": 0.5}), ("false", "low", {"1": 1.0})):
-        assert mdp.probability(nxt(coin=coin, mode=mode), s, "noop", features=["mode"]) == 1.0
+        assert mdp.probability(next_state=nxt(coin=coin, mode=mode), state=s, action="noop", features=["mode"]) == 1.0
         for count, p in counts.items():
-            assert mdp.probability(nxt(coin=coin, count=count), s, "noop", features=["count"]) == pytest.approx(p, abs=1e-15)
-    assert mdp.probability(nxt(coin="true"), s, "noop", features=["coin"]) == 0.5
+            assert mdp.probability(next_state=nxt(coin=coin, count=count), state=s, action="noop", features=["count"]) == pytest.approx(p, abs=1e-15)
+    assert mdp.probability(next_state=nxt(coin="true"), state=s, action="noop", features=["coin"]) == 0.5
     mid = _state(mdp, mode="mid")
     for mode, p in (("low", 0.2), ("mid", 0.5), ("high", 0.3)):
-        assert mdp.probability(nxt(mode=mode), mid, "noop", features=["mode"]) == pytest.approx(p, abs=1e-15)
+        assert mdp.probability(next_state=nxt(mode=mode), state=mid, action="noop", features=["mode"]) == pytest.approx(p, abs=1e-15)
     high = _state(mdp, mode="high")
-    assert mdp.probability(nxt(mode="high"), high, "boost", features=["mode"]) == 1.0
-    assert mdp.probability(nxt(mode="mid"), high, "noop", features=["mode"]) == 1.0
+    assert mdp.probability(next_state=nxt(mode="high"), state=high, action="boost", features=["mode"]) == 1.0
+    assert mdp.probability(next_state=nxt(mode="mid"), state=high, action="noop", features=["mode"]) == 1.0
     # the whole transition: the product over the features (eq. 2), coin included
     full = nxt(on__c2="true", mode="mid", count="2", coin="true")
-    assert mdp.probability(full, s, "noop") == pytest.approx(1.0 * 0.3 * 1.0 * 1.0 * 0.5 * 0.5, abs=1e-15)  # on1 on2 on3 mode count coin
+    assert mdp.probability(next_state=full, state=s, action="noop") == pytest.approx(1.0 * 0.3 * 1.0 * 1.0 * 0.5 * 0.5, abs=1e-15)  # on1 on2 on3 mode count coin
 
 
 def test_toy_reward_psi_and_terminal(toy):
@@ -370,7 +370,7 @@ def test_cli_takes_rddl(tmp_path):
     x = np.stack([rng.integers(0, 2, 500) for _ in original.space], axis=1)
     for a in original.actions:
         y = original.sample_batch(x, a, rng)
-        np.testing.assert_allclose(exported.probability_batch(y, x, a), original.probability_batch(y, x, a), rtol=1e-12)
+        np.testing.assert_allclose(exported.probability_batch(next_states=y, states=x, actions=a), original.probability_batch(next_states=y, states=x, actions=a), rtol=1e-12)
         np.testing.assert_allclose(exported.reward_batch(x, a), original.reward_batch(x, a), rtol=0, atol=1e-12)
     run = _fmdp("info", "rddl:SysAdmin_MDP_ipc2011")
     assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1 and "did you mean" in run.stderr
@@ -417,7 +417,7 @@ def test_spudd_export_composes_auxiliary_nodes_and_refuses_what_spudd_cannot_say
     x = mdp.space.all_values()
     for a in mdp.actions:
         y = mdp.sample_batch(x, a, np.random.default_rng(1))
-        np.testing.assert_allclose(back.probability_batch(y, x, a), mdp.probability_batch(y, x, a), rtol=1e-12)
+        np.testing.assert_allclose(back.probability_batch(next_states=y, states=x, actions=a), mdp.probability_batch(next_states=y, states=x, actions=a), rtol=1e-12)
         np.testing.assert_allclose(back.reward_batch(x, a), mdp.reward_batch(x, a), rtol=0, atol=1e-12)
 
 
@@ -448,8 +448,8 @@ def test_enum_valued_action_fluents(tmp_path):
     assert {"boost=mid", "boost=high", "boost=high___toggle__c2"} <= set(mdp.actions)
     assert grounding.action("boost=high___toggle__c2") == {"toggle___c2": True, "boost": "high"}
     high = _state(mdp, mode="high")
-    assert mdp.probability(_state(mdp, mode="high"), high, "boost=high", features=["mode"]) == 1.0
-    assert mdp.probability(_state(mdp, mode="mid"), high, "boost=mid", features=["mode"]) == 1.0
+    assert mdp.probability(next_state=_state(mdp, mode="high"), state=high, action="boost=high", features=["mode"]) == 1.0
+    assert mdp.probability(next_state=_state(mdp, mode="mid"), state=high, action="boost=mid", features=["mode"]) == 1.0
     assert not mdp.is_admissible(_state(mdp, mode="low"), "boost=mid") and mdp.is_admissible(_state(mdp, mode="low"), "toggle__c1")
     env = _environment(problem)
     states, actions, next_states, rewards = _walk(mdp, grounding, env, steps=400, seed=2)

@@ -19,7 +19,7 @@ def test_readme_domain_and_example(tmp_path, monkeypatch):
     namespace = {}
     exec(block("python"), namespace)
     mdp = namespace["mdp"]
-    assert mdp.probability({"speed": "fast", "lane": "right"}, {"speed": "slow", "lane": "mid"}, "go") == pytest.approx(0.4, abs=1e-15)
+    assert mdp.probability(next_state={"speed": "fast", "lane": "right"}, state={"speed": "slow", "lane": "mid"}, action="go") == pytest.approx(0.4, abs=1e-15)
     assert mdp.networks["go"].cpds["lane"] is mdp.networks["wait"].cpds["lane"]
     assert mdp.reward({"speed": "slow", "lane": "right"}, "wait") == 1.0
     assert len(block("toml").strip().splitlines()) <= 28

@@ -74,7 +74,7 @@ def chi_square_p(world, rules, s, action, pairs, flags=(), n=20_000, seed=0):
     """p-value of the reference's next values of the ``pairs`` and ``flags`` against their exact distribution."""
     names = [f for pair in pairs for f in pair] + list(flags)
     outcomes = group_outcomes(world, s, pairs, flags)
-    exact = world.probability_batch(outcomes, np.tile(s, (len(outcomes), 1)), np.full(len(outcomes), action), features=names)
+    exact = world.probability_batch(next_states=outcomes, states=np.tile(s, (len(outcomes), 1)), actions=np.full(len(outcomes), action), features=names)
     assert abs(exact.sum() - 1.0) < 1e-9  # the enumeration holds the whole support
     cols = [world.space.position(n) for n in names]
     index = {tuple(r[cols]): i for i, r in enumerate(outcomes)}

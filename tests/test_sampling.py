@@ -11,7 +11,7 @@ def chi_square_pvalue(mdp, state, action, samples):
     """p-value of the observed next-state counts under P(· | state, action)."""
     flat = mdp.space.encode(samples)
     all_next = mdp.space.all_values()
-    expected = mdp.probability_batch(all_next, np.tile(state, (len(all_next), 1)), action) * len(samples)
+    expected = mdp.probability_batch(next_states=all_next, states=np.tile(state, (len(all_next), 1)), actions=action) * len(samples)
     observed = np.bincount(flat, minlength=mdp.space.size).astype(float)
     assert observed[expected == 0].sum() == 0, "sampled an impossible next state"
     # pool the cells expected fewer than 5 times into one, as the test requires

@@ -22,7 +22,7 @@ def test_rddlsim_dialect_by_hand():
     assert mdp.space.names == ("a", "b") and mdp.actions == ("flip", "wait") and mdp.horizon == 5 and mdp.discount == 1.0
     t, f = 0, 1  # states are listed true then false
     # flip from (a=true, b=false): a' = true w.p. 0.1; b' = true w.p. 0.6 (a is true)
-    assert mdp.probability([t, t], [t, f], "flip") == pytest.approx(0.1 * 0.6, abs=1e-15)
+    assert mdp.probability(next_state=[t, t], state=[t, f], action="flip") == pytest.approx(0.1 * 0.6, abs=1e-15)
     # R(s, a) = reward(s) - cost_a(s): (a=true, b=false) under flip: 0.5 - (0.5 + 0.25)
     assert mdp.reward([t, f], "flip") == pytest.approx(-0.25) and mdp.reward([t, f], "wait") == pytest.approx(0.5)
     assert mdp.initial_probability([t, f]) == pytest.approx(0.75)
@@ -36,8 +36,8 @@ def test_classic_dialect_by_hand():
     # m' reads s': an arc within slice t+1
     assert mdp.networks["up"].cpds["m"].parents == ("s'",)
     lo, mid, hi, off, on = 0, 1, 2, 0, 1
-    assert mdp.probability([hi, on], [mid, off], "up") == pytest.approx(0.7 * 1.0)
-    assert mdp.probability([mid, on], [mid, off], "up") == pytest.approx(0.3 * 0.5)
+    assert mdp.probability(next_state=[hi, on], state=[mid, off], action="up") == pytest.approx(0.7 * 1.0)
+    assert mdp.probability(next_state=[mid, on], state=[mid, off], action="up") == pytest.approx(0.3 * 0.5)
     assert mdp.reward([hi, on], "down") == 5 and mdp.reward([hi, off], "up") == 2
     assert mdp.initial_probability([lo, off]) == pytest.approx(1 / 6)
 

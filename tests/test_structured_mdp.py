@@ -174,3 +174,37 @@ def test_a_reward_on_the_next_state_and_its_expectation(tmp_path):
     flat = door.to_flat()
     i = door.space.encode(door.space.values(s))
     assert flat.R[i, 0] == pytest.approx(0.8 * 5.0, abs=1e-14)  # P(out | door, key, step) = 0.8
+
+
+# --- the probability API cannot be called the wrong way round ----------------------------------
+def test_probability_refuses_positional_states(coffee):
+    s = coffee.space.all_values()[5]
+    for method in (coffee.probability, coffee.log_probability):
+        with pytest.raises(TypeError):
+            method(s, s, 0)  # (state, action, next_state) or (next_state, state, action): neither is guessed
+    with pytest.raises(TypeError):
+        coffee.probability_batch(s[None], s[None], 0)
+
+
+def test_a_partial_next_state_with_features_equals_the_full_one(coffee):
+    states = coffee.space.all_values()
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        s, s_next, a = states[rng.integers(len(states))], states[rng.integers(len(states))], int(rng.integers(len(coffee.actions)))
+        for j in coffee.space.names:
+            read = coffee.read_by(a, [j])
+            full = coffee.probability(next_state=s_next, state=s, action=a, features=[j])
+            partial = {n: coffee.space.assignment(s_next)[n] for n in read}
+            assert coffee.probability(next_state=partial, state=s, action=a, features=[j]) == full
+
+
+def test_next_state_errors_say_next_state(coffee):
+    s = coffee.space.assignment(coffee.space.all_values()[0])
+    with pytest.raises(fmdp.DomainError, match=r"^next state: expected a value for every variable"):
+        coffee.probability(next_state={"w": "no"}, state=s, action=0)
+    with pytest.raises(fmdp.DomainError, match=r"^next state: expected variables among"):
+        coffee.probability(next_state={**s, "wet": "no"}, state=s, action=0)
+    with pytest.raises(fmdp.DomainError, match=r"^next state"):
+        coffee.probability(next_state=[0, 1], state=s, action=0)
+    with pytest.raises(fmdp.DomainError, match=r"^state: expected a value for every variable"):
+        coffee.probability(next_state=s, state={"w": "no"}, action=0)

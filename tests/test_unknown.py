@@ -63,7 +63,7 @@ def oracle(world, chase, states, actions, next_states, likelihood):
     for c in range(n):
         binding = (c, (c + 1) % n)  # the delayer's features J = (dx, dy) read only its own slots
         s, s2 = schema.project(states, binding), schema.project(next_states, binding)
-        a, b = (m.probability_batch(s2, s, oa, ["dx", "dy"]) for m in (chase[0].at_one, chase[0].at_zero))
+        a, b = (m.probability_batch(next_states=s2, states=s, actions=oa, features=["dx", "dy"]) for m in (chase[0].at_one, chase[0].at_zero))
         posterior, before = BetaMixturePosterior(), 0.0
         for t in range(len(states)):
             if a[t] == b[t] == 0:  # no θ explains it: floored, the posterior left as it was
@@ -75,7 +75,7 @@ def oracle(world, chase, states, actions, next_states, likelihood):
             before = after
         if likelihood == "ratio":
             with np.errstate(divide="ignore"):
-                steps[:, c] -= np.maximum(np.log(NU), np.log(reference.probability_batch(s2, s, oa, ["dx", "dy"])))
+                steps[:, c] -= np.maximum(np.log(NU), np.log(reference.probability_batch(next_states=s2, states=s, actions=oa, features=["dx", "dy"])))
         means[c] = posterior.mean()
     log_w = np.cumsum(steps, axis=0) - np.log(n)
     return log_w - np.logaddexp.reduce(log_w, axis=1, keepdims=True), means
@@ -119,7 +119,7 @@ def test_quadrature_error_on_long_blocks_is_small(world, chase):
     s, s2 = schema.project(states, (0, 1)), schema.project(next_states, (0, 1))
     oa = schema.option_action_of[actions]
     exact = BetaMixturePosterior()
-    exact.observe_batch(*(u.probability_batch(s2, s, oa, ["dx", "dy"]) for u in (chase[0].at_one, chase[0].at_zero)))
+    exact.observe_batch(*(u.probability_batch(next_states=s2, states=s, actions=oa, features=["dx", "dy"]) for u in (chase[0].at_one, chase[0].at_zero)))
     assert abs(state.estimates()[0, 0, 0] - exact.mean()) < 1e-3  # the true delayer's CHASE estimate
     assert abs(exact.mean() - 0.7) < 0.05
 

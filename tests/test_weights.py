@@ -106,7 +106,7 @@ def joint_posterior(schema, S, A, N):
     log_w = np.zeros(len(H))
     for k, h in enumerate(H):
         idx = schema.projection_index(h)
-        p = schema.option_mdp.probability_batch(N[:, idx], S[:, idx], A, features=["x", "y"])
+        p = schema.option_mdp.probability_batch(next_states=N[:, idx], states=S[:, idx], actions=A, features=["x", "y"])
         log_w[k] = np.log(p).sum()
     w = np.exp(log_w - log_w.max())
     return (w / w.sum()).reshape(4, 4)

@@ -76,11 +76,11 @@ def kernel(quick: bool = False) -> int:
     next_states = mdp.sample_batch(states, actions, rng)
 
     print(f"fmdp bench kernel — SysAdmin n = 10 ({mdp.space.size} states, {len(mdp.actions)} actions), batch {batch:,}, one core")
-    t_prob = median_seconds(lambda: mdp.probability_batch(next_states, states, actions), repeats)
-    t_logp = median_seconds(lambda: mdp.log_probability_batch(next_states, states, actions), repeats)
-    t_one = median_seconds(lambda: mdp.probability_batch(next_states, states, 0), repeats)
+    t_prob = median_seconds(lambda: mdp.probability_batch(next_states=next_states, states=states, actions=actions), repeats)
+    t_logp = median_seconds(lambda: mdp.log_probability_batch(next_states=next_states, states=states, actions=actions), repeats)
+    t_one = median_seconds(lambda: mdp.probability_batch(next_states=next_states, states=states, actions=0), repeats)
     t_samp = median_seconds(lambda: mdp.sample_batch(states, actions, rng), repeats)
-    t_single = median_seconds(lambda: mdp.probability(next_states[0], states[0], 0), 200)
+    t_single = median_seconds(lambda: mdp.probability(next_state=next_states[0], state=states[0], action=0), 200)
     prob_rate, samp_rate = batch / t_prob, batch / t_samp
     print_row("exact P(s'|s,a), batched, mixed actions", f"{prob_rate:,.0f} /s", "(target >= 5,000,000)")
     print_row("exact log P(s'|s,a), batched, mixed actions", f"{batch / t_logp:,.0f} /s")
@@ -112,7 +112,7 @@ def kernel(quick: bool = False) -> int:
     def ve_probability() -> float:
         return ve.query(targets, evidence=evidence, show_progress=False).get_value(**wanted)
 
-    assert abs(ve_probability() - mdp.probability(next_states[0], states[0], "noop")) < 1e-12
+    assert abs(ve_probability() - mdp.probability(next_state=next_states[0], state=states[0], action="noop")) < 1e-12
     t_ve = median_seconds(ve_probability, 5 if quick else 20)
     sampler = BayesianModelSampling(model)
     t_fs1 = median_seconds(lambda: sampler.forward_sample(size=1, show_progress=False, seed=1), 5 if quick else 20)

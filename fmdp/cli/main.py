@@ -201,17 +201,6 @@ def _checked(mdp: StructuredMDP, assignment: dict[str, str], flag: str, needed: 
     return {v.name: assignment.get(v.name, v.states[0]) for v in mdp.space}
 
 
-def _read_by(mdp: StructuredMDP, action: str, features: Sequence[str]) -> list[str]:
-    """The next-slice variables the product over ``features`` reads: J and its next-slice ancestors."""
-    import networkx as nx
-
-    graph = mdp.networks[mdp.actions[mdp.action_index(action)]].graph
-    read = set(features)
-    for j in features:
-        read |= {node[:-1] for node in nx.ancestors(graph, f"{j}'") if node.endswith("'")}
-    return [n for n in mdp.space.names if n in read]
-
-
 def cmd_prob(args: argparse.Namespace) -> int:
     mdp = open_domain(args.domain, args.param)
     mdp.action_index(args.action)
@@ -220,9 +209,9 @@ def cmd_prob(args: argparse.Namespace) -> int:
         if name not in mdp.space.names:
             raise DomainError("--features", f"variables among {', '.join(mdp.space.names)}", repr(name), did_you_mean(name, mdp.space.names))
     state = _checked(mdp, _assignment(args.state, "--state"), "--state", mdp.space.names)
-    next_state = _checked(mdp, _assignment(args.next, "--next"), "--next", _read_by(mdp, args.action, features) if features else mdp.space.names)
-    p = mdp.probability(next_state, state, args.action, features)
-    lp = mdp.log_probability(next_state, state, args.action, features)
+    next_state = _checked(mdp, _assignment(args.next, "--next"), "--next", mdp.read_by(args.action, features) if features else mdp.space.names)
+    p = mdp.probability(next_state=next_state, state=state, action=args.action, features=features)
+    lp = mdp.log_probability(next_state=next_state, state=state, action=args.action, features=features)
     what = "P" if features is None else f"P_J (J = {', '.join(features)})"
     print(f"{what} = {float(p)!r}")
     print(f"log {what} = {float(lp)!r}" + ("" if math.isfinite(lp) else "  (impossible transition)"))
@@ -261,6 +250,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 def _duration(seconds: float) -> str:
     """A duration as people read one: 42 s, 3 min 05 s, 2 h 07 min."""
     seconds = max(0.0, float(seconds))
+    if seconds < 0.001:
+        return "under 1 ms"
     if seconds < 1:
         return f"{seconds * 1000:.0f} ms"
     if seconds < 60:
@@ -271,7 +262,8 @@ def _duration(seconds: float) -> str:
 
 
 class _SolveReport:
-    """``fmdp solve``'s lines on stderr: the size and an estimate first, then what it is doing, with an ETA."""
+    """``fmdp solve``'s lines on stderr: the size and an estimate first, then, once it has run a
+    second, what it is doing and an ETA (a line a second at most; redrawn in place on a terminal)."""
 
     def __init__(self, cost) -> None:
         import time
@@ -283,7 +275,7 @@ class _SolveReport:
 
     def _line(self, text: str, force: bool = False) -> None:
         now = self.clock()
-        if force or now - self.shown >= 1.0:  # at most once a second
+        if now - self.start >= 1.0 and (force or now - self.shown >= 1.0):  # a solve past a second; a line a second at most
             self.shown = now
             print(f"\rsolve: {text}\x1b[K" if sys.stderr.isatty() else f"solve: {text}", end="" if sys.stderr.isatty() else "\n",
                   file=sys.stderr, flush=True)

@@ -40,7 +40,7 @@ def _transition_blocks(mdp: StructuredMDP, states: np.ndarray, a: int):
         block = states[start : start + rows_per_chunk]
         s = np.repeat(block, n, axis=0)
         s_next = np.tile(states, (len(block), 1))
-        p = mdp.probability_batch(s_next, s, a).reshape(len(block), n)
+        p = mdp.probability_batch(next_states=s_next, states=s, actions=a).reshape(len(block), n)
         r = mdp.reward_batch(s, a, s_next).reshape(len(block), n) if mdp.reward_reads_next_state else None
         yield start, p, r
 

@@ -181,11 +181,28 @@ class StructuredMDP:
         except ValueError:
             raise DomainError("action", f"one of {list(self.actions)}", repr(action), did_you_mean(str(action), self.actions)) from None
 
-    def values(self, state: State) -> np.ndarray:
-        """Value vector of a state given as an assignment or a value vector."""
+    def values(self, state: State, what: str = "state", needed: Sequence[str] | None = None) -> np.ndarray:
+        """Value vector of a state given as an assignment or a value vector (``needed``: the
+        variables a partial assignment must give; ``what`` names it in errors)."""
         if isinstance(state, Mapping):
-            return self.space.values(state)
-        return self.space.check_values(np.asarray(state))
+            return self.space.values(state, what, needed)
+        if isinstance(state, str):
+            raise DomainError(what, "an assignment {variable: state} or a vector of state indices", repr(state))
+        try:
+            return self.space.check_values(np.asarray(state))
+        except DomainError as error:
+            raise DomainError(what, error.problems[0].expected, error.problems[0].found) from None
+
+    def read_by(self, action: Action, features: Iterable[str]) -> tuple[str, ...]:
+        """The next-slice features the product over ``features`` reads: J and its next-slice
+        ancestors in ``action``'s 2-TBN (auxiliary nodes looked through), in space order."""
+        import networkx as nx
+
+        graph = self.networks[self.actions[self.action_index(action)]].graph
+        read = set(features)
+        for j in features:
+            read |= {node[:-1] for node in nx.ancestors(graph, f"{j}'") if node.endswith("'")}
+        return tuple(n for n in self.space.names if n in read)
 
     def features(self, names: Iterable[str] | None) -> frozenset[str] | None:
         if names is None:
@@ -247,22 +264,27 @@ class StructuredMDP:
     # --- eq. 2 ------------------------------------------------------------------------------
     def _one(self, next_state: State, state: State, action: Action, features: Iterable[str] | None, log: bool) -> float:
         a = self.action_index(action)
-        s, s_next = self.values(state).tolist(), self.values(next_state).tolist()
+        features = self.features(features)
+        s = self.values(state, "state").tolist()
+        s_next = self.values(next_state, "next state", None if features is None else self.read_by(a, sorted(features))).tolist()
         models = self.compiled
         model, a = (models[0], a) if len(models) == 1 else (models[a], 0)
-        return model.transition(s, s_next, a, self.features(features), log)
+        return model.transition(s, s_next, a, features, log)
 
-    def probability(self, next_state: State, state: State, action: Action, features: Iterable[str] | None = None) -> float:
-        """P(s, a, s') = Π_i Prob(s'_i | Parents(s'_i, a)) (eq. 2); over ``features`` only if given."""
+    # The states are keyword-only, so that P(s' | s, a) cannot be asked the wrong way round.
+    def probability(self, *, next_state: State, state: State, action: Action, features: Iterable[str] | None = None) -> float:
+        """P(s' | s, a) = Π_i Prob(s'_i | Parents(s'_i, a)) (eq. 2) — or, with ``features`` J, the
+        projected product Π_{j∈J} Prob(s'_j | Parents(s'_j, a)) of eq. 3, for which ``next_state``
+        needs only J and the next-slice features their CPDs read (:meth:`read_by`)."""
         return self._one(next_state, state, action, features, log=False)
 
-    def log_probability(self, next_state: State, state: State, action: Action, features: Iterable[str] | None = None) -> float:
-        """log P(s, a, s') as a sum of log CPD entries (-inf when impossible)."""
+    def log_probability(self, *, next_state: State, state: State, action: Action, features: Iterable[str] | None = None) -> float:
+        """log P(s' | s, a) (or its projection on ``features``) as a sum of log CPD entries (-inf when impossible)."""
         return self._one(next_state, state, action, features, log=True)
 
-    def projected_probability(self, next_state: State, state: State, action: Action, features: Iterable[str]) -> float:
+    def projected_probability(self, *, next_state: State, state: State, action: Action, features: Iterable[str]) -> float:
         """Π_{j∈J} Prob(s'_j | Parents(s'_j, a)): the projected product used in eq. 3."""
-        return self.probability(next_state, state, action, features)
+        return self.probability(next_state=next_state, state=state, action=action, features=features)
 
     def _batch(self, method: str, next_states, states, actions, features) -> np.ndarray:
         states = self.space.check_values(np.atleast_2d(states))
@@ -272,14 +294,14 @@ class StructuredMDP:
         acts = self._action_array(actions, len(states))
         return self._run(method, acts, len(states), states, next_states, features=self.features(features))
 
-    def probability_batch(self, next_states, states, actions, features: Iterable[str] | None = None) -> np.ndarray:
-        """Eq. 2 (or its projection on ``features``) for B transitions at once.
+    def probability_batch(self, *, next_states, states, actions, features: Iterable[str] | None = None) -> np.ndarray:
+        """P(s' | s, a) by eq. 2 (or its projection on ``features``) for B transitions at once.
 
         ``next_states`` and ``states`` are (B, M) value matrices; ``actions`` one action or B indices.
         """
         return self._batch("probability", next_states, states, actions, features)
 
-    def log_probability_batch(self, next_states, states, actions, features: Iterable[str] | None = None) -> np.ndarray:
+    def log_probability_batch(self, *, next_states, states, actions, features: Iterable[str] | None = None) -> np.ndarray:
         """log of :meth:`probability_batch`, summed from log CPD entries."""
         return self._batch("log_probability", next_states, states, actions, features)
 

@@ -120,15 +120,18 @@ class StateSpace:
         return self.variables[self.position(name)]
 
     # --- encodings -------------------------------------------------------------------------
-    def values(self, assignment: Mapping[str, str | int]) -> np.ndarray:
-        """Value vector of a full assignment {name: state name or index}."""
+    def values(self, assignment: Mapping[str, str | int], what: str = "state", needed: Sequence[str] | None = None) -> np.ndarray:
+        """Value vector of an assignment {name: state name or index} of every variable — or of
+        ``needed`` ones only, the others filled with their first state (read by nothing).
+        ``what`` names the assignment in errors ("state", "next state")."""
         unknown = [k for k in assignment if k not in self._position]
         if unknown:
-            raise DomainError("state", f"variables among {list(self.names)}", repr(unknown[0]), did_you_mean(unknown[0], self.names))
-        missing = [n for n in self.names if n not in assignment]
+            raise DomainError(what, f"variables among {list(self.names)}", repr(unknown[0]), did_you_mean(unknown[0], self.names))
+        missing = [n for n in (self.names if needed is None else needed) if n not in assignment]
         if missing:
-            raise DomainError("state", "a value for every variable", f"no value for {missing}")
-        return np.array([v.index(assignment[v.name]) for v in self.variables], dtype=np.int64)
+            whose = "every variable" if needed is None else f"{', '.join(needed)} (the features and what their CPDs read)"
+            raise DomainError(what, f"a value for {whose}", f"no value for {missing}")
+        return np.array([v.index(assignment.get(v.name, 0)) for v in self.variables], dtype=np.int64)
 
     def assignment(self, values: Sequence[int]) -> dict[str, str]:
         """Assignment {name: state name} of a value vector."""
