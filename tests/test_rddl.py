@@ -421,11 +421,11 @@ def test_spudd_export_composes_auxiliary_nodes_and_refuses_what_spudd_cannot_say
         np.testing.assert_allclose(back.reward_batch(x, a), mdp.reward_batch(x, a), rtol=0, atol=1e-12)
 
 
-def test_readme_rddl_example():
+def test_the_rddl_page_example():
     import re
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    code = next(c for c in re.findall(r"```python\n(.*?)```", readme, re.S) if "import_rddl" in c)
+    page = (Path(__file__).resolve().parents[1] / "docs" / "rddl.md").read_text()
+    code = next(c for c in re.findall(r"```python\n(.*?)```", page, re.S) if "import_rddl" in c and "wildfire" in c)
     namespace = {}
     exec(code, namespace)
     assert namespace["mdp"].actions[:3] == ("noop", "reboot__c1", "reboot__c10")

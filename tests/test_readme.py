@@ -1,12 +1,14 @@
-"""The README's domain example loads and its Python example computes what it says."""
+"""The README's domain example loads and its Python example computes what it says; so do the
+examples of the pages it links to."""
 
 import re
 from pathlib import Path
 
 import pytest
 
-
-README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+PAGES = README + "".join(p.read_text(encoding="utf-8") for p in sorted((ROOT / "docs").glob("*.md")))
 
 
 def block(language):
@@ -26,12 +28,18 @@ def test_readme_domain_and_example(tmp_path, monkeypatch):
 
 
 def python_block(containing):
-    """The README's Python block that contains ``containing``."""
-    return next(code for code in re.findall(r"```python\n(.*?)```", README, re.S) if containing in code)
+    """The Python block of the README or a docs page that contains ``containing``."""
+    return next(code for code in re.findall(r"```python\n(.*?)```", PAGES, re.S) if containing in code)
+
+
+def test_readme_is_a_front_door():
+    assert len(README.splitlines()) <= 250
+    first = re.search(r"```bash\n(.*?)```", README, re.S).group(1).splitlines()
+    assert "fmdp reproduce figure2 --quick" in first[0] and "pytest" in first[1]  # set up + main job, then the tests
 
 
 def test_readme_weights_example():
-    code = re.findall(r"```python\n(.*?)```", README, re.S)[1]
+    code = python_block("FactoredPosterior(world.schemas[\"evade\"]")
     namespace = {}
     exec(code, namespace)
     posterior = namespace["posterior"]
