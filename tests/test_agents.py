@@ -94,7 +94,7 @@ def test_runs_are_deterministic_given_the_seed(kernels):
         np.testing.assert_array_equal(a[key], b[key])
 
 
-@pytest.mark.parametrize("likelihood", ["projected", "ratio"])
+@pytest.mark.parametrize("likelihood", ["projected", pytest.param("ratio", marks=pytest.mark.slow)])
 def test_knowledge_identifies_the_true_roles_and_the_delayer_first(kernels, likelihood):
     """Under the default (knowledge) the declared events identify the true adversaries in every
     block, and the delayer in fewer updates than the retriever."""
@@ -121,6 +121,7 @@ def reproduce(out, *extra):
     return [sys.executable, "-m", "fmdp", "reproduce", "figure2", "--runs", "2", "--episodes", "30", "--nlearn", "300", "--out", str(out), *extra]
 
 
+@pytest.mark.slow
 def test_results_do_not_depend_on_the_number_of_workers(tmp_path):
     for workers in (1, 2):
         done = subprocess.run(reproduce(tmp_path / f"w{workers}", "--workers", str(workers)), capture_output=True, text=True)
@@ -142,6 +143,7 @@ def processes_mentioning(text):
     return [pid for pid, (_, _, command) in live_processes().items() if text in command]
 
 
+@pytest.mark.slow
 def test_an_interrupted_reproduction_resumes(tmp_path):
     out = tmp_path / "resume"
     command = reproduce(out, "--workers", "1", "--episodes", "60", "--nlearn", "20000")  # ~3 s a DOS run: time to kill between runs
@@ -173,6 +175,7 @@ def group_members(pgid):
     return [pid for pid, (_, group, _) in live_processes().items() if group == pgid]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["SIGINT", "SIGTERM"])
 def test_an_interrupt_stops_the_reproduction_within_seconds(tmp_path, how):
     """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) or SIGTERM to the main
@@ -203,6 +206,7 @@ def test_an_interrupt_stops_the_reproduction_within_seconds(tmp_path, how):
     assert not group_members(proc.pid), "a worker outlived the interrupted reproduction"
 
 
+@pytest.mark.slow
 def test_damaged_and_foreign_run_files_are_recomputed(tmp_path):
     """A truncated, an empty and a swapped-in run file, and a half-written settings.json: one warning
     line each, recomputed, and the same summary as the intact run."""
@@ -228,6 +232,7 @@ def test_damaged_and_foreign_run_files_are_recomputed(tmp_path):
     assert json.loads((out / "settings.json").read_text()) == json.loads(settings)
 
 
+@pytest.mark.slow
 def test_changed_settings_in_the_same_folder_are_refused(tmp_path):
     out = tmp_path / "x"
     assert subprocess.run(reproduce(out), capture_output=True).returncode == 0

@@ -105,7 +105,7 @@ def test_bad_out_paths_get_one_line(tmp_path, where, command):
     assert_user_error(run, "--out")
 
 
-@pytest.mark.parametrize("where", ["a file", "read-only parent"])
+@pytest.mark.parametrize("where", ["a file", pytest.param("read-only parent", marks=pytest.mark.slow)])  # as root, the second runs it all
 def test_bad_out_folder_for_a_reproduction(tmp_path, where):
     (tmp_path / "afile").write_text("x")
     (tmp_path / "ro").mkdir()

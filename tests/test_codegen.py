@@ -118,6 +118,7 @@ def test_the_generated_candidates_kernel_equals_the_table_kernel(name, schema_na
         np.testing.assert_array_equal(x_generated, x_table)
 
 
+@pytest.mark.slow
 def test_agents_with_generated_kernels_run_exactly_as_with_the_table_kernels(monkeypatch):
     """The agents' loop (projection, eq. 3 through the candidates kernels, identification, Q) gives
     the same run, number for number, with the generated kernels and with the table-driven ones a

@@ -23,6 +23,7 @@ def estimating_run():
     return config, run_if_estimating(canonical_world, WORLD, "fetch", config, 3, ESTIMATED, after=500)
 
 
+@pytest.mark.slow
 def test_the_estimates_converge_to_the_worlds_chase_and_hold(estimating_run):
     """On 20,000 told transitions: within 0.02 and 3 posterior sd of the world's values; the error
     after the last stage-1 episode is below the error after the first one that brought evidence."""
@@ -36,6 +37,7 @@ def test_the_estimates_converge_to_the_worlds_chase_and_hold(estimating_run):
     assert int(out["told_transitions"]) == 20_000
 
 
+@pytest.mark.slow
 def test_stage_one_is_the_plain_if_run_and_stage_two_reads_the_estimates(estimating_run):
     config, out = estimating_run
     first = stage_length(500, config)

@@ -129,31 +129,56 @@ def _write(path: Path, mutant: str | bytes) -> None:
     path.write_bytes(mutant if isinstance(mutant, bytes) else mutant.encode())
 
 
-@pytest.mark.parametrize("name", TOML_FILES)
-def test_toml_mutants(tmp_path, name):
-    """Mutants of one domain file, in a copy of its folder (so option files and tables resolve)."""
+def toml_mutants(tmp_path: Path, name: str, count: int, seed: int) -> Counter:
+    """Verdicts on ``count`` mutants of one domain file, in a copy of its folder (so option files and tables resolve)."""
     source = domains.HERE / name
     folder = tmp_path / source.parent.name
     shutil.copytree(source.parent, folder, ignore=shutil.ignore_patterns("*.py", "__pycache__"))
-    rng = np.random.default_rng(TOML_FILES.index(name))
+    rng = np.random.default_rng(seed)
     text = source.read_text()
     counts = Counter()
-    for k in range(25 if "deictic" in name else 40):
+    for k in range(count):
         target = folder / f"mutant{k}.toml" if "option" not in name else folder / "option.toml"
         _write(target, mutate(text, rng))
         counts[outcome(target)] += 1
+    return counts
+
+
+def spudd_mutants(tmp_path: Path, source: Path, count: int, seed: int) -> Counter:
+    rng = np.random.default_rng(seed)
+    text = source.read_text()
+    counts = Counter()
+    for k in range(count):
+        target = tmp_path / f"mutant{k}{source.suffix}"
+        _write(target, mutate(text, rng))
+        counts[outcome(target)] += 1
+    return counts
+
+
+@pytest.mark.parametrize("name", TOML_FILES)
+def test_toml_mutants(tmp_path, name):
+    counts = toml_mutants(tmp_path, name, 25 if "deictic" in name else 40, seed=TOML_FILES.index(name))
     assert counts["refused"] > 0, counts
 
 
 @pytest.mark.parametrize("source", SPUDD_FILES, ids=lambda p: p.name)
 def test_spudd_mutants(tmp_path, source):
-    rng = np.random.default_rng(SPUDD_FILES.index(source) + 100)
-    text = source.read_text()
-    counts = Counter()
-    for k in range(40):
-        target = tmp_path / f"mutant{k}{source.suffix}"
-        _write(target, mutate(text, rng))
-        counts[outcome(target)] += 1
+    counts = spudd_mutants(tmp_path, source, 40, seed=SPUDD_FILES.index(source) + 100)
+    assert counts["refused"] > 0, counts
+
+
+# The full fuzz: ten times the mutants, from other seeds (the quick suite runs the sample above).
+@pytest.mark.slow
+@pytest.mark.parametrize("name", TOML_FILES)
+def test_toml_mutants_in_full(tmp_path, name):
+    counts = toml_mutants(tmp_path, name, 250 if "deictic" in name else 400, seed=1000 + TOML_FILES.index(name))
+    assert counts["refused"] > 0, counts
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("source", SPUDD_FILES, ids=lambda p: p.name)
+def test_spudd_mutants_in_full(tmp_path, source):
+    counts = spudd_mutants(tmp_path, source, 400, seed=1100 + SPUDD_FILES.index(source))
     assert counts["refused"] > 0, counts
 
 
@@ -170,6 +195,7 @@ def test_rddl_mutants(tmp_path):
     assert counts["refused"] > 0 and counts["loaded"] > 0, counts
 
 
+@pytest.mark.slow
 def test_mutants_through_the_command_line(tmp_path):
     """A sample of mutants through `fmdp check`: exit 0 with one ok line, or exit 2 with located lines only."""
     import subprocess

@@ -107,6 +107,7 @@ def test_an_episode_that_starts_in_a_terminal_state_is_over_at_once(kernels):
     assert (returns[steps == 0] == 0).all()
 
 
+@pytest.mark.slow
 def test_teachers_need_a_declared_truth(tmp_path):
     for name in ("domain.toml", "option.toml"):
         shutil.copy(PURSUIT.parent / name, tmp_path / name)

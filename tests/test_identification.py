@@ -228,8 +228,9 @@ def test_ratio_likelihood_by_hand(game):
 
 
 # --- the compiled posterior against the reference, and recovery after a swap --------------------------------------
-@pytest.mark.parametrize("mode", MODES)
-@pytest.mark.parametrize("likelihood", LIKELIHOODS)
+# two of the eight readings in the quick suite, all eight behind the marker
+@pytest.mark.parametrize("mode, likelihood", [(m, l) if (m, l) in (("knowledge", "projected"), ("confirm-top", "ratio")) else pytest.param(m, l, marks=pytest.mark.slow)
+                                              for l in LIKELIHOODS for m in MODES])
 def test_compiled_posterior_equals_the_reference_in_the_game(game, mode, likelihood):
     S, A, N = simulate(game, 2500, np.random.default_rng(5))
     transitions = list(zip(S, A, N))
@@ -252,7 +253,7 @@ def test_compiled_posterior_with_an_instruction(game):
     assert batch.updates() == step.updates() and batch.updates()[("delayer",)] == 0
 
 
-@pytest.mark.parametrize("likelihood", LIKELIHOODS)
+@pytest.mark.parametrize("likelihood", ["projected", pytest.param("ratio", marks=pytest.mark.slow)])
 def test_forgetting_recovers_after_a_role_swap(likelihood):
     """Adversary 1 delays for 20,000 updates, then adversary 2 (a posterior that never identifies,
     tracking the roles). Without forgetting the weights have piled up so much evidence that 3,000

@@ -17,6 +17,7 @@ def reproduce(out, *extra):
     return [sys.executable, "-m", "fmdp", "reproduce", "instructions", "--runs", "2", "--episodes", "40", "--estimate-after", "20", "--out", str(out), *extra]
 
 
+@pytest.mark.slow
 def test_the_experiment_runs_its_arms_the_same_on_any_number_of_workers_and_resumes(tmp_path):
     for workers in (1, 2):
         done = subprocess.run(reproduce(tmp_path / f"w{workers}", "--workers", str(workers)), capture_output=True, text=True, timeout=600)

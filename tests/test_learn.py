@@ -1,6 +1,7 @@
 """``fmdp learn``: the generic agents from the command line — files, resumption, worker
 independence, and one-line refusals."""
 
+import pytest
 import json
 import subprocess
 import sys
@@ -12,6 +13,7 @@ def learn(*args):
     return subprocess.run([sys.executable, "-m", "fmdp", "learn", *map(str, args)], capture_output=True, text=True, timeout=600)
 
 
+@pytest.mark.slow
 def test_learn_writes_a_summary_and_curves_resumes_and_ignores_the_worker_count(tmp_path):
     common = ["pursuit", "--agent", "dos,if,ifgreedy,q", "--runs", "2", "--episodes", "100", "--nlearn", "200", "--role-block", "10"]
     first = learn(*common, "--workers", "2", "--out", tmp_path / "a")
@@ -43,6 +45,7 @@ def test_learn_refuses_in_one_line(tmp_path):
     assert learn("--help").returncode == 0
 
 
+@pytest.mark.slow
 def test_a_killed_worker_ends_the_command_in_one_line_and_the_rerun_resumes(tmp_path):
     """SIGKILL a local worker (as the kernel's OOM killer would): exit 1 with one line saying what
     is saved, no traceback, no process left; the same command then finishes from the saved runs."""

@@ -96,6 +96,7 @@ def estimating_run():
     return run_if_estimating(canonical_world, {}, SCHEMA, config, 1, ESTIMATED, 2000, objects={"CHASE": CHASE, "HOLD": HOLD})
 
 
+@pytest.mark.slow
 def test_per_adversary_estimates_converge_to_each_adversary(estimating_run):
     """On a seeded run, every adversary named often enough is estimated within 4 posterior sd and 0.05
     of its own CHASE; together they beat the pooled estimate, which is one number for eight."""

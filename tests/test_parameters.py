@@ -74,14 +74,14 @@ def test_bad_coefficients_and_priors_are_one_line_errors():
         BetaMixturePosterior(0.0, 1.0)
 
 
-@pytest.fixture(scope="module")
-def trajectory():
-    """A random-policy run of the game with the delayer adversary 3 (CHASE 0.8, HOLD 0.7)."""
+def _game_run(steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A random-policy run of the game with the delayer adversary 3 (CHASE 0.8, HOLD 0.7); the
+    same seed for every length, so a shorter run is the start of a longer one."""
     world = fmdp.make("deictic_game", DELAYER=3, RETRIEVER=6)
     rng = np.random.default_rng(7)
     states, actions, next_states = [], [], []
     s = world.sample_initial(rng)
-    for _ in range(12_000):
+    for _ in range(steps):
         a = int(rng.integers(4))
         n = world.sample(s, a, rng)
         states.append(s), actions.append(a), next_states.append(n)
@@ -89,8 +89,18 @@ def trajectory():
     return np.array(states), np.array(actions), np.array(next_states)
 
 
-def test_the_coefficients_are_the_declared_model_at_any_value(trajectory):
-    S, A, N = trajectory
+@pytest.fixture(scope="module")
+def trajectory():
+    return _game_run(12_000)
+
+
+@pytest.fixture(scope="module")
+def start():
+    return _game_run(2_000)
+
+
+def test_the_coefficients_are_the_declared_model_at_any_value(start):
+    S, A, N = start
     chase = AffineParameter("CHASE", lambda c: fmdp.make("deictic_game", CHASE=c, DELAYER=3, RETRIEVER=6), ["x3", "y3"])
     a, b = chase.coefficients(S[:2000], A[:2000], N[:2000])
     declared = fmdp.make("deictic_game", CHASE=0.37, DELAYER=3, RETRIEVER=6).probability_batch(next_states=N[:2000], states=S[:2000], actions=A[:2000], features=["x3", "y3"])
@@ -98,8 +108,8 @@ def test_the_coefficients_are_the_declared_model_at_any_value(trajectory):
     assert (a != b).mean() > 0.3  # most of the delayer's moves say something about CHASE
 
 
-def test_a_likelihood_that_is_not_affine_is_refused(trajectory):
-    S, A, N = trajectory
+def test_a_likelihood_that_is_not_affine_is_refused(start):
+    S, A, N = start
     y_alone = AffineParameter("CHASE", lambda c: fmdp.make("deictic_game", CHASE=c, DELAYER=3, RETRIEVER=6), ["y3"])  # P(y'|x') is a ratio
     with pytest.raises(fmdp.DomainError, match="parameter CHASE: expected a likelihood over y3 affine in it"):
         y_alone.coefficients(S[:2000], A[:2000], N[:2000])
@@ -107,6 +117,7 @@ def test_a_likelihood_that_is_not_affine_is_refused(trajectory):
         AffineParameter("CHASE", lambda c: fmdp.make("deictic_game", CHASE=c), ["nope"])
 
 
+@pytest.mark.slow
 def test_estimates_converge_to_the_worlds_chase_and_hold(trajectory):
     """On 12,000 seeded random-policy steps: the delayer's CHASE and HOLD within 3 posterior
     standard deviations of the truth and within 0.05 of it; a benign adversary, scored as if it
@@ -132,6 +143,7 @@ def test_impossible_transitions_are_counted_and_leave_the_posterior():
     assert posterior.impossible == 1 and posterior.observations == 2 and posterior.n == 1
 
 
+@pytest.mark.slow
 def test_the_evidence_identifies_the_delayer_with_its_chase_unknown(trajectory):
     """Model-based identification: for each adversary k, the evidence of its moves as the delayer
     with CHASE unknown (the Beta mixture's) against its evidence as a benign walker; the posterior

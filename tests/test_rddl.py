@@ -60,7 +60,9 @@ def _same_state(rddl, spudd, x: np.ndarray) -> np.ndarray:
     return out
 
 
-@pytest.mark.parametrize("short", sorted(SPUDD_TWINS))
+# the four largest twins are long oracles; the four smallest stay in the quick suite
+@pytest.mark.parametrize("short", [pytest.param(s, marks=pytest.mark.slow) if s in ("elevators", "sysadmin", "crossing_traffic", "traffic") else s
+                                   for s in sorted(SPUDD_TWINS)])
 def test_rddl_import_equals_the_spudd_translation(short):
     rddl = load_rddl(f"rddl:{SPUDD_TWINS[short]}/1")
     spudd = load_spudd(SPUDD_DATA / "ippc2011" / f"{short}_inst_mdp__1.spudd")
@@ -179,6 +181,7 @@ def _integral_transform(mdp, grounding, states, actions, next_states, rng) -> np
     return np.concatenate(us)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SIMULATED)
 def test_pyrddlgym_samples_follow_the_exact_probabilities(name):
     mdp, problem, grounding = import_rddl(f"rddl:{name}/1")
@@ -355,6 +358,7 @@ def _fmdp(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "fmdp", *args], capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_cli_takes_rddl(tmp_path):
     run = _fmdp("check", TOY)
     assert run.returncode == 0 and "6 variables, 192 states, 11 actions" in run.stdout

@@ -2,6 +2,7 @@
 seeds across settings, byte-identical results on local processes and on a Dask LocalCluster,
 and interrupts that leave only whole run files."""
 
+import pytest
 import csv
 import signal
 import subprocess
@@ -42,6 +43,7 @@ def test_a_sweep_writes_one_row_per_setting_label_and_run_and_resumes(tmp_path):
     assert again.returncode == 0 and "8 runs already done" in again.stderr, again.stderr
 
 
+@pytest.mark.slow
 def test_dask_gives_the_same_bytes_as_local_processes(tmp_path):
     local, dask = tmp_path / "local", tmp_path / "dask"
     assert sweep(*SWEEP, "--workers", "1", "--out", local).returncode == 0
@@ -51,6 +53,7 @@ def test_dask_gives_the_same_bytes_as_local_processes(tmp_path):
     assert (local / "sweep.csv").read_bytes() == (dask / "sweep.csv").read_bytes()
 
 
+@pytest.mark.slow
 def test_an_interrupted_dask_sweep_keeps_whole_files_and_resumes(tmp_path):
     out = tmp_path / "stop"
     command = [sys.executable, "-m", "fmdp", "sweep", *SWEEP[:-6], "--episodes", "300", "--nlearn", "3000", "--role-block", "10", "--agent", "dos,if",
@@ -71,6 +74,7 @@ def test_an_interrupted_dask_sweep_keeps_whole_files_and_resumes(tmp_path):
     assert done.returncode == 0 and f"{len(saved)} runs already done" in done.stderr, done.stderr
 
 
+@pytest.mark.slow
 def test_bad_sweeps_are_refused_in_one_line(tmp_path):
     for args, expected in ((["learn", "pursuit", "--runs", "1"], "--grid"), (["figure3", "--grid", "runs=1"], "did you mean 'figure2'?"),
                            (["learn", "pursuit", "--grid", "instruction-prb=0,1"], "instruction-prb"),
@@ -82,6 +86,7 @@ def test_bad_sweeps_are_refused_in_one_line(tmp_path):
         assert done.returncode == 2 and expected in done.stderr and "Traceback" not in done.stderr, (args, done.stderr)
 
 
+@pytest.mark.slow
 def test_a_dask_worker_killed_mid_sweep_costs_nothing(tmp_path):
     """SIGKILL one LocalCluster worker while runs are in flight: Dask restarts it and reruns its
     task; the sweep ends normally with the same run files as an undisturbed local sweep."""
@@ -116,6 +121,7 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_a_sweep_on_a_running_scheduler_as_the_readme_starts_it(tmp_path):
     """`dask scheduler` and `dask worker` as separate processes (what several machines would run),
     then `fmdp sweep --scheduler`: the same run files as local processes."""

@@ -124,6 +124,7 @@ def test_quadrature_error_on_long_blocks_is_small(world, chase):
     assert abs(exact.mean() - 0.7) < 0.05
 
 
+@pytest.mark.slow
 def test_agents_read_unknown_parameters_and_refuse_them_without_a_loader():
     kernels = game_kernels()
     config = agent_config(episodes=20, nlearn=20, likelihood="ratio", identify="threshold", unknown="OPTION_CHASE")

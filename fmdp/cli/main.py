@@ -352,10 +352,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from fmdp import __version__
+    from importlib.metadata import version
 
     parser = _Parser(prog="fmdp", description="Factored MDPs as per-action 2-TBNs.")
-    parser.add_argument("--version", action="version", version=f"fmdp {__version__}")
+    parser.add_argument("--version", action="version", version=f"fmdp {version('fmdp')}")
     parser.add_argument("--mechanisms", action="append", default=[], metavar="MODULE",
                         help="import MODULE's mechanisms and let domain files name it (files never choose code themselves)")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)

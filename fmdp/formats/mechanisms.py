@@ -201,6 +201,9 @@ def get_mechanism(name: str, field: str = "mechanism", providers: frozenset[str]
     if mech is None:
         usable = [n for n in _REGISTRY if providers is None or _REGISTRY[n].module not in installed_providers().values() or _REGISTRY[n].module in providers]
         hint = did_you_mean(name, usable)
+        if name not in _REGISTRY:  # an installed provider not imported yet may have it: say which (installed code, never the file's choice)
+            for module in installed_providers().values():
+                importlib.import_module(module)
         if name in _REGISTRY:
             hint = f"{name!r} is provided by {_REGISTRY[name].module!r}: list it in domain.mechanisms"
         raise DomainError(field, f"a mechanism of the built-ins or of the providers in domain.mechanisms ({', '.join(sorted(usable))})", repr(name), hint)
