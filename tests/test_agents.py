@@ -240,6 +240,7 @@ def test_changed_settings_in_the_same_folder_are_refused(tmp_path):
     assert again.returncode == 2 and "different episodes" in again.stderr and "Traceback" not in again.stderr
 
 
+@pytest.mark.slow
 def test_bad_arguments(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "fmdp", "reproduce", "figure2", "--runs", "0", "--out", str(tmp_path)], capture_output=True, text=True)
     assert bad.returncode == 2 and "--runs" in bad.stderr and "Traceback" not in bad.stderr

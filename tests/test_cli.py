@@ -122,8 +122,8 @@ def test_bad_out_folder_for_a_reproduction(tmp_path, where):
 
 
 def test_a_closed_pipe_is_not_a_traceback():
-    """`fmdp info sysadmin --param n=300 | head -1`: the reader leaves before 200 KB of output are written."""
-    proc = subprocess.Popen([sys.executable, "-m", "fmdp", "info", "sysadmin", "--param", "n=300"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    """`fmdp info sysadmin --param n=120 | head -1`: the reader leaves long before the output (past a pipe's 64 KB) is written."""
+    proc = subprocess.Popen([sys.executable, "-m", "fmdp", "info", "sysadmin", "--param", "n=120"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
     proc.stdout.readline()
     proc.stdout.close()
     err = proc.stderr.read().decode()

@@ -48,6 +48,7 @@ def test_stage_one_is_the_plain_if_run_and_stage_two_reads_the_estimates(estimat
     assert not np.array_equal(out["delayer_updates"][first // 10:], plain["delayer_updates"][first // 10:])  # another option MDP from episode 501 on
 
 
+@pytest.mark.slow
 def test_the_kept_transitions_are_the_worlds_own_and_only_the_told_ones():
     """Every kept (s, a, s') has positive probability under the world (in its own labels, not the
     agent's relabelled view), and none is kept while some pointer is unnamed."""
@@ -85,6 +86,7 @@ def test_the_option_parameters_reach_the_option_mdp_and_a_bad_one_is_located():
         fmdp.make("deictic_game", OPTION_CHASE=1.5)
 
 
+@pytest.mark.slow
 def test_the_experiments_worlds_and_option_mdps(tmp_path):
     """Heterogeneous worlds: CHASE and HOLD from the ranges, one world per run number, the same for
     every arm; the exact arm's option MDP is the world's, the index arm's the declared common constant."""

@@ -66,6 +66,7 @@ def test_the_learning_rate_rule_follows_the_dependency_types(kernels):
     assert dict(zip(names, kernels.ranks(compiled).tolist())) == {"chaser": 0, "follower": 1}
 
 
+@pytest.mark.slow
 def test_instructions_and_the_oracle_bind_the_truth_with_no_weight_update(kernels):
     for config in (AgentConfig(episodes=60, nlearn=0, instruction_prob=1.0, greedy_every=10**6, role_block=10, step_limit=50),
                    AgentConfig(episodes=60, nlearn=0, instruction_prob=0.0, role_block=10, step_limit=50, binder="oracle")):
@@ -76,6 +77,7 @@ def test_instructions_and_the_oracle_bind_the_truth_with_no_weight_update(kernel
         assert len(set(out["chaser_truth"].tolist())) > 1  # the roles really were redrawn
 
 
+@pytest.mark.slow
 def test_the_weights_find_the_roles_and_knowing_them_pays(kernels):
     """Uninstructed, the weights (threshold rule) bind the true objects in most blocks; DOS with
     the oracle's bindings returns more than DOS with the weights' (same option policy, same seed)."""

@@ -253,7 +253,8 @@ def test_compiled_posterior_with_an_instruction(game):
     assert batch.updates() == step.updates() and batch.updates()[("delayer",)] == 0
 
 
-@pytest.mark.parametrize("likelihood", ["projected", pytest.param("ratio", marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("likelihood", LIKELIHOODS)
 def test_forgetting_recovers_after_a_role_swap(likelihood):
     """Adversary 1 delays for 20,000 updates, then adversary 2 (a posterior that never identifies,
     tracking the roles). Without forgetting the weights have piled up so much evidence that 3,000

@@ -83,7 +83,7 @@ def test_the_caller_may_allow_a_module(tmp_path, payload):
         "import numpy as np, fmdp\n@fmdp.mechanism('flip_test')\ndef flip(child, parents):\n    return np.array([[0.0, 1.0], [1.0, 0.0]])\n")
     path = _write(tmp_path, '["noisy"]', 'mechanism = "flip_test"')
     assert _fmdp("check", path.name, cwd=tmp_path).returncode == 2
-    run = _fmdp("--mechanisms", "noisy", "check", path.name, cwd=tmp_path)
+    run = _fmdp("--mechanisms", "noisy", "check", path.name, "--no-pgmpy", cwd=tmp_path)
     assert run.returncode == 0 and "ok" in run.stdout, run.stderr
     missing = _fmdp("--mechanisms", "no_such_module_x", "check", path.name, cwd=tmp_path)
     assert missing.returncode == 2 and len(missing.stderr.strip().splitlines()) == 1 and "--mechanisms" in missing.stderr
@@ -112,7 +112,7 @@ def test_check_gives_the_verdict_of_a_fresh_load(tmp_path):
 
 
 def test_check_accepts_a_registered_name(tmp_path):
-    run = _fmdp("check", "sysadmin", "--param", "n=3", cwd=tmp_path)
+    run = _fmdp("check", "sysadmin", "--param", "n=3", "--no-pgmpy", cwd=tmp_path)
     assert run.returncode == 0 and "ok" in run.stdout
 
 
@@ -142,7 +142,7 @@ def test_a_table_file_inside_the_folder_loads(tmp_path):
     (tmp_path / "sub").mkdir()
     np.save(tmp_path / "sub" / "u.npy", np.array([[0.5, 0.5], [0.2, 0.8]]))
     for name in ("t.npy", "sub/u.npy", "sub/../t.npy"):
-        run = _fmdp("check", str(_write(tmp_path, "[]", f"table_file = {name!r}")), cwd=tmp_path)
+        run = _fmdp("check", str(_write(tmp_path, "[]", f"table_file = {name!r}")), "--no-pgmpy", cwd=tmp_path)
         assert run.returncode == 0, run.stderr
 
 

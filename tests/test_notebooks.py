@@ -114,7 +114,7 @@ CHECKS = {"01_declare_a_domain": check_01, "02_weight_posteriors": check_02, "03
           "05_parameter_posteriors": check_05}
 
 
-@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.stem.startswith("05") else p for p in NOTEBOOKS], ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.stem[:2] in ("02", "04", "05") else p for p in NOTEBOOKS], ids=lambda p: p.stem)
 def test_notebook_executes_shows_its_figures_and_prints_the_right_numbers(path):
     book = executed(path)
     drawn = sum(len(FIGURE.findall(cell.source)) for cell in book.cells if cell.cell_type == "code")

@@ -64,6 +64,7 @@ def test_readme_environment_example():
     assert namespace["env"].spec.id == "fmdp/coffee_robot-v0"
 
 
+@pytest.mark.slow
 def test_readme_parameters_example(capsys):
     exec(python_block("BetaMixturePosterior"), {})
     mean, sd = map(float, re.search(r"CHASE ([0-9.]+) \+- ([0-9.]+)", capsys.readouterr().out).groups())

@@ -199,7 +199,8 @@ def test_flat_and_factored_agree_on_the_ippc_sysadmin():
         assert a == pytest.approx(b, abs=1e-9)
 
 
-@pytest.mark.parametrize("instance, value", [("navigation", -9.5669), ("skill_teaching", 66.2647), ("game_of_life", 209.4349), ("sysadmin", 342.6805)])
+@pytest.mark.parametrize("instance, value", [("navigation", -9.5669), ("skill_teaching", 66.2647), ("game_of_life", 209.4349),
+                                             pytest.param("sysadmin", 342.6805, marks=pytest.mark.slow)])  # sysadmin: flat P, ~10 s
 def test_exact_values_of_ippc_instances(instance, value):
     """V*(s0) of IPPC 2011 instance 1 (horizon 40, no discount) to 4 decimals, as the README tables it."""
     path = SPUDD_DATA / "ippc2011" / f"{instance}_inst_mdp__1.spudd"

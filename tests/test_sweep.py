@@ -27,6 +27,7 @@ def rows(out: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+@pytest.mark.slow
 def test_a_sweep_writes_one_row_per_setting_label_and_run_and_resumes(tmp_path):
     out = tmp_path / "local"
     done = sweep(*SWEEP, "--workers", "2", "--out", out)
