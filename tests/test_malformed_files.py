@@ -259,3 +259,12 @@ def test_initial_nan_is_refused(tmp_path):
     path.write_text(text)
     with pytest.raises(fmdp.DomainError, match="initial"):
         fmdp.load(path)
+
+
+def test_a_foreach_holding_a_list_is_one_located_line(tmp_path):
+    """Found by the full fuzz: ``foreach = [["i"]]`` crashed the loader (an unhashable name)."""
+    path = tmp_path / "family.toml"
+    path.write_text(VALID + '\n[index]\ni = { from = 1, to = 2 }\n[[reward]]\nforeach = [["i"]]\nscope = []\nvalue = 1.0\n')
+    with pytest.raises(fmdp.DomainError) as err:
+        fmdp.load(path)
+    assert [str(p) for p in err.value.problems] == [f"{path}: reward[0].foreach: expected an index declared in [index] (i), found ['i']"]

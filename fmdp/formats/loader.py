@@ -244,7 +244,8 @@ class _Builder:
         """Entries of an array of tables with their ``foreach`` families expanded."""
         for field, entry in self._raw_entries(key):
             over = entry.get("foreach", [])
-            if set([over] if isinstance(over, str) else over if isinstance(over, list) else []) & self.broken_indices:
+            names = [over] if isinstance(over, str) else over if isinstance(over, list) else []
+            if {name for name in names if isinstance(name, str)} & self.broken_indices:  # expand() refuses the other kinds
                 continue  # a family over an index already reported as broken: one line says it, not one per family
             try:
                 yield from expand(entry, self.ranges, field, self.constants)
