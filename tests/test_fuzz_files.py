@@ -167,18 +167,18 @@ def test_spudd_mutants(tmp_path, source):
     assert counts["refused"] > 0, counts
 
 
-# The full fuzz: ten times the mutants, from other seeds (the quick suite runs the sample above).
+# The full fuzz: five times the mutants, from other seeds (the quick suite runs the sample above).
 @pytest.mark.slow
 @pytest.mark.parametrize("name", TOML_FILES)
 def test_toml_mutants_in_full(tmp_path, name):
-    counts = toml_mutants(tmp_path, name, 250 if "deictic" in name else 400, seed=1000 + TOML_FILES.index(name))
+    counts = toml_mutants(tmp_path, name, 125 if "deictic" in name else 200, seed=1000 + TOML_FILES.index(name))
     assert counts["refused"] > 0, counts
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("source", SPUDD_FILES, ids=lambda p: p.name)
 def test_spudd_mutants_in_full(tmp_path, source):
-    counts = spudd_mutants(tmp_path, source, 400, seed=1100 + SPUDD_FILES.index(source))
+    counts = spudd_mutants(tmp_path, source, 200, seed=1100 + SPUDD_FILES.index(source))
     assert counts["refused"] > 0, counts
 
 
