@@ -28,9 +28,8 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
 
     def _get_help_string(self, action: argparse.Action) -> str:
         text = action.help or ""
-        if not action.option_strings or "default" in text or action.default is argparse.SUPPRESS or isinstance(action, argparse._HelpAction):
-            return text
-        if isinstance(action, argparse._VersionAction):
+        if (not action.option_strings or "default" in text or action.default is argparse.SUPPRESS
+                or isinstance(action, (argparse._HelpAction, argparse._VersionAction))):
             return text
         default = action.default
         if isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction)):
@@ -311,13 +310,14 @@ def cmd_solve(args: argparse.Namespace) -> int:
     fixed = args.fixed_action or ("noop" if "noop" in mdp.actions else None)
     if fixed is not None:
         mdp.action_index(fixed)
+    cost = None
     if mdp.space.size <= MAX_STATES:  # solve() refuses larger ones in one line
         cost = solve_cost(mdp, horizon=args.horizon, discount=args.discount)
         backups = f"{cost.backups} backups" if cost.bounded else f"at most {cost.backups:,} value-iteration backups"
         print(f"solve: {mdp.name}: {mdp.space.size:,} states x {len(mdp.actions)} actions, {backups} ({cost.method}); "
               f"estimated {_duration(cost.seconds)} (set-up {_duration(cost.setup_seconds)}, {_duration(cost.backup_seconds)} a backup)",
               file=sys.stderr, flush=True)
-    report = _SolveReport(cost if mdp.space.size <= MAX_STATES else None)
+    report = _SolveReport(cost)
     start = time.perf_counter()
     try:
         sol = solve(mdp, horizon=args.horizon, discount=args.discount, fixed_action=fixed, progress=report.progress, stage=report.stage)

@@ -97,17 +97,21 @@ class FactoredMDPEnv(gymnasium.Env):
             return self._forbidden(a)
         s_next = self.mdp.sample(self._state, a, self.np_random)
         reward = float(self.mdp.reward(self._state, a, s_next))
-        self._state, self._t = s_next, self._t + 1
+        self._state = s_next
         terminated = bool(self.mdp.is_terminal(s_next))
-        truncated = not terminated and self.horizon is not None and self._t >= self.horizon
+        truncated = self._tick() and not terminated
         return self._observe(s_next), reward, terminated, truncated, self._info()
+
+    def _tick(self) -> bool:
+        """One more step taken: whether it reaches the horizon (truncation)."""
+        self._t += 1
+        return self.horizon is not None and self._t >= self.horizon
 
     def _forbidden(self, a: int):
         """A step with an action ψ forbids here, as ``invalid_action`` says (module docstring)."""
         if self.invalid_action == "raise":
             raise DomainError("action", "an action ψ admits in this state (info['action_mask'])", repr(self.mdp.actions[a]))
-        self._t += 1
-        truncated = self.horizon is not None and self._t >= self.horizon
+        truncated = self._tick()
         reward = self.invalid_penalty if self.invalid_action == "penalty" else 0.0
         return self._observe(self._state), reward, False, truncated, {**self._info(), "invalid_action": True}
 

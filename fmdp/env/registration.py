@@ -57,15 +57,18 @@ def register_environment(env_id: str, entry_point: str, max_episode_steps: int |
 
 
 def _domain_specs() -> list[EnvironmentSpec]:
-    """``fmdp/NAME-v0`` for every registered TOML domain, its horizon read from the file (not loaded)."""
+    """``fmdp/NAME-v0`` for every registered TOML domain not yet registered, its horizon read from
+    the file (not loaded; each file once, whatever the number of ``install()`` calls)."""
     import tomllib
+
+    import gymnasium
 
     from fmdp.formats.catalog import domain_names, domain_path
 
     specs = []
     for name in domain_names():
         path = domain_path(name)
-        if path.suffix != ".toml":
+        if path.suffix != ".toml" or f"{NAMESPACE}/{name}-v0" in gymnasium.registry:
             continue
         data = tomllib.loads(path.read_text(encoding="utf-8"))
         horizon = data.get("domain", {}).get("horizon")
