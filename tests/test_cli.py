@@ -275,5 +275,26 @@ def test_solve_prints_its_size_and_estimate_first_then_an_eta():
     lines = run.stderr.splitlines()
     assert re.match(r"solve: sysadmin_inst_mdp__1: 1,024 states x 11 actions, 40 backups \(flat\); estimated [\d.]+ (s|ms) \(set-up", lines[0]), lines
     assert all(line.startswith("solve: ") and "elapsed" in line for line in lines[1:]), lines
-    assert any(line.startswith("solve: backups (") for line in lines)  # building P took seconds: the stage after it is shown
-    assert any(re.match(r"solve: step \d+/40, .* elapsed, ETA ", line) for line in lines), lines
+    assert all(re.match(r"solve: (backups|building P|step \d+/40, .*, ETA )", line) for line in lines[1:]), lines
+
+
+def test_the_solve_report_shows_stages_and_an_eta_once_past_a_second_at_most_a_line_a_second(capsys):
+    """The report on a fake clock (a real solve's timing varies with the machine)."""
+    from fmdp.cli.main import _SolveReport
+    from fmdp.solve.exact import SolveCost
+
+    now = [0.0]
+    cost = SolveCost(states=1024, actions=11, method="flat", backups=40, bounded=True, setup_seconds=0.5, backup_seconds=0.1)
+    report = _SolveReport(cost, clock=lambda: now[0])
+    report.stage("building P")  # at 0 s: too early to show
+    now[0] = 1.5
+    report.stage("backups")  # past a second: every stage is shown
+    for step in range(1, 41):
+        now[0] = 1.5 + 0.1 * step
+        report.progress(step, 40, 0.0)
+    report.close()
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0] == "solve: backups (1.5 s elapsed)", lines
+    steps = lines[1:]
+    assert len(steps) == 4, lines  # 4 s of backups, a line a second at most
+    assert re.match(r"solve: step 10/40, 2\.5 s elapsed, ETA 3(\.0)? s", steps[0]), steps

@@ -264,10 +264,10 @@ class _SolveReport:
     """``fmdp solve``'s lines on stderr: the size and an estimate first, then, once it has run a
     second, what it is doing and an ETA (a line a second at most; redrawn in place on a terminal)."""
 
-    def __init__(self, cost) -> None:
+    def __init__(self, cost, clock=None) -> None:
         import time
 
-        self.clock, self.cost = time.perf_counter, cost
+        self.clock, self.cost = clock or time.perf_counter, cost
         self.start = self.backups_start = self.clock()
         self.shown = self.start - 1.0
         self.dirty = False
