@@ -64,6 +64,7 @@ import numpy as np
 from fmdp.deixis.schema import DeicticOptionSchema
 from fmdp.errors import DomainError
 from fmdp.compile.codegen import world_step
+from fmdp.compile.specialize import specialized
 from fmdp.compile.jit import FastRandom, _next_uniform, _reset, _terminal, flat_episodes, flat_model, flatten_rewards, transition_reward
 from fmdp.solve.learning import greedy_in_row, q_learning, row_max
 from fmdp.model.mdp import StructuredMDP
@@ -310,10 +311,15 @@ def _index(x, start, strides):  # pragma: no cover - compiled
     return i
 
 
-@numba.njit(nogil=True, error_model="numpy")  # not cached: specialized to the ``step`` it is given
-def _q_episodes(step, n_episodes, q, alpha, gamma, epsilon, step_limit, rng_state, strides, n_columns, model, episodes, rewards, lift,
-                returns, steps):  # pragma: no cover
-    """ε-greedy Q-learning episodes on a model's own flat state (DOS's learning phase; the Q baseline)."""
+def _q_episodes(step):
+    """The compiled Q-learning loop of :func:`_q_episodes_loop` for a model's ``step`` (cached on disk: :mod:`fmdp.compile.specialize`)."""
+    return specialized(_q_episodes_loop, step=step)
+
+
+def _q_episodes_loop(n_episodes, q, alpha, gamma, epsilon, step_limit, rng_state, strides, n_columns, model, episodes, rewards, lift,
+                     returns, steps):  # pragma: no cover
+    """ε-greedy Q-learning episodes on a model's own flat state (DOS's learning phase; the Q baseline); a
+    template of :func:`_q_episodes`, which binds ``step``."""
     meta, block, parents, cumulative, argmax, first = model
     scope_start, scope, stride, table_start, table, applies = rewards
     m = len(strides)
@@ -369,110 +375,109 @@ def _track_truth(log_w, status, excluded, work, truth, for_good, updated):  # pr
             for_good[l] = status[UPDATES, l]
 
 
-def _episode_loop(update):
-    """The compiled world episode with ``update`` as its posterior update (:func:`update_core`, or
-    :func:`update_core_unknown` for the readings with unknown parameters): one compiled loop per reading."""
+def _world_episode(step, evidence_o, evidence_r, unknown: bool = False):
+    """The compiled world episode of :func:`_world_episode_loop` for a world's ``step`` and a schema's two
+    candidates kernels, with :func:`update_core_unknown` as its posterior update when some parameter
+    is unknown (else :func:`update_core`): one compiled loop per domain and reading, kept in numba's
+    disk cache (:mod:`fmdp.compile.specialize`)."""
+    return specialized(_world_episode_loop, step=step, evidence_o=evidence_o, evidence_r=evidence_r,
+                       update=update_core_unknown if unknown else update_core)
 
-    @numba.njit(nogil=True, error_model="numpy")  # not cached: specialized to the ``step`` it is given
-    def world_episode(step, evidence_o, evidence_r, trigger_at, trigger_mask, event_instruct, watch_span, watch_at, watch_mask, kept, kept_actions,
-                       kept_count, q, world_at, truth, acted, for_good, ranks, lift, learn, schedule, greedy, alpha, gamma, epsilon, step_limit, rng_state,
-                       option_strides, mw, world_columns, world_model, world_episodes, world_rewards, post, schema, settings, stats):  # pragma: no cover
-        """One world episode of the deictic agent (mw world features). ``stats`` gets (return, steps).
 
-        Each step: the posterior binds (``acted``), the agent acts on the projected option state and
-        lifts its action, the world steps, the posterior updates and identifies from the transition
-        while some pointer is unknown (the compiled posterior's cores, its arrays unpacked once), and
-        Q learns at the rate the identification allows (``ranks``: 0 stops learning, 1 halves it).
-        """
-        meta, block, parents, cumulative, argmax, first = world_model
-        scope_start, scope, stride, table_start, table, applies = world_rewards
-        log_w, status, excluded, work, values, xo, xr, grid, scratch = post
-        (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, groups_o, meta_o, bases_o, parents_o, argmax_o,
-         log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, log_unknown, theta) = schema
-        unknown = (log_unknown, theta, grid, scratch)
-        reference = (groups_r, meta_r, bases_r, parents_r, argmax_r, log_r)
-        mo = len(xo) - meta_o.shape[0]
-        threshold = settings[1]
-        n_pointers = len(acted)
-        xw = np.zeros(world_columns, dtype=np.int64)
-        _reset(xw, rng_state, world_episodes[0], world_episodes[1], world_episodes[2], world_episodes[3], world_episodes[4])
-        total = 0.0
-        steps = 0
-        told = 0.0  # the teacher spoke at an event of this episode
-        watching = False  # some pointer has a period
+def _world_episode_loop(trigger_at, trigger_mask, event_instruct, watch_span, watch_at, watch_mask, kept, kept_actions,
+                        kept_count, q, world_at, truth, acted, for_good, ranks, lift, learn, schedule, greedy, alpha, gamma, epsilon, step_limit,
+                        rng_state, option_strides, mw, world_columns, world_model, world_episodes, world_rewards, post, schema, settings, stats):  # pragma: no cover
+    """One world episode of the deictic agent (mw world features); a template of :func:`_world_episode`, which binds
+    ``step``, ``update``, ``evidence_o`` and ``evidence_r``. ``stats`` gets (return, steps).
+
+    Each step: the posterior binds (``acted``), the agent acts on the projected option state and
+    lifts its action, the world steps, the posterior updates and identifies from the transition
+    while some pointer is unknown (the compiled posterior's cores, its arrays unpacked once), and
+    Q learns at the rate the identification allows (``ranks``: 0 stops learning, 1 halves it).
+    """
+    meta, block, parents, cumulative, argmax, first = world_model
+    scope_start, scope, stride, table_start, table, applies = world_rewards
+    log_w, status, excluded, work, values, xo, xr, grid, scratch = post
+    (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, groups_o, meta_o, bases_o, parents_o, argmax_o,
+     log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, log_unknown, theta) = schema
+    unknown = (log_unknown, theta, grid, scratch)
+    reference = (groups_r, meta_r, bases_r, parents_r, argmax_r, log_r)
+    mo = len(xo) - meta_o.shape[0]
+    threshold = settings[1]
+    n_pointers = len(acted)
+    xw = np.zeros(world_columns, dtype=np.int64)
+    _reset(xw, rng_state, world_episodes[0], world_episodes[1], world_episodes[2], world_episodes[3], world_episodes[4])
+    total = 0.0
+    steps = 0
+    told = 0.0  # the teacher spoke at an event of this episode
+    watching = False  # some pointer has a period
+    for l in range(n_pointers):
+        if watch_span[1, l] > watch_span[0, l]:
+            watching = True
+    keeping = kept.shape[0] > 0
+    limit = 0 if _terminal(xw, 0, world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8]) else step_limit
+    for t in range(limit):  # an episode that starts in a terminal state is over before it starts
+        weighing = False  # some pointer still unknown: the posterior binds and observes
         for l in range(n_pointers):
-            if watch_span[1, l] > watch_span[0, l]:
-                watching = True
-        keeping = kept.shape[0] > 0
-        limit = 0 if _terminal(xw, 0, world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8]) else step_limit
-        for t in range(limit):  # an episode that starts in a terminal state is over before it starts
-            weighing = False  # some pointer still unknown: the posterior binds and observes
+            if status[INSTRUCTED, l] < 0 and status[IDENTIFIED, l] < 0:
+                weighing = True
+        if weighing:
+            bind_core(log_w, status, excluded, comp, conflict)
             for l in range(n_pointers):
-                if status[INSTRUCTED, l] < 0 and status[IDENTIFIED, l] < 0:
-                    weighing = True
-            if weighing:
-                bind_core(log_w, status, excluded, comp, conflict)
+                acted[l] = status[CHOSEN, l]
+        else:
+            for l in range(n_pointers):
+                acted[l] = status[INSTRUCTED, l] if status[INSTRUCTED, l] >= 0 else status[IDENTIFIED, l]
+        s = _option_index(xw, 0, world_at, acted, comp, bg, slot_option, config_world, option_strides)
+        a = greedy_in_row(q, s, _next_uniform(rng_state)) if greedy else _epsilon_greedy(q, s, epsilon, rng_state)
+        w = lift[a]
+        step(xw, w, rng_state, meta, block, parents, cumulative, argmax, first)
+        reward = transition_reward(xw, w, scope_start, scope, stride, table_start, table, applies)
+        done = _terminal(xw, mw, world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8])
+        if keeping and kept_count[0] < kept.shape[0] and _all_instructed(status):  # a transition whose roles the teacher named: kept for estimation
+            for j in range(2 * mw):
+                kept[kept_count[0], j] = xw[j]
+            kept_actions[kept_count[0]] = w
+            kept_count[0] += 1
+        if weighing:
+            held = 0  # pointers outside their period: held at their binding for this update
+            for l in range(n_pointers if watching else 0):
+                if watch_span[1, l] > watch_span[0, l] and status[INSTRUCTED, l] < 0 and \
+                        not _meets(xw, mw, world_at, watch_at, watch_mask, watch_span[0, l], watch_span[1, l]):
+                    status[INSTRUCTED, l] = status[CHOSEN, l]
+                    held |= 1 << l
+            updated = update(evidence_o, evidence_r, xw, world_at, option_action_of[w], log_w, status, excluded, work, values, xo, xr,
+                                  unknown, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o,
+                                  reference, settings)
+            for l in range(n_pointers if held else 0):
+                if held >> l & 1:
+                    status[INSTRUCTED, l] = -1
+            identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
+                          mo, threshold)
+            _track_truth(log_w, status, excluded, work, truth, for_good, updated)
+        if learn:
+            rate = alpha
+            if schedule:  # nothing while an independent pointer is unknown, α/2 while a dependent one is
                 for l in range(n_pointers):
-                    acted[l] = status[CHOSEN, l]
-            else:
-                for l in range(n_pointers):
-                    acted[l] = status[INSTRUCTED, l] if status[INSTRUCTED, l] >= 0 else status[IDENTIFIED, l]
-            s = _option_index(xw, 0, world_at, acted, comp, bg, slot_option, config_world, option_strides)
-            a = greedy_in_row(q, s, _next_uniform(rng_state)) if greedy else _epsilon_greedy(q, s, epsilon, rng_state)
-            w = lift[a]
-            step(xw, w, rng_state, meta, block, parents, cumulative, argmax, first)
-            reward = transition_reward(xw, w, scope_start, scope, stride, table_start, table, applies)
-            done = _terminal(xw, mw, world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8])
-            if keeping and kept_count[0] < kept.shape[0] and _all_instructed(status):  # a transition whose roles the teacher named: kept for estimation
-                for j in range(2 * mw):
-                    kept[kept_count[0], j] = xw[j]
-                kept_actions[kept_count[0]] = w
-                kept_count[0] += 1
-            if weighing:
-                held = 0  # pointers outside their period: held at their binding for this update
-                for l in range(n_pointers if watching else 0):
-                    if watch_span[1, l] > watch_span[0, l] and status[INSTRUCTED, l] < 0 and \
-                            not _meets(xw, mw, world_at, watch_at, watch_mask, watch_span[0, l], watch_span[1, l]):
-                        status[INSTRUCTED, l] = status[CHOSEN, l]
-                        held |= 1 << l
-                updated = update(evidence_o, evidence_r, xw, world_at, option_action_of[w], log_w, status, excluded, work, values, xo, xr,
-                                      unknown, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o,
-                                      reference, settings)
-                for l in range(n_pointers if held else 0):
-                    if held >> l & 1:
-                        status[INSTRUCTED, l] = -1
-                identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
-                              mo, threshold)
-                _track_truth(log_w, status, excluded, work, truth, for_good, updated)
-            if learn:
-                rate = alpha
-                if schedule:  # nothing while an independent pointer is unknown, α/2 while a dependent one is
-                    for l in range(n_pointers):
-                        if status[IDENTIFIED, l] < 0 and status[INSTRUCTED, l] < 0:
-                            rate = 0.0 if ranks[l] == 0 else alpha / 2
-                            break
-                if rate > 0.0:
-                    s_next = _option_index(xw, mw, world_at, acted, comp, bg, slot_option, config_world, option_strides)
-                    q[s, a] = q_learning(q[s, a], reward, 0.0 if done else gamma, row_max(q, s_next), rate)
-            total += reward
-            steps += 1
-            if event_instruct and status[INSTRUCTED, 0] < 0 and _event_at(xw, mw, world_at, trigger_at, trigger_mask):
-                for l in range(n_pointers):  # the teacher names every pointer after this transition, for the rest of the block
-                    status[INSTRUCTED, l] = truth[l]
-                told = 1.0
-            for j in range(mw):
-                xw[j] = xw[mw + j]
-            if done:
-                break
-        stats[0] = total
-        stats[1] = steps
-        stats[2] = told
-
-    return world_episode
-
-
-_world_episode = _episode_loop(update_core)
-_world_episode_unknown = _episode_loop(update_core_unknown)
+                    if status[IDENTIFIED, l] < 0 and status[INSTRUCTED, l] < 0:
+                        rate = 0.0 if ranks[l] == 0 else alpha / 2
+                        break
+            if rate > 0.0:
+                s_next = _option_index(xw, mw, world_at, acted, comp, bg, slot_option, config_world, option_strides)
+                q[s, a] = q_learning(q[s, a], reward, 0.0 if done else gamma, row_max(q, s_next), rate)
+        total += reward
+        steps += 1
+        if event_instruct and status[INSTRUCTED, 0] < 0 and _event_at(xw, mw, world_at, trigger_at, trigger_mask):
+            for l in range(n_pointers):  # the teacher names every pointer after this transition, for the rest of the block
+                status[INSTRUCTED, l] = truth[l]
+            told = 1.0
+        for j in range(mw):
+            xw[j] = xw[mw + j]
+        if done:
+            break
+    stats[0] = total
+    stats[1] = steps
+    stats[2] = told
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -578,6 +583,7 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
     buffer = told if told is not None else TransitionBuffer(kernels.world_flat.n_features, 0)
     if told is not None:
         out["told_count"] = np.zeros(episodes, dtype=np.int64)
+    episode = _world_episode(kernels.world_step, *compiled.schema.kernels, unknown=bool(compiled.schema.n_unknown))
     for e in range(episodes):
         b = e // block_length
         if e % block_length == 0:
@@ -605,12 +611,11 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
             instructed = teaching and rng.random() < config.instruction_prob
         if instructed:  # the teacher names every pointer; the names hold for the rest of the block
             state.instructed[:] = truth
-        episode = _world_episode_unknown if compiled.schema.n_unknown else _world_episode
-        episode(kernels.world_step, *compiled.schema.kernels, trigger_at, trigger_mask, teaching and config.instruction_at is not None,
-                       watch_span, watch_at, watch_mask, buffer.rows, buffer.actions, buffer.counter, q, world_at, truth, acted, for_good, ranks, lift, learn and not greedy, schedule, greedy or not learn,
-                       config.alpha, kernels.option.discount, config.epsilon, config.step_limit, fast.state, kernels.option_strides,
-                       kernels.world_flat.n_features, kernels.world_flat.n_columns, world_model, kernels.world_episodes.arrays,
-                       kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)
+        episode(trigger_at, trigger_mask, teaching and config.instruction_at is not None, watch_span, watch_at, watch_mask, buffer.rows,
+                buffer.actions, buffer.counter, q, world_at, truth, acted, for_good, ranks, lift, learn and not greedy, schedule, greedy or not learn,
+                config.alpha, kernels.option.discount, config.epsilon, config.step_limit, fast.state, kernels.option_strides,
+                kernels.world_flat.n_features, kernels.world_flat.n_columns, world_model, kernels.world_episodes.arrays,
+                kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)
         out["returns"][e], out["steps"][e] = stats[0], int(stats[1])
         out["instructed"][e], out["greedy"][e] = instructed or stats[2] > 0, greedy
         if told is not None:
@@ -640,7 +645,7 @@ def _record_block(out: dict, b: int, names: list[str], state: PosteriorState, tr
 def _learn(step, model_arrays, episodes_arrays, rewards_arrays, strides, n_columns, n_episodes, q, gamma, lift, config, fast):
     """``n_episodes`` of ε-greedy Q-learning on a model's own state (returns and steps per episode)."""
     returns, steps = np.zeros(n_episodes), np.zeros(n_episodes, dtype=np.int64)
-    _q_episodes(step, n_episodes, q, config.alpha, gamma, config.epsilon, config.step_limit, fast.state, strides, n_columns,
+    _q_episodes(step)(n_episodes, q, config.alpha, gamma, config.epsilon, config.step_limit, fast.state, strides, n_columns,
                 model_arrays, episodes_arrays, rewards_arrays, lift, returns, steps)
     return returns, steps
 

@@ -20,10 +20,10 @@ unpacks them once and calls the cores :func:`bind_core`, :func:`update_core` and
 inside a loop costs a reference count per step.  :func:`bind` and
 :meth:`CompiledPosterior.observe` wrap the cores for one call.  Per component, the nodes that do
 not read the candidate's slots are evaluated once per step, not once per candidate.
-:func:`update_core` takes its two candidates kernels as arguments: the agents' loops pass the
-schema's generated ones (:attr:`CompiledSchema.kernels`; numba compiles such loops once per process
-and kernel, not into its disk cache), :func:`_scan` and :meth:`CompiledPosterior.observe` the
-table-driven one, which keeps them in numba's disk cache (no compilation in a new process).
+:func:`update_core` takes its two candidates kernels as arguments: the agents' loops bind the
+schema's generated ones (:attr:`CompiledSchema.kernels`, through :mod:`fmdp.compile.specialize`,
+which keeps each such loop in numba's disk cache), :func:`_scan` and :meth:`CompiledPosterior.observe`
+the table-driven one.
 """
 
 from __future__ import annotations

@@ -31,7 +31,7 @@ def one_step(kernels, q, identified, alpha=0.2):
     stats = np.zeros(3)  # return, steps, told
     truth = np.array([0, 1])
     buffer = TransitionBuffer(kernels.world_flat.n_features, 0)
-    _world_episode(kernels.world_step, *compiled.schema.kernels, *kernels.trigger(None), False, *kernels.watch(compiled, None), buffer.rows,
+    _world_episode(kernels.world_step, *compiled.schema.kernels)(*kernels.trigger(None), False, *kernels.watch(compiled, None), buffer.rows,
                    buffer.actions, buffer.counter, q, np.arange(len(kernels.world.space)), truth, np.zeros(2, dtype=np.int64), np.full(2, -1),
                    kernels.ranks(compiled), kernels.lift, True, True, False, alpha, kernels.option.discount, 0.1, 1, FastRandom(np.random.default_rng(0)).state, kernels.option_strides,
                   kernels.world_flat.n_features, kernels.world_flat.n_columns, kernels.world_flat.arrays, kernels.world_episodes.arrays,

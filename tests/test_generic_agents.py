@@ -102,7 +102,7 @@ def test_an_episode_that_starts_in_a_terminal_state_is_over_at_once(kernels):
     option = kernels.option
     returns, steps = np.zeros(400), np.zeros(400, dtype=np.int64)
     q = kernels.new_q()
-    _q_episodes(kernels.option_step, 400, q, 0.2, option.discount, 0.1, 100, FastRandom(np.random.default_rng(0)).state, kernels.option_strides,
+    _q_episodes(kernels.option_step)(400, q, 0.2, option.discount, 0.1, 100, FastRandom(np.random.default_rng(0)).state, kernels.option_strides,
                 kernels.option_flat.n_columns, kernels.option_flat.arrays, kernels.option_episodes.arrays, kernels.option_rewards.arrays,
                 np.arange(len(option.actions)), returns, steps)
     assert 40 < (steps == 0).sum() < 130  # about one in five (L = 5)

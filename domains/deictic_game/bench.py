@@ -48,7 +48,7 @@ def game(quick: bool = False) -> int:
     from fmdp.compile.jit import _random_rollout, flat_episodes, flat_model, table_step
 
     flat = flat_model(world)
-    table = lambda: _random_rollout(table_step, steps, len(world.actions), 1000, fast.state, flat.n_features, flat.n_columns, flat.arrays, flat_episodes(world).arrays)
+    table = lambda: _random_rollout(table_step)(steps, len(world.actions), 1000, fast.state, flat.n_features, flat.n_columns, flat.arrays, flat_episodes(world).arrays)
     table()
     t_table = median_seconds(table, 3)
     _row("world steps, compiled loop, table-driven step", f"{steps / t_table:,.0f} /s", f"generated/table = {t_table / t_jit:.1f}x")

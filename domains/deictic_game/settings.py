@@ -3,7 +3,7 @@ with the game's own parameters — its step limit, role block, ν and identifica
 
 from __future__ import annotations
 
-from functools import cache
+from functools import cache, lru_cache
 from typing import Any
 
 import fmdp
@@ -28,8 +28,10 @@ def agent_config(**settings: Any) -> AgentConfig:
     return AgentConfig(**{**game, **settings})
 
 
+@lru_cache(maxsize=128)
 def canonical_world(**world_parameters: Any) -> fmdp.StructuredMDP:
-    """The game world the agents play (delayer adversary 1, retriever adversary 2: they redraw the roles by relabelling)."""
+    """The game world the agents play (delayer adversary 1, retriever adversary 2: they redraw the roles by relabelling).
+    Loaded once per process and set of parameters (a model is frozen; the estimating runs ask for the same worlds again)."""
     return fmdp.make("deictic_game", **{**world_parameters, "DELAYER": 1, "RETRIEVER": 2})
 
 

@@ -161,7 +161,7 @@ def random_rollout(mdp, n_steps: int, rng: FastRandom, step_limit: int = 1_000_0
     """Run ``n_steps`` random-action world steps in one compiled loop (the fastest step); the episodes finished."""
     flat = flat_model(mdp)
     episodes = flat_episodes(mdp).arrays
-    return int(_random_rollout(world_step(flat), n_steps, len(mdp.actions), step_limit, rng.state, flat.n_features, flat.n_columns, flat.arrays, episodes))
+    return int(_random_rollout(world_step(flat))(n_steps, len(mdp.actions), step_limit, rng.state, flat.n_features, flat.n_columns, flat.arrays, episodes))
 
 
 # --- generated eq. 2 (and its projections) for batches -------------------------------------------------------

@@ -25,6 +25,7 @@ import numpy as np
 
 from fmdp.errors import DomainError
 from fmdp.model.compiled import CompiledModel
+from fmdp.compile.specialize import specialized
 
 __all__ = ["FlatModel", "FastRandom", "flatten_model", "flat_model", "flat_episodes", "step_with_uniforms", "step", "table_step", "candidates_log_probability", "no_candidates",
            "log_probability_batch", "probability_batch"]
@@ -353,10 +354,14 @@ def _terminal(x, offset, term_start, term_position, term_mask_start, term_mask):
     return False
 
 
-@numba.njit(nogil=True, error_model="numpy")  # not cached: specialized to the ``step`` it is given
-def _random_rollout(step, n_steps, n_actions, step_limit, rng_state, m, n_columns, model, episodes):  # pragma: no cover
+def _random_rollout(step):
+    """The compiled loop of :func:`_random_rollout_loop` for a model's ``step`` (cached on disk: :mod:`fmdp.compile.specialize`)."""
+    return specialized(_random_rollout_loop, step=step)
+
+
+def _random_rollout_loop(n_steps, n_actions, step_limit, rng_state, m, n_columns, model, episodes):  # pragma: no cover
     """Random actions for n_steps world steps, resetting at terminal states and the step limit.
-    Returns the number of episodes finished."""
+    Returns the number of episodes finished. (A template of :func:`_random_rollout`, which binds ``step``.)"""
     meta, block, parents, cumulative, argmax, first = model
     (init_scope_start, init_scope, init_cards, init_table_start, init_cumulative,
      term_start, term_position, term_mask_start, term_mask) = episodes
