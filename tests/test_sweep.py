@@ -57,8 +57,8 @@ def test_dask_gives_the_same_bytes_as_local_processes(tmp_path):
 @pytest.mark.slow
 def test_an_interrupted_dask_sweep_keeps_whole_files_and_resumes(tmp_path):
     out = tmp_path / "stop"
-    command = [sys.executable, "-m", "fmdp", "sweep", *SWEEP[:-6], "--episodes", "300", "--nlearn", "3000", "--role-block", "10", "--agent", "dos,if",
-               "--workers", "2", "--dask", "local", "--out", str(out)]
+    command = [sys.executable, "-m", "fmdp", "sweep", *SWEEP[:-6], "--episodes", "300", "--nlearn", "100000", "--role-block", "10", "--agent", "dos,if",
+               "--workers", "2", "--dask", "local", "--out", str(out)]  # ~2 s a run: the signal comes while runs are in flight
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while time.time() < deadline and not list(out.rglob("runs/*.npz")):
@@ -93,7 +93,7 @@ def test_a_dask_worker_killed_mid_sweep_costs_nothing(tmp_path):
     task; the sweep ends normally with the same run files as an undisturbed local sweep."""
     from conftest import _descendants
 
-    args = [*SWEEP[:-6], "--episodes", "200", "--nlearn", "2000", "--role-block", "10", "--agent", "dos,if"]
+    args = [*SWEEP[:-6], "--episodes", "200", "--nlearn", "100000", "--role-block", "10", "--agent", "dos,if"]  # ~2 s a run
     out = tmp_path / "killed"
     proc = subprocess.Popen([sys.executable, "-m", "fmdp", "sweep", *args, "--workers", "2", "--dask", "local", "--out", str(out)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -103,10 +103,13 @@ def test_a_dask_worker_killed_mid_sweep_costs_nothing(tmp_path):
         victims = [pid for pid, command in _descendants(proc.pid) if "spawn_main" in command or "forkserver" in command]
         time.sleep(0.2)
     assert victims, "the cluster's worker processes should be running"
-    time.sleep(3)  # let them take tasks
+    while time.time() < deadline and not list(out.rglob("runs/*.npz")):  # the workers have taken tasks: one is done
+        time.sleep(0.1)
     import os
 
-    os.kill(victims[-1], signal.SIGKILL)
+    alive = [pid for pid, command in _descendants(proc.pid) if pid in victims]
+    assert alive and len(list(out.rglob("runs/*.npz"))) < 8, "the kill should come while runs are in flight"
+    os.kill(alive[-1], signal.SIGKILL)
     _, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err
     reference = tmp_path / "reference"

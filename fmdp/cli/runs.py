@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import signal
 import sys
 import time
@@ -224,7 +225,9 @@ class DaskExecutor:
         except ImportError:
             raise DomainError("--dask/--scheduler", "Dask distributed installed (pip install 'fmdp[dask]')", "no dask.distributed") from None
         self.address, self.workers = address, workers
-        self.cluster = None if address else LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        # silence_logs: a worker that loses its scheduler (an interrupt) logs tracebacks at ERROR; a task's own error reaches the client
+        self.cluster = None if address else LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                                                         silence_logs=logging.CRITICAL)
         try:
             self.client = Client(address or self.cluster, timeout="20s")
         except OSError as exc:
@@ -243,6 +246,9 @@ class DaskExecutor:
             yield by_key[future.key], future.result()
 
     def abort(self) -> None:
+        for name in list(logging.root.manager.loggerDict):  # closing on an interrupt: this process's Dask logs say nothing more
+            if name.split(".")[0] in ("distributed", "tornado", "asyncio"):
+                logging.getLogger(name).setLevel(logging.CRITICAL)
         if self.futures:
             self.client.cancel(self.futures)
 
