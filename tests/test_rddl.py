@@ -317,7 +317,7 @@ def _variant(tmp_path, old: str, new: str, instance: tuple[str, str] | None = No
     ("coin = Bernoulli(0.5);", "coin = Poisson(2) > 1;", "Poisson"),
     ("count : { state-fluent, int, default = 0 };", "count : { state-fluent, real, default = 0 };", "real-valued state fluent"),
     ("boost : { action-fluent, bool, default = false };", "boost : { action-fluent, int, default = 0 };", "int-valued action fluent"),
-    ("mode : { state-fluent, grade, default = @low };", "mode : { state-fluent, grade, default = @low }", "RDDLParseError"),
+    ("mode : { state-fluent, grade, default = @low };", "mode : { state-fluent, grade, default = @low }", "expected RDDL syntax, found 'count'"),
     ("Discrete(grade, @low : 0.2, @mid : 0.5, @high : 0.3)", "Discrete(grade, @low : 0.2, @mid : 0.5, @high : 0.2)", "summing to"),
 ])
 def test_refused_with_one_located_line(tmp_path, old, new, found):

@@ -140,35 +140,43 @@ class StructuredMDP:
     schemas: Mapping[str, Any] = field(default_factory=dict)  # name -> DeicticOptionSchema over this world
 
     def __post_init__(self) -> None:
+        """The invariants every reader's model meets, checked here once (TOML, SPUDD and RDDL models
+        all come through this constructor): distinct actions with a 2-TBN each over the state space,
+        a discount in [0, 1], a horizon of whole steps >= 1, finite rewards, and initial factors that
+        are distributions over every feature once (CPD rows are distributions by
+        :class:`~fmdp.model.cpd.CPD`'s own check).  A model with no horizon and discount 1 is a
+        model (its probabilities, samples and environment are defined); what needs a finite
+        objective refuses it — :func:`fmdp.solve.exact.solve` asks for a horizon or a discount below 1."""
         object.__setattr__(self, "actions", tuple(self.actions))
         for name in ("networks", "admissible", "parameters", "schemas"):
             object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))
+        fail = lambda what, expected, found: DomainError(what, expected, found, source=self.source or None)  # noqa: E731
         if len(set(self.actions)) != len(self.actions):
             dup = next(a for a in self.actions if self.actions.count(a) > 1)
-            raise DomainError("actions", "distinct action names", f"{dup!r} twice")
+            raise fail("actions", "distinct action names", f"{dup!r} twice")
         missing = [a for a in self.actions if a not in self.networks]
         if missing:
-            raise DomainError("networks", "a 2-TBN for every action", f"none for {missing}")
+            raise fail("networks", "a 2-TBN for every action", f"none for {missing}")
         foreign = [a for a, net in self.networks.items() if net.space != self.space]
         if foreign:
-            raise DomainError("networks", "2-TBNs over the MDP's state space", f"another state space for {foreign}")
-        if not 0.0 <= self.discount <= 1.0:  # NaN fails too
-            raise DomainError("discount", "a number in [0, 1]", repr(self.discount))
+            raise fail("networks", "2-TBNs over the MDP's state space", f"another state space for {foreign}")
+        if isinstance(self.discount, bool) or not isinstance(self.discount, (int, float, np.floating, np.integer)) or not 0.0 <= self.discount <= 1.0:
+            raise fail("discount", "a number in [0, 1]", repr(self.discount))  # NaN fails too
         if self.horizon is not None and (isinstance(self.horizon, bool) or not isinstance(self.horizon, (int, np.integer)) or self.horizon < 1):
-            raise DomainError("horizon", "a whole number of steps >= 1", repr(self.horizon))
+            raise fail("horizon", "a whole number of steps >= 1", repr(self.horizon))
         for term in self.rewards:
             if not np.isfinite(term.table).all():
-                raise DomainError("reward", "finite rewards", "NaN or infinity")
+                raise fail("reward", "finite rewards", "NaN or infinity")
         if self.initial is None:
             object.__setattr__(self, "initial", tuple(InitialFactor((i,), np.full(v.card, 1.0 / v.card)) for i, v in enumerate(self.space)))
         covered = sorted(i for f in self.initial for i in f.scope)
         if covered != list(range(len(self.space))):
-            raise DomainError("initial", "factors whose scopes cover every feature exactly once", f"positions {covered}")
+            raise fail("initial", "factors whose scopes cover every feature exactly once", f"positions {covered}")
         for f in self.initial:
             names = [self.space.variables[i].name for i in f.scope]
             shape = tuple(int(self.space.cards[i]) for i in f.scope)
             if f.table.shape != shape or not np.isfinite(f.table).all() or (f.table < 0).any() or abs(f.table.sum() - 1.0) > 1e-12:
-                raise DomainError(f"initial {names}", f"a distribution of shape {list(shape)} summing to 1", f"shape {list(f.table.shape)} summing to {float(f.table.sum())!r}")
+                raise fail(f"initial {names}", f"a distribution of shape {list(shape)} summing to 1", f"shape {list(f.table.shape)} summing to {float(f.table.sum())!r}")
 
     # --- names and indices ------------------------------------------------------------------
     def action_index(self, action: Action) -> int:

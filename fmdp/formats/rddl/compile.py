@@ -72,8 +72,9 @@ def compile_with_grounding(problem: Problem) -> tuple[StructuredMDP, Grounding]:
     limit = sys.getrecursionlimit()
     sys.setrecursionlimit(max(limit, MAX_DEPTH))  # ground expressions of the big IPPC instances nest deeply
     try:
-        build = _Builder(problem)
-        mdp = build.mdp()
+        with np.errstate(all="ignore"):  # a NaN or infinity is refused in one located line instead (evaluate_on)
+            build = _Builder(problem)
+            mdp = build.mdp()
         return mdp, build.grounding
     except RecursionError:
         raise DomainError("cpfs", f"expressions nested less than about {MAX_DEPTH // 2:,} levels deep", "deeper nesting",
@@ -228,6 +229,9 @@ class _Builder:
             value = evaluate(expr, env)
         except RDDLValueError as exc:
             raise fail("an expression with a meaning on every assignment of the fluents it reads", str(exc)) from None
+        if not np.isfinite(value.values).all():  # numpy's warnings are silenced (compile_with_grounding): this line says it
+            raise fail("finite values on every assignment of the fluents it reads",
+                       "NaN or infinity (sqrt, ln, pow or a division outside its domain, or an overflow)")
         if value.values.size > MAX_TABLE_ENTRIES:
             raise fail(f"a table of at most {MAX_TABLE_ENTRIES:,} entries", f"{value.values.size:,}")
         if value.rows == 1 and rows > 1:

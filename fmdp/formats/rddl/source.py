@@ -20,6 +20,7 @@ from pathlib import Path
 
 from fmdp.errors import DomainError, did_you_mean
 from fmdp.files import read_text_file
+from fmdp.formats.rddl.check import Texts, check_parse, without_comments
 
 __all__ = ["PREFIX", "Problem", "is_rddl_spec", "read", "repository_problems"]
 
@@ -48,11 +49,7 @@ class Problem:
         files = [(self.domain_path, self.domain_text)]
         if self.instance_path is not None:
             files.append((self.instance_path, self.instance_text))
-        for path, text in files:
-            match = re.search(pattern, _without_comments(text))
-            if match:
-                return path, text.count("\n", 0, match.start()) + 1
-        return None
+        return Texts(files).line(pattern)
 
     def where(self, what: str, pattern: str | None) -> tuple[str, str]:
         """(source, field) naming the line of ``pattern`` when found: ``("d.rddl", "line 12 (cpf running')")``."""
@@ -60,11 +57,6 @@ class Problem:
         if found is None:
             return self.source, what
         return found[0], f"line {found[1]} ({what})"
-
-
-def _without_comments(text: str) -> str:
-    """The text with // comments blanked (same length, so offsets keep their lines)."""
-    return re.sub(r"//[^\n]*", lambda m: " " * len(m.group(0)), text)
 
 
 def is_rddl_spec(target: str | Path) -> bool:
@@ -102,13 +94,34 @@ def _quiet():
         yield
 
 
+class _StoppedAt(Exception):
+    """pyRDDLGym's lexer or parser stopped at ``position`` of the text it was given (None: at its end)."""
+
+    def __init__(self, position: int | None, token: str | None, illegal: bool = False) -> None:
+        super().__init__(token)
+        self.position, self.token, self.illegal = position, token, illegal
+
+
 @lru_cache(maxsize=1)
 def _parser():
+    """pyRDDLGym's parser, whose lexer and parser errors give the offset where they stopped (its
+    own message counts lines of a text with comments and blank lines removed, which can be far
+    from the file's line), and whose lexer refuses an illegal character instead of skipping it."""
     from ply import yacc
-    from pyRDDLGym.core.parser.parser import RDDLParser
+    from pyRDDLGym.core.parser.parser import RDDLlex, RDDLParser
+
+    class Lexer(RDDLlex):
+        def t_error(self, t):
+            raise _StoppedAt(t.lexpos, t.value[0], illegal=True)
+
+    class Parser(RDDLParser):
+        def p_error(self, p):
+            raise _StoppedAt(None if p is None else p.lexpos, None if p is None else str(p.value))
 
     with _quiet():
-        parser = RDDLParser()
+        parser = Parser()
+        parser.lexer = Lexer()
+        parser.lexer.build()
         parser.build(debug=False, write_tables=False, errorlog=yacc.NullLogger())
     return parser
 
@@ -140,7 +153,7 @@ def _files(spec: str) -> tuple[str, Path, Path | None]:
 def _read_text(path: Path, what: str) -> str:
     """The file's text; bytes that are not UTF-8 are allowed in // comments only (as pyRDDLGym reads them)."""
     text = read_text_file(path, what, undecodable="replace")
-    bad = _without_comments(text).find("\ufffd")
+    bad = without_comments(text).find("\ufffd")
     if bad >= 0:
         line = text.count("\n", 0, bad) + 1
         raise DomainError(f"line {line}", "UTF-8 text (other bytes only inside // comments)", "undecodable bytes", source=str(path))
@@ -148,44 +161,137 @@ def _read_text(path: Path, what: str) -> str:
 
 
 def read(spec: str) -> Problem:
-    """Parse the problem a spec names (pyRDDLGym's reader, parser and lifted model)."""
+    """Parse the problem a spec names (pyRDDLGym's parser and lifted model), its stated values
+    checked against their declarations first (:mod:`fmdp.formats.rddl.check`)."""
     _require()
     name, domain, instance = _files(spec)
     domain_text = _read_text(domain, "RDDL domain file")
-    instance_text = _read_text(instance, "RDDL instance file") if instance is not None else domain_text
+    instance_text = _read_text(instance, "RDDL instance file") if instance is not None else None
+    files = [(str(domain), domain_text)] + ([(str(instance), instance_text)] if instance is not None else [])
+    texts = Texts(files)
+    ast = _parse(files)
+    check_parse(ast, texts)
     from pyRDDLGym.core.compiler.model import RDDLLiftedModel
-    from pyRDDLGym.core.parser.reader import RDDLReader
 
-    source = str(domain) if instance is None else f"{domain},{instance}"
+    source = ",".join(path for path, _ in files)
     try:
         with _quiet():
-            text = RDDLReader(str(domain), str(instance) if instance is not None else None).rddltxt
-            ast = _parser().parse(text)
             model = RDDLLiftedModel(ast)
-    except Exception as exc:  # pyRDDLGym's own errors: parse errors, undefined objects, ...
-        raise _pyrddlgym_error(exc, source, [(domain, domain_text), (instance, instance_text)]) from None
+    except Exception as exc:  # pyRDDLGym's own errors: undefined objects, ...
+        raise _pyrddlgym_error(exc, source, files) from None
     if instance is not None and not spec.startswith(PREFIX) or instance is None:
         name = getattr(model.ast.instance, "name", None) or name
-    return Problem(name, model, str(domain), str(instance) if instance is not None else None, domain_text, instance_text)
+    return Problem(name, model, str(domain), str(instance) if instance is not None else None, domain_text,
+                   instance_text if instance_text is not None else domain_text)
+
+
+def _parse(files: list[tuple[str, str]]):
+    """pyRDDLGym's AST of the files joined, or a refusal at the file and line where the parser stopped."""
+    bare = [without_comments(text).replace("\r", " ") for _, text in files]  # same lengths: offsets map back
+    joined = "\n\n".join(bare) + "\n"
+    try:
+        with _quiet():
+            return _parser().parse(joined)
+    except _StoppedAt as stop:
+        raise _syntax_error(stop, files, bare) from None
+    except RecursionError:
+        raise DomainError("rddl", "RDDL expressions nested less deeply", "nesting too deep to parse", source=",".join(p for p, _ in files)) from None
+    except KeyError as missing:  # the parse holds no such block: pyRDDLGym reads a domain, a non-fluents and an instance block
+        block = str(missing.args[0]).replace("_", "-") if missing.args else "?"
+        raise DomainError("rddl", "a domain, a non-fluents and an instance block (as pyRDDLGym reads a problem)", f"no {block} block",
+                          source=",".join(p for p, _ in files)) from None
+    except Exception as exc:  # anything else pyRDDLGym's parser raises on a malformed text
+        raise _pyrddlgym_error(exc, ",".join(p for p, _ in files), files) from None
+
+
+def _syntax_error(stop: _StoppedAt, files: list[tuple[str, str]], bare: list[str]) -> DomainError:
+    """Where the parser stopped, as a file and line; an unclosed or extra brace is named first (the
+    parser notices one only blocks later)."""
+    for (path, _), text in zip(files, bare):
+        unbalanced = _unbalanced_brace(text)
+        if unbalanced is not None:
+            line, expected, found = unbalanced
+            return DomainError(f"line {line}", expected, found, source=path)
+    if stop.position is None:
+        path, text = files[-1]
+        return DomainError(f"line {text.count(chr(10)) + 1}", "the rest of the RDDL block", "the end of the file", source=path)
+    offset = stop.position
+    for (path, _), text in zip(files, bare):
+        if offset <= len(text):
+            line = text.count("\n", 0, offset) + 1
+            if stop.illegal:
+                return DomainError(f"line {line}", "RDDL text", f"the character {stop.token!r}", source=path)
+            return DomainError(f"line {line}", "RDDL syntax", f"{stop.token!r}",
+                               "where the parser stopped: a missing ';' or ')' just before it is noticed here", source=path)
+        offset -= len(text) + 2
+    return DomainError("rddl", "RDDL syntax", f"{stop.token!r}", source=",".join(p for p, _ in files))
+
+
+_TOP = re.compile(r"(?<![\w\-])(domain|instance|non-fluents)\s+[\w\-]+\s*\{")
+_SECTION = re.compile(r"(?<![\w\-])(types|pvariables|cpfs|cdfs|action-preconditions|state-invariants|state-action-constraints|termination|"
+                      r"objects|non-fluents|init-state)\s*\{")
+
+
+def _unbalanced_brace(text: str) -> tuple[int, str, str] | None:
+    """(line, expected, found) for the first brace that does not balance: a '}' that closes nothing,
+    a block left open where the next section or block begins, or at the end of the file."""
+    line = lambda offset: text.count("\n", 0, offset) + 1  # noqa: E731
+    marks = sorted([(m.start(), "top", m) for m in _TOP.finditer(text)] + [(m.start(), "section", m) for m in _SECTION.finditer(text)]
+                   + [(m.start(), m.group(0), m) for m in re.finditer(r"[{}]", text)], key=lambda item: item[0])
+    stack: list[int] = []  # offsets of the open braces
+    skip = set()
+    for offset, kind, match in marks:
+        if kind in ("top", "section"):
+            depth = 0 if kind == "top" else 1
+            if len(stack) > depth and not (kind == "section" and match.group(1) == "non-fluents" and not stack):
+                opened = stack[-1]
+                return line(opened), f"a '}}' closing the block opened here before line {line(offset)} ({match.group(1)})", "none"
+            skip.add(match.end() - 1)
+            stack.append(match.end() - 1)
+        elif offset in skip:
+            continue
+        elif kind == "{":
+            stack.append(offset)
+        elif not stack:
+            return line(offset), "a '}' that closes an open block", "a '}' with no block open"
+        else:
+            stack.pop()
+    if stack:
+        return line(stack[-1]), "a '}' closing the block opened here", "the end of the file"
+    return None
 
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
 def _pyrddlgym_error(exc: Exception, source: str, files: list) -> DomainError:
-    """pyRDDLGym's error in one line, located in the file and line of the text it points at
-    (its own line numbers count the domain and instance joined, comments removed)."""
+    """pyRDDLGym's error in one line, located at the construct it names: the text its message
+    marks with ``>>``, else the pvariable or object it names in ``<...>`` (a repeated declaration
+    at its second occurrence), else no line (its own line numbers count a text with comments and
+    blank lines removed, so they are not the file's)."""
     text = _ANSI.sub("", str(exc))
-    message = " ".join(text.split())[:300] or type(exc).__name__
+    message = f"{type(exc).__name__}: {' '.join(text.split())[:300]}"
+    files = [(str(path), body) for path, body in files if path is not None]
     marked = re.search(r">>\s*([^\n]{4,})", text)
     if marked:
         words = marked.group(1).split()[:6]
-        pattern = r"\s+".join(re.escape(w) for w in words)
-        for path, body in files:
-            if path is None:
-                continue
-            found = re.search(pattern, _without_comments(body))
-            if found:
-                line = body.count("\n", 0, found.start()) + 1
-                return DomainError(f"line {line}", "RDDL that pyRDDLGym reads", f"{type(exc).__name__}: {message}", source=str(path))
-    return DomainError("rddl", "an RDDL domain and instance pyRDDLGym reads", f"{type(exc).__name__}: {message}", source=source)
+        at = Texts(files).line(r"\s+".join(re.escape(w) for w in words))
+        if at is not None:
+            return DomainError(f"line {at[1]}", "RDDL that pyRDDLGym reads", message, source=at[0])
+    for name in re.findall(r"<([^<>\s]+)>", text):
+        at = _construct(files, name)
+        if at is not None:
+            return DomainError(f"line {at[1]} ({name}, as pyRDDLGym names it)", "RDDL that pyRDDLGym reads", message, source=at[0])
+    return DomainError("rddl", "an RDDL domain and instance pyRDDLGym reads", message, source=source)
+
+
+def _construct(files: list[tuple[str, str]], name: str) -> tuple[str, int] | None:
+    """(file, line) of the named pvariable's declaration (its second one if repeated), else of the name's first use."""
+    alone = rf"(?<![\w\-']){re.escape(name)}(?![\w\-'])"
+    declared = []
+    for path, body in files:
+        bare = without_comments(body)
+        declared += [(path, body.count("\n", 0, m.start()) + 1) for m in re.finditer(alone + r"\s*(\([^)]*\))?\s*:\s*\{", bare)]
+    if declared:
+        return declared[1] if len(declared) > 1 else declared[0]
+    return Texts(files).line(alone)
