@@ -188,3 +188,10 @@ def test_the_model_constructor_refuses_what_no_reader_may_build(spec):
     rewards[0] = dataclasses.replace(term, table=np.full(np.shape(term.table), np.nan) if np.ndim(term.table) else float("nan"))
     with pytest.raises(DomainError, match="finite rewards"):
         dataclasses.replace(mdp, rewards=tuple(rewards))
+
+
+def test_a_repository_file_is_named_by_its_place_in_the_archive_not_the_installation_path():
+    with pytest.raises(DomainError) as info:
+        load_rddl("rddl:SysAdmin_POMDP_ippc2011/1")
+    message = str(info.value)
+    assert message.startswith("rddlrepository:competitions/IPPC2011/SysAdmin/POMDP/domain.rddl: line ") and "site-packages" not in message, message

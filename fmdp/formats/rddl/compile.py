@@ -78,7 +78,7 @@ def compile_with_grounding(problem: Problem) -> tuple[StructuredMDP, Grounding]:
         return mdp, build.grounding
     except RecursionError:
         raise DomainError("cpfs", f"expressions nested less than about {MAX_DEPTH // 2:,} levels deep", "deeper nesting",
-                          source=problem.source) from None
+                          source=problem.shown_source) from None
     finally:
         sys.setrecursionlimit(limit)
 

@@ -43,20 +43,42 @@ class Problem:
     def source(self) -> str:
         return self.domain_path if self.instance_path is None else f"{self.domain_path},{self.instance_path}"
 
+    @property
+    def shown_source(self) -> str:
+        """:attr:`source` as messages write it (:func:`shown`)."""
+        return ",".join(shown(p) for p in self.source.split(","))
+
     def line_of(self, pattern: str) -> tuple[str, int] | None:
         """(file, line) of the first match of the regex ``pattern``, in the domain file, then the
         instance file (None when not found); comments are not searched."""
-        files = [(self.domain_path, self.domain_text)]
+        files = [(shown(self.domain_path), self.domain_text)]
         if self.instance_path is not None:
-            files.append((self.instance_path, self.instance_text))
+            files.append((shown(self.instance_path), self.instance_text))
         return Texts(files).line(pattern)
 
     def where(self, what: str, pattern: str | None) -> tuple[str, str]:
         """(source, field) naming the line of ``pattern`` when found: ``("d.rddl", "line 12 (cpf running')")``."""
         found = self.line_of(pattern) if pattern else None
         if found is None:
-            return self.source, what
+            return self.shown_source, what
         return found[0], f"line {found[1]} ({what})"
+
+
+@lru_cache(maxsize=1)
+def _archive() -> str | None:
+    from importlib.util import find_spec
+
+    spec = find_spec("rddlrepository")
+    return str(Path(next(iter(spec.submodule_search_locations))) / "archive") + "/" if spec and spec.submodule_search_locations else None
+
+
+def shown(path: str | Path) -> str:
+    """A file as messages name it: a file of rddlrepository's archive by its place in the archive
+    (``rddlrepository:competitions/IPPC2011/SysAdmin/MDP/domain.rddl``), not the installation's
+    absolute path; any other file as given."""
+    archive = _archive()
+    text = str(path)
+    return "rddlrepository:" + text[len(archive):] if archive and text.startswith(archive) else text
 
 
 def is_rddl_spec(target: str | Path) -> bool:
@@ -167,7 +189,7 @@ def read(spec: str) -> Problem:
     name, domain, instance = _files(spec)
     domain_text = _read_text(domain, "RDDL domain file")
     instance_text = _read_text(instance, "RDDL instance file") if instance is not None else None
-    files = [(str(domain), domain_text)] + ([(str(instance), instance_text)] if instance is not None else [])
+    files = [(shown(domain), domain_text)] + ([(shown(instance), instance_text)] if instance is not None else [])
     texts = Texts(files)
     ast = _parse(files)
     check_parse(ast, texts)
@@ -198,8 +220,10 @@ def _parse(files: list[tuple[str, str]]):
         raise DomainError("rddl", "RDDL expressions nested less deeply", "nesting too deep to parse", source=",".join(p for p, _ in files)) from None
     except KeyError as missing:  # the parse holds no such block: pyRDDLGym reads a domain, a non-fluents and an instance block
         block = str(missing.args[0]).replace("_", "-") if missing.args else "?"
-        raise DomainError("rddl", "a domain, a non-fluents and an instance block (as pyRDDLGym reads a problem)", f"no {block} block",
-                          source=",".join(p for p, _ in files)) from None
+        path, text = files[0] if block == "domain" else files[-1]  # where the block was looked for: the domain file, else the instance file's end
+        line = 1 if block == "domain" else text.count("\n") + 1
+        raise DomainError(f"line {line}", "a domain, a non-fluents and an instance block (as pyRDDLGym reads a problem)", f"no {block} block",
+                          source=path) from None
     except Exception as exc:  # anything else pyRDDLGym's parser raises on a malformed text
         raise _pyrddlgym_error(exc, ",".join(p for p, _ in files), files) from None
 
