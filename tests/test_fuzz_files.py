@@ -13,6 +13,7 @@ import re
 import shutil
 import signal
 from collections import Counter
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -106,21 +107,29 @@ def check_model(mdp: fmdp.StructuredMDP) -> None:
     assert mdp.horizon is None or (isinstance(mdp.horizon, int) and mdp.horizon >= 1)
 
 
+@contextmanager
+def within(seconds: int, what: str):
+    """Fail the test if the block takes longer than ``seconds`` (SIGALRM; the main thread only)."""
+    old = signal.signal(signal.SIGALRM, _alarm)
+    signal.alarm(seconds)
+    try:
+        yield
+    except Hang:
+        pytest.fail(f"{what}: no verdict after {seconds} s")
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
 def outcome(path: Path) -> str:
     """'loaded' or 'refused' for one mutant; any other behaviour fails the test."""
-    old = signal.signal(signal.SIGALRM, _alarm)
-    signal.alarm(HANG_SECONDS)
     try:
-        mdp = fmdp.load(path)
+        with within(HANG_SECONDS, str(path)):
+            mdp = fmdp.load(path)
     except fmdp.DomainError as exc:
         lines = str(exc).splitlines()
         assert lines and all(line.startswith(str(path)) for line in lines), f"unlocated error for {path}: {exc}"
         return "refused"
-    except Hang:
-        pytest.fail(f"{path}: no verdict after {HANG_SECONDS} s")
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, old)
     check_model(mdp)
     return "loaded"
 

@@ -11,7 +11,6 @@ the generic case, a random line deleted or duplicated.
 from __future__ import annotations
 
 import re
-import signal
 import warnings
 from collections import Counter
 from pathlib import Path
@@ -22,6 +21,7 @@ import pytest
 import fmdp
 from fmdp.formats.rddl import import_rddl
 
+from test_fuzz_files import within
 from test_rddl import _observed_probability, _walk
 
 PROBLEMS = ["SysAdmin_MDP_ippc2011", "GameOfLife_MDP_ippc2011", "Navigation_MDP_ippc2011", "AcademicAdvising_MDP_ippc2014"]
@@ -91,20 +91,10 @@ def mutate(domain: str, instance: str, rng: np.random.Generator) -> tuple[str, s
     return (text, instance) if which == 0 else (domain, text)
 
 
-class _Hang(Exception):
-    pass
-
-
-def _alarm(signum, frame):
-    raise _Hang()
-
-
 def verdict(domain: Path, instance: Path, seed: int) -> str:
     """'refused' (one line, naming a mutant file and a line) or 'loaded' (and agreeing with pyRDDLGym)."""
-    old = signal.signal(signal.SIGALRM, _alarm)
-    signal.alarm(SECONDS)
     try:
-        with warnings.catch_warnings():
+        with within(SECONDS, f"{domain},{instance}"), warnings.catch_warnings():
             warnings.simplefilter("error")  # no warning may escape the reader
             mdp, problem, grounding = import_rddl(f"{domain},{instance}")
     except fmdp.DomainError as exc:
@@ -112,11 +102,6 @@ def verdict(domain: Path, instance: Path, seed: int) -> str:
         assert "\n" not in message, message
         assert re.match(rf"({re.escape(str(domain))}|{re.escape(str(instance))}): line \d+", message), f"unlocated: {message}"
         return "refused"
-    except _Hang:
-        pytest.fail(f"{domain},{instance}: no verdict after {SECONDS} s")
-    finally:
-        signal.alarm(0)
-        signal.signal(signal.SIGALRM, old)
     _agrees_with_pyrddlgym(mdp, problem, grounding, seed)
     return "loaded"
 
