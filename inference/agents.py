@@ -27,8 +27,15 @@ eq. 3 or the ratio over each component's J (the option MDP's CPDs, evaluated exa
   its binding for the update, as an instructed pointer is).  Q is learnt on the projected world at a rate set by what is known: nothing
   while an *independent* pointer is unknown, α/2 while a dependent one is (the paper's "half
   the rate until the retriever is identified"), α after.
-- **IFgreedy**: every ``greedy_every``-th IF episode acts greedily with no instruction and no
-  learning (its weights still identify); its returns are the IFgreedy curve.
+- **IFgreedy** (paper §5: at regular intervals IF acts greedily on what it knows, with no
+  instruction, and spends time identifying the roles): after every ``greedy_every``-th IF episode,
+  one *evaluation episode* — IF's current Q played greedily (no learning, no instruction), the
+  roles drawn afresh for it and its identification started from the prior (no name, weight or
+  identification carried in from IF's episodes), the time it spends identifying inside its
+  return.  Its position is therefore no place in IF's role block, and IF's own episodes are the
+  same with or without it (its draws come from a generator spawned from the run's, which IF's
+  never touch).  Returns in ``greedy_returns`` (steps ``greedy_steps``) at the IF episode numbers
+  ``greedy_at``; they are the IFgreedy curve.
 - **Q**: plain ε-greedy Q-learning on the world's own flat state, ``nlearn + episodes``
   episodes: the baseline that uses no schema (refused when the world's Q-table would pass
   :data:`MAX_Q_ENTRIES`).
@@ -548,14 +555,16 @@ class TransitionBuffer:
 
 
 def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: np.ndarray, rng: np.random.Generator, fast: FastRandom,
-                 learn: bool, schedule: bool, instruct: bool, greedy_every: int | None, told: TransitionBuffer | None = None,
+                 learn: bool, schedule: bool, instruct: bool, evaluation: Evaluation | None = None, told: TransitionBuffer | None = None,
                  objects: ObjectParameters | None = None, prior: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    """``episodes`` world episodes of one run: per episode return, steps, instructed, greedy; per
-    role block and pointer the :data:`STATS` (see the module docstring). A pointer identified
-    before an instruction came counts as identified by its cause.  With ``told``, the transitions
-    whose roles were named go into it, and ``told_count`` records its count after each episode.
-    ``objects``: per-object parameters (the world's tables follow each block's role draw);
-    ``prior``: the unknown parameters' prior per component and candidate (:attr:`PosteriorState.prior`)."""
+    """``episodes`` world episodes of one run: per episode return, steps, instructed; per role
+    block and pointer the :data:`STATS` (see the module docstring). A pointer identified before an
+    instruction came counts as identified by its cause.  With ``evaluation``, an IFgreedy
+    evaluation episode after every ``config.greedy_every``-th episode (:class:`Evaluation`).  With
+    ``told``, the transitions whose roles were named go into it, and ``told_count`` records its
+    count after each episode.  ``objects``: per-object parameters (the world's tables follow each
+    block's role draw); ``prior``: the unknown parameters' prior per component and candidate
+    (:attr:`PosteriorState.prior`)."""
     compiled = kernels.posterior(config)
     names = [kernels.schema.pointers[int(i)].name for i in compiled.schema.pointer]
     block_length = config.role_block or episodes
@@ -564,7 +573,7 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
         kernels.check_roles()
     n_blocks = -(-episodes // block_length)
     out = {"returns": np.zeros(episodes), "steps": np.zeros(episodes, dtype=np.int64),
-           "instructed": np.zeros(episodes, dtype=bool), "greedy": np.zeros(episodes, dtype=bool), "role_block": np.array(block_length)}
+           "instructed": np.zeros(episodes, dtype=bool), "role_block": np.array(block_length)}
     for name in names:
         for stat in STATS:
             out[f"{name}_{stat}"] = np.full(n_blocks, -1, dtype=np.int64) if stat != "correct" else np.zeros(n_blocks, dtype=bool)
@@ -584,6 +593,8 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
     if told is not None:
         out["told_count"] = np.zeros(episodes, dtype=np.int64)
     episode = _world_episode(kernels.world_step, *compiled.schema.kernels, unknown=bool(compiled.schema.n_unknown))
+    if evaluation is not None:
+        evaluation.prepare(kernels, compiled, config, prior)
     for e in range(episodes):
         b = e // block_length
         if e % block_length == 0:
@@ -601,8 +612,7 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
             for_good[:] = -1
             if config.binder == "oracle":
                 state.instructed[:] = truth
-        greedy = greedy_every is not None and (e + 1) % greedy_every == 0
-        teaching = instruct and not greedy
+        teaching = instruct
         if config.instruction_every is not None:  # a fixed schedule
             instructed = teaching and (e + 1) % config.instruction_every == 0
         elif config.instruction_at is not None:  # at the event, inside the episode
@@ -612,18 +622,83 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
         if instructed:  # the teacher names every pointer; the names hold for the rest of the block
             state.instructed[:] = truth
         episode(trigger_at, trigger_mask, teaching and config.instruction_at is not None, watch_span, watch_at, watch_mask, buffer.rows,
-                buffer.actions, buffer.counter, q, world_at, truth, acted, for_good, ranks, lift, learn and not greedy, schedule, greedy or not learn,
+                buffer.actions, buffer.counter, q, world_at, truth, acted, for_good, ranks, lift, learn, schedule, not learn,
                 config.alpha, kernels.option.discount, config.epsilon, config.step_limit, fast.state, kernels.option_strides,
                 kernels.world_flat.n_features, kernels.world_flat.n_columns, world_model, kernels.world_episodes.arrays,
                 kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)
         out["returns"][e], out["steps"][e] = stats[0], int(stats[1])
-        out["instructed"][e], out["greedy"][e] = instructed or stats[2] > 0, greedy
+        out["instructed"][e] = instructed or stats[2] > 0
         if told is not None:
             out["told_count"][e] = told.count
             told.record_roles(block_start, drawn)
         if (e + 1) % block_length == 0 or e + 1 == episodes:
             _record_block(out, b, names, state, truth, for_good)
+        if evaluation is not None and (e + 1) % config.greedy_every == 0:
+            evaluation.play(kernels, compiled, episode, q, config, canonical, objects, e + 1)
+    if evaluation is not None:
+        out.update(evaluation.take())
     return out
+
+
+class Evaluation:
+    """IFgreedy's evaluation episodes (module docstring): IF's Q played greedily, uninstructed and
+    unlearning, on roles drawn for the episode, its identification started from the prior.  Its
+    own generator (spawned from the run's, so that IF's draws are the same with or without it) and
+    its own posterior state; ``offset`` places a later phase's episodes on the run's axis."""
+
+    def __init__(self, rng: np.random.Generator, n_pointers: int) -> None:
+        self.rng = rng.spawn(1)[0]
+        self.n_pointers = n_pointers
+        self.fast = FastRandom(self.rng)
+        self.offset = 0
+        self.returns: list[float] = []
+        self.steps: list[int] = []
+        self.at: list[int] = []
+        self.updates: list[np.ndarray] = []  # per episode, each pointer's eq. 3 updates (schema order)
+        self.told: list[bool] = []
+
+    def prepare(self, kernels: AgentKernels, compiled: CompiledPosterior, config: AgentConfig, prior: np.ndarray | None) -> None:
+        """A phase's posterior state (its prior, reset before each episode) and the arrays its episodes share."""
+        self.state = compiled.new_state()
+        if prior is not None:
+            self.state.prior[:] = prior
+        self.watch = kernels.watch(compiled, config.watch)
+        self.trigger = kernels.trigger(None)
+        self.ranks = kernels.ranks(compiled)
+        self.none = TransitionBuffer(kernels.world_flat.n_features, 0)
+
+    def play(self, kernels: AgentKernels, compiled: CompiledPosterior, episode, q: np.ndarray, config: AgentConfig, canonical: np.ndarray,
+             objects: ObjectParameters | None, after: int) -> None:
+        n = len(kernels.schema.pointers[0].configurations)
+        if config.role_block:
+            drawn, order = _draw_roles(kernels, canonical, self.rng)
+            world_at = relabelling(kernels.schema, order)
+        else:
+            drawn, order, world_at = canonical, np.arange(n), np.arange(len(kernels.world.space))
+        world_model = objects.arrays(order) if objects is not None else kernels.world_flat.arrays
+        truth = drawn[compiled.schema.pointer]
+        state, none, m, stats = self.state, self.none, len(truth), np.zeros(3)
+        state.reset()  # from the prior: nothing carried in
+        if config.binder == "oracle":
+            state.instructed[:] = truth
+        episode(*self.trigger, False, *self.watch, none.rows, none.actions, none.counter, q, world_at, truth,
+                np.zeros(m, dtype=np.int64), np.full(m, -1, dtype=np.int64), self.ranks, kernels.lift, False, True, True,
+                config.alpha, kernels.option.discount, config.epsilon, config.step_limit, self.fast.state, kernels.option_strides,
+                kernels.world_flat.n_features, kernels.world_flat.n_columns, world_model, kernels.world_episodes.arrays,
+                kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)
+        self.returns.append(float(stats[0]))
+        self.steps.append(int(stats[1]))
+        self.at.append(self.offset + after)
+        self.updates.append(state.updates.copy())
+        self.told.append(bool(stats[2] > 0))
+
+    def take(self) -> dict[str, np.ndarray]:
+        """The episodes played so far, as run arrays (and none kept: a later phase adds its own)."""
+        out = {"greedy_returns": np.array(self.returns), "greedy_steps": np.array(self.steps, dtype=np.int64),
+               "greedy_at": np.array(self.at, dtype=np.int64), "greedy_updates": np.array(self.updates, dtype=np.int64).reshape(-1, self.n_pointers),
+               "greedy_told": np.array(self.told, dtype=bool)}
+        self.returns, self.steps, self.at, self.updates, self.told = [], [], [], [], []
+        return out
 
 
 def _record_block(out: dict, b: int, names: list[str], state: PosteriorState, truth: np.ndarray, for_good: np.ndarray) -> None:
@@ -661,22 +736,21 @@ def run_dos(kernels: AgentKernels, config: AgentConfig, seed: int, q: np.ndarray
     identity = np.arange(len(kernels.option.actions), dtype=np.int64)
     learning, _ = _learn(kernels.option_step, kernels.option_flat.arrays, kernels.option_episodes.arrays, kernels.option_rewards.arrays,
                          kernels.option_strides, kernels.option_flat.n_columns, config.nlearn, q, kernels.option.discount, identity, config, fast)
-    out = _world_phase(kernels, config, config.episodes, q, rng, fast, learn=False, schedule=False, instruct=False, greedy_every=None,
-                       objects=objects)
+    out = _world_phase(kernels, config, config.episodes, q, rng, fast, learn=False, schedule=False, instruct=False, objects=objects)
     out["learning_returns"] = learning
     return out
 
 
 def run_if(kernels: AgentKernels, config: AgentConfig, seed: int, q: np.ndarray | None = None,
            objects: ObjectParameters | None = None) -> dict[str, np.ndarray]:
-    """Algorithm 2 over ``nlearn + episodes`` episodes (DOS's axis), IFgreedy episodes interleaved (``greedy`` marks them).
+    """Algorithm 2 over ``nlearn + episodes`` episodes (DOS's axis), with IFgreedy's evaluation episodes (:class:`Evaluation`).
     ``q``: the option Q-table to start from (updated in place; default :meth:`AgentKernels.new_q`);
     ``objects``: per-object parameters of the world (:class:`inference.objects.ObjectParameters`)."""
     rng = np.random.default_rng(seed)
     fast = FastRandom(rng)
     q = kernels.new_q(config.salient) if q is None else _checked_q(kernels, q)
     return _world_phase(kernels, config, config.nlearn + config.episodes, q, rng, fast, learn=True, schedule=True,
-                        instruct=True, greedy_every=config.greedy_every, objects=objects)
+                        instruct=True, evaluation=Evaluation(rng, len(kernels.schema.pointers)), objects=objects)
 
 
 def _checked_q(kernels: AgentKernels, q: np.ndarray) -> np.ndarray:

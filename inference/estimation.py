@@ -43,7 +43,7 @@ from fmdp.compile.jit import FastRandom
 from fmdp.errors import DomainError
 from fmdp.model.mdp import StructuredMDP
 
-from .agents import AgentConfig, AgentKernels, TransitionBuffer, _world_phase
+from .agents import AgentConfig, AgentKernels, Evaluation, TransitionBuffer, _world_phase
 from .objects import ObjectParameters
 from .parameters import AffineParameter, BetaMixturePosterior
 from .unknown import NODES, parse_unknown, quadrature
@@ -136,7 +136,8 @@ def run_if_estimating(make_world: Callable[..., StructuredMDP], parameters: Mapp
     fast = FastRandom(rng)
     q = kernels.new_q(config.salient)
     buffer = TransitionBuffer(len(kernels.world.space), capacity)
-    phase = dict(learn=True, schedule=True, instruct=True, greedy_every=config.greedy_every, objects=per_object)
+    evaluation = Evaluation(rng, len(kernels.schema.pointers))
+    phase = dict(learn=True, schedule=True, instruct=True, evaluation=evaluation, objects=per_object)
     out = _world_phase(kernels, config, first, q, rng, fast, told=buffer, **phase)
     counts = out.pop("told_count")
     found, posteriors = {}, {}
@@ -155,6 +156,7 @@ def run_if_estimating(make_world: Callable[..., StructuredMDP], parameters: Mapp
     out["told_transitions"] = np.array(buffer.count)
     later = AgentKernels(world_with(**found), schema, lambda **other: world_with(**{**found, **other}))
     prior = _priors(later, config, posteriors) if posteriors and config.unknown else None
+    evaluation.offset = first
     rest = _world_phase(later, config, total - first, q, rng, fast, prior=prior, **phase)
     for key, value in rest.items():
         if key != "role_block":

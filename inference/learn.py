@@ -8,7 +8,7 @@ display; DOS's option-MDP learning phase first, then its world episodes, on IF's
 ``identification.png`` (per role block, the eq. 3 updates to identify each pointer and the
 share of blocks identified right, DOS against IF).
 
-Agents: ``dos`` (Algorithm 1), ``if`` (Algorithm 2), ``ifgreedy`` (its greedy episodes, from the
+Agents: ``dos`` (Algorithm 1), ``if`` (Algorithm 2), ``ifgreedy`` (its evaluation episodes, from the
 same runs as ``if``) and ``q`` (plain Q-learning on the world's own state). Settings are those of
 :class:`inference.agents.AgentConfig`; pointers without a confirming event are identified by the
 threshold rule whatever ``--identify`` says.
@@ -65,7 +65,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--step-limit", type=int, help="truncation of every episode (default: the world's horizon, else 1000)")
     p.add_argument("--role-block", type=int, help="redraw the pointers' true objects every k episodes (default: never)")
     add_instruction_options(p)
-    p.add_argument("--greedy-every", type=int, default=d.greedy_every, help=f"IFgreedy: every k-th IF episode (default {d.greedy_every})")
+    p.add_argument("--greedy-every", type=int, default=d.greedy_every, help=f"IFgreedy: an evaluation episode after every k-th IF episode (default {d.greedy_every})")
     p.add_argument("--binder", choices=BINDERS, default=d.binder, help="bayes: the weights of eq. 3 (default); oracle: the true binding from the start")
     p.add_argument("--identify", choices=("knowledge", "confirm-top", "threshold"), default=d.identify,
                    help="a pointer's confirming event (default), the event on the top candidate only, or weight >= --threshold")
@@ -196,7 +196,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 # --- analysis (pure functions of the saved runs) -------------------------------------------------------------
 def _curve(results: dict, agent: str, config: AgentConfig) -> tuple[np.ndarray, np.ndarray]:
     """(runs, episodes) returns of an agent on the common axis, with their 1-based episode numbers:
-    DOS's learning returns then its world returns; IF's non-greedy episodes; IFgreedy's greedy ones; Q's."""
+    DOS's learning returns then its world returns; IF's episodes; IFgreedy's evaluation episodes; Q's."""
     runs = results[LABELS[agent]]
     if agent == "dos":
         values = np.stack([np.concatenate([r["learning_returns"], r["returns"]]) for r in runs])

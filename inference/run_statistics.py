@@ -95,13 +95,13 @@ def updates_matrix(runs: list[dict], pointer: str) -> np.ndarray:
 
 
 def returns_matrix(runs: list[dict], which: str) -> tuple[np.ndarray, np.ndarray]:
-    """(runs, episodes) returns of DOS (its game-world episodes), IF or IFgreedy, and their episode
-    numbers on the run's own axis (1-based; NaN-free: the kinds of episode are the same in every run)."""
-    if which == "DOS":
-        values = np.stack([r["returns"] for r in runs])
-        return values, np.arange(1, values.shape[1] + 1)
-    keep = runs[0]["greedy"] if which == "IFgreedy" else ~runs[0]["greedy"]
-    return np.stack([r["returns"][keep] for r in runs]), np.flatnonzero(keep) + 1
+    """(runs, episodes) returns of DOS (its game-world episodes), IF or IFgreedy (IF's evaluation
+    episodes, at the IF episode after which each was played), and their episode numbers on the run's
+    own axis (1-based; the same in every run)."""
+    if which == "IFgreedy":
+        return np.stack([r["greedy_returns"] for r in runs]), np.asarray(runs[0]["greedy_at"])
+    values = np.stack([r["returns"] for r in runs])
+    return values, np.arange(1, values.shape[1] + 1)
 
 
 # --- one row and one curve per run, for fmdp sweep ------------------------------------------------------------
@@ -110,11 +110,11 @@ def run_metrics(arrays: dict, label: str, settings: dict) -> dict[str, float]:
     last ``episodes`` episodes; IF's greedy episodes apart), and per pointer the mean eq. 3 updates
     to identify and the share identified right (over the blocks the weights or an event decided)."""
     returns = np.asarray(arrays["returns"], dtype=float)
-    greedy = np.asarray(arrays["greedy"], dtype=bool) if "greedy" in arrays else np.zeros(len(returns), dtype=bool)
-    window = np.arange(len(returns)) >= len(returns) - int(settings.get("episodes", len(returns)))
-    out = {"return": float(returns[window & ~greedy].mean()) if (window & ~greedy).any() else float("nan")}
-    if greedy.any():
-        out["greedy return"] = float(returns[window & greedy].mean()) if (window & greedy).any() else float("nan")
+    start = len(returns) - int(settings.get("episodes", len(returns)))
+    out = {"return": float(returns[start:].mean()) if start < len(returns) else float("nan")}
+    if len(arrays.get("greedy_returns", ())):
+        greedy = np.asarray(arrays["greedy_returns"], dtype=float)[np.asarray(arrays["greedy_at"]) > start]
+        out["greedy return"] = float(greedy.mean()) if len(greedy) else float("nan")
     for key in sorted(k for k in arrays if k.endswith("_how")):
         pointer = key[: -len("_how")]
         how = np.asarray(arrays[key])

@@ -1,5 +1,6 @@
 """DOS, IF and IFgreedy (inference.agents) in the deictic game: the learning schedule, instructions, DOS's frozen Q, and the runner."""
 
+import dataclasses
 import json
 import os
 import signal
@@ -57,7 +58,7 @@ def test_if_learning_rate_schedule(kernels, identified, rate):
 def test_instructed_episodes_bind_the_true_roles_from_the_first_step(kernels):
     config = agent_config(episodes=40, nlearn=0, instruction_prob=1.0, greedy_every=10**6)
     out = _world_phase(kernels, config, 40, kernels.new_q(), np.random.default_rng(0), FastRandom(np.random.default_rng(1)),
-                      learn=True, schedule=True, instruct=True, greedy_every=None)
+                      learn=True, schedule=True, instruct=True)
     assert out["instructed"].all()
     for pointer in ("delayer", "retriever"):
         assert (out[f"{pointer}_how"] == 2).all() and out[f"{pointer}_correct"].all()
@@ -69,14 +70,32 @@ def test_dos_makes_no_q_update_in_the_game_world(kernels):
     before = q.copy()
     config = agent_config(episodes=20, nlearn=0)
     _world_phase(kernels, config, 20, q, np.random.default_rng(1), FastRandom(np.random.default_rng(2)),
-                learn=False, schedule=False, instruct=False, greedy_every=None)
+                learn=False, schedule=False, instruct=False)
     np.testing.assert_array_equal(q, before)
 
 
-def test_ifgreedy_episodes_are_marked_and_never_instructed(kernels):
-    out = run_if(kernels, agent_config(episodes=50, nlearn=0, instruction_prob=1.0, greedy_every=5), 3)
-    assert out["greedy"].sum() == 10 and not (out["greedy"] & out["instructed"]).any()
-    assert out["instructed"][~out["greedy"]].all()
+def test_ifgreedy_evaluations_start_uninstructed_and_unidentified_in_every_block_position(kernels):
+    """Every IF episode instructed (its own posterior never updates): each evaluation episode, after
+    IF episodes 3, 6, 9, ... (every place in the block of 10), still updates its weights from the
+    prior — nothing carried in — and is never told."""
+    out = run_if(kernels, agent_config(episodes=60, nlearn=0, instruction_prob=1.0, greedy_every=3), 3)
+    assert out["instructed"].all() and (out["delayer_block_updates"] == 0).all()
+    assert list(out["greedy_at"]) == list(range(3, 61, 3)) and {int(a) % 10 for a in out["greedy_at"]} == set(range(10))
+    assert len(out["greedy_returns"]) == len(out["greedy_steps"]) == 20 and len(out["returns"]) == 60  # recorded apart
+    assert (out["greedy_updates"][:, 0] > 0).all() and not out["greedy_told"].any()
+
+
+def test_ifgreedy_evaluations_leave_if_unchanged(kernels):
+    """IF's own episodes, blocks and Q are the same with or without the evaluation episodes."""
+    config = agent_config(episodes=80, nlearn=0, instruction_prob=0.1)
+    q_with, q_without = kernels.new_q(), kernels.new_q()
+    with_evaluations = run_if(kernels, dataclasses.replace(config, greedy_every=4), 7, q=q_with)
+    without = run_if(kernels, dataclasses.replace(config, greedy_every=10**6), 7, q=q_without)
+    assert len(with_evaluations["greedy_returns"]) == 20 and len(without["greedy_returns"]) == 0
+    np.testing.assert_array_equal(q_with, q_without)
+    for key in without:
+        if not key.startswith("greedy"):
+            np.testing.assert_array_equal(with_evaluations[key], without[key], err_msg=key)
 
 
 def test_if_runs_on_the_papers_axis(kernels):

@@ -58,7 +58,7 @@ def test_the_kept_transitions_are_the_worlds_own_and_only_the_told_ones():
     from fmdp.compile.jit import FastRandom
 
     buffer = TransitionBuffer(len(kernels.world.space), 5000)
-    out = _world_phase(kernels, config, 60, kernels.new_q(), rng, FastRandom(rng), learn=True, schedule=True, instruct=True, greedy_every=10,
+    out = _world_phase(kernels, config, 60, kernels.new_q(), rng, FastRandom(rng), learn=True, schedule=True, instruct=True,
                        told=buffer)
     S, A, N = buffer.transitions()
     assert 0 < len(S) <= 5000 and (kernels.world.probability_batch(next_states=N, states=S, actions=A) > 0).all()
@@ -67,7 +67,7 @@ def test_the_kept_transitions_are_the_worlds_own_and_only_the_told_ones():
     assert grew.any() and all(instructed[10 * (e // 10): e + 1].any() for e in np.flatnonzero(grew))  # names hold from the instruction to the block's end
     none = TransitionBuffer(len(kernels.world.space), 100)
     _world_phase(kernels, agent_config(episodes=20, nlearn=0, instruction_prob=0.0), 20, kernels.new_q(), rng, FastRandom(rng), learn=True,
-                 schedule=True, instruct=True, greedy_every=10, told=none)
+                 schedule=True, instruct=True, told=none)
     assert none.count == 0  # and run_if_estimating then keeps the declared option MDP (below)
 
 

@@ -38,7 +38,7 @@ def test_the_experiment_runs_its_arms_the_same_on_any_number_of_workers_and_resu
 
 
 def _made_up_run(how, correct, updates, returns, greedy):
-    run = {"returns": np.array(returns, dtype=float), "greedy": np.array(greedy, dtype=bool), "role_block": np.array(2),
+    run = {"returns": np.array(returns, dtype=float), "greedy_returns": np.array(greedy, dtype=float), "greedy_at": np.array([5, 10]), "role_block": np.array(2),
            "truth_CHASE": np.array(0.8), "option_CHASE": np.array(0.75), "truth_HOLD": np.array(0.7), "option_HOLD": np.array(0.72)}
     for pointer in ("delayer", "retriever"):
         run[f"{pointer}_how"], run[f"{pointer}_correct"] = np.array(how), np.array(correct, dtype=bool)
@@ -52,18 +52,17 @@ def test_the_summary_is_the_runs_own_figures():
     episodes and IFgreedy's apart."""
     from domains.deictic_game.instruction_kinds import summarize
 
-    greedy = [False, False, False, False, False, False, False, False, False, True]
-    a = _made_up_run([0, 1, 2, -1], [True, False, True, False], [10, 30, 5, -1], [0] * 8 + [1, 0.5], greedy)
-    b = _made_up_run([1, 1, 0, 2], [True, True, True, True], [20, 40, 60, 7], [0] * 8 + [0, 1], greedy)
+    a = _made_up_run([0, 1, 2, -1], [True, False, True, False], [10, 30, 5, -1], [0] * 8 + [1, 0], [0, 0.5])
+    b = _made_up_run([1, 1, 0, 2], [True, True, True, True], [20, 40, 60, 7], [0] * 8 + [0, 1], [0, 1])
     arm = summarize({"index": [a, b]})["arms"]["index"]
     d = arm["delayer"]
     assert d["updates to identify"].mean == pytest.approx((20 + 40) / 2)  # run a: (10 + 30) / 2, run b: (20 + 40 + 60) / 3
     assert d["accuracy"].mean == pytest.approx((0.5 + 1.0) / 2)
     assert d["told"].mean == pytest.approx(0.25) and d["never"].mean == pytest.approx(0.125)
     assert d["updates per block"].mean == pytest.approx((np.mean([11, 31, 6, 0]) + np.mean([21, 41, 61, 8])) / 2)
-    assert arm["IF return, last fifth"].mean == pytest.approx((1 + 0) / 2)  # episodes 9 (IF) and 10 (greedy) are the last fifth
-    assert arm["IFgreedy return, last fifth"].mean == pytest.approx((0.5 + 1) / 2)
-    assert arm["IF return, all episodes"].mean == pytest.approx((1 / 9 + 0) / 2)
+    assert arm["IF return, last fifth"].mean == pytest.approx(0.5)  # IF episodes 9 and 10 are the last fifth
+    assert arm["IFgreedy return, last fifth"].mean == pytest.approx((0.5 + 1) / 2)  # the evaluation after episode 10 (the one after 5 is earlier)
+    assert arm["IF return, all episodes"].mean == pytest.approx(0.1)
     assert arm["CHASE error"].mean == pytest.approx(0.05) and arm["HOLD error"].mean == pytest.approx(0.02)
 
 

@@ -115,7 +115,7 @@ def test_a_fixed_schedule_instructs_exactly_every_kth_episode(game_kernels):
     from inference.agents import run_if
 
     out = run_if(game_kernels, agent_config(episodes=40, nlearn=0, instruction_every=4, greedy_every=10), 1)
-    expected = [(e + 1) % 4 == 0 and (e + 1) % 10 != 0 for e in range(40)]  # IFgreedy episodes are never instructed
+    expected = [(e + 1) % 4 == 0 for e in range(40)]  # every 4th IF episode (IFgreedy plays its own evaluation episodes)
     assert out["instructed"].tolist() == expected
     blocks = [b for b in range(4) if any(expected[10 * b: 10 * b + 10])]
     for name in ("delayer", "retriever"):  # every block got its instruction (episodes 4 and 8 of it) unless identified first
@@ -230,7 +230,7 @@ def test_the_agents_start_from_the_salient_prior(game_kernels):
     told = agent_config(episodes=120, nlearn=0, instruction_prob=0.0, salient="held=yes")
     plain = agent_config(episodes=120, nlearn=0, instruction_prob=0.0)
     by_hand = q_prior(game_kernels.option, [SalientFeatureInstruction({"held": ["yes"]}, -1.0)])
-    with_prior, from_hand, from_zeros = run_if(game_kernels, told, 4), run_if(game_kernels, plain, 4, q=by_hand), run_if(game_kernels, plain, 4)
+    with_prior, from_hand, from_zeros = run_if(game_kernels, told, 4), run_if(game_kernels, plain, 4, q=by_hand.copy()), run_if(game_kernels, plain, 4)  # run_if updates q in place
     for key in with_prior:
         np.testing.assert_array_equal(with_prior[key], from_hand[key])
     assert not np.array_equal(with_prior["steps"], from_zeros["steps"])

@@ -84,7 +84,7 @@ def performance_summary(results: dict[str, list[dict]], episodes: int) -> dict:
         fifth = at > total - max(1, total // 5)
         out[which] = {"game-world window": estimate(values[:, window].mean(axis=1)),
                       "last fifth": estimate(values[:, fifth].mean(axis=1)),
-                      "mean steps": round(float(np.mean([r["steps"].mean() for r in runs])), 1)}
+                      "mean steps": round(float(np.mean([r["greedy_steps" if which == "IFgreedy" else "steps"].mean() for r in runs])), 1)}
     learning = [r["learning_returns"] for r in results["DOS"] if len(r["learning_returns"])]
     out["DOS learning phase, last fifth"] = estimate([l[-max(1, len(l) // 5):].mean() for l in learning]) if learning else None
     return out

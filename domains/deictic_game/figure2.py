@@ -51,7 +51,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=None, help=f"game-world episodes after DOS's learning phase (default {DEFAULTS['episodes']})")
     p.add_argument("--nlearn", type=int, default=None, help=f"DOS learning-phase episodes; IF runs nlearn + episodes (default {DEFAULTS['nlearn']})")
     add_instruction_options(p)
-    p.add_argument("--greedy-every", type=int, default=10, help="IFgreedy: every k-th IF episode (default 10)")
+    p.add_argument("--greedy-every", type=int, default=10, help="IFgreedy: an evaluation episode after every k-th IF episode (default 10)")
     p.add_argument("--identify", choices=("knowledge", "confirm-top", "threshold"), default="knowledge",
                    help="what identifies a pointer: its declared confirming event (default), the event only on the top candidate, or weight >= threshold")
     p.add_argument("--likelihood", choices=("projected", "ratio"), default="projected",

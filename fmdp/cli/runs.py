@@ -86,10 +86,13 @@ def run_path(out: Path, label: str, run: int) -> Path:
     return Path(out) / "runs" / f"{label}-{run:03d}.npz"
 
 
+RUN_FORMAT = 2  # what a run holds; 2: IFgreedy as evaluation episodes (greedy_returns, greedy_at). A change recomputes old runs.
+
+
 def run_key(experiment: str, label: str, run: int, seed: int, settings: dict) -> str:
-    """What a run file is the result of: experiment, label, run, seed and the settings' hash."""
+    """What a run file is the result of: experiment, label, run, seed, the settings' hash and :data:`RUN_FORMAT`."""
     digest = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
-    return f"{experiment}/{label}/run {run}/seed {seed}/settings {digest}"
+    return f"{experiment}/{label}/run {run}/seed {seed}/settings {digest}/format {RUN_FORMAT}"
 
 
 def checksum(arrays: dict) -> str:
@@ -277,7 +280,7 @@ def run_plans(plans: Sequence[Plan], runner=None, workers: int = 1) -> int | Non
     tasks: list[Task] = []
     for plan in plans:
         (Path(plan.out) / "runs").mkdir(parents=True, exist_ok=True)
-        check_settings(plan.out, {"runs": plan.runs, "seed": plan.seed, **plan.settings})
+        check_settings(plan.out, {"runs": plan.runs, "seed": plan.seed, "format": RUN_FORMAT, **plan.settings})
         tasks += _tasks(plan)
     total = sum(len(p.labels) * p.runs for p in plans)
     done = total - len(tasks)
