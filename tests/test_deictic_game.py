@@ -138,7 +138,7 @@ def test_pick_up(world):
 
 
 def test_retriever_steals_on_contact(world):
-    """With the diamond, ending a step on the retriever's cell returns the diamond."""
+    """With the diamond (the retriever chasing), ending a step on the retriever's cell returns the diamond."""
     nxt = sample(world, state(world, agent=(5, 8), has=True, adversaries={2: (6, 8)}), "E")
     contact = (col(world, nxt, "ax") == col(world, nxt, "x2")) & (col(world, nxt, "ay") == col(world, nxt, "y2"))
     assert contact.any() and (col(world, nxt, "has") == ~contact).all()
@@ -339,3 +339,21 @@ def test_option_mdp_retriever_blocks_as_in_the_world(world):
     assert move_distribution(option, s, e, "ax", "ay")["E"] == 0.0
     s[option.space.position("has")] = 1
     assert move_distribution(option, s, e, "ax", "ay")["E"] == pytest.approx(1 - SLIP + SLIP / 4, abs=1e-12)
+
+
+def test_a_benign_retriever_takes_nothing_the_old_rule_a_switch(world):
+    """Paper §3.3: the retriever is benign again while the delayer holds the agent, and a benign
+    retriever takes nothing. Held with the diamond, the retriever walking onto the agent's cell
+    leaves the diamond; under THEFT = "contact" (fmdp's rule before 2026-12-22) its cell takes it."""
+    s = state(world, agent=(8, 8), has=True, held=True, adversaries={1: (8, 8), 2: (7, 8)})
+    nxt = sample(world, s, "N")
+    contact = (col(world, nxt, "x2") == 8) & (col(world, nxt, "y2") == 8)
+    assert contact.any() and col(world, nxt, "has").all()
+    old = fmdp.make("deictic_game", THEFT="contact")
+    nxt = sample(old, s, "N")
+    contact = (col(old, nxt, "x2") == 8) & (col(old, nxt, "y2") == 8)
+    assert contact.any() and (col(old, nxt, "has") == ~contact).all()
+    option = world.schemas["fetch"].option_mdp
+    assert option.parameters["THEFT"] == "chasing" and old.schemas["fetch"].option_mdp.parameters["THEFT"] == "contact"
+    with pytest.raises(fmdp.DomainError, match="rule: expected one of \\['chasing', 'contact'\\], found 'always'"):
+        fmdp.make("deictic_game", THEFT="always")

@@ -147,3 +147,14 @@ def test_reference_loops_run_and_finish_episodes(world, rules):
 def test_reference_refuses_rules_it_does_not_know():
     with pytest.raises(ValueError, match="default rules"):
         reference.GameRules.of(fmdp.make("deictic_game", CHASE_MOVES="any"))
+
+
+@pytest.mark.parametrize("theft", ["chasing", "contact"])
+def test_the_reference_follows_either_theft_rule(theft):
+    """Held with the diamond, the (benign) retriever next to the agent: the reference's next states
+    follow eq. 2 under the paper's rule (no theft) and under the old one (its cell takes the diamond)."""
+    from test_deictic_game import state
+
+    world = fmdp.make("deictic_game", DELAYER=3, RETRIEVER=6, THEFT=theft)
+    s = state(world, agent=(8, 8), has=True, held=True, adversaries={3: (8, 8), 6: (7, 8)})
+    assert chi_square_p(world, reference.GameRules.of(world), s, 0, **AGENT_GROUP, n=5_000, seed=77) > 1e-4

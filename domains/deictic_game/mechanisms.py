@@ -241,8 +241,28 @@ def same_cell(child: Variable, parents: Sequence[Variable]) -> np.ndarray:
 
 # --- adversaries ----------------------------------------------------------------------------------
 MODES = ("walk", "chase", "hold")
+#: Who takes the diamond back (``theft``): "chasing", the paper's rule (§3.3: the retriever is
+#: benign again while the delayer holds the agent, and a benign retriever takes nothing), or
+#: "contact" (the retriever's cell takes it whatever its mode: fmdp's rule before 2026-12-22).
+THEFTS = ("chasing", "contact")
 #: The kinds of adversary a mode node may declare, and the parents each reads.
 KINDS = {"delayer": "(held)", "retriever": "(has, caught)", "benign": "(any)"}
+
+
+@fmdp.mechanism("theft")
+def theft(child: Variable, parents: Sequence[Variable], rule: str) -> np.ndarray:
+    """Auxiliary {no, yes}: does the retriever take the diamond back? Parents (ax', ay', rx', ry',
+    rmode): the agent ends its step on the retriever's cell, and — under the paper's rule
+    "chasing" — the retriever was chasing (``rmode``; a benign retriever takes nothing); under
+    "contact", whatever its mode."""
+    _check_rule(rule, THEFTS, "rule")
+    if child.states != ("no", "yes") or len(parents) != 5 or parents[4].states != MODES:
+        raise fmdp.DomainError("theft", f"a child with states [no, yes] and parents (x1, y1, x2, y2, a mode {list(MODES)})",
+                               f"{list(child.states)} with parents {[p.name for p in parents]}")
+    table = np.repeat(_same_cell_table(tuple(p.card for p in parents[:4]))[..., None, :], len(MODES), axis=-2)
+    if rule == "chasing":
+        table[..., [0, 2], :] = (1.0, 0.0)  # walking (benign) or holding: no theft
+    return table
 
 
 @fmdp.mechanism("mode")

@@ -61,7 +61,7 @@ class GameRules:
     room_open: np.ndarray  # (w, h) the adversaries' open moves per room cell
     option_open: np.ndarray  # (w, h) the option MDP's open moves per room cell (the likelihoods are the option MDP's)
     cells: np.ndarray  # (n, 2) the room's free cells (x, y): the adversaries' initial distribution
-    ints: np.ndarray  # delayer, retriever (0-based), adversaries, diamond x, y, exit x, y, door x, y
+    ints: np.ndarray  # delayer, retriever (0-based), adversaries, diamond x, y, exit x, y, door x, y, theft (1 chasing, 0 contact)
     rates: np.ndarray  # slip, chase, hold, option chase, exit reward, empty exit reward
     option_strides: np.ndarray  # (8,) ax, ay, held, has, dx, dy, rx, ry
 
@@ -69,7 +69,7 @@ class GameRules:
     def of(world) -> GameRules:
         """The rules of a loaded ``deictic_game`` world (default chase and obstacle rules only)."""
         p = world.parameters
-        if p["CHASE_MOVES"] != "free" or p["OBSTACLES"] != "benign":
+        if p["CHASE_MOVES"] != "free" or p["OBSTACLES"] != "benign" or p["THEFT"] not in ("chasing", "contact"):
             raise ValueError("the reference loop knows the default rules only (CHASE_MOVES='free', OBSTACLES='benign')")
         option = world.schemas["fetch"].option_mdp
         n = int(p["N_ADVERSARIES"])
@@ -78,7 +78,8 @@ class GameRules:
         game, training = parse_map(p["MAP"]), parse_map(option.parameters["MAP"])
         w, h = game.room_size
         ys, xs = np.nonzero(game.room[:h, :w])
-        ints = [int(p["DELAYER"]) - 1, int(p["RETRIEVER"]) - 1, n, *game.diamond, int(p["EXIT_X"]), int(p["EXIT_Y"]), int(p["DOOR_X"]), int(p["DOOR_Y"])]
+        ints = [int(p["DELAYER"]) - 1, int(p["RETRIEVER"]) - 1, n, *game.diamond, int(p["EXIT_X"]), int(p["EXIT_Y"]), int(p["DOOR_X"]), int(p["DOOR_Y"]),
+                int(p["THEFT"] == "chasing")]
         rates = [p["SLIP"], p["CHASE"], p["HOLD"], option.parameters["CHASE"], p["EXIT_REWARD"], p["EXIT_REWARD_EMPTY"]]
         return GameRules(open_masks(game.agent_free), open_masks(game.room[:h, :w]), open_masks(training.room[:h, :w]),
                          np.stack([xs, ys], axis=1).astype(np.int64), np.array(ints, dtype=np.int64), np.array(rates, dtype=np.float64),
@@ -162,7 +163,8 @@ def _world_step(z, action, s, agent_open, room_open, ints, rates):  # pragma: no
         z[2] = u < rates[2]
     else:
         z[2] = nax == z[4 + d] and nay == z[4 + n + d]
-    stolen = nax == z[4 + r] and nay == z[4 + n + r]
+    chasing = has and not caught  # the retriever's mode this step (a benign one takes nothing, under the paper's rule)
+    stolen = nax == z[4 + r] and nay == z[4 + n + r] and (chasing or ints[9] == 0)
     z[3] = (has or (nax == ints[3] and nay == ints[4])) and not stolen
     z[0], z[1] = nax, nay
     return s
