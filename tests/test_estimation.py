@@ -26,14 +26,16 @@ def estimating_run():
 @pytest.mark.slow
 def test_the_estimates_converge_to_the_worlds_chase_and_hold(estimating_run):
     """On 20,000 told transitions: within 0.02 and 3 posterior sd of the world's values; the error
-    after the last stage-1 episode is below the error after the first one that brought evidence."""
+    over the last quarter of the stage-1 episodes with evidence is below the error over the first quarter."""
     _, out = estimating_run
     for name, truth in WORLD.items():
         mean, sd = out[f"estimate_{name}"][-1], out[f"estimate_sd_{name}"][-1]
         assert abs(mean - truth) < min(0.02, 3 * sd + 1e-3) and float(out[f"option_{name}"]) == mean
         assert float(out[f"truth_{name}"]) == truth
         curve = np.abs(out[f"estimate_{name}"] - truth)
-        assert curve[-1] < curve[np.argmax(out[f"estimate_sd_{name}"] < out[f"estimate_sd_{name}"][0])]
+        evidence = np.flatnonzero(out[f"estimate_sd_{name}"] < out[f"estimate_sd_{name}"][0])  # the episodes after the first told transition
+        quarter = max(1, len(evidence) // 4)
+        assert curve[evidence[-quarter:]].mean() < curve[evidence[:quarter]].mean()  # closer over the last quarter than over the first (one early estimate can be close by chance)
     assert int(out["told_transitions"]) == 20_000
 
 
