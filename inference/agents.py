@@ -612,16 +612,15 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
             for_good[:] = -1
             if config.binder == "oracle":
                 state.instructed[:] = truth
-        teaching = instruct
         if config.instruction_every is not None:  # a fixed schedule
-            instructed = teaching and (e + 1) % config.instruction_every == 0
+            instructed = instruct and (e + 1) % config.instruction_every == 0
         elif config.instruction_at is not None:  # at the event, inside the episode
             instructed = False
         else:  # the paper's: each episode with probability instruction_prob
-            instructed = teaching and rng.random() < config.instruction_prob
+            instructed = instruct and rng.random() < config.instruction_prob
         if instructed:  # the teacher names every pointer; the names hold for the rest of the block
             state.instructed[:] = truth
-        episode(trigger_at, trigger_mask, teaching and config.instruction_at is not None, watch_span, watch_at, watch_mask, buffer.rows,
+        episode(trigger_at, trigger_mask, instruct and config.instruction_at is not None, watch_span, watch_at, watch_mask, buffer.rows,
                 buffer.actions, buffer.counter, q, world_at, truth, acted, for_good, ranks, lift, learn, schedule, not learn,
                 config.alpha, kernels.option.discount, config.epsilon, config.step_limit, fast.state, kernels.option_strides,
                 kernels.world_flat.n_features, kernels.world_flat.n_columns, world_model, kernels.world_episodes.arrays,

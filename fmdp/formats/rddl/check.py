@@ -28,7 +28,7 @@ from collections.abc import Sequence
 
 from fmdp.errors import DomainError, did_you_mean
 
-__all__ = ["check_parse", "Texts", "without_comments"]
+__all__ = ["check_parse", "Texts", "without_comments", "name_pattern"]
 
 NUMBER_RANGES = ("bool", "int", "real")
 
@@ -80,7 +80,7 @@ def _closing(text: str, start: int) -> int:
     return len(text)
 
 
-def _name(name: str) -> str:
+def name_pattern(name: str) -> str:
     """A regex for an RDDL name standing alone (names may hold '-')."""
     return rf"(?<![\w\-']){re.escape(name)}(?![\w\-'])"
 
@@ -88,9 +88,9 @@ def _name(name: str) -> str:
 def _entry(name: str, params) -> str:
     """A regex for a ground fluent as a block's entry names it: ``CONNECTED(c1, c4)``, ``running``."""
     if not params:
-        return _name(name) + r"(?!\s*\()"
+        return name_pattern(name) + r"(?!\s*\()"
     objects = r"\s*,\s*".join(rf"@?{re.escape(str(p).lstrip('@'))}" for p in params)
-    return _name(name) + rf"\s*\(\s*{objects}\s*\)"
+    return name_pattern(name) + rf"\s*\(\s*{objects}\s*\)"
 
 
 def _spelled(value) -> str:
@@ -116,7 +116,7 @@ def check_parse(ast, texts: Texts) -> None:
     objects = _objects(domain, instance, non_fluents)
     for p in domain.pvariables:
         if p.default is not None and p.fluent_type in ("non-fluent", "state-fluent", "action-fluent"):
-            pattern = _name(p.name) + r"\s*(\([^)]*\))?\s*:\s*\{[^}]*default"
+            pattern = name_pattern(p.name) + r"\s*(\([^)]*\))?\s*:\s*\{[^}]*default"
             _check_value(p, p.default, f"the default of {p.name}", objects, texts, pattern, r"\bpvariables")
     if non_fluents is not None:
         _check_block(getattr(non_fluents, "init_non_fluent", None) or [], "non-fluent", r"\bnon-fluents(\s+[\w\-]+)?", declared, objects, texts)
@@ -164,17 +164,17 @@ def _check_block(entries, kind: str, block: str, declared: dict, objects: dict, 
             same_kind = [n for n, q in declared.items() if q.fluent_type == kind]
             found = f"{name!r}" + (f" (a {p.fluent_type})" if p is not None else "")
             raise texts.error(f"{where} {name}", f"a {kind} the domain declares ({', '.join(same_kind[:6]) or 'none'})",
-                              found, _name(name), block, hint=did_you_mean(name, same_kind))
+                              found, name_pattern(name), block, hint=did_you_mean(name, same_kind))
         types = p.param_types or []
         given = [str(o).lstrip("@") for o in params or []]
         what = f"{where} {name}({', '.join(given)})" if given else f"{where} {name}"
         if len(given) != len(types):
-            raise texts.error(what, f"{len(types)} object{'s' if len(types) != 1 else ''} ({', '.join(types) or 'none'})", f"{len(given)}", pattern, block, _name(name))
+            raise texts.error(what, f"{len(types)} object{'s' if len(types) != 1 else ''} ({', '.join(types) or 'none'})", f"{len(given)}", pattern, block, name_pattern(name))
         for obj, type_ in zip(given, types):
             if type_ in objects and obj not in objects[type_]:
                 raise texts.error(what, f"an object of type {type_} ({', '.join(objects[type_][:6])})", repr(obj),
-                                  pattern, block, _name(name), hint=did_you_mean(obj, objects[type_]))
-        _check_value(p, value, what, objects, texts, pattern, block, _name(name))
+                                  pattern, block, name_pattern(name), hint=did_you_mean(obj, objects[type_]))
+        _check_value(p, value, what, objects, texts, pattern, block, name_pattern(name))
         key = (name, tuple(given))
         if key in seen and seen[key] != value:
             raise texts.error(what, "one value for each ground fluent", f"{_spelled(seen[key])} and {_spelled(value)}", pattern, block)

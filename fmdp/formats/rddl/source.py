@@ -20,7 +20,7 @@ from pathlib import Path
 
 from fmdp.errors import DomainError, did_you_mean
 from fmdp.files import read_text_file
-from fmdp.formats.rddl.check import Texts, check_parse, without_comments
+from fmdp.formats.rddl.check import Texts, check_parse, name_pattern, without_comments
 
 __all__ = ["PREFIX", "Problem", "is_rddl_spec", "read", "repository_problems"]
 
@@ -311,7 +311,7 @@ def _pyrddlgym_error(exc: Exception, source: str, files: list) -> DomainError:
 
 def _construct(files: list[tuple[str, str]], name: str) -> tuple[str, int] | None:
     """(file, line) of the named pvariable's declaration (its second one if repeated), else of the name's first use."""
-    alone = rf"(?<![\w\-']){re.escape(name)}(?![\w\-'])"
+    alone = name_pattern(name)
     declared = []
     for path, body in files:
         bare = without_comments(body)
