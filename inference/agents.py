@@ -15,9 +15,11 @@ eq. 3 or the ratio over each component's J (the option MDP's CPDs, evaluated exa
   policy, lift, update the weights; no Q update.
 - **IF** (Algorithm 2): no learning phase; ``nlearn + episodes`` world episodes, so that its
   episode axis is DOS's (the paper's Figure 2c).  In an instructed episode (probability
-  ``instruction_prob``, drawn uniformly) the teacher names every pointer's true object, the
-  instruction holds for the rest of the role block, and no weights are updated; otherwise the
-  posterior binds.  When the teacher speaks is a schedule: each episode with probability
+  ``instruction_prob``, drawn uniformly) the teacher names every pointer's true object and no
+  weights are updated; otherwise the posterior binds.  How long the names hold is
+  ``instruction_scope``: ``"episode"`` (the default, Algorithm 2's if/else per episode: the next
+  uninstructed episode binds from the weights again, which the instructed episode left as they
+  were) or ``"block"`` (they hold for the rest of the role block, an extension).  When the teacher speaks is a schedule: each episode with probability
   ``instruction_prob`` (the paper's), every ``instruction_every``-th episode, or at the first
   transition of an episode that meets ``instruction_at`` (e.g. ``"has=no,has'=yes"``, the pickup;
   the names then hold from the next step).  Two more kinds of instruction (:mod:`inference.instructions`)
@@ -57,7 +59,11 @@ until identification (one per world step while the pointer is unidentified; -1 i
 identified it (0 weights, 1 event, 2 instruction), the object it bound and whether that was the
 truth, the weights' own top when the first confirming event came, the truth, the updates after
 which the truth's weight (among admissible candidates) stayed at 0.9 or more for good, the
-block's updates and the events ``confirm-top`` refused.
+block's updates, the events ``confirm-top`` refused, the updates made when the first instruction
+came while it was unidentified (-1 if none: the count *censored at the instruction*), and the
+updates through the end of the identifying episode (the updates before that episode plus its
+steps, as if the weights were updated to the episode's end: the episode-granularity count; -1 if
+never identified by weights or event).
 """
 
 from __future__ import annotations
@@ -83,13 +89,15 @@ from .compiled import (CHOSEN, IDENTIFIED, INSTRUCTED, SLOT_END, SLOT_START, UPD
                        identify_core, update_core, update_core_unknown)
 from .weights import FactoredPosterior, Identification, Likelihood
 
-__all__ = ["AgentConfig", "AgentKernels", "AGENTS", "BINDERS", "STATS", "MAX_Q_ENTRIES", "LATER_FIELDS", "run_agent", "run_dos", "run_if",
+__all__ = ["AgentConfig", "AgentKernels", "AGENTS", "BINDERS", "SCOPES", "STATS", "MAX_Q_ENTRIES", "LATER_FIELDS", "run_agent", "run_dos", "run_if",
            "run_q", "relabelling", "instruction_event", "watch_arrays", "check_instructions", "TransitionBuffer"]
 
 #: Per role block and pointer, what a run records (see the module docstring).
-STATS = ("updates", "how", "identified", "correct", "top_at_event", "truth", "for_good", "block_updates", "refused")
+STATS = ("updates", "how", "identified", "correct", "top_at_event", "truth", "for_good", "block_updates", "refused", "told_after",
+         "through_episode")
 AGENTS = ("dos", "if", "ifgreedy", "q")
 BINDERS = ("bayes", "oracle")
+SCOPES = ("episode", "block")  # how long a teacher's names hold: Algorithm 2's episode, or the rest of the role block
 INSTRUCTION = 2  # inference.Cause.INSTRUCTION
 GOOD = 0.9  # the weight the truth must keep, until the weights stop, for the "for good" count
 MAX_Q_ENTRIES = 2**26  # states × actions of the plain Q baseline's table (256 MiB of float32)
@@ -104,8 +112,9 @@ class AgentConfig:
     alpha: float = 0.2  # the paper's
     epsilon: float = 0.1
     instruction_prob: float = 0.1
-    greedy_every: int = 10  # IFgreedy: every k-th IF episode
-    identify: str = "knowledge"  # knowledge | confirm-top | threshold | none
+    instruction_scope: str = "episode"  # IF: the names hold for their episode (Algorithm 2) or the rest of the role block
+    greedy_every: int = 20  # IFgreedy: an evaluation episode after every k-th IF episode (4,000 in an 80,000-episode run)
+    identify: str = "confirm-top"  # confirm-top (the weights nominate, the event confirms) | knowledge | threshold | none
     likelihood: str = "projected"  # projected | ratio
     forgetting: float = 0.0
     nu: float = 0.01
@@ -124,6 +133,7 @@ class AgentConfig:
         checks = [("episodes", self.episodes >= 1, "an integer >= 1"), ("nlearn", self.nlearn >= 0, "an integer >= 0"),
                   ("alpha", 0 < self.alpha <= 1, "a rate in (0, 1]"), ("epsilon", 0 <= self.epsilon <= 1, "a probability in [0, 1]"),
                   ("instruction_prob", 0 <= self.instruction_prob <= 1, "a probability in [0, 1]"),
+                  ("instruction_scope", self.instruction_scope in SCOPES, f"one of {list(SCOPES)}"),
                   ("greedy_every", self.greedy_every >= 1, "an integer >= 1"), ("forgetting", 0 <= self.forgetting < 1, "a rate in [0, 1)"),
                   ("identify", self.identify in modes, f"one of {modes}"),
                   ("likelihood", self.likelihood in [m.value for m in Likelihood], f"one of {[m.value for m in Likelihood]}"),
@@ -475,7 +485,7 @@ def _world_episode_loop(trigger_at, trigger_mask, event_instruct, watch_span, wa
         total += reward
         steps += 1
         if event_instruct and status[INSTRUCTED, 0] < 0 and _event_at(xw, mw, world_at, trigger_at, trigger_mask):
-            for l in range(n_pointers):  # the teacher names every pointer after this transition, for the rest of the block
+            for l in range(n_pointers):  # the teacher names every pointer after this transition (instruction_scope)
                 status[INSTRUCTED, l] = truth[l]
             told = 1.0
         for j in range(mw):
@@ -582,6 +592,7 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
     trigger_at, trigger_mask = kernels.trigger(config.instruction_at)
     watch_span, watch_at, watch_mask = kernels.watch(compiled, config.watch)
     for_good = np.full(len(names), -1, dtype=np.int64)
+    told_after, through = np.full(len(names), -1, dtype=np.int64), np.full(len(names), -1, dtype=np.int64)
     ranks, lift = kernels.ranks(compiled), kernels.lift
     state = compiled.new_state()
     if prior is not None:
@@ -610,16 +621,22 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
             truth = drawn[compiled.schema.pointer]
             state.reset()
             for_good[:] = -1
+            told_after[:] = -1
+            through[:] = -1
             if config.binder == "oracle":
                 state.instructed[:] = truth
+        elif config.instruction_scope == "episode" and config.binder != "oracle":
+            state.instructed[:] = -1  # Algorithm 2: an instruction is for its episode
         if config.instruction_every is not None:  # a fixed schedule
             instructed = instruct and (e + 1) % config.instruction_every == 0
         elif config.instruction_at is not None:  # at the event, inside the episode
             instructed = False
         else:  # the paper's: each episode with probability instruction_prob
             instructed = instruct and rng.random() < config.instruction_prob
-        if instructed:  # the teacher names every pointer; the names hold for the rest of the block
+        if instructed:  # the teacher names every pointer, for this episode or the rest of the block (instruction_scope)
+            _first_told(told_after, state)
             state.instructed[:] = truth
+        before, known = state.updates.copy(), state.identified >= 0
         episode(trigger_at, trigger_mask, instruct and config.instruction_at is not None, watch_span, watch_at, watch_mask, buffer.rows,
                 buffer.actions, buffer.counter, q, world_at, truth, acted, for_good, ranks, lift, learn, schedule, not learn,
                 config.alpha, kernels.option.discount, config.epsilon, config.step_limit, fast.state, kernels.option_strides,
@@ -627,11 +644,15 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
                 kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)
         out["returns"][e], out["steps"][e] = stats[0], int(stats[1])
         out["instructed"][e] = instructed or stats[2] > 0
+        if stats[2] > 0:  # told at an event inside the episode: no update came after it
+            _first_told(told_after, state)
+        found = (state.identified >= 0) & ~known
+        through[found] = before[found] + int(stats[1])
         if told is not None:
             out["told_count"][e] = told.count
             told.record_roles(block_start, drawn)
         if (e + 1) % block_length == 0 or e + 1 == episodes:
-            _record_block(out, b, names, state, truth, for_good)
+            _record_block(out, b, names, state, truth, for_good, told_after, through)
         if evaluation is not None and (e + 1) % config.greedy_every == 0:
             evaluation.play(kernels, compiled, episode, q, config, canonical, objects, e + 1)
     if evaluation is not None:
@@ -700,15 +721,26 @@ class Evaluation:
         return out
 
 
-def _record_block(out: dict, b: int, names: list[str], state: PosteriorState, truth: np.ndarray, for_good: np.ndarray) -> None:
-    """A block's figures: an identification made before an instruction came counts as itself."""
+def _first_told(told_after: np.ndarray, state: PosteriorState) -> None:
+    """The updates made when the teacher first spoke, for the pointers still unidentified and untold."""
+    first = (told_after < 0) & (state.identified < 0)
+    told_after[first] = state.updates[first]
+
+
+def _record_block(out: dict, b: int, names: list[str], state: PosteriorState, truth: np.ndarray, for_good: np.ndarray,
+                  told_after: np.ndarray, through: np.ndarray) -> None:
+    """A block's figures: an identification made by the weights or an event counts as itself, even
+    after an instruction whose episode had ended (``instruction_scope="episode"``); a pointer never
+    so identified but named by the teacher counts as instructed."""
     for l, name in enumerate(names):
         found = state.identified[l] >= 0
-        told = state.instructed[l] >= 0 and not found
+        told = (state.instructed[l] >= 0 or told_after[l] >= 0) and not found
         out[f"{name}_updates"][b] = state.identified_after[l] if found else -1
         out[f"{name}_how"][b] = state.cause[l] if found else (INSTRUCTION if told else -1)
-        out[f"{name}_identified"][b] = state.identified[l] if found else (state.instructed[l] if told else -1)
-        out[f"{name}_correct"][b] = (state.identified[l] if found else state.instructed[l]) == truth[l]
+        out[f"{name}_identified"][b] = state.identified[l] if found else (truth[l] if told else -1)
+        out[f"{name}_correct"][b] = (state.identified[l] == truth[l]) if found else told
+        out[f"{name}_told_after"][b] = told_after[l]
+        out[f"{name}_through_episode"][b] = through[l]
         out[f"{name}_top_at_event"][b] = state.top_at_event[l]
         out[f"{name}_truth"][b] = truth[l]
         out[f"{name}_for_good"][b] = for_good[l]

@@ -32,7 +32,7 @@ from fmdp.files import atomic_path, write_atomically
 from fmdp.formats.catalog import open_domain
 from fmdp.cli.runs import LocalExecutor, Plan, load_runs, run_plans
 
-from .agents import AGENTS, BINDERS, AgentConfig, AgentKernels, run_agent
+from .agents import AGENTS, BINDERS, SCOPES, AgentConfig, AgentKernels, run_agent
 from .run_statistics import CAUSES, block_table, estimate, mean_band, nanmean_rows, returns_matrix, smooth, updates_matrix
 
 __all__ = ["main", "plan", "kernels", "work", "summarize"]
@@ -67,8 +67,8 @@ def _parser() -> argparse.ArgumentParser:
     add_instruction_options(p)
     p.add_argument("--greedy-every", type=int, default=d.greedy_every, help=f"IFgreedy: an evaluation episode after every k-th IF episode (default {d.greedy_every})")
     p.add_argument("--binder", choices=BINDERS, default=d.binder, help="bayes: the weights of eq. 3 (default); oracle: the true binding from the start")
-    p.add_argument("--identify", choices=("knowledge", "confirm-top", "threshold"), default=d.identify,
-                   help="a pointer's confirming event (default), the event on the top candidate only, or weight >= --threshold")
+    p.add_argument("--identify", choices=("confirm-top", "knowledge", "threshold"), default=d.identify,
+                   help=f"a pointer's confirming event on its top-weighted candidate, the event on any candidate, or weight >= --threshold (default {d.identify})")
     p.add_argument("--likelihood", choices=("projected", "ratio"), default=d.likelihood, help="eq. 3 as written (default) or divided by the reference model")
     p.add_argument("--forgetting", type=float, default=d.forgetting, help=f"forgetting rate of the log-weights in [0, 1) (default {d.forgetting})")
     p.add_argument("--nu", type=float, default=d.nu, help=f"the floor of eq. 3 (default {d.nu})")
@@ -86,6 +86,8 @@ def add_instruction_options(p: argparse.ArgumentParser) -> None:
     """The instruction options of the agents' commands (``fmdp learn``, ``fmdp reproduce figure2``), and ``--unknown``: AgentConfig's fields."""
     d = AgentConfig()
     p.add_argument("--instruction-prob", type=float, default=d.instruction_prob, help=f"IF: probability that an episode is instructed (default {d.instruction_prob})")
+    p.add_argument("--instruction-scope", choices=SCOPES, default=d.instruction_scope,
+                   help=f"IF: the teacher's names hold for their episode (Algorithm 2) or the rest of the role block (default {d.instruction_scope})")
     p.add_argument("--instruction-every", type=int, default=None, metavar="K",
                    help="IF: instruct every K-th episode instead of the uniform draws (a fixed schedule)")
     p.add_argument("--instruction-at", default=None, metavar="CONDITION",

@@ -16,7 +16,8 @@ import numpy as np
 
 from fmdp.render.curves import mean_band, smooth  # the display helpers, shared with fmdp sweep
 
-__all__ = ["Estimate", "estimate", "difference", "ratio", "nanmean_rows", "block_table", "updates_matrix", "returns_matrix", "smooth",
+__all__ = ["Estimate", "estimate", "difference", "ratio", "nanmean_rows", "block_table", "updates_matrix", "censored_matrix",
+           "through_episode_matrix", "returns_matrix", "smooth",
            "mean_band", "run_metrics", "run_curve", "CAUSES"]
 
 #: The causes a run records per block (agents' ``{pointer}_how``), -1 = never identified.
@@ -89,6 +90,29 @@ def updates_matrix(runs: list[dict], pointer: str) -> np.ndarray:
     """(runs, blocks) eq. 3 updates to identify ``pointer``; NaN where it was never identified or
     an instruction identified it (which says nothing about the weights)."""
     u = block_table(runs, pointer, "updates").astype(float)
+    how = block_table(runs, pointer, "how")
+    u[(how < 0) | (how == 2)] = np.nan
+    return u
+
+
+def censored_matrix(runs: list[dict], pointer: str) -> np.ndarray:
+    """(runs, blocks) eq. 3 updates to identify ``pointer``, every block included: where the
+    teacher named it first, the updates made until the instruction; where it was never identified,
+    the block's updates — counts censored there, so lower bounds of what the weights would have
+    needed (unlike :func:`updates_matrix`, not biased towards the blocks identified quickly)."""
+    u = block_table(runs, pointer, "updates").astype(float)
+    how = block_table(runs, pointer, "how")
+    told, never = how == 2, how < 0
+    u[told] = block_table(runs, pointer, "told_after")[told]
+    u[never] = block_table(runs, pointer, "block_updates")[never]
+    return u
+
+
+def through_episode_matrix(runs: list[dict], pointer: str) -> np.ndarray:
+    """(runs, blocks) the episode-granularity count: the updates before the episode in which the
+    weights or an event identified ``pointer``, plus that episode's steps (as if its weights were
+    updated to the episode's end); NaN where neither identified it."""
+    u = block_table(runs, pointer, "through_episode").astype(float)
     how = block_table(runs, pointer, "how")
     u[(how < 0) | (how == 2)] = np.nan
     return u

@@ -98,6 +98,53 @@ def test_ifgreedy_evaluations_leave_if_unchanged(kernels):
             np.testing.assert_array_equal(with_evaluations[key], without[key], err_msg=key)
 
 
+def _block_steps(out: dict, block: int) -> np.ndarray:
+    """Cumulative steps of a block's episodes (the weights' updates while a pointer is unknown and untold)."""
+    length = int(out["role_block"])
+    return np.cumsum(out["steps"][block * length: (block + 1) * length])
+
+
+def test_the_episode_count_runs_to_the_end_of_the_identifying_episode(kernels):
+    """Uninstructed, a pointer is weighed every step from its block's start, so its count u lies in
+    its identifying episode k (steps before k < u <= steps through k), and the episode-granularity
+    count is the steps through k."""
+    out = run_if(kernels, agent_config(episodes=120, nlearn=0, instruction_prob=0.0), 4)
+    checked = 0
+    for pointer in ("delayer", "retriever"):
+        for b in np.flatnonzero((out[f"{pointer}_how"] == 0) | (out[f"{pointer}_how"] == 1)):
+            steps, u = _block_steps(out, b), out[f"{pointer}_updates"][b]
+            k = int(np.searchsorted(steps, u))
+            assert out[f"{pointer}_through_episode"][b] == steps[k] and (k == 0 or steps[k - 1] < u)
+            checked += 1
+        assert (out[f"{pointer}_through_episode"][out[f"{pointer}_how"] < 0] == -1).all()
+    assert checked >= 12
+
+
+@pytest.mark.parametrize("scope", ["block", "episode"])
+def test_a_told_block_records_the_updates_made_before_the_instruction(kernels, scope):
+    """Told in every 5th episode: a pointer still unknown then has been weighed at every step of
+    the block's first four episodes, and that is its count censored at the instruction; under the
+    block scope no update comes after it."""
+    from inference.run_statistics import censored_matrix
+
+    out = run_if(kernels, agent_config(episodes=200, nlearn=0, instruction_every=5, instruction_scope=scope), 5)
+    told_blocks = 0
+    for pointer in ("delayer", "retriever"):
+        told = out[f"{pointer}_told_after"]
+        for b in np.flatnonzero(told >= 0):
+            assert told[b] == _block_steps(out, b)[3]
+            if scope == "block":
+                assert out[f"{pointer}_block_updates"][b] == told[b] and out[f"{pointer}_how"][b] == 2
+            told_blocks += 1
+        censored = censored_matrix([out], pointer)[0]
+        how = out[f"{pointer}_how"]
+        np.testing.assert_array_equal(censored[how == 2], told[how == 2])
+        np.testing.assert_array_equal(censored[how < 0], out[f"{pointer}_block_updates"][how < 0])
+        found = (how == 0) | (how == 1)
+        np.testing.assert_array_equal(censored[found], out[f"{pointer}_updates"][found])
+    assert told_blocks >= 5
+
+
 def test_if_runs_on_the_papers_axis(kernels):
     """IF plays nlearn + episodes game-world episodes; DOS nlearn in the option MDP, then episodes."""
     config = agent_config(episodes=30, nlearn=40)
@@ -115,11 +162,12 @@ def test_runs_are_deterministic_given_the_seed(kernels):
 
 @pytest.mark.parametrize("likelihood", ["projected", pytest.param("ratio", marks=pytest.mark.slow)])
 def test_knowledge_identifies_the_true_roles_and_the_delayer_first(kernels, likelihood):
-    """Under the default (knowledge) the declared events identify the true adversaries in every
-    block, and the delayer in fewer updates than the retriever."""
+    """Under knowledge the declared events identify the true adversaries in every block, and the
+    delayer in fewer updates than the retriever."""
     from domains.deictic_game.analysis import updates_matrix
 
-    runs = [run_if(kernels, agent_config(episodes=200, nlearn=0, instruction_prob=0.0, likelihood=likelihood), seed) for seed in range(3)]
+    runs = [run_if(kernels, agent_config(episodes=200, nlearn=0, instruction_prob=0.0, likelihood=likelihood, identify="knowledge"), seed)
+            for seed in range(3)]
     for pointer in ("delayer", "retriever"):
         how = np.concatenate([r[f"{pointer}_how"] for r in runs])
         correct = np.concatenate([r[f"{pointer}_correct"] for r in runs])

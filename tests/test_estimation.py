@@ -74,7 +74,7 @@ def test_the_kept_transitions_are_the_worlds_own_and_only_the_told_ones():
 
 
 def test_stage_lengths_keep_the_schedules_aligned():
-    assert stage_length(1, agent_config()) == 10 and stage_length(11, agent_config()) == 20
+    assert stage_length(1, agent_config(greedy_every=10)) == 10 and stage_length(11, agent_config(greedy_every=10)) == 20
     assert stage_length(11, agent_config(greedy_every=4)) == 20 and stage_length(5, agent_config(instruction_every=3, greedy_every=10)) == 30
     with pytest.raises(fmdp.DomainError, match="estimate_after"):
         run_if_estimating(canonical_world, WORLD, "fetch", agent_config(episodes=20, nlearn=0), 0, ESTIMATED, after=20)

@@ -110,17 +110,26 @@ def game_kernels():
     return game_kernels()
 
 
-def test_a_fixed_schedule_instructs_exactly_every_kth_episode(game_kernels):
+@pytest.mark.parametrize("scope", ["block", "episode"])
+def test_a_fixed_schedule_instructs_exactly_every_kth_episode(game_kernels, scope):
+    """Under the block scope the names hold to the block's end (so the pointers told before being
+    identified end the block instructed); under Algorithm 2's episode scope they lapse, and the
+    weights or the events go on to identify pointers told earlier in the block."""
     from domains.deictic_game.settings import agent_config
     from inference.agents import run_if
 
-    out = run_if(game_kernels, agent_config(episodes=40, nlearn=0, instruction_every=4, greedy_every=10), 1)
+    out = run_if(game_kernels, agent_config(episodes=40, nlearn=0, instruction_every=4, greedy_every=10, instruction_scope=scope), 1)
     expected = [(e + 1) % 4 == 0 for e in range(40)]  # every 4th IF episode (IFgreedy plays its own evaluation episodes)
     assert out["instructed"].tolist() == expected
-    blocks = [b for b in range(4) if any(expected[10 * b: 10 * b + 10])]
     for name in ("delayer", "retriever"):  # every block got its instruction (episodes 4 and 8 of it) unless identified first
-        assert all(out[f"{name}_how"][b] in (0, 1, 2) for b in blocks)
-        assert (out[f"{name}_how"] == 2).any()
+        how, told = out[f"{name}_how"], out[f"{name}_told_after"]
+        assert ((how == 2) <= (told >= 0)).all() and (how >= 0).all()
+        identified_after_told = (how <= 1) & (told >= 0)
+        if scope == "block":
+            assert (how == 2).any() and not identified_after_told.any()
+        else:
+            assert identified_after_told.any()
+            assert (out[f"{name}_updates"][identified_after_told] >= told[identified_after_told]).all()
 
 
 def test_an_event_schedule_instructs_once_per_block_when_the_event_comes(game_kernels):
@@ -130,12 +139,15 @@ def test_an_event_schedule_instructs_once_per_block_when_the_event_comes(game_ke
     from domains.deictic_game.settings import agent_config
     from inference.agents import run_if
 
-    out = run_if(game_kernels, agent_config(episodes=30, nlearn=0, instruction_at="held=no", greedy_every=1000), 2)
+    out = run_if(game_kernels, agent_config(episodes=30, nlearn=0, instruction_at="held=no", greedy_every=1000, instruction_scope="block"), 2)
     assert out["instructed"].tolist() == [e % 10 == 0 for e in range(30)]
+    every = run_if(game_kernels, agent_config(episodes=30, nlearn=0, instruction_at="held=no", greedy_every=1000), 2)
+    assert every["instructed"].all()  # Algorithm 2's scope: the names lapse with their episode, and the event comes again
     for name in ("delayer", "retriever"):
         assert ((out[f"{name}_how"] == 2) | (out[f"{name}_updates"] == 0)).all()  # told at the first step, unless identified by it
         assert (out[f"{name}_identified"] == out[f"{name}_truth"]).all()
-    pickup = run_if(game_kernels, agent_config(episodes=200, nlearn=0, instruction_at="has=no,has'=yes", greedy_every=1000), 3)
+    pickup = run_if(game_kernels, agent_config(episodes=200, nlearn=0, instruction_at="has=no,has'=yes", greedy_every=1000,
+                                               instruction_scope="block"), 3)
     told = pickup["instructed"].reshape(20, 10)
     assert told.sum(axis=1).max() <= 1 and 0 < told.sum() < 20
 
@@ -242,13 +254,14 @@ def test_the_agents_start_from_the_salient_prior(game_kernels):
 def test_a_watched_pointer_moves_only_inside_its_period_in_the_agents(game_kernels):
     """"Watch the retriever while the agent has the diamond" inside the compiled IF: a period that
     always holds changes nothing; a period that never holds (the agent on a wall cell) leaves the
-    retriever with no update while the event still identifies it; the has=yes period counts fewer
-    updates."""
+    retriever with no update while the event still identifies it (under knowledge: confirm-top
+    would refuse an event on any but the weights' top, which never moves); the has=yes period
+    counts fewer updates."""
     from domains.deictic_game.settings import agent_config
     from inference.agents import run_if
 
     def run(watch):
-        return run_if(game_kernels, agent_config(episodes=150, nlearn=0, instruction_prob=0.0, watch=watch), 6)
+        return run_if(game_kernels, agent_config(episodes=150, nlearn=0, instruction_prob=0.0, watch=watch, identify="knowledge"), 6)
 
     plain, always, never, carrying = run(None), run("retriever:held=no|yes"), run("retriever:ax=12,ay=0"), run("retriever:has=yes")
     for key in plain:

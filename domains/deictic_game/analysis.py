@@ -13,13 +13,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from inference.run_statistics import (CAUSES, Estimate, block_table, difference, estimate, nanmean_rows, ratio, returns_matrix,
-                                      updates_matrix)
+from inference.run_statistics import (CAUSES, Estimate, block_table, censored_matrix, difference, estimate, nanmean_rows, ratio, returns_matrix,
+                                      through_episode_matrix, updates_matrix)
 
-__all__ = ["Estimate", "block_table", "estimate", "identification_summary", "performance_summary", "claims", "format_summary",
+__all__ = ["Estimate", "block_table", "estimate", "identification_summary", "performance_summary", "claims", "counting_units", "format_summary",
            "returns_matrix", "updates_matrix", "CAUSES"]
 
 POINTERS = ("delayer", "retriever")
+DECLARED_ROOM = "10x10"  # settings.DECLARED_ROOM (analysis reads saved runs only: it imports no settings)
 #: The paper's numbers (§5, Figure 2), for the summary's last column.
 PAPER = {"delayer": "≈450", "retriever": "≈1250"}
 #: Equivalence margins for "about the same" (the usual 80–125 % rule for a ratio of means).
@@ -48,6 +49,8 @@ def _block_stats(runs: list[dict], pointer: str, blocks: slice) -> dict:
         "blocks": int(how.size),
         "identified by": counts,
         "updates to identify": estimate(nanmean_rows(updates_matrix(runs, pointer)[:, blocks])),
+        "updates, every block (censored)": estimate(nanmean_rows(censored_matrix(runs, pointer)[:, blocks])),
+        "updates through the identifying episode": estimate(nanmean_rows(through_episode_matrix(runs, pointer)[:, blocks])),
         "accuracy": estimate(per_run(found, correct.astype(float))),
         "weights' top right at the event": estimate(per_run(events, (top == truth).astype(float))),
         "updates until the true one holds 0.9 for good": estimate(nanmean_rows(good)),
@@ -99,6 +102,9 @@ def claims(results: dict[str, list[dict]], episodes: int, block_length: int) -> 
     r_dos, r_if = updates(dos, "retriever"), updates(ifr, "retriever", window)
     quarters = _quarters(updates_matrix(ifr, "retriever").shape[1])
     r_first, r_last = updates(ifr, "retriever", quarters[0]), updates(ifr, "retriever", quarters[-1])
+    censored = lambda runs, blocks=slice(None): estimate(nanmean_rows(censored_matrix(runs, "retriever")[:, blocks]))
+    falls_censored = difference(censored(ifr, quarters[0]), censored(ifr, quarters[-1]))
+    below_censored = difference(censored(dos), censored(ifr, window))
     perf = performance_summary(results, episodes)
     delayer_ratio = ratio(d_if, d_dos)
     fewer = [difference(r_dos, d_dos), difference(r_if, d_if)]
@@ -108,17 +114,32 @@ def claims(results: dict[str, list[dict]], episodes: int, block_length: int) -> 
         {"claim": "1. the delayer takes about as many weight updates to identify with IF as with DOS (Fig. 2a)",
          "measure": "IF / DOS, mean updates to identify the delayer, game-world window",
          "value": delayer_ratio, "reproduced": bool(EQUIVALENT[0] <= delayer_ratio.low and delayer_ratio.high <= EQUIVALENT[1]),
-         "rule": f"95% interval within {EQUIVALENT[0]}–{EQUIVALENT[1]}"},
+         "rule": f"the 95% interval lies within {EQUIVALENT[0]}–{EQUIVALENT[1]}"},
         {"claim": "2. the delayer is identified in fewer updates than the retriever (≈450 vs ≈1250)",
          "measure": "retriever − delayer updates: DOS; IF (game-world window)",
-         "value": fewer, "reproduced": bool(all(f.low > 0 for f in fewer)), "rule": "both intervals above 0"},
+         "value": fewer, "reproduced": bool(all(f.low > 0 for f in fewer)), "rule": "both 95% intervals lie above 0"},
         {"claim": "3. IF's retriever count falls as IF learns and ends below DOS's (Fig. 2b)",
          "measure": "IF first − last quarter; DOS − IF (game-world window)",
-         "value": [falls, below], "reproduced": bool(falls.low > 0 and below.low > 0), "rule": "both intervals above 0"},
+         "value": [falls, below], "reproduced": bool(falls.low > 0 and below.low > 0), "rule": "both 95% intervals lie above 0",
+         "censored": {"measure": "the same, every block counted (told blocks censored at the instruction, unidentified ones at the block's end)",
+                      "value": [falls_censored, below_censored]}},
         {"claim": "4. IF and IFgreedy perform above DOS (Fig. 2c)",
          "measure": "mean return, game-world window: IF − DOS; IFgreedy − DOS",
-         "value": above, "reproduced": bool(all(a.low > 0 for a in above)), "rule": "both intervals above 0"},
+         "value": above, "reproduced": bool(all(a.low > 0 for a in above)), "rule": "both 95% intervals lie above 0"},
     ]
+
+
+def counting_units(results: dict[str, list[dict]], episodes: int, block_length: int) -> dict:
+    """Per algorithm (IF over the game-world window) and counting unit: the delayer's and the
+    retriever's mean count and the ratio retriever / delayer (the paper's ≈1250 / ≈450 ≈ 2.8)."""
+    window = _window(results["IF"], episodes, block_length)
+    out = {}
+    for unit, matrix in (("per step", updates_matrix), ("through the identifying episode", through_episode_matrix)):
+        out[unit] = {}
+        for algorithm, blocks in (("DOS", slice(None)), ("IF", window)):
+            counts = {p: estimate(nanmean_rows(matrix(results[algorithm], p)[:, blocks])) for p in POINTERS}
+            out[unit][algorithm] = {**counts, "retriever / delayer": ratio(counts["retriever"], counts["delayer"])}
+    return out
 
 
 # --- the text ------------------------------------------------------------------------------------------------------
@@ -130,10 +151,13 @@ def format_summary(summary: dict) -> str:
     """The summary table: identification per algorithm and pointer by quarter, returns, claims."""
     s = summary["settings"]
     lines = [f"Figure 2 — {summary['runs']} runs per algorithm; NLEARN {s['nlearn']}, game-world episodes {s['episodes']} "
-             f"(IF runs {s['nlearn'] + s['episodes']}); identify {s['identify']}, likelihood {s['likelihood']}, forgetting {s['forgetting']}",
+             f"(IF runs {s['nlearn'] + s['episodes']}); identify {s['identify']}, likelihood {s['likelihood']}, forgetting {s['forgetting']}; "
+             f"instruction probability {s['instruction_prob']}, each for its {s.get('instruction_scope', 'block')}"
+             + (f"; room {s['room']}" if s.get("room", DECLARED_ROOM) != DECLARED_ROOM else ""),
              "Updates are eq. 3 updates, one per world step while the pointer is unidentified, per 10-episode role block;",
              "[a, b] are 95% intervals over runs; quarters are quarters of each algorithm's blocks.", ""]
-    rows = [("updates to identify", "updates to identify", 1), ("identification accuracy", "accuracy", 3),
+    rows = [("updates to identify", "updates to identify", 1), ("  every block (censored)", "updates, every block (censored)", 1),
+            ("  through the identifying episode", "updates through the identifying episode", 1), ("identification accuracy", "accuracy", 3),
             ("weights' top right at the event", "weights' top right at the event", 3),
             ("updates until true >= 0.9 for good", "updates until the true one holds 0.9 for good", 1)]
     for pointer in POINTERS:
@@ -154,11 +178,20 @@ def format_summary(summary: dict) -> str:
         lines.append(f"  {which:36} {_cell(p['game-world window'], 3):>24} {_cell(p['last fifth'], 3):>24} {p['mean steps']:>12}")
     if perf.get("DOS learning phase, last fifth"):
         lines.append(f"  {'DOS learning phase (option MDP)':36} {'':>24} {_cell(perf['DOS learning phase, last fifth'], 3):>24}")
-    lines += ["", "The paper's claims:"]
+    if "counting units" in summary:
+        lines += ["", "Counting units (IF over the game-world window; the paper: delayer ≈450, retriever ≈1250, ratio ≈2.8):"]
+        for unit, by in summary["counting units"].items():
+            for algorithm, c in by.items():
+                lines.append(f"  {unit + ', ' + algorithm:44} delayer {_cell(c['delayer'], 1)}, retriever {_cell(c['retriever'], 1)}, "
+                             f"retriever / delayer {_cell(c['retriever / delayer'], 2)}")
+    lines += ["", "The paper's claims (each reproduced when its rule holds):"]
     for c in summary["claims"]:
         verdict = "reproduced" if c["reproduced"] else "NOT reproduced"
         lines.append(f"  {c['claim']}")
-        lines.append(f"      {verdict}: {c['measure']} = {c['text']} ({c['rule']})")
+        lines.append(f"      {verdict}: {c['measure']} = {c['text']}")
+        lines.append(f"      rule: reproduced when {c['rule']}")
+        if "censored" in c:
+            lines.append(f"      {c['censored']['measure']}: {c['censored']['text']}")
     lines.append(f"wall time of this invocation: {summary['wall_seconds_this_invocation']} s")
     return "\n".join(lines)
 

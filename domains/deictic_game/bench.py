@@ -93,12 +93,12 @@ def agents(quick: bool = False) -> int:
     episodes = 300 if quick else 1500
     print("fmdp bench agents — the deictic game, one core")
     rates = {}
-    for label, config in (("no instruction, knowledge, projected", agent_config(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9)),
-                          ("no instruction, knowledge, ratio", agent_config(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9, likelihood="ratio")),
-                          ("every episode instructed (no weights)", agent_config(episodes=episodes, nlearn=0, instruction_prob=1.0, greedy_every=10**9)),
+    for label, config in (("no instruction, knowledge, projected", agent_config(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9, identify="knowledge")),
+                          ("no instruction, knowledge, ratio", agent_config(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9, identify="knowledge", likelihood="ratio")),
+                          ("every episode instructed (no weights)", agent_config(episodes=episodes, nlearn=0, instruction_prob=1.0, greedy_every=10**9, identify="knowledge")),
                           ("weights every step (identify none)", agent_config(episodes=episodes // 5, nlearn=0, instruction_prob=0.0, greedy_every=10**9, identify="none")),
                           ("no instruction, knowledge, CHASE unknown (model-based)",
-                           agent_config(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9, unknown="OPTION_CHASE")),
+                           agent_config(episodes=episodes, nlearn=0, instruction_prob=0.0, greedy_every=10**9, identify="knowledge", unknown="OPTION_CHASE")),
                           ("weights every step, CHASE unknown (model-based)",
                            agent_config(episodes=episodes // 5, nlearn=0, instruction_prob=0.0, greedy_every=10**9, identify="none", unknown="OPTION_CHASE"))):
         run_if(kernels, replace(config, episodes=2), 1)  # compile this reading's loop

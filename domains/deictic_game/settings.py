@@ -3,15 +3,39 @@ with the game's own parameters — its step limit, role block, ν and identifica
 
 from __future__ import annotations
 
+import tomllib
 from functools import cache, lru_cache
+from pathlib import Path
 from typing import Any
 
 import fmdp
+from fmdp.errors import did_you_mean
 from inference.agents import AgentConfig, AgentKernels
 
-__all__ = ["SCHEMA", "agent_config", "canonical_world", "declared_parameters", "game_kernels"]
+__all__ = ["SCHEMA", "DECLARED_ROOM", "agent_config", "canonical_world", "declared_parameters", "game_kernels", "room_kernels", "room_parameters",
+           "rooms"]
 
 SCHEMA = "fetch"
+DECLARED_ROOM = "10x10"  # domain.toml's own room; the others are rooms.toml's
+
+
+@cache
+def rooms() -> dict[str, dict[str, Any]]:
+    """The game's rooms by name: the declared one (no override) and those of ``rooms.toml``."""
+    with open(Path(__file__).with_name("rooms.toml"), "rb") as f:
+        return {DECLARED_ROOM: {}, **tomllib.load(f)}
+
+
+def room_parameters(room: str, field: str = "room") -> dict[str, Any]:
+    """The world parameters that make ``room`` (refused in one line, at ``field``, if there is no such room)."""
+    if room not in rooms():
+        raise fmdp.DomainError(field, f"one of {', '.join(rooms())}", repr(room), did_you_mean(room, rooms()))
+    return dict(rooms()[room])
+
+
+def room_kernels(room: str = DECLARED_ROOM) -> AgentKernels:
+    """:func:`game_kernels` in ``room``."""
+    return game_kernels(**room_parameters(room))
 
 
 @cache

@@ -60,6 +60,7 @@ class Plan:
     first: tuple[str, ...] = ()
     metrics: str = ""  # "module:function": (arrays, label, settings) → {name: number}, one row of a sweep's table
     curve: str = ""  # "module:function": (arrays, label, settings) → (x, y), a sweep's panels
+    summary: str = ""  # "module:function": (runs per label, settings) → {name: Estimate}, a setting's row of a sweep's summary
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,10 @@ setting's runs go to ``OUT/<option=value,...>/`` (self-verifying run files, resu
 per-run seeds in every setting and under every executor); then one tidy table ``OUT/sweep.csv``
 (one row per setting × label × run: the grid values, the label, the run, its seed, and the
 experiment's per-run numbers) and ``OUT/sweep.png`` (one panel per setting, each label's mean
-curve with a 95% band).
+curve with a 95% band).  An experiment whose plan names a ``summary`` (Figure 2: its claims'
+measures) also gets ``OUT/summary.csv`` and ``summary.txt`` (one row per setting: each measure's
+mean and 95% interval over the setting's runs) and ``OUT/summary.png`` (each measure against the
+settings, with its interval).
 """
 
 from __future__ import annotations
@@ -26,9 +29,9 @@ from fmdp.cli.runs import Plan, executor, load_runs, run_plans, run_seed
 from fmdp.errors import DomainError
 from fmdp.files import write_atomically
 from fmdp.formats.catalog import resolve
-from fmdp.render.curves import plot_panels
+from fmdp.render.curves import plot_estimates, plot_panels
 
-__all__ = ["main", "grid_points", "tidy_rows"]
+__all__ = ["main", "grid_points", "tidy_rows", "summary_lines", "write_summary"]
 
 SWEEP_OWN = {"out", "workers"}  # options the sweep sets for every setting: not grid keys
 
@@ -94,8 +97,32 @@ def _csv(columns: list[str], rows: list[dict]) -> str:
     writer = csv.DictWriter(text, fieldnames=columns, restval="", lineterminator="\n")
     writer.writeheader()
     for row in rows:
-        writer.writerow({k: (("" if v != v else repr(v)) if isinstance(v, float) else v) for k, v in row.items()})  # NaN: an empty cell
+        writer.writerow({k: (("" if v != v else repr(float(v))) if isinstance(v, float) else v) for k, v in row.items()})  # NaN: an empty cell
     return text.getvalue()
+
+
+def summary_lines(points: Sequence[tuple[tuple[str, str], ...]], summaries: Sequence[dict]) -> list[str]:
+    """The text of ``summary.txt``: per measure, each setting's mean and 95% interval."""
+    width = max(len(_name(p)) for p in points) + 2
+    lines = ["Per setting: mean [95% interval] over its runs.", ""]
+    for n in summaries[0]:
+        lines.append(n)
+        lines += [f"  {_name(point):{width}} {s[n].text(2)}" for point, s in zip(points, summaries)]
+        lines.append("")
+    return lines
+
+
+def write_summary(out: Path, points: Sequence[tuple[tuple[str, str], ...]], summaries: Sequence[dict]) -> list[Path]:
+    """``summary.csv``, ``summary.txt`` and ``summary.png``: per setting, each measure's mean and 95% interval (its Estimate)."""
+    names = list(summaries[0])
+    keys = [k for k, _ in points[0]]
+    rows = [{**dict(point), **{f"{n} {part}": value for n in names for part, value in zip(("mean", "low", "high"), (s[n].mean, s[n].low, s[n].high))}}
+            for point, s in zip(points, summaries)]
+    write_atomically(out / "summary.csv", _csv(keys + [c for c in rows[0] if c not in keys], rows))
+    lines = summary_lines(points, summaries)
+    write_atomically(out / "summary.txt", "\n".join(lines))
+    print("\n".join(lines))
+    return [out / "summary.csv", out / "summary.txt", plot_estimates({_name(p): s for p, s in zip(points, summaries)}, out / "summary.png")]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -113,6 +140,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     columns, rows = tidy_rows(plans, points, results)
     write_atomically(out / "sweep.csv", _csv(columns, rows))
     print(f"wrote {out / 'sweep.csv'} ({len(rows)} rows: {len(points)} settings x runs x labels)")
+    if all(plan.summary for plan in plans):
+        for path in write_summary(out, points, [resolve(plan.summary)(runs, plan.settings) for plan, runs in zip(plans, results)]):
+            print(f"wrote {path}")
     panels = {_name(point): {label: [resolve(plan.curve)(a, label, plan.settings) for a in runs[label]] for label in plan.labels}
               for plan, point, runs in zip(plans, points, results) if plan.curve}
     if panels:

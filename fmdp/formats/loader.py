@@ -643,11 +643,12 @@ class _Builder:
                 raise DomainError(f"{field}.{key}", f"a key among {', '.join(sorted(keys))}", repr(key), did_you_mean(key, keys))
 
     def _reference(self, entry: Any, field: str) -> StructuredMDP:
-        """``reference = {option = FILE, parameters = {NAME = value}}``: the ratio's background model."""
+        """``reference = {option = FILE, parameters = {NAME = value or a parameter of this world}}``: the
+        ratio's background model (parameters read as ``option_parameters`` are)."""
         self._check_table(entry, field, "a table {option = file, parameters = {...}}", REFERENCE_KEYS)
         target = self._required(entry, "option", field, str)
-        parameters = self._required(entry, "parameters", field, Mapping) if "parameters" in entry else {}
-        return self._option_with(target, f"{field}.option", f"{field}.parameters", dict(parameters))
+        parameters = self._option_parameters(entry["parameters"], f"{field}.parameters") if "parameters" in entry else {}
+        return self._option_with(target, f"{field}.option", f"{field}.parameters", parameters)
 
     def _option_with(self, target: str, field: str, overrides_field: str, overrides: dict[str, Any]) -> StructuredMDP:
         """An option MDP loaded with parameter overrides; an error the overrides cause is located at ``overrides_field``."""

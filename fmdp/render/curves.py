@@ -72,3 +72,30 @@ def plot_panels(panels: Mapping[str, Mapping[str, Sequence[tuple[np.ndarray, np.
         fig.savefig(f, format="png", dpi=100)
     plt.close(fig)
     return Path(path)
+
+
+def plot_estimates(settings: Mapping[str, Mapping[str, object]], path: Path) -> Path:
+    """One panel per measure: its mean and 95% interval (``.mean``, ``.low``, ``.high``) at each
+    setting, a dashed line at 0 (the claims' rules compare intervals with 0)."""
+    from matplotlib.figure import Figure  # no pyplot: a notebook's backend stays as it is
+
+    names = list(next(iter(settings.values())))
+    columns = min(2, len(names))
+    rows = -(-len(names) // columns)
+    fig = Figure(figsize=(5.5 * columns, 3.2 * rows))
+    axes = np.atleast_1d(fig.subplots(rows, columns, squeeze=False)).reshape(-1)
+    x = np.arange(len(settings))
+    for ax, name in zip(axes, names):
+        estimates = [s[name] for s in settings.values()]
+        mean = np.array([e.mean for e in estimates])
+        low, high = np.array([e.low for e in estimates]), np.array([e.high for e in estimates])
+        ax.errorbar(x, mean, yerr=[mean - low, high - mean], fmt="o", color=COLORS[0], capsize=3)
+        ax.axhline(0.0, color="0.5", lw=0.8, ls="--")
+        ax.set_xticks(x, list(settings), rotation=20, fontsize=7, ha="right")
+        ax.set_title(name, fontsize=9)
+    for ax in axes[len(names):]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    with atomic_path(Path(path)) as tmp, open(tmp, "wb") as f:
+        fig.savefig(f, format="png", dpi=110)
+    return Path(path)
