@@ -1,7 +1,8 @@
 """``fmdp reproduce instructions``: the three kinds of instruction of paper §4, one at a time, and
 the estimation of CHASE and HOLD of §7, in the deictic game with Figure 2's defaults (role block
-10, CHASE 0.8, HOLD 0.7, the option MDP's 0.75 and 0.75, ν 0.01, the confirming events) — IF over
-``--episodes`` game-world episodes (Figure 2's 80,000), IFgreedy an evaluation episode after every 10th.
+10, CHASE 0.8, HOLD 0.7, the option MDP's 0.75 and 0.75, ν 0.01, the confirming events confirming
+the weights' top, instructions for their episode) — IF over ``--episodes`` game-world episodes
+(Figure 2's 80,000), IFgreedy an evaluation episode after every 20th.
 
 Arms (:data:`ARMS`: each an :class:`inference.agents.AgentConfig` and the option MDP it reads,
 recorded in the run folder's ``settings.json``):
