@@ -200,9 +200,11 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path):
     assert summary["runs"] == 2 and set(summary["identification"]["IF"]) == {"delayer", "retriever"}
     assert [c["claim"][:2] for c in summary["claims"]] == ["1.", "2.", "3.", "4."]
     assert all(isinstance(c["reproduced"], bool) and "text" in c for c in summary["claims"])
-    assert summary["settings"]["identify"] == "knowledge" and summary["settings"]["likelihood"] == "projected"
+    assert summary["settings"]["identify"] == "confirm-top" and summary["settings"]["likelihood"] == "projected"
+    assert summary["settings"]["instruction_scope"] == "episode" and summary["settings"]["room"] == "10x10"
     text = (tmp_path / "w1" / "summary.txt").read_text()
-    assert "The paper's claims:" in text and "updates to identify" in text
+    assert "The paper's claims (each reproduced when its rule holds):" in text and "updates to identify" in text
+    assert "through the identifying episode" in text and "every block (censored)" in text
 
 
 def processes_mentioning(text):
