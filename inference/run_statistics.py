@@ -33,8 +33,10 @@ class Estimate:
     high: float
     runs: int
 
-    def as_dict(self, digits: int = 4) -> dict:
-        r = lambda v: None if not np.isfinite(v) else round(float(v), digits)
+    def as_dict(self) -> dict:
+        """JSON-ready, at full precision: a summary printed from its JSON is the summary printed from the runs
+        (rounded data would round twice)."""
+        r = lambda v: None if not np.isfinite(v) else float(v)
         return {"mean": r(self.mean), "ci95": [r(self.low), r(self.high)], "runs": self.runs}
 
     def text(self, digits: int = 1) -> str:

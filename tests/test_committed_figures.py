@@ -68,3 +68,36 @@ def test_the_readings_table_quotes_the_summaries_it_names():
         assert figures, row
         for figure in figures:
             assert figure in summary, f"{figure} (REPRODUCTION.md) is not in {target}"
+
+
+@pytest.mark.parametrize("folder", ["kinds", "teacher"])
+def test_the_committed_instruction_summaries_are_what_their_data_prints(folder):
+    from domains.deictic_game.instruction_kinds import format_summary as instructions_summary
+
+    path = ROOT / "docs" / "instructions" / folder
+    summary = json.loads((path / "summary.json").read_text(encoding="utf-8"))
+    assert (path / "summary.txt").read_text(encoding="utf-8") == instructions_summary(summary) + "\n"
+    assert (path / "instructions.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+FIGURE = re.compile(r"-?\d+\.\d+ \[-?\d+\.\d+, -?\d+\.\d+\]")
+
+
+def _printed_figures() -> str:
+    """Every committed summary text (Figure 2's readings and sweeps, the instruction experiments,
+    ``fmdp learn``'s pursuit runs, and the summary of commit 57a8b9f kept under docs/figure2/history
+    with its command)."""
+    docs = ROOT / "docs"
+    paths = [*(docs / "figure2").rglob("summary.txt"), *(docs / "instructions").rglob("summary.txt"), *(docs / "learn").rglob("summary.txt"),
+             *(docs / "figure2" / "history").glob("*.txt")]
+    return "\n".join(p.read_text(encoding="utf-8") for p in paths)
+
+
+@pytest.mark.parametrize("page", ["REPRODUCTION.md", "README.md", "docs/agents.md"])
+def test_every_interval_a_page_quotes_is_printed_by_a_committed_summary(page):
+    """A figure with its interval ("0.38 [0.24, 0.52]") on a page is one a command printed:
+    it is in a committed summary text (minus signs written as − count as -)."""
+    printed = _printed_figures()
+    text = (ROOT / page).read_text(encoding="utf-8").replace("−", "-")
+    missing = [f for f in dict.fromkeys(FIGURE.findall(text)) if f not in printed]
+    assert not missing, f"{page} quotes figures no committed summary prints: {missing}"
