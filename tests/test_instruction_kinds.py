@@ -27,7 +27,7 @@ def test_the_experiment_runs_its_arms_the_same_on_any_number_of_workers_and_resu
         assert (tmp_path / "w1" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     summary = json.loads((tmp_path / "w1" / "summary.json").read_text())
     assert list(summary["arms"]) == ["none", "index", "salient", "period", "all", "estimated", "exact", "model", "model-estimated"]
-    assert summary["arms"]["exact"]["CHASE error"]["mean"] == 0.0 and summary["arms"]["index"]["CHASE error"]["mean"] == 0.05  # |0.75 - 0.8|
+    assert summary["arms"]["exact"]["CHASE error"]["mean"] == 0.0 and summary["arms"]["index"]["CHASE error"]["mean"] == pytest.approx(0.05, abs=1e-12)  # |0.75 - 0.8|
     assert summary["arms"]["salient"]["settings"]["config"]["salient"] and summary["arms"]["period"]["settings"]["config"]["watch"] == "retriever:has=yes"
     assert summary["arms"]["none"]["retriever"]["told"]["mean"] == 0.0  # no instruction in the arm without
     settings = json.loads((tmp_path / "w1" / "settings.json").read_text())
