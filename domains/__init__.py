@@ -45,7 +45,8 @@ def register() -> None:
     for name, (target, description, plan) in EXPERIMENTS.items():
         fmdp.register_experiment(name, target, description, plan)
     step_limit = tomllib.loads((HERE / "deictic_game" / "domain.toml").read_text(encoding="utf-8"))["parameters"]["STEP_LIMIT"]
-    fmdp.register_environment(GAME_ENV_ID, "domains.deictic_game.env:DeicticGameEnv", max_episode_steps=step_limit)
+    fmdp.register_environment(GAME_ENV_ID, "domains.deictic_game.env:DeicticGameEnv", max_episode_steps=step_limit,
+                              vector_entry_point="domains.deictic_game.env:DeicticGameVectorEnv")
 
 
 install()  # the Gymnasium ids, once Gymnasium is imported (fmdp.env.registration)

@@ -78,10 +78,11 @@ def test_roles_only_in_debug_info_and_every_action_admitted():
 
 def test_observation_relabels_the_canonical_adversaries():
     env = DeicticGameEnv(debug=True)
-    _, info = env.reset(seed=4)
+    shown, info = env.reset(seed=4)
     names = env.world.space.names
-    canonical = env._state
+    canonical = env.state
     obs = env.observe(canonical)
+    np.testing.assert_array_equal(obs, shown)  # the compiled step's relabelling is the documented one
     d = info["roles"]["delayer"]
     assert obs[names.index(f"x{d}")] == canonical[names.index("x1")] and obs[names.index(f"y{d}")] == canonical[names.index("y1")]
 
@@ -97,7 +98,8 @@ def test_render_modes():
     env = DeicticGameEnv(render_mode="ansi")
     env.reset(seed=0)
     text = env.render()
-    assert text.count("\n") == 11 and "A" in text and "*" in text
+    x, y = env.map.diamond
+    assert text.count("\n") == 11 and "A" in text and text.splitlines()[y][x] in "*12345678"  # the diamond, unless an adversary stands on it
     env = DeicticGameEnv(render_mode="rgb_array")
     env.reset(seed=0)
     image = env.render()

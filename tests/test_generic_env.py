@@ -48,7 +48,7 @@ def test_steps_follow_eq2_chi_square():
     action = mdp.actions.index("delc")
     counts = np.zeros(mdp.space.size)
     for _ in range(20_000):
-        env.unwrapped._state = start.copy()
+        env.state = start
         obs, *_ = env.step(action)
         counts[obs] += 1
     exact = mdp.probability_batch(next_states=mdp.space.all_values(), states=np.tile(start, (mdp.space.size, 1)), actions=action)
@@ -63,7 +63,7 @@ def test_reward_termination_and_truncation_at_the_horizon():
     assert mdp.horizon == 5
     obs, info = env.reset(seed=0)
     for t in range(1, 6):
-        before = env.unwrapped._state.copy()
+        before = env.unwrapped.state
         obs, reward, terminated, truncated, info = env.step(0)
         assert reward == pytest.approx(mdp.reward(before, 0, obs))
         assert truncated == (t == 5) and not terminated
@@ -130,7 +130,7 @@ def test_a_forbidden_action_does_nothing_and_says_so(tmp_path, how, reward):
     after, r, terminated, truncated, info = env.step(1)  # walk with the door closed
     assert env.decode(after) == {"door": "closed"} and r == reward and not terminated and not truncated
     assert info["invalid_action"] is True and info["action_mask"].tolist() == [1, 0]
-    assert env._t == 1  # the step counts toward truncation
+    assert env.elapsed_steps == 1  # the step counts toward truncation
     assert "invalid_action" not in env.step(0)[4]  # an admitted action is a normal step
 
 

@@ -1,36 +1,37 @@
 """The deictic game as a Gymnasium environment, simulated from its compiled 2-TBNs.
 
-``gymnasium.make("fmdp/DeicticGame-v0")`` (registered when ``domains`` is imported).  The
-observation is the factored world state as a ``MultiDiscrete`` (the features of
-``domains/deictic_game/domain.toml`` in order: ax, ay, held, has, x1..xN, y1..yN); actions are
-N, S, E, W.  ``reset(seed=...)`` seeds the environment's one ``numpy.random.Generator``.
+``gymnasium.make("fmdp/DeicticGame-v0")`` (registered when ``domains`` is imported; ``make_vec``
+gives the native vector environment).  The observation is the factored world state as a
+``MultiDiscrete`` (the features of ``domains/deictic_game/domain.toml`` in order: ax, ay, held,
+has, x1..xN, y1..yN); actions are N, S, E, W.  ``reset(seed=...)`` seeds the environment's one
+``numpy.random.Generator``.
 
 Roles: every ``ROLE_BLOCK`` episodes the delayer and the retriever are redrawn uniformly (two
 distinct adversaries).  The world is compiled once, with the delayer as adversary 1 and the
 retriever as adversary 2, and the environment relabels adversaries so that adversary i of the
 observation is the canonical adversary ``order[i]``: that is exactly the world declared with
 ``DELAYER`` and ``RETRIEVER`` set to the drawn roles (a relabelling; ``tests/test_deictic_game.py``
-checks the probabilities agree), without recompiling it every block.  The roles appear in
-``info`` only when the environment is made with ``debug=True``.
+checks the probabilities agree), without recompiling it every block.  The draw and the relabelling
+are the compiled step's hidden roles (:class:`fmdp.env.kernel.Objects`), so the single and the
+vector environment step alike.  The roles appear in ``info`` only when the environment is made with
+``debug=True``.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-import gymnasium
 import numpy as np
-from gymnasium import spaces
 
 import fmdp
-from fmdp.env.environment import warn_no_render_mode
-from fmdp.compile.jit import FastRandom, flat_model, step
+from fmdp.env.environment import FactoredMDPEnv, warn_no_render_mode
+from fmdp.env.kernel import Objects
+from fmdp.env.vector import FactoredMDPVectorEnv
 
 from . import ENV_ID
 from .mechanisms import parse_map
 
-__all__ = ["DeicticGameEnv", "ENV_ID", "role_permutation"]
-
+__all__ = ["DeicticGameEnv", "DeicticGameVectorEnv", "ENV_ID", "role_permutation", "game_world"]
 
 
 def role_permutation(n: int, delayer: int, retriever: int) -> np.ndarray:
@@ -42,89 +43,48 @@ def role_permutation(n: int, delayer: int, retriever: int) -> np.ndarray:
     return order
 
 
-class DeicticGameEnv(gymnasium.Env):
+def game_world(parameters: dict) -> tuple[fmdp.StructuredMDP, Objects, int]:
+    """The canonical world (delayer 1, retriever 2), its adversaries as objects with two hidden roles
+    redrawn every ``ROLE_BLOCK`` episodes, and the step limit."""
+    world = fmdp.make("deictic_game", **{**parameters, "DELAYER": 1, "RETRIEVER": 2})
+    p, names = world.parameters, world.space.names
+    columns = np.array([[names.index(f"x{k}"), names.index(f"y{k}")] for k in range(1, int(p["N_ADVERSARIES"]) + 1)], dtype=np.int64)
+    return world, Objects(columns, 2, int(p["ROLE_BLOCK"])), int(p["STEP_LIMIT"])
+
+
+class DeicticGameEnv(FactoredMDPEnv):
     """The game world of the deictic game (paper §3.3, §4; its rules in the README)."""
 
     metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 8}
 
     def __init__(self, render_mode: str | None = None, debug: bool = False, **parameters: Any) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise fmdp.DomainError("render_mode", f"one of {self.metadata['render_modes']} or None", repr(render_mode))
-        self.render_mode = render_mode
-        self.debug = debug
-        self.world = fmdp.make("deictic_game", **{**parameters, "DELAYER": 1, "RETRIEVER": 2})
-        p = self.world.parameters
+        world, objects, step_limit = game_world(parameters)
+        super().__init__(world, render_mode=render_mode, horizon=step_limit, objects=objects)
+        self.world, self.debug, self.step_limit = world, debug, step_limit
+        p = world.parameters
         self.n_adversaries = int(p["N_ADVERSARIES"])
-        self.step_limit = int(p["STEP_LIMIT"])
         self.role_block = int(p["ROLE_BLOCK"])
         self.map = parse_map(p["MAP"])
-        self._flat = flat_model(self.world)
-        names = self.world.space.names
-        self._x = np.array([names.index(f"x{k}") for k in range(1, self.n_adversaries + 1)])
-        self._y = np.array([names.index(f"y{k}") for k in range(1, self.n_adversaries + 1)])
-        self.observation_space = spaces.MultiDiscrete(np.array(self.world.space.cards, dtype=np.int64))
-        self.action_space = spaces.Discrete(len(self.world.actions))
-        self._episodes = 0
-        self._order = np.arange(self.n_adversaries)
-        self._state: np.ndarray | None = None  # canonical
-        self._fast: FastRandom | None = None
-        self._t = 0
+        self._x, self._y = objects.columns[:, 0], objects.columns[:, 1]
 
     # --- roles ----------------------------------------------------------------------------------
     @property
     def roles(self) -> dict[str, int]:
         """The current delayer and retriever as 1-based adversary indices of the observation."""
-        return {"delayer": int(np.flatnonzero(self._order == 0)[0]) + 1, "retriever": int(np.flatnonzero(self._order == 1)[0]) + 1}
-
-    def _draw_roles(self) -> None:
-        delayer, retriever = self.np_random.choice(self.n_adversaries, size=2, replace=False)
-        self._order = role_permutation(self.n_adversaries, int(delayer), int(retriever))
+        order = self._copies.order[0]
+        return {"delayer": int(np.flatnonzero(order == 0)[0]) + 1, "retriever": int(np.flatnonzero(order == 1)[0]) + 1}
 
     def observe(self, canonical: np.ndarray) -> np.ndarray:
         """The observation of a canonical state: adversary i shows canonical adversary order[i]."""
-        obs = canonical.copy()
-        obs[self._x] = canonical[self._x[self._order]]
-        obs[self._y] = canonical[self._y[self._order]]
+        order = self._copies.order[0]
+        obs = np.array(canonical, dtype=np.int64)
+        obs[self._x] = canonical[self._x[order]]
+        obs[self._y] = canonical[self._y[order]]
         return obs
 
-    # --- the Gymnasium API -------------------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
-        if seed is not None:
-            self._episodes = 0
-        if self._episodes % self.role_block == 0:
-            self._draw_roles()
-        self._episodes += 1
-        self._fast = FastRandom(self.np_random)
-        self._state = self.world.sample_initial(self.np_random)
-        self._t = 0
-        return self.observe(self._state), self._info()
-
-    def step(self, action):
-        if self._state is None:
-            raise gymnasium.error.ResetNeeded("call reset() before step()")
-        if not self.action_space.contains(action):
-            raise fmdp.DomainError("action", f"an action in 0..{self.action_space.n - 1} ({', '.join(self.world.actions)})", repr(action))
-        s = self._state
-        s_next = step(self._flat, s, int(action), self._fast)
-        reward = self.world.reward(s, int(action), s_next)
-        self._state = s_next
-        self._t += 1
-        terminated = self.world.is_terminal(s_next)
-        truncated = not terminated and self._t >= self.step_limit
-        return self.observe(s_next), float(reward), bool(terminated), bool(truncated), self._info()
-
     def _info(self) -> dict[str, Any]:
-        mask = {"action_mask": self.action_mask()}
-        return {**mask, "roles": self.roles} if self.debug else mask
-
-    def action_mask(self) -> np.ndarray:
-        """1 for every action: the game admits each move in every state (int8, Gymnasium's convention)."""
-        return np.ones(self.action_space.n, dtype=np.int8)
-
-    def action_masks(self) -> np.ndarray:
-        """True for every action (the masked-action learners' method)."""
-        return self.action_mask().astype(bool)
+        info = super()._info()
+        return {**info, "roles": self.roles} if self.debug else info
 
     # --- rendering ------------------------------------------------------------------------------------
     def render(self):
@@ -136,7 +96,7 @@ class DeicticGameEnv(gymnasium.Env):
         return None
 
     def _positions(self) -> tuple[tuple[int, int], list[tuple[int, int]], bool, bool]:
-        obs = self.observe(self._state)
+        obs = self._copies.obs[0]
         names = self.world.space.names
         agent = (int(obs[names.index("ax")]), int(obs[names.index("ay")]))
         adversaries = [(int(obs[self._x[i]]), int(obs[self._y[i]])) for i in range(self.n_adversaries)]
@@ -153,7 +113,7 @@ class DeicticGameEnv(gymnasium.Env):
             grid[y, x] = str(i + 1) if i < 9 else "+"
         grid[agent[1], agent[0]] = "@" if held else "A"
         roles = self.roles
-        legend = f"t={self._t} has={'yes' if has else 'no'} held={'yes' if held else 'no'}"
+        legend = f"t={self.elapsed_steps} has={'yes' if has else 'no'} held={'yes' if held else 'no'}"
         if self.debug:
             legend += f" delayer={roles['delayer']} retriever={roles['retriever']}"
         return "\n".join("".join(row) for row in grid) + "\n" + legend + "\n"
@@ -218,6 +178,15 @@ def _legend(entries: list[str], width: int, cell: int) -> np.ndarray:
             draw_text(strip, x + cell + 2, r * cell + (cell - 10) // 2, name, LEGEND_TEXT)
             x += slots[k]
     return strip
+
+
+class DeicticGameVectorEnv(FactoredMDPVectorEnv):
+    """N copies of the game world stepped in one compiled call (``gymnasium.make_vec(ENV_ID, num_envs=N)``):
+    copy i is the single environment seeded with ``seed + i``, transition for transition."""
+
+    def __init__(self, num_envs: int, max_episode_steps: int | None = None, **parameters: Any) -> None:
+        world, objects, step_limit = game_world(parameters)
+        super().__init__(num_envs, world, horizon=step_limit, max_episode_steps=max_episode_steps, objects=objects)
 
 
 def render_png(out: str, seed: int = 0, steps: int = 20) -> str:

@@ -47,6 +47,7 @@ _BENCHMARKS = _Targets("benchmark", "a benchmark", {
     "kernel": ("fmdp.cli.benchmarks:kernel", "eq. 2 probabilities and sampling per second against pgmpy; loading; bytes"),
     "spudd": ("fmdp.cli.benchmarks:spudd", "parse and compile the IPPC files, solve each instance that fits, V*(s0)"),
     "rddl": ("fmdp.cli.benchmarks:rddl", "import RDDL problems; fmdp's compiled step and environment against pyRDDLGym's simulator"),
+    "env": ("fmdp.cli.env_benchmark:env", "single, Gymnasium-vectorised and native vector environments against pyRDDLGym and the bare compiled step"),
 })
 _RENDERERS = _Targets("render", "a domain with a renderer")
 _EXPERIMENTS = _Targets("reproduce", "an experiment")

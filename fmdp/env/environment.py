@@ -18,9 +18,17 @@ registered name or a SPUDD file is an environment as soon as it loads:
   - ``"raise"``: refused with one line naming the action (the strict reading of ψ);
 - reward R(s, a, s'); ``terminated`` when s' is terminal; ``truncated`` at the domain's horizon
   (the per-domain ids ``fmdp/NAME-v0`` carry it as ``max_episode_steps``; made directly, the
-  environment truncates itself at ``horizon`` steps, or never without one);
+  environment truncates itself at ``horizon`` steps — the domain's unless given — or never without one);
 - ``reset(seed=...)`` seeds its one ``numpy.random.Generator``; ``render_mode="ansi"`` gives
   ``var=state`` text; ``render()`` without a mode warns, as Gymnasium's environments do.
+
+Every step is one call of the compiled step (:mod:`fmdp.env.kernel`: sampling, reward, termination,
+truncation and the ψ mask together), the call :class:`fmdp.env.vector.FactoredMDPVectorEnv` makes for
+N copies — so copy i of a vector environment seeded with ``seed`` is this environment seeded with
+``seed + i``.  Nothing is allocated per step but the returned observation and info; the mask is
+computed in the step only for domains whose ψ forbids something, and not at all with
+``info_mask=False`` (then :meth:`FactoredMDPEnv.action_mask` computes it when asked).  Initial
+states, transitions and role draws come from one xorshift stream seeded from the generator.
 """
 
 from __future__ import annotations
@@ -35,11 +43,11 @@ from gymnasium import spaces
 from fmdp.errors import DomainError
 from fmdp.model.mdp import StructuredMDP
 from fmdp.formats.catalog import open_domain
+from fmdp.env.kernel import INVALID_RULES, NO_OBJECTS, Engine, Objects
 from fmdp.env.registration import GENERIC_ID
 
-__all__ = ["FactoredMDPEnv", "GENERIC_ID", "open_model", "warn_no_render_mode"]
+__all__ = ["FactoredMDPEnv", "GENERIC_ID", "open_model", "check_options", "observation_space", "action_index", "warn_no_render_mode"]
 MAX_FLAT_STATES = 2**62
-INVALID_ACTIONS = ("noop", "penalty", "raise")
 
 
 def open_model(domain: str | Path | StructuredMDP, **parameters: Any) -> StructuredMDP:
@@ -57,70 +65,66 @@ class FactoredMDPEnv(gymnasium.Env):
     metadata = {"render_modes": ["ansi"], "render_fps": 4}
 
     def __init__(self, domain: str | Path | StructuredMDP, flat: bool = False, render_mode: str | None = None,
-                 invalid_action: str = "noop", invalid_penalty: float = -1.0, **parameters: Any) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise DomainError("render_mode", f"one of {self.metadata['render_modes']} or None", repr(render_mode))
-        if invalid_action not in INVALID_ACTIONS:
-            raise DomainError("invalid_action", f"one of {', '.join(map(repr, INVALID_ACTIONS))}", repr(invalid_action))
-        if not isinstance(invalid_penalty, (int, float)) or not np.isfinite(invalid_penalty):
-            raise DomainError("invalid_penalty", "a finite number", repr(invalid_penalty))
-        self.invalid_action, self.invalid_penalty = invalid_action, float(invalid_penalty)
+                 invalid_action: str = "noop", invalid_penalty: float = -1.0, info_mask: bool = True, horizon: int | None = None,
+                 objects: Objects = NO_OBJECTS, **parameters: Any) -> None:
+        check_options(render_mode, self.metadata["render_modes"], invalid_action, invalid_penalty, horizon)
+        self.invalid_action, self.invalid_penalty, self.info_mask = invalid_action, float(invalid_penalty), bool(info_mask)
         self.mdp = open_model(domain, **parameters)
-        self._constrained = bool(self.mdp.constrained_actions())  # does ψ forbid anything anywhere?
         self.render_mode, self.flat = render_mode, flat
-        space = self.mdp.space
-        if flat:
-            if space.size > MAX_FLAT_STATES:
-                raise DomainError("flat", f"a domain of at most 2^62 states for a Discrete observation", f"{space.size:,} states")
-            self.observation_space = spaces.Discrete(int(space.size))
-        else:
-            self.observation_space = spaces.MultiDiscrete(np.array(space.cards, dtype=np.int64))
+        self.observation_space = observation_space(self.mdp, flat)
         self.action_space = spaces.Discrete(len(self.mdp.actions))
-        self.horizon = self.mdp.horizon
-        self._state: np.ndarray | None = None
-        self._t = 0
+        self.horizon = self.mdp.horizon if horizon is None else int(horizon)
+        self._engine = Engine(self.mdp, 1, self.horizon, invalid_action, self.invalid_penalty, objects, want_mask=self.info_mask)
+        self._copies = self._engine.copies
+        self._ones = np.ones(len(self.mdp.actions), dtype=np.int8)
+        self._ones.setflags(write=False)
+        self._constrained = self._engine.model.rules.constrained
+        self._started = False
 
     # --- the Gymnasium API -------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        self._state = self.mdp.sample_initial(self.np_random)
-        self._t = 0
-        return self._observe(self._state), self._info()
+        if seed is not None or not self._started:
+            self._engine.seed(0, self.np_random)
+        self._engine.reset(0)
+        self._started = True
+        return self._observation(), self._info()
 
     def step(self, action):
-        if self._state is None:
+        if not self._started:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
-        if not self.action_space.contains(action):
-            raise DomainError("action", f"an action in 0..{self.action_space.n - 1} ({', '.join(self.mdp.actions)})", repr(action))
-        a = int(action)
-        if self._constrained and not self.mdp.is_admissible(self._state, a):
-            return self._forbidden(a)
-        s_next = self.mdp.sample(self._state, a, self.np_random)
-        reward = float(self.mdp.reward(self._state, a, s_next))
-        self._state = s_next
-        terminated = bool(self.mdp.is_terminal(s_next))
-        truncated = self._tick() and not terminated
-        return self._observe(s_next), reward, terminated, truncated, self._info()
-
-    def _tick(self) -> bool:
-        """One more step taken: whether it reaches the horizon (truncation)."""
-        self._t += 1
-        return self.horizon is not None and self._t >= self.horizon
-
-    def _forbidden(self, a: int):
-        """A step with an action ψ forbids here, as ``invalid_action`` says (module docstring)."""
-        if self.invalid_action == "raise":
+        a = action_index(action, self.action_space, self.mdp.actions)
+        if not self._engine.step(a):
             raise DomainError("action", "an action ψ admits in this state (info['action_mask'])", repr(self.mdp.actions[a]))
-        truncated = self._tick()
-        reward = self.invalid_penalty if self.invalid_action == "penalty" else 0.0
-        return self._observe(self._state), reward, False, truncated, {**self._info(), "invalid_action": True}
+        c = self._copies
+        info = self._info()
+        if c.invalid[0]:
+            info["invalid_action"] = True
+        return self._observation(), float(c.reward[0]), bool(c.terminated[0]), bool(c.truncated[0]), info
+
+    @property
+    def state(self) -> np.ndarray:
+        """The current state's values, in the declaration's order (a copy; for domains with hidden
+        roles, in the model's own order, not the observation's)."""
+        return self._copies.state[0].copy()
+
+    @state.setter
+    def state(self, values) -> None:
+        self._copies.state[0] = self.mdp.space.check_values(values)
+        self._engine.observe(0)
+
+    @property
+    def elapsed_steps(self) -> int:
+        """Steps taken in the current episode (forbidden ones included)."""
+        return int(self._copies.t[0])
 
     def action_mask(self) -> np.ndarray:
         """1 for each action ψ admits in the current state (int8, Gymnasium's mask convention)."""
         if not self._constrained:
-            return np.ones(len(self.mdp.actions), dtype=np.int8)
-        states = np.repeat(self._state[None], len(self.mdp.actions), axis=0)
-        return self.mdp.admissible_batch(states, np.arange(len(self.mdp.actions))).astype(np.int8)
+            return self._ones.copy()
+        if not self.info_mask:
+            self._engine.mask(0)
+        return self._copies.mask[0].copy()
 
     def action_masks(self) -> np.ndarray:
         """True for each action ψ admits in the current state (the masked-action learners' method)."""
@@ -131,19 +135,52 @@ class FactoredMDPEnv(gymnasium.Env):
         values = self.mdp.space.decode(int(observation)) if self.flat else np.asarray(observation)
         return self.mdp.space.assignment(values)
 
-    def _observe(self, state: np.ndarray):
-        return int(self.mdp.space.encode(state)) if self.flat else state.astype(np.int64)
+    def _observation(self):
+        return int(self._copies.index[0]) if self.flat else self._copies.obs[0].copy()
 
     def _info(self) -> dict[str, Any]:
-        return {"action_mask": self.action_mask()}
+        if not self.info_mask:
+            return {}
+        return {"action_mask": (self._copies.mask[0] if self._constrained else self._ones).copy()}
 
     # --- rendering ------------------------------------------------------------------------------------
     def render(self):
         if self.render_mode == "ansi":
-            names = self.mdp.space.assignment(self._state)
-            return f"t={self._t} " + " ".join(f"{k}={v}" for k, v in names.items()) + "\n"
+            names = self.mdp.space.assignment(self._copies.obs[0])
+            return f"t={self.elapsed_steps} " + " ".join(f"{k}={v}" for k, v in names.items()) + "\n"
         warn_no_render_mode(f'gymnasium.make("{GENERIC_ID}", domain=..., render_mode="ansi")')
         return None
+
+
+def check_options(render_mode, render_modes, invalid_action, invalid_penalty, horizon) -> None:
+    """The constructor options every fmdp environment shares, checked in one line each."""
+    if horizon is not None and (isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1):
+        raise DomainError("horizon", "a whole number of steps >= 1, or None for the domain's", repr(horizon))
+    if render_mode is not None and render_mode not in render_modes:
+        raise DomainError("render_mode", f"one of {render_modes} or None", repr(render_mode))
+    if invalid_action not in INVALID_RULES:
+        raise DomainError("invalid_action", f"one of {', '.join(map(repr, INVALID_RULES))}", repr(invalid_action))
+    if isinstance(invalid_penalty, bool) or not isinstance(invalid_penalty, (int, float)) or not np.isfinite(invalid_penalty):
+        raise DomainError("invalid_penalty", "a finite number", repr(invalid_penalty))
+
+
+def observation_space(mdp: StructuredMDP, flat: bool) -> spaces.Space:
+    """``MultiDiscrete`` over the features' cardinalities, or one ``Discrete`` index (``flat``)."""
+    if not flat:
+        return spaces.MultiDiscrete(np.array(mdp.space.cards, dtype=np.int64))
+    if mdp.space.size > MAX_FLAT_STATES:
+        raise DomainError("flat", "a domain of at most 2^62 states for a Discrete observation", f"{mdp.space.size:,} states")
+    return spaces.Discrete(int(mdp.space.size))
+
+
+def action_index(action, space: spaces.Discrete, names) -> int:
+    """An action as an index into ``names``, refused in one line when it is not one."""
+    if type(action) is int or isinstance(action, np.integer):
+        if 0 <= action < space.n:
+            return int(action)
+    elif space.contains(action):
+        return int(action)
+    raise DomainError("action", f"an action in 0..{space.n - 1} ({', '.join(names)})", repr(action))
 
 
 def warn_no_render_mode(example: str) -> None:

@@ -8,6 +8,7 @@ fmdp, ``domains`` or ``inference``) installs :class:`_AfterImport`, a one-shot i
 registers the ids as soon as ``gymnasium`` finishes importing (at once when it already has):
 
 - ``fmdp/FactoredMDP-v0``: any domain, ``gymnasium.make("fmdp/FactoredMDP-v0", domain=...)``;
+  every id also has a native vector environment (``gymnasium.make_vec(id, num_envs=N, ...)``);
 - ``fmdp/NAME-v0`` for every registered TOML domain (its horizon as ``max_episode_steps``);
 - the ids plugins declare with :func:`register_environment` (``fmdp/DeicticGame-v0``).
 
@@ -31,6 +32,7 @@ __all__ = ["GENERIC_ID", "NAMESPACE", "register_environment", "fmdp_ids", "insta
 NAMESPACE = "fmdp"
 GENERIC_ID = f"{NAMESPACE}/FactoredMDP-v0"
 GENERIC_ENTRY_POINT = "fmdp.env.environment:FactoredMDPEnv"
+GENERIC_VECTOR_ENTRY_POINT = "fmdp.env.vector:FactoredMDPVectorEnv"
 
 
 @dataclass(frozen=True)
@@ -41,17 +43,19 @@ class EnvironmentSpec:
     entry_point: str
     max_episode_steps: int | None = None
     kwargs: dict[str, Any] = field(default_factory=dict)
+    vector_entry_point: str | None = None
 
 
 _DECLARED: dict[str, EnvironmentSpec] = {}
 
 
-def register_environment(env_id: str, entry_point: str, max_episode_steps: int | None = None, **kwargs: Any) -> None:
-    """Declare a Gymnasium id (``"fmdp/NAME-v0"``, entry point ``"module:Class"``), registered with
-    Gymnasium when it loads (at once if it has)."""
+def register_environment(env_id: str, entry_point: str, max_episode_steps: int | None = None, vector_entry_point: str | None = None,
+                         **kwargs: Any) -> None:
+    """Declare a Gymnasium id (``"fmdp/NAME-v0"``, entry points ``"module:Class"`` for the single and,
+    optionally, the native vector environment), registered with Gymnasium when it loads (at once if it has)."""
     if not env_id.startswith(f"{NAMESPACE}/"):
         raise ValueError(f"environment id {env_id!r}: expected an id in the {NAMESPACE}/ namespace")
-    _DECLARED[env_id] = EnvironmentSpec(env_id, entry_point, max_episode_steps, dict(kwargs))
+    _DECLARED[env_id] = EnvironmentSpec(env_id, entry_point, max_episode_steps, dict(kwargs), vector_entry_point)
     if "gymnasium" in sys.modules:
         _register(_DECLARED[env_id])
 
@@ -73,7 +77,8 @@ def _domain_specs() -> list[EnvironmentSpec]:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
         horizon = data.get("domain", {}).get("horizon")
         horizon = data.get("parameters", {}).get(horizon, horizon) if isinstance(horizon, str) else horizon
-        specs.append(EnvironmentSpec(f"{NAMESPACE}/{name}-v0", GENERIC_ENTRY_POINT, horizon if isinstance(horizon, int) else None, {"domain": name}))
+        specs.append(EnvironmentSpec(f"{NAMESPACE}/{name}-v0", GENERIC_ENTRY_POINT, horizon if isinstance(horizon, int) else None, {"domain": name},
+                                     GENERIC_VECTOR_ENTRY_POINT))
     return specs
 
 
@@ -81,14 +86,15 @@ def _register(spec: EnvironmentSpec) -> None:
     import gymnasium
 
     if spec.id not in gymnasium.registry:
-        gymnasium.register(id=spec.id, entry_point=spec.entry_point, max_episode_steps=spec.max_episode_steps, kwargs=dict(spec.kwargs))
+        gymnasium.register(id=spec.id, entry_point=spec.entry_point, max_episode_steps=spec.max_episode_steps, kwargs=dict(spec.kwargs),
+                           vector_entry_point=spec.vector_entry_point)
 
 
 def register_envs() -> None:
     """Register every fmdp id with Gymnasium (idempotent; the plugins are loaded first)."""
     from fmdp.formats.catalog import load_plugins
 
-    _register(EnvironmentSpec(GENERIC_ID, GENERIC_ENTRY_POINT))
+    _register(EnvironmentSpec(GENERIC_ID, GENERIC_ENTRY_POINT, vector_entry_point=GENERIC_VECTOR_ENTRY_POINT))
     load_plugins()  # plugins declare their domains and ids
     for spec in [*_domain_specs(), *_DECLARED.values()]:
         _register(spec)

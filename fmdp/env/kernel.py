@@ -1,0 +1,443 @@
+"""The environments' compiled step: one numba call steps one copy or N copies of a domain.
+
+Both :class:`fmdp.env.environment.FactoredMDPEnv` and :class:`fmdp.env.vector.FactoredMDPVectorEnv`
+step through this module, so a single environment and a vector environment seeded alike give the
+same transitions.  A step is, per copy: ψ checked for the chosen action (what a forbidden action does
+is the environment's ``invalid_action`` rule), slice t+1 drawn by the domain's generated step (eq. 2,
+:mod:`fmdp.compile.codegen`), R(s, a, s') from the reward terms, the terminal conditions, the
+horizon's truncation, the observation (relabelled, for domains with hidden roles) and, when asked
+for, the ψ mask of the next state.  Nothing is allocated per step: every output lands in the
+copies' buffers (:class:`Copies`).
+
+What the compiled loops take are named records (``typing.NamedTuple``: numba passes them like
+tuples, with attribute access), gathered in :class:`EnvModel` (the domain, read only) and
+:class:`Copies` (the per-copy state and outputs), and held together by one :class:`EnvCore` — a
+numba ``structref``, so that a call unboxes one object, not the thirty arrays inside it (about 1 µs
+against 10 µs per call: what makes a single environment's step cheap).
+
+Randomness: each copy owns a xorshift64* state (:func:`fmdp.compile.jit._next_uniform`), seeded from
+the environment's ``numpy.random.Generator``; initial states, role draws and transitions all come from
+it, in a fixed order, so the same seed gives the same episode whatever the number of copies.
+
+Hidden roles (:class:`Objects`): in a deictic domain the observation shows K interchangeable objects
+and the model is declared with the objects' roles at fixed positions (the deictic game's delayer and
+retriever are adversaries 1 and 2).  Every ``block`` episodes a copy draws which shown object plays
+each of the first ``roles`` canonical objects (uniformly, without replacement; the others keep their
+order), and the observation shows canonical object ``order[k]`` as object k — exactly the domain
+declared with those roles, without recompiling it.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba
+import numpy as np
+from numba.core import types
+from numba.experimental import structref
+
+from fmdp.compile.jit import _next_uniform, _reset, _terminal, flat_episodes, flat_model, flatten_rewards, transition_reward
+from fmdp.compile.codegen import world_step
+from fmdp.compile.specialize import specialized
+from fmdp.errors import DomainError
+
+__all__ = ["Transition", "Rewards", "Initial", "Terminal", "Admissible", "Objects", "Rules", "EnvModel", "Copies", "EnvCore",
+           "INVALID_RULES", "env_model", "new_copies", "NO_OBJECTS", "Engine"]
+
+#: What a forbidden action does (the environments' ``invalid_action``), as the kernels' codes.
+INVALID_RULES = {"noop": 0, "penalty": 1, "raise": 2}
+NO_HORIZON = -1
+
+
+class Transition(NamedTuple):
+    """The flat model's sampler arrays (:class:`fmdp.compile.jit.FlatModel`)."""
+
+    meta: np.ndarray
+    block: np.ndarray
+    parents: np.ndarray
+    cumulative: np.ndarray
+    argmax: np.ndarray
+    first: np.ndarray
+
+
+class Rewards(NamedTuple):
+    """The additive reward terms (:class:`fmdp.compile.jit.FlatRewards`)."""
+
+    scope_start: np.ndarray
+    scope: np.ndarray
+    stride: np.ndarray
+    table_start: np.ndarray
+    table: np.ndarray
+    applies: np.ndarray
+
+
+class Initial(NamedTuple):
+    """The initial distribution's factors (:class:`fmdp.compile.jit.FlatEpisodes`)."""
+
+    scope_start: np.ndarray
+    scope: np.ndarray
+    cards: np.ndarray
+    table_start: np.ndarray
+    cumulative: np.ndarray
+
+
+class Terminal(NamedTuple):
+    """The terminal conditions, a CSR of ``feature ∈ allowed`` requirements (FlatEpisodes)."""
+
+    start: np.ndarray
+    position: np.ndarray
+    mask_start: np.ndarray
+    mask: np.ndarray
+
+
+class Admissible(NamedTuple):
+    """ψ: action a is admitted where every predicate ``action_start[a] .. action_start[a+1]`` holds;
+    predicate p reads ``table[table_start[p] + Σ x[scope[j]] · stride[j]]`` over its scope."""
+
+    action_start: np.ndarray  # (actions + 1,)
+    scope_start: np.ndarray  # (predicates + 1,)
+    scope: np.ndarray
+    stride: np.ndarray
+    table_start: np.ndarray
+    table: np.ndarray  # int8, 1 where admitted
+
+
+class Objects(NamedTuple):
+    """Interchangeable objects with hidden roles (module docstring); no objects when K = 0."""
+
+    columns: np.ndarray  # (K, F): object k's features
+    roles: int  # the first ``roles`` canonical objects carry the roles
+    block: int  # episodes between role draws
+
+
+NO_OBJECTS = Objects(np.zeros((0, 0), dtype=np.int64), 0, 1)
+
+
+class Rules(NamedTuple):
+    """The episode's rules and the shapes the loops need."""
+
+    n_features: int
+    n_columns: int
+    n_actions: int
+    horizon: int  # steps before truncation, NO_HORIZON for none
+    invalid: int  # INVALID_RULES
+    penalty: float
+    constrained: bool  # does ψ forbid anything anywhere?
+    want_mask: bool  # compute the ψ mask after every reset and step
+    strides: np.ndarray  # flat observation index weights (zeros past 2^62 states)
+
+
+class EnvModel(NamedTuple):
+    """Everything a step reads about the domain (read only)."""
+
+    transition: Transition
+    rewards: Rewards
+    initial: Initial
+    terminal: Terminal
+    admissible: Admissible
+    objects: Objects
+    rules: Rules
+
+
+class Copies(NamedTuple):
+    """The state and the last outputs of N copies (written by the kernels in place)."""
+
+    state: np.ndarray  # (N, features) the model's states (objects in declared order)
+    t: np.ndarray  # (N,) steps into the episode
+    rng: np.ndarray  # (N,) uint64 xorshift states
+    episodes: np.ndarray  # (N,) episodes begun since seeding
+    order: np.ndarray  # (N, K) canonical object shown as object k
+    done: np.ndarray  # (N,) bool: the episode ended, the next vector step resets (autoreset)
+    obs: np.ndarray  # (N, features) the observations
+    index: np.ndarray  # (N,) their flat indices (when the space has at most 2^62 states)
+    reward: np.ndarray  # (N,)
+    terminated: np.ndarray  # (N,) bool
+    truncated: np.ndarray  # (N,) bool
+    invalid: np.ndarray  # (N,) bool: the action was one ψ forbids
+    mask: np.ndarray  # (N, actions) int8 ψ masks (ones where the domain is unconstrained)
+    work: np.ndarray  # (columns,) scratch: the transition being computed (slice t, slice t+1, auxiliary)
+    stream: np.ndarray  # (1,) uint64 scratch: the xorshift state of the copy being stepped
+
+
+# --- building the records ----------------------------------------------------------------------------
+def _admissible(mdp) -> Admissible:
+    """ψ as predicate tables: a :class:`~fmdp.model.mdp.Condition`'s requirements one per feature,
+    a :class:`~fmdp.model.mdp.Predicate` as its own table."""
+    cards = mdp.space.cards
+    action_start, scope_start, scope, stride, table_start, tables = [0], [0], [], [], [], []
+    for name in mdp.actions:
+        for condition in mdp.admissible.get(name, ()):
+            if hasattr(condition, "requirements"):
+                pieces = [((position,), np.isin(np.arange(cards[position]), sorted(allowed))) for position, allowed in condition.requirements]
+            else:
+                pieces = [(condition.scope, condition.table)]
+            for positions, table in pieces:
+                shape = table.shape
+                weights = np.cumprod((1,) + shape[::-1])[:-1][::-1] if shape else np.zeros(0, dtype=np.int64)
+                scope.extend(positions)
+                stride.extend(int(w) for w in weights)
+                scope_start.append(len(scope))
+                table_start.append(sum(t.size for t in tables))
+                tables.append(np.asarray(table, dtype=np.int8).reshape(-1))
+        action_start.append(len(table_start))
+    ints = lambda values: np.array(values, dtype=np.int64)  # noqa: E731
+    return Admissible(ints(action_start), ints(scope_start), ints(scope), ints(stride), ints(table_start),
+                      np.concatenate(tables) if tables else np.zeros(0, dtype=np.int8))
+
+
+def env_model(mdp, horizon: int | None, invalid: str = "noop", penalty: float = 0.0, objects: Objects = NO_OBJECTS,
+              want_mask: bool = True) -> EnvModel:
+    """The records of ``mdp``'s environment (a model whose actions compile into one network)."""
+    if len(mdp.compiled) != 1:
+        raise DomainError("environment", "actions whose 2-TBNs merge into one network (their intra-slice arcs together acyclic)",
+                          f"{mdp.name}: arcs that are cyclic across actions", source=mdp.source or None)
+    flat = flat_model(mdp)
+    episodes = flat_episodes(mdp)
+    rewards = flatten_rewards(mdp)
+    space = mdp.space
+    strides = np.array(space.strides, dtype=np.int64) if space.size <= 2**62 else np.zeros(len(space), dtype=np.int64)
+    rules = Rules(flat.n_features, flat.n_columns, len(mdp.actions), NO_HORIZON if horizon is None else int(horizon),
+                  INVALID_RULES[invalid], float(penalty), bool(mdp.constrained_actions()), bool(want_mask), strides)
+    return EnvModel(
+        Transition(*flat.arrays),
+        Rewards(*rewards.arrays),
+        Initial(episodes.init_scope_start, episodes.init_scope, episodes.init_cards, episodes.init_table_start, episodes.init_cumulative),
+        Terminal(episodes.term_start, episodes.term_position, episodes.term_mask_start, episodes.term_mask),
+        _admissible(mdp),
+        Objects(np.ascontiguousarray(objects.columns, dtype=np.int64), int(objects.roles), max(1, int(objects.block))),
+        rules,
+    )
+
+
+def new_copies(model: EnvModel, n: int) -> Copies:
+    """Buffers for ``n`` copies (states zero until their first reset)."""
+    r = model.rules
+    return Copies(np.zeros((n, r.n_features), dtype=np.int64), np.zeros(n, dtype=np.int64), np.ones(n, dtype=np.uint64),
+                  np.zeros(n, dtype=np.int64), np.tile(np.arange(len(model.objects.columns), dtype=np.int64), (n, 1)),
+                  np.zeros(n, dtype=bool), np.zeros((n, r.n_features), dtype=np.int64), np.zeros(n, dtype=np.int64),
+                  np.zeros(n), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool),
+                  np.ones((n, r.n_actions), dtype=np.int8), np.zeros(r.n_columns, dtype=np.int64), np.ones(1, dtype=np.uint64))
+
+
+@structref.register
+class EnvCoreType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(t)) for name, t in fields)
+
+
+class EnvCore(structref.StructRefProxy):
+    """A domain's :class:`EnvModel` and its :class:`Copies`, passed to a kernel as one object."""
+
+    def __new__(cls, model: EnvModel, copies: Copies):
+        return _new_core(model, copies)  # compiled once and cached (numba's own constructor is not)
+
+
+structref.define_proxy(EnvCore, EnvCoreType, ["model", "copies"])
+
+
+@numba.njit(cache=True)
+def _new_core(model, copies):  # pragma: no cover - compiled
+    return EnvCore(model, copies)
+
+
+# --- the kernels --------------------------------------------------------------------------------------
+# The entry kernels (the functions taking ``core``) read every array they need out of the records once,
+# at the top, and the per-copy loop calls leaf functions with arrays only: a record read inside a loop
+# or passed to a function that branches costs reference counting on each of its arrays (numba's
+# pruning leaves those pairs in place), which made a step ten times slower.  Copies are stepped in the
+# scratch ``work``/``stream`` buffers, so no array view is made per copy.
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _admits(x, action, action_start, scope_start, scope, stride, table_start, table):  # pragma: no cover - compiled
+    """(s, a) ∈ ψ for the state in slice t of ``x``: every predicate of the action holds (:class:`Admissible`)."""
+    for k in range(action_start[action], action_start[action + 1]):
+        index = table_start[k]
+        for j in range(scope_start[k], scope_start[k + 1]):
+            index += x[scope[j]] * stride[j]
+        if table[index] == 0:
+            return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _write_mask(mask, i, x, action_start, scope_start, scope, stride, table_start, table):  # pragma: no cover - compiled
+    """Row i of ``mask``: ψ of the state in slice t of ``x``, for every action."""
+    for a in range(mask.shape[1]):
+        mask[i, a] = 1 if _admits(x, a, action_start, scope_start, scope, stride, table_start, table) else 0
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _observe(obs, index, i, x, order, columns, strides):  # pragma: no cover - compiled
+    """Row i of ``obs`` (shown object k is canonical object ``order[i, k]``) and its flat index."""
+    m = obs.shape[1]
+    for j in range(m):
+        obs[i, j] = x[j]
+    for k in range(columns.shape[0]):
+        shown = order[i, k]
+        for f in range(columns.shape[1]):
+            obs[i, columns[k, f]] = x[columns[shown, f]]
+    flat = 0
+    for j in range(m):
+        flat += obs[i, j] * strides[j]
+    index[i] = flat
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _draw_roles(order, i, roles, stream):  # pragma: no cover - compiled
+    """Which shown object plays each of the first ``roles`` canonical objects (without replacement)."""
+    n = order.shape[1]
+    for k in range(n):
+        order[i, k] = -1
+    for role in range(roles):
+        pick = int(_next_uniform(stream) * (n - role))
+        for k in range(n):  # the pick-th free slot
+            if order[i, k] < 0:
+                if pick == 0:
+                    order[i, k] = role
+                    break
+                pick -= 1
+    rest = roles
+    for k in range(n):
+        if order[i, k] < 0:
+            order[i, k] = rest
+            rest += 1
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def reset_copy(core, i):  # pragma: no cover - compiled
+    """Begin copy i's next episode: roles every ``block`` episodes, then the initial state."""
+    model, copies = core.model, core.copies
+    start, objects, p = model.initial, model.objects, model.admissible
+    want_mask = model.rules.constrained and model.rules.want_mask
+    x, stream, state = copies.work, copies.stream, copies.state
+    stream[0] = copies.rng[i]
+    if objects.roles > 0 and copies.episodes[i] % objects.block == 0:
+        _draw_roles(copies.order, i, objects.roles, stream)
+    copies.episodes[i] += 1
+    _reset(x, stream, start.scope_start, start.scope, start.cards, start.table_start, start.cumulative)
+    for j in range(state.shape[1]):
+        state[i, j] = x[j]
+    copies.rng[i] = stream[0]
+    copies.t[i] = 0
+    copies.done[i] = False
+    copies.reward[i] = 0.0
+    copies.terminated[i] = False
+    copies.truncated[i] = False
+    copies.invalid[i] = False
+    _observe(copies.obs, copies.index, i, x, copies.order, objects.columns, model.rules.strides)
+    if want_mask:
+        _write_mask(copies.mask, i, x, p.action_start, p.scope_start, p.scope, p.stride, p.table_start, p.table)
+
+
+def _steps_template(core, actions, autoreset):  # pragma: no cover - compiled
+    """Every copy one step.  With ``autoreset`` (the vector environment: Gymnasium's next-step
+    autoreset) a copy whose episode ended resets and ignores its action.  Returns -1, or the first
+    copy whose action ψ forbids under ``invalid = "raise"`` — checked before any copy moves, so that
+    nothing changes then.  A template: :func:`fmdp.compile.specialize.specialized` binds ``step``."""
+    model, copies = core.model, core.copies
+    meta, block, parents, cumulative, argmax, first = model.transition
+    w_start, w_scope, w_stride, w_table_start, w_table, w_applies = model.rewards
+    e_start, e_position, e_mask_start, e_mask = model.terminal
+    action_start, scope_start, scope, stride, table_start, table = model.admissible
+    columns = model.objects.columns
+    m, horizon, rule, penalty = model.rules.n_features, model.rules.horizon, model.rules.invalid, model.rules.penalty
+    constrained, strides = model.rules.constrained, model.rules.strides
+    want_mask = constrained and model.rules.want_mask
+    state, t, rng, order, done = copies.state, copies.t, copies.rng, copies.order, copies.done
+    obs, index, reward, terminated, truncated = copies.obs, copies.index, copies.reward, copies.terminated, copies.truncated
+    invalid, mask, x, stream = copies.invalid, copies.mask, copies.work, copies.stream
+    n = len(done)
+    if constrained and rule == 2:
+        for i in range(n):
+            for j in range(m):
+                x[j] = state[i, j]
+            if not (autoreset and done[i]) and not _admits(x, actions[i], action_start, scope_start, scope, stride, table_start, table):
+                return i
+    for i in range(n):
+        if autoreset and done[i]:
+            reset_copy(core, i)
+            continue
+        a = actions[i]
+        for j in range(m):
+            x[j] = state[i, j]
+        if constrained and not _admits(x, a, action_start, scope_start, scope, stride, table_start, table):
+            t[i] += 1  # a forbidden action: the state stays, the step counts
+            invalid[i] = True
+            reward[i] = penalty if rule == 1 else 0.0
+            terminated[i] = False
+            truncated[i] = horizon != NO_HORIZON and t[i] >= horizon
+        else:
+            stream[0] = rng[i]
+            step(x, a, stream, meta, block, parents, cumulative, argmax, first)  # noqa: F821 - bound by specialized
+            rng[i] = stream[0]
+            reward[i] = transition_reward(x, a, w_start, w_scope, w_stride, w_table_start, w_table, w_applies)
+            for j in range(m):
+                x[j] = x[m + j]
+                state[i, j] = x[j]
+            t[i] += 1
+            invalid[i] = False
+            terminated[i] = _terminal(x, 0, e_start, e_position, e_mask_start, e_mask)
+            truncated[i] = not terminated[i] and horizon != NO_HORIZON and t[i] >= horizon
+            _observe(obs, index, i, x, order, columns, strides)
+            if want_mask:
+                _write_mask(mask, i, x, action_start, scope_start, scope, stride, table_start, table)
+        done[i] = terminated[i] or truncated[i]
+    return -1
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def observe_copy(core, i):  # pragma: no cover - compiled
+    """Copy i's outputs recomputed from its state (after the state was set from outside)."""
+    model, copies = core.model, core.copies
+    p = model.admissible
+    x, state = copies.work, copies.state
+    for j in range(state.shape[1]):
+        x[j] = state[i, j]
+    _observe(copies.obs, copies.index, i, x, copies.order, model.objects.columns, model.rules.strides)
+    if model.rules.constrained:
+        _write_mask(copies.mask, i, x, p.action_start, p.scope_start, p.scope, p.stride, p.table_start, p.table)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def mask_copy(core, i):  # pragma: no cover - compiled
+    """Copy i's ψ mask, computed now (for environments that do not compute it every step)."""
+    p, copies = core.model.admissible, core.copies
+    x, state = copies.work, copies.state
+    for j in range(state.shape[1]):
+        x[j] = state[i, j]
+    _write_mask(copies.mask, i, x, p.action_start, p.scope_start, p.scope, p.stride, p.table_start, p.table)
+
+
+class Engine:
+    """The compiled step of one domain for N copies: records, buffers and the kernels bound to its
+    generated step (one compiled function per domain structure, cached on disk)."""
+
+    def __init__(self, mdp, n: int, horizon: int | None, invalid: str = "noop", penalty: float = 0.0,
+                 objects: Objects = NO_OBJECTS, want_mask: bool = True) -> None:
+        self.model = env_model(mdp, horizon, invalid, penalty, objects, want_mask)
+        self.copies = new_copies(self.model, n)
+        self.core = EnvCore(self.model, self.copies)
+        self._steps = specialized(_steps_template, step=world_step(flat_model(mdp)))
+        self._one = np.zeros(1, dtype=np.int64)
+
+    def seed(self, i: int, rng: np.random.Generator) -> None:
+        """Copy i's stream from ``rng`` (the draw :class:`fmdp.compile.jit.FastRandom` makes), its episode count to 0."""
+        self.copies.rng[i] = rng.integers(1, 2**63, dtype=np.uint64)
+        self.copies.episodes[i] = 0
+
+    def reset(self, i: int) -> None:
+        reset_copy(self.core, i)
+
+    def step(self, action: int) -> bool:
+        """One step of copy 0, the single environment's (no autoreset); False: refused under ``"raise"``, nothing changed."""
+        self._one[0] = action
+        return self._steps(self.core, self._one, False) < 0
+
+    def step_all(self, actions: np.ndarray, autoreset: bool = True) -> int:
+        """One step of every copy; -1, or the first copy refused under ``"raise"`` (nothing changed then)."""
+        return self._steps(self.core, actions, autoreset)
+
+    def mask(self, i: int) -> None:
+        mask_copy(self.core, i)
+
+    def observe(self, i: int) -> None:
+        observe_copy(self.core, i)
