@@ -19,6 +19,7 @@ vector environment step alike.  The roles appear in ``info`` only when the envir
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -45,7 +46,20 @@ def role_permutation(n: int, delayer: int, retriever: int) -> np.ndarray:
 
 def game_world(parameters: dict) -> tuple[fmdp.StructuredMDP, Objects, int]:
     """The canonical world (delayer 1, retriever 2), its adversaries as objects with two hidden roles
-    redrawn every ``ROLE_BLOCK`` episodes, and the step limit."""
+    redrawn every ``ROLE_BLOCK`` episodes, and the step limit.  Worlds are immutable, so one is built
+    per choice of parameters and shared (a ``SyncVectorEnv`` of thousands of copies builds it once)."""
+    try:
+        return _game_world(tuple(sorted(parameters.items())))
+    except TypeError:  # an unhashable parameter value: build it anew
+        return _build_game_world(parameters)
+
+
+@functools.lru_cache(maxsize=16)
+def _game_world(parameters: tuple) -> tuple[fmdp.StructuredMDP, Objects, int]:
+    return _build_game_world(dict(parameters))
+
+
+def _build_game_world(parameters: dict) -> tuple[fmdp.StructuredMDP, Objects, int]:
     world = fmdp.make("deictic_game", **{**parameters, "DELAYER": 1, "RETRIEVER": 2})
     p, names = world.parameters, world.space.names
     columns = np.array([[names.index(f"x{k}"), names.index(f"y{k}")] for k in range(1, int(p["N_ADVERSARIES"]) + 1)], dtype=np.int64)

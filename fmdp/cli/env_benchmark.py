@@ -121,6 +121,10 @@ def _row(label: str, rate: float | None, baselines: dict[str, float | None]) -> 
 def _measure(title: str, env_id: str, kwargs: dict, scale: Scale, rddl_spec: str | None) -> None:
     import gymnasium
 
+    from fmdp.env.environment import open_model
+
+    if "domain" in kwargs:  # loaded once: every copy of the SyncVectorEnv shares the model
+        kwargs = {**kwargs, "domain": open_model(kwargs["domain"])}
     single = gymnasium.make(env_id, **kwargs)
     mdp = single.unwrapped.mdp
     print(f"  {title}: {len(mdp.space)} features, {len(mdp.actions)} actions{', ψ' if mdp.constrained_actions() else ''}", flush=True)

@@ -339,7 +339,7 @@ def _reset(x, rng_state, init_scope_start, init_scope, init_cards, init_table_st
             flat //= init_cards[j]
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _terminal(x, offset, term_start, term_position, term_mask_start, term_mask):  # pragma: no cover
     """Does the state at ``x[offset:]`` meet a terminal condition? (An offset, not a slice: a view
     costs reference counts on every call.)"""
@@ -439,7 +439,7 @@ def flatten_rewards(mdp) -> FlatRewards:
                        np.concatenate(tables) if tables else np.zeros(0), as_int(applies).reshape(len(mdp.rewards), len(mdp.actions)))
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def transition_reward(x, action, scope_start, scope, stride, table_start, table, applies):  # pragma: no cover - compiled
     """R(s, a, s') of the transition in the work vector ``x``."""
     total = 0.0

@@ -245,8 +245,9 @@ def _new_core(model, copies):  # pragma: no cover - compiled
 # at the top, and the per-copy loop calls leaf functions with arrays only: a record read inside a loop
 # or passed to a function that branches costs reference counting on each of its arrays (numba's
 # pruning leaves those pairs in place), which made a step ten times slower.  Copies are stepped in the
-# scratch ``work``/``stream`` buffers, so no array view is made per copy.
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+# scratch ``work``/``stream`` buffers, so no array view is made per copy, and the leaves are inlined
+# (numba's ``inline="always"``): a call passing seven arrays cost more than the leaf's own work.
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _admits(x, action, action_start, scope_start, scope, stride, table_start, table):  # pragma: no cover - compiled
     """(s, a) ∈ ψ for the state in slice t of ``x``: every predicate of the action holds (:class:`Admissible`)."""
     for k in range(action_start[action], action_start[action + 1]):
@@ -258,14 +259,14 @@ def _admits(x, action, action_start, scope_start, scope, stride, table_start, ta
     return True
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _write_mask(mask, i, x, action_start, scope_start, scope, stride, table_start, table):  # pragma: no cover - compiled
     """Row i of ``mask``: ψ of the state in slice t of ``x``, for every action."""
     for a in range(mask.shape[1]):
         mask[i, a] = 1 if _admits(x, a, action_start, scope_start, scope, stride, table_start, table) else 0
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _observe(obs, index, i, x, order, columns, strides):  # pragma: no cover - compiled
     """Row i of ``obs`` (shown object k is canonical object ``order[i, k]``) and its flat index."""
     m = obs.shape[1]
@@ -281,7 +282,7 @@ def _observe(obs, index, i, x, order, columns, strides):  # pragma: no cover - c
     index[i] = flat
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _draw_roles(order, i, roles, stream):  # pragma: no cover - compiled
     """Which shown object plays each of the first ``roles`` canonical objects (without replacement)."""
     n = order.shape[1]
