@@ -1,4 +1,4 @@
-"""The ``fmdp`` command line: check, info, prob, solve, export, render, reproduce, bench.
+"""The ``fmdp`` command line: check, info, prob, solve, simulate, export, render, reproduce, bench.
 
 Every user error (a malformed file, an unknown name, a bad argument) is printed as one line per
 problem on stderr, naming the file and field, with exit status 2 and never a traceback.
@@ -310,6 +310,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     fixed = args.fixed_action or ("noop" if "noop" in mdp.actions else None)
     if fixed is not None:
         mdp.action_index(fixed)
+    policy_out = output_file(args.policy, "--policy") if args.policy else None
     cost = None
     if mdp.space.size <= MAX_STATES:  # solve() refuses larger ones in one line
         cost = solve_cost(mdp, horizon=args.horizon, discount=args.discount)
@@ -320,7 +321,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     report = _SolveReport(cost)
     start = time.perf_counter()
     try:
-        sol = solve(mdp, horizon=args.horizon, discount=args.discount, fixed_action=fixed, progress=report.progress, stage=report.stage)
+        sol = solve(mdp, horizon=args.horizon, discount=args.discount, fixed_action=fixed, progress=report.progress, stage=report.stage,
+                    policy=policy_out is not None)
     finally:
         report.close()
     seconds = time.perf_counter() - start
@@ -331,6 +333,35 @@ def cmd_solve(args: argparse.Namespace) -> int:
     print(f"V(s0), uniform-random policy = {sol.random_value!r}")
     if sol.fixed_action is not None:
         print(f"V(s0), always {sol.fixed_action} = {sol.fixed_value!r}")
+    if policy_out is not None:
+        sol.policy.save(policy_out)
+        kind = f"one table per step, {sol.horizon} x {mdp.space.size:,}" if sol.horizon else f"stationary, {mdp.space.size:,} states"
+        print(f"policy: {policy_out} ({kind}; fmdp simulate {args.domain} --policy {policy_out})")
+    return 0
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from fmdp.env.simulate import simulate
+    from fmdp.solve.policy import Policy
+
+    mdp = open_domain(args.domain, args.param)
+    if (args.policy is None) == (args.agent is None):
+        raise DomainError("simulate", "one of --policy FILE or --agent random|noop", "both" if args.policy else "neither")
+    agent = Policy.load(args.policy) if args.policy else args.agent
+    if args.steps is not None and args.steps < 1:
+        raise DomainError("--steps", "a whole number of steps >= 1", str(args.steps))
+    what = args.policy or f"the {args.agent} agent"
+
+    def progress(done: int, total: int) -> None:
+        print(f"simulate: {done:,} of {total:,} episodes", file=sys.stderr, flush=True)
+
+    result = simulate(mdp, agent, args.episodes, seed=args.seed, steps=args.steps, progress=progress)
+    low, high = result.interval
+    print(f"{mdp.name}: {what}, {len(result.returns):,} episodes of at most {result.steps} steps, discount {result.discount:g}, seed {args.seed}")
+    print(f"mean return = {result.mean!r}, 95% interval [{low!r}, {high!r}] (Student-t over the episodes)")
+    if isinstance(agent, Policy):
+        inside = "inside" if low <= agent.value <= high else "outside"
+        print(f"V*(s0) = {agent.value!r} (from the policy file): {inside} the interval")
     return 0
 
 
@@ -389,8 +420,19 @@ def build_parser() -> argparse.ArgumentParser:
     group.add_argument("--horizon", type=int, help="finite horizon (default: the model's, if any)")
     group.add_argument("--discount", type=float, help="discounted value iteration with this discount")
     p.add_argument("--fixed-action", help="also evaluate always taking this action (default: noop, if there is one)")
+    p.add_argument("--policy", metavar="FILE", help="write the optimal policy (per step, or stationary when discounted) to this .npz file")
     p.add_argument("--param", **param)
     p.set_defaults(run=cmd_solve)
+
+    p = sub.add_parser("simulate", help="mean return of a policy (fmdp solve --policy) or an agent, with its 95%% interval")
+    p.add_argument("domain", **domain)
+    p.add_argument("--policy", metavar="FILE", help="a policy file written by fmdp solve --policy")
+    p.add_argument("--agent", choices=["random", "noop"], help="a baseline agent instead: uniform over ψ's actions, or always noop")
+    p.add_argument("--episodes", type=int, default=1000, help="episodes to run (default 1000)")
+    p.add_argument("--seed", type=int, default=0, help="episode k is seeded with SEED + k (default 0)")
+    p.add_argument("--steps", type=int, help="steps per episode (default: the horizon; discounted: until the discount falls below 1e-6)")
+    p.add_argument("--param", **param)
+    p.set_defaults(run=cmd_simulate)
 
     p = sub.add_parser("export", help="write a domain in another format")
     p.add_argument("domain", **domain)

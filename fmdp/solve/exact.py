@@ -17,6 +17,7 @@ import numpy as np
 from fmdp.errors import DomainError
 from fmdp.model.flat import expected_rewards
 from fmdp.model.mdp import FLAT_LIMIT_BYTES, StructuredMDP
+from fmdp.solve.policy import MAX_POLICY_ENTRIES, Policy
 
 __all__ = ["Solution", "SolveCost", "solve", "solve_cost", "expected_next_value"]
 
@@ -42,6 +43,7 @@ class Solution:
     iterations: int
     values: np.ndarray  # V* of every state (flat-index order)
     q: np.ndarray  # (A, S) action values of the last backup (-inf where (s, a) is not in ψ)
+    policy: Policy | None = None  # the greedy policy, when asked for (solve(..., policy=True))
 
 
 # The cost model of :func:`solve_cost`, fitted on one core of the machines fmdp is developed on:
@@ -170,9 +172,13 @@ def expected_next_value(mdp: StructuredMDP, max_bytes: int = FLAT_LIMIT_BYTES) -
 
 def solve(mdp: StructuredMDP, horizon: int | None = None, discount: float | None = None, fixed_action: str | None = None,
           tolerance: float = 1e-8, max_bytes: int = FLAT_SOLVER_BYTES, max_iterations: int = 100_000,
-          progress: Callable[[int, int | None, float], None] | None = None, stage: Callable[[str], None] | None = None) -> Solution:
+          progress: Callable[[int, int | None, float], None] | None = None, stage: Callable[[str], None] | None = None,
+          policy: bool = False) -> Solution:
     """Backward induction over ``horizon`` steps (default: the model's), or value iteration with
     ``discount`` when no horizon applies. Terminal states are absorbing with no reward.
+
+    ``policy``: keep the greedy policy (:class:`fmdp.solve.policy.Policy`): per step for a finite
+    horizon (the argmax of each backup), stationary (the last backup's argmax) when discounted.
 
     ``progress(done, total, residual)`` is called after every backup (total None for value
     iteration, which stops on the residual); ``stage(what)`` as each part of the set-up starts
@@ -199,6 +205,10 @@ def solve(mdp: StructuredMDP, horizon: int | None = None, discount: float | None
     backup, method = expected_next_value(mdp, max_bytes)
     stage("backups")
     fixed = mdp.action_index(fixed_action) if fixed_action is not None else None
+    if policy and (h or 1) * len(states) > MAX_POLICY_ENTRIES:
+        raise DomainError(f"solve {mdp.name} --policy", f"a policy of at most {MAX_POLICY_ENTRIES:,} (step, state) entries",
+                          f"{h} steps x {len(states):,} states")
+    table = np.zeros(((h or 1), len(states)), dtype=Policy.action_dtype(n_actions)) if policy else None
 
     def q_values(v: np.ndarray) -> np.ndarray:
         v = np.where(terminal, 0.0, v)
@@ -213,6 +223,8 @@ def solve(mdp: StructuredMDP, horizon: int | None = None, discount: float | None
     for done in range(1, iterations + 1):
         q = np.where(admissible, q_values(v_opt), -np.inf)  # Q with `done` steps to go
         new = np.where(terminal, 0.0, q.max(axis=0))
+        if table is not None:  # the action at step h - done (the first step has h to go); stationary: the latest
+            table[h - done if h is not None else 0] = np.where(terminal, 0, q.argmax(axis=0))
         q_r = q_values(v_rand)
         new_r = np.where(terminal, 0.0, np.where(admissible, q_r, 0.0).sum(axis=0) / admissible.sum(axis=0).clip(min=1))
         new_f = np.where(terminal, 0.0, q_values(v_fixed)[fixed]) if fixed is not None else v_fixed
@@ -225,8 +237,11 @@ def solve(mdp: StructuredMDP, horizon: int | None = None, discount: float | None
     init = _initial(mdp, states)
     expected_q = np.where(np.isfinite(q), q, 0.0) @ init  # the first action: greedy in expectation over s0
     first = int(np.argmax(np.where(admissible @ init > 0, expected_q, -np.inf)))
+    value = float(init @ v_opt)
+    greedy = None if table is None else Policy(mdp.name, tuple(mdp.space.names), tuple(int(c) for c in mdp.space.cards), tuple(mdp.actions),
+                                               table if h is not None else table[0], h, float(gamma), value)
     return Solution(
-        value=float(init @ v_opt), first_action=mdp.actions[first], random_value=float(init @ v_rand),
+        value=value, first_action=mdp.actions[first], random_value=float(init @ v_rand),
         fixed_action=None if fixed is None else mdp.actions[fixed], fixed_value=None if fixed is None else float(init @ v_fixed),
-        method=method, horizon=h, discount=gamma, iterations=done, values=v_opt, q=q,
+        method=method, horizon=h, discount=gamma, iterations=done, values=v_opt, q=q, policy=greedy,
     )
