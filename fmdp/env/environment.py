@@ -44,6 +44,7 @@ from fmdp.errors import DomainError
 from fmdp.model.mdp import StructuredMDP
 from fmdp.formats.catalog import open_domain
 from fmdp.env.kernel import INVALID_RULES, NO_OBJECTS, Engine, Objects
+from fmdp.env.named import ACTIONS, OBSERVATIONS, NamedSpaces, named_spaces
 from fmdp.env.registration import GENERIC_ID
 
 __all__ = ["FactoredMDPEnv", "GENERIC_ID", "open_model", "check_options", "observation_space", "action_index", "warn_no_render_mode"]
@@ -66,13 +67,14 @@ class FactoredMDPEnv(gymnasium.Env):
 
     def __init__(self, domain: str | Path | StructuredMDP, flat: bool = False, render_mode: str | None = None,
                  invalid_action: str = "noop", invalid_penalty: float = -1.0, info_mask: bool = True, horizon: int | None = None,
-                 objects: Objects = NO_OBJECTS, **parameters: Any) -> None:
+                 objects: Objects = NO_OBJECTS, observation: str | None = None, action: str = "index", **parameters: Any) -> None:
         check_options(render_mode, self.metadata["render_modes"], invalid_action, invalid_penalty, horizon)
         self.invalid_action, self.invalid_penalty, self.info_mask = invalid_action, float(invalid_penalty), bool(info_mask)
-        self.mdp = open_model(domain, **parameters)
-        self.render_mode, self.flat = render_mode, flat
-        self.observation_space = observation_space(self.mdp, flat)
-        self.action_space = spaces.Discrete(len(self.mdp.actions))
+        self.observation = observation_kind(observation, flat)
+        self.mdp, self.named = open_named(domain, self.observation, action, **parameters)
+        self.render_mode, self.flat, self.action_kind = render_mode, self.observation == "index", action
+        self.observation_space = self.named.observation_space if self.observation == "dict" else observation_space(self.mdp, self.flat)
+        self.action_space = self.named.action_space if action == "dict" else spaces.Discrete(len(self.mdp.actions))
         self.horizon = self.mdp.horizon if horizon is None else int(horizon)
         self._engine = Engine(self.mdp, 1, self.horizon, invalid_action, self.invalid_penalty, objects, want_mask=self.info_mask)
         self._copies = self._engine.copies
@@ -93,8 +95,15 @@ class FactoredMDPEnv(gymnasium.Env):
     def step(self, action):
         if not self._started:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
-        a = action_index(action, self.action_space, self.mdp.actions)
+        why = None
+        if self.action_kind == "dict":
+            a, why = self.named.action(action)
+            a = len(self.mdp.actions) if a < 0 else a  # no joint action: a forbidden step
+        else:
+            a = action_index(action, self.action_space, self.mdp.actions)
         if not self._engine.step(a):
+            if why is not None:
+                raise DomainError("action", *why.split(", found ", 1))
             raise DomainError("action", "an action ψ admits in this state (info['action_mask'])", repr(self.mdp.actions[a]))
         c = self._copies
         info = self._info()
@@ -132,10 +141,15 @@ class FactoredMDPEnv(gymnasium.Env):
 
     def decode(self, observation) -> dict[str, str]:
         """The observation as ``{variable: state name}``."""
-        values = self.mdp.space.decode(int(observation)) if self.flat else np.asarray(observation)
+        if self.observation == "dict":
+            values = self.named.values_of(observation)
+        else:
+            values = self.mdp.space.decode(int(observation)) if self.flat else np.asarray(observation)
         return self.mdp.space.assignment(values)
 
     def _observation(self):
+        if self.observation == "dict":
+            return self.named.observe(self._copies.obs[0])
         return int(self._copies.index[0]) if self.flat else self._copies.obs[0].copy()
 
     def _info(self) -> dict[str, Any]:
@@ -162,6 +176,37 @@ def check_options(render_mode, render_modes, invalid_action, invalid_penalty, ho
         raise DomainError("invalid_action", f"one of {', '.join(map(repr, INVALID_RULES))}", repr(invalid_action))
     if isinstance(invalid_penalty, bool) or not isinstance(invalid_penalty, (int, float)) or not np.isfinite(invalid_penalty):
         raise DomainError("invalid_penalty", "a finite number", repr(invalid_penalty))
+
+
+def observation_kind(observation: str | None, flat: bool) -> str:
+    """``"vector"`` (MultiDiscrete, the default), ``"index"`` (``flat=True``) or ``"dict"``, checked."""
+    if observation is None:
+        return "index" if flat else "vector"
+    if observation not in OBSERVATIONS:
+        raise DomainError("observation", f"one of {', '.join(map(repr, OBSERVATIONS))}", repr(observation))
+    if flat and observation != "index":
+        raise DomainError("flat", f"flat=True only with observation='index' (or none)", repr(observation))
+    return observation
+
+
+def open_named(domain, observation: str, action: str, **parameters) -> tuple[StructuredMDP, NamedSpaces]:
+    """The model and its named spaces; an RDDL problem named by its spec is imported with its grounding
+    (pyRDDLGym's names), which ``action="dict"`` needs."""
+    from fmdp.formats.rddl import import_rddl, is_rddl_spec
+
+    if action not in ACTIONS:
+        raise DomainError("action", f"one of {', '.join(map(repr, ACTIONS))}", repr(action))
+    rddl = isinstance(domain, (str, Path)) and is_rddl_spec(str(domain)) and (observation == "dict" or action == "dict")
+    if rddl:
+        if parameters:
+            raise DomainError("parameters", "no parameter overrides for an RDDL problem", ", ".join(parameters))
+        mdp, _, grounding = import_rddl(str(domain))
+    else:
+        mdp, grounding = open_model(domain, **parameters), None
+    if action == "dict" and grounding is None:
+        raise DomainError("action", "'dict' for an RDDL problem given by its spec (domain='rddl:NAME/INSTANCE' or .rddl files)",
+                          f"{mdp.name}, whose actions are plain names")
+    return mdp, named_spaces(mdp, grounding)
 
 
 def observation_space(mdp: StructuredMDP, flat: bool) -> spaces.Space:

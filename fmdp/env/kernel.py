@@ -331,7 +331,8 @@ def reset_copy(core, i):  # pragma: no cover - compiled
 
 def _steps_template(core, actions, autoreset):  # pragma: no cover - compiled
     """Every copy one step.  With ``autoreset`` (the vector environment: Gymnasium's next-step
-    autoreset) a copy whose episode ended resets and ignores its action.  Returns -1, or the first
+    autoreset) a copy whose episode ended resets and ignores its action.  The action ``n_actions``
+    stands for "no joint action" (a named action no joint action sets): forbidden, like one ψ forbids.  Returns -1, or the first
     copy whose action ψ forbids under ``invalid = "raise"`` — checked before any copy moves, so that
     nothing changes then.  A template: :func:`fmdp.compile.specialize.specialized` binds ``step``."""
     model, copies = core.model, core.copies
@@ -340,18 +341,20 @@ def _steps_template(core, actions, autoreset):  # pragma: no cover - compiled
     e_start, e_position, e_mask_start, e_mask = model.terminal
     action_start, scope_start, scope, stride, table_start, table = model.admissible
     columns = model.objects.columns
-    m, horizon, rule, penalty = model.rules.n_features, model.rules.horizon, model.rules.invalid, model.rules.penalty
+    m, horizon, rule, penalty, n_actions = model.rules.n_features, model.rules.horizon, model.rules.invalid, model.rules.penalty, model.rules.n_actions
     constrained, strides = model.rules.constrained, model.rules.strides
     want_mask = constrained and model.rules.want_mask
     state, t, rng, order, done = copies.state, copies.t, copies.rng, copies.order, copies.done
     obs, index, reward, terminated, truncated = copies.obs, copies.index, copies.reward, copies.terminated, copies.truncated
     invalid, mask, x, stream = copies.invalid, copies.mask, copies.work, copies.stream
     n = len(done)
-    if constrained and rule == 2:
+    if rule == 2:
         for i in range(n):
             for j in range(m):
                 x[j] = state[i, j]
-            if not (autoreset and done[i]) and not _admits(x, actions[i], action_start, scope_start, scope, stride, table_start, table):
+            if autoreset and done[i]:
+                continue
+            if actions[i] >= n_actions or constrained and not _admits(x, actions[i], action_start, scope_start, scope, stride, table_start, table):
                 return i
     for i in range(n):
         if autoreset and done[i]:
@@ -360,7 +363,7 @@ def _steps_template(core, actions, autoreset):  # pragma: no cover - compiled
         a = actions[i]
         for j in range(m):
             x[j] = state[i, j]
-        if constrained and not _admits(x, a, action_start, scope_start, scope, stride, table_start, table):
+        if a >= n_actions or constrained and not _admits(x, a, action_start, scope_start, scope, stride, table_start, table):
             t[i] += 1  # a forbidden action: the state stays, the step counts
             invalid[i] = True
             reward[i] = penalty if rule == 1 else 0.0

@@ -12,7 +12,8 @@ Copies truncate at the sooner of the domain's horizon (or ``horizon``) and ``max
 Gymnasium's ``TimeLimit`` wrapper would.
 Infos are Gymnasium's vector dictionaries: ``info["action_mask"]`` (N, actions) int8 with
 ``info["_action_mask"]``, and ``info["invalid_action"]`` where a copy stepped an action ψ forbids.
-``reset(options={"reset_mask": mask})`` resets only the copies ``mask`` marks.
+``reset(options={"reset_mask": mask})`` resets only the copies ``mask`` marks.  ``observation="dict"``
+gives a dictionary of arrays, one per named feature (:mod:`fmdp.env.named`); actions stay indices.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from fmdp.errors import DomainError
-from fmdp.env.environment import check_options, observation_space, open_model
+from fmdp.env.environment import check_options, observation_kind, observation_space, open_named
 from fmdp.env.kernel import NO_OBJECTS, Engine, Objects
 from fmdp.model.mdp import StructuredMDP
 
@@ -41,17 +42,18 @@ class FactoredMDPVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int, domain: str | Path | StructuredMDP, flat: bool = False, invalid_action: str = "noop",
                  invalid_penalty: float = -1.0, info_mask: bool = True, horizon: int | None = None, max_episode_steps: int | None = None,
-                 objects: Objects = NO_OBJECTS, render_mode: str | None = None, **parameters: Any) -> None:
+                 objects: Objects = NO_OBJECTS, render_mode: str | None = None, observation: str | None = None, **parameters: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise DomainError("num_envs", "a whole number of copies >= 1", repr(num_envs))
         check_options(render_mode, self.metadata["render_modes"], invalid_action, invalid_penalty, horizon)
         check_options(None, [], invalid_action, invalid_penalty, max_episode_steps)
-        self.mdp = open_model(domain, **parameters)
-        self.num_envs, self.flat, self.info_mask, self.render_mode = int(num_envs), flat, bool(info_mask), render_mode
+        self.observation = observation_kind(observation, flat)
+        self.mdp, self.named = open_named(domain, self.observation, "index", **parameters)
+        self.num_envs, self.flat, self.info_mask, self.render_mode = int(num_envs), self.observation == "index", bool(info_mask), render_mode
         self.invalid_action, self.invalid_penalty = invalid_action, float(invalid_penalty)
         limits = [int(h) for h in (self.mdp.horizon if horizon is None else horizon, max_episode_steps) if h is not None]
         self.horizon = min(limits) if limits else None  # the single environment's own, or the spec's TimeLimit if sooner
-        self.single_observation_space = observation_space(self.mdp, flat)
+        self.single_observation_space = self.named.observation_space if self.observation == "dict" else observation_space(self.mdp, self.flat)
         self.single_action_space = spaces.Discrete(len(self.mdp.actions))
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -112,7 +114,9 @@ class FactoredMDPVectorEnv(VectorEnv):
             raise DomainError("actions", f"actions in 0..{len(self.mdp.actions) - 1} ({', '.join(self.mdp.actions)})", f"{a[bad]} in copy {bad}")
         return np.ascontiguousarray(a, dtype=np.int64)
 
-    def _observations(self) -> np.ndarray:
+    def _observations(self):
+        if self.observation == "dict":
+            return self.named.observe_batch(self._copies.obs)
         return (self._copies.index if self.flat else self._copies.obs).copy()
 
     def _infos(self) -> dict[str, Any]:
