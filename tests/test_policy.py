@@ -140,8 +140,10 @@ def test_the_commands_write_and_simulate_a_policy(tmp_path):
     assert done.returncode == 0, done.stderr
     assert f"policy: {tmp_path / 'p.npz'} (one table per step, 6 x 8;" in done.stdout
     value = float(next(line for line in done.stdout.splitlines() if line.startswith("V*(s0) = ")).split(" = ")[1])
-    run = fmdp_cli("simulate", "sysadmin", "--param", "n=3", "--policy", tmp_path / "p.npz", "--episodes", 3000, "--seed", 2)
+    run = fmdp_cli("simulate", "sysadmin", "--param", "n=3", "--policy", tmp_path / "p.npz", "--episodes", 3000, "--seed", 2,
+                   "--log", tmp_path / "steps.csv")
     assert run.returncode == 0, run.stderr
+    assert len((tmp_path / "steps.csv").read_text().splitlines()) == 1 + 3000 * 6  # a header, then a row per step
     assert f"V*(s0) = {value!r} (from the policy file): inside the interval" in run.stdout
     assert "simulate: 3,000 of 3,000 episodes" in run.stderr
 

@@ -342,6 +342,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from fmdp.env.simulate import simulate
+    from fmdp.env.steplog import StepLog
     from fmdp.solve.policy import Policy
 
     mdp = open_domain(args.domain, args.param)
@@ -355,7 +356,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     def progress(done: int, total: int) -> None:
         print(f"simulate: {done:,} of {total:,} episodes", file=sys.stderr, flush=True)
 
-    result = simulate(mdp, agent, args.episodes, seed=args.seed, steps=args.steps, progress=progress)
+    log = StepLog(output_file(args.log, "--log"), mdp) if args.log else None
+    try:
+        result = simulate(mdp, agent, args.episodes, seed=args.seed, steps=args.steps, progress=progress, log=log)
+    finally:
+        if log is not None:
+            log.close()
     low, high = result.interval
     print(f"{mdp.name}: {what}, {len(result.returns):,} episodes of at most {result.steps} steps, discount {result.discount:g}, seed {args.seed}")
     print(f"mean return = {result.mean!r}, 95% interval [{low!r}, {high!r}] (Student-t over the episodes)")
@@ -431,6 +437,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=1000, help="episodes to run (default 1000)")
     p.add_argument("--seed", type=int, default=0, help="episode k is seeded with SEED + k (default 0)")
     p.add_argument("--steps", type=int, help="steps per episode (default: the horizon; discounted: until the discount falls below 1e-6)")
+    p.add_argument("--log", metavar="FILE", help="write every step as a row of this CSV file (episode, step, the state's features, action, reward, flags)")
     p.add_argument("--param", **param)
     p.set_defaults(run=cmd_simulate)
 

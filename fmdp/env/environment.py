@@ -22,6 +22,8 @@ registered name or a SPUDD file is an environment as soon as it loads:
 - ``reset(seed=...)`` seeds its one ``numpy.random.Generator``; ``render_mode="ansi"`` gives
   ``var=state`` text; ``render()`` without a mode warns, as Gymnasium's environments do.
 
+``step_log="steps.csv"`` writes every step as a row of a tidy CSV file (:mod:`fmdp.env.steplog`).
+
 Every step is one call of the compiled step (:mod:`fmdp.env.kernel`: sampling, reward, termination,
 truncation and the ψ mask together), the call :class:`fmdp.env.vector.FactoredMDPVectorEnv` makes for
 N copies — so copy i of a vector environment seeded with ``seed`` is this environment seeded with
@@ -45,6 +47,7 @@ from fmdp.model.mdp import StructuredMDP
 from fmdp.formats.catalog import open_domain
 from fmdp.env.kernel import INVALID_RULES, NO_OBJECTS, Engine, Objects
 from fmdp.env.named import ACTIONS, OBSERVATIONS, NamedSpaces, named_spaces
+from fmdp.env.steplog import StepLog
 from fmdp.env.registration import GENERIC_ID
 
 __all__ = ["FactoredMDPEnv", "GENERIC_ID", "open_model", "check_options", "observation_space", "action_index", "warn_no_render_mode"]
@@ -67,7 +70,8 @@ class FactoredMDPEnv(gymnasium.Env):
 
     def __init__(self, domain: str | Path | StructuredMDP, flat: bool = False, render_mode: str | None = None,
                  invalid_action: str = "noop", invalid_penalty: float = -1.0, info_mask: bool = True, horizon: int | None = None,
-                 objects: Objects = NO_OBJECTS, observation: str | None = None, action: str = "index", **parameters: Any) -> None:
+                 objects: Objects = NO_OBJECTS, observation: str | None = None, action: str = "index", step_log: str | Path | None = None,
+                 **parameters: Any) -> None:
         check_options(render_mode, self.metadata["render_modes"], invalid_action, invalid_penalty, horizon)
         self.invalid_action, self.invalid_penalty, self.info_mask = invalid_action, float(invalid_penalty), bool(info_mask)
         self.observation = observation_kind(observation, flat)
@@ -82,6 +86,8 @@ class FactoredMDPEnv(gymnasium.Env):
         self._ones.setflags(write=False)
         self._constrained = self._engine.model.rules.constrained
         self._started = False
+        self._log = StepLog(step_log, self.mdp) if step_log is not None else None
+        self._episode = -1
 
     # --- the Gymnasium API -------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -90,11 +96,15 @@ class FactoredMDPEnv(gymnasium.Env):
             self._engine.seed(0, self.np_random)
         self._engine.reset(0)
         self._started = True
+        self._episode += 1
+        if self._log is not None:
+            self._log.flush()
         return self._observation(), self._info()
 
     def step(self, action):
         if not self._started:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
+        before = self._copies.obs[0].copy() if self._log is not None else None
         why = None
         if self.action_kind == "dict":
             a, why = self.named.action(action)
@@ -109,7 +119,14 @@ class FactoredMDPEnv(gymnasium.Env):
         info = self._info()
         if c.invalid[0]:
             info["invalid_action"] = True
+        if self._log is not None:
+            self._log.write(self._episode, c.t[0] - 1, before, a, c.reward[0], c.terminated[0], c.truncated[0], c.invalid[0])
         return self._observation(), float(c.reward[0]), bool(c.terminated[0]), bool(c.truncated[0]), info
+
+    def close(self) -> None:
+        if self._log is not None:
+            self._log.close()
+        super().close()
 
     @property
     def state(self) -> np.ndarray:

@@ -24,6 +24,7 @@ import numpy as np
 from scipy import stats
 
 from fmdp.errors import DomainError
+from fmdp.env.steplog import StepLog
 from fmdp.env.vector import FactoredMDPVectorEnv
 from fmdp.model.mdp import StructuredMDP
 from fmdp.solve.policy import Policy
@@ -86,8 +87,9 @@ def _chooser(mdp: StructuredMDP, agent: Policy | str, rng: np.random.Generator) 
 
 
 def simulate(mdp: StructuredMDP, agent: Policy | str, episodes: int, seed: int = 0, steps: int | None = None,
-             progress: Callable[[int, int], None] | None = None) -> Returns:
-    """``episodes`` returns of ``agent`` on ``mdp`` (module docstring); ``progress(done, total)`` after each batch."""
+             progress: Callable[[int, int], None] | None = None, log: StepLog | None = None) -> Returns:
+    """``episodes`` returns of ``agent`` on ``mdp`` (module docstring); ``progress(done, total)`` after
+    each batch; ``log``: every step's row (:mod:`fmdp.env.steplog`), flushed after each batch."""
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise DomainError("--episodes", "a whole number of episodes >= 1", repr(episodes))
     policy = agent if isinstance(agent, Policy) else None
@@ -102,13 +104,21 @@ def simulate(mdp: StructuredMDP, agent: Policy | str, episodes: int, seed: int =
         obs, info = env.reset(seed=seed + start)
         alive, total, weight = np.ones(n, dtype=bool), np.zeros(n), 1.0
         for t in range(steps):
-            obs, reward, terminated, truncated, info = env.step(choose(obs, info["action_mask"], t))
+            actions = choose(obs, info["action_mask"], t)
+            before = mdp.space.decode(obs) if policy is not None else obs
+            obs, reward, terminated, truncated, info = env.step(actions)
+            if log is not None:
+                rows = np.flatnonzero(alive)
+                invalid = info.get("invalid_action", np.zeros(n, dtype=bool))
+                log.write(start + rows, t, before[rows], actions[rows], reward[rows], terminated[rows], truncated[rows], invalid[rows])
             total += np.where(alive, weight * reward, 0.0)
             alive &= ~(terminated | truncated)
             weight *= discount
             if not alive.any():
                 break
         returns[start : start + n] = total
+        if log is not None:
+            log.flush()
         if progress is not None:
             progress(start + n, episodes)
     return Returns(returns, steps, discount)
