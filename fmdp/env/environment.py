@@ -20,7 +20,9 @@ registered name or a SPUDD file is an environment as soon as it loads:
   (the per-domain ids ``fmdp/NAME-v0`` carry it as ``max_episode_steps``; made directly, the
   environment truncates itself at ``horizon`` steps — the domain's unless given — or never without one);
 - ``reset(seed=...)`` seeds its one ``numpy.random.Generator``; ``render_mode="ansi"`` gives
-  ``var=state`` text; ``render()`` without a mode warns, as Gymnasium's environments do.
+  ``var=state`` text, ``render_mode="rgb_array"`` a picture of the state (one row per feature, its
+  name and value beside a swatch: :mod:`fmdp.render.state_picture`; Gymnasium's ``RecordVideo``
+  records it); ``render()`` without a mode warns, as Gymnasium's environments do.
 
 ``step_log="steps.csv"`` writes every step as a row of a tidy CSV file (:mod:`fmdp.env.steplog`).
 
@@ -66,7 +68,7 @@ def open_model(domain: str | Path | StructuredMDP, **parameters: Any) -> Structu
 class FactoredMDPEnv(gymnasium.Env):
     """A structured MDP ⟨S, A, ψ, P, R⟩ stepped from its 2-TBNs (module docstring)."""
 
-    metadata = {"render_modes": ["ansi"], "render_fps": 4}
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
 
     def __init__(self, domain: str | Path | StructuredMDP, flat: bool = False, render_mode: str | None = None,
                  invalid_action: str = "noop", invalid_penalty: float = -1.0, info_mask: bool = True, horizon: int | None = None,
@@ -179,7 +181,11 @@ class FactoredMDPEnv(gymnasium.Env):
         if self.render_mode == "ansi":
             names = self.mdp.space.assignment(self._copies.obs[0])
             return f"t={self.elapsed_steps} " + " ".join(f"{k}={v}" for k, v in names.items()) + "\n"
-        warn_no_render_mode(f'gymnasium.make("{GENERIC_ID}", domain=..., render_mode="ansi")')
+        if self.render_mode == "rgb_array":
+            from fmdp.render.state_picture import state_picture
+
+            return state_picture(self.mdp, self._copies.obs[0], self.mdp.name)
+        warn_no_render_mode(f'gymnasium.make("{GENERIC_ID}", domain=..., render_mode="rgb_array")')
         return None
 
 

@@ -30,10 +30,12 @@ def _swatch_color(states: tuple[str, ...], index: int) -> tuple[int, int, int]:
 
 
 def state_picture(mdp: StructuredMDP, state: np.ndarray, title: str) -> np.ndarray:
-    """An (H, W, 3) uint8 image of ``state`` (a value vector of ``mdp``)."""
+    """An (H, W, 3) uint8 image of ``state`` (a value vector of ``mdp``); every state of a domain gets
+    the same size for the same title length (a video's frames must)."""
     labels = [f"{v.name} = {v.states[int(x)]}" for v, x in zip(mdp.space, state)]
+    widest = [max(text_width(f"{v.name} = {name}", SCALE) for name in v.states) for v in mdp.space]  # the size is the domain's, not the state's
     columns = [labels[i:i + PER_COLUMN] for i in range(0, len(labels), PER_COLUMN)] or [[]]
-    width_of = [SWATCH + 6 + max((text_width(t, SCALE) for t in col), default=0) for col in columns]
+    width_of = [SWATCH + 6 + max(widest[i:i + PER_COLUMN], default=0) for i in range(0, max(len(labels), 1), PER_COLUMN)]
     width = max(sum(width_of) + MARGIN * (len(columns) + 1), text_width(title, SCALE) + 2 * MARGIN)
     height = MARGIN * 3 + ROW * (1 + max(len(c) for c in columns))
     image = np.full((height, width, 3), BACKGROUND, dtype=np.uint8)
