@@ -29,6 +29,7 @@ declared with those roles, without recompiling it.
 
 from __future__ import annotations
 
+import weakref
 from typing import NamedTuple
 
 import numba
@@ -160,6 +161,17 @@ class Copies(NamedTuple):
 
 
 # --- building the records ----------------------------------------------------------------------------
+_TABLES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _tables(mdp) -> tuple[Rewards, Admissible]:
+    """The model's reward and ψ records, built once per model (a SyncVectorEnv of thousands of
+    copies of one model builds them once)."""
+    if mdp not in _TABLES:
+        _TABLES[mdp] = (Rewards(*flatten_rewards(mdp).arrays), _admissible(mdp))
+    return _TABLES[mdp]
+
+
 def _admissible(mdp) -> Admissible:
     """ψ as predicate tables: a :class:`~fmdp.model.mdp.Condition`'s requirements one per feature,
     a :class:`~fmdp.model.mdp.Predicate` as its own table."""
@@ -193,17 +205,17 @@ def env_model(mdp, horizon: int | None, invalid: str = "noop", penalty: float = 
                           f"{mdp.name}: arcs that are cyclic across actions", source=mdp.source or None)
     flat = flat_model(mdp)
     episodes = flat_episodes(mdp)
-    rewards = flatten_rewards(mdp)
+    rewards, admissible = _tables(mdp)
     space = mdp.space
     strides = np.array(space.strides, dtype=np.int64) if space.size <= 2**62 else np.zeros(len(space), dtype=np.int64)
     rules = Rules(flat.n_features, flat.n_columns, len(mdp.actions), NO_HORIZON if horizon is None else int(horizon),
                   INVALID_RULES[invalid], float(penalty), bool(mdp.constrained_actions()), bool(want_mask), strides)
     return EnvModel(
         Transition(*flat.arrays),
-        Rewards(*rewards.arrays),
+        rewards,
         Initial(episodes.init_scope_start, episodes.init_scope, episodes.init_cards, episodes.init_table_start, episodes.init_cumulative),
         Terminal(episodes.term_start, episodes.term_position, episodes.term_mask_start, episodes.term_mask),
-        _admissible(mdp),
+        admissible,
         Objects(np.ascontiguousarray(objects.columns, dtype=np.int64), int(objects.roles), max(1, int(objects.block))),
         rules,
     )
