@@ -7,6 +7,7 @@ from gymnasium.wrappers import RecordVideo
 from PIL import Image
 
 import domains  # noqa: F401  (registers fmdp/DeicticGame-v0)
+import fmdp
 from fmdp.env.environment import GENERIC_ID
 from fmdp.render.png import write_png
 
@@ -44,3 +45,59 @@ def test_png_files_hold_the_image(tmp_path):
     np.testing.assert_array_equal(np.asarray(Image.open(path).convert("RGB")), image)
     with pytest.raises(ValueError, match="expected an \\(H, W, 3\\) uint8 image"):
         write_png(tmp_path / "y.png", image[..., 0])
+
+
+GRID = """
+[[variables]]
+foreach = "who"
+name = "x{who}"
+states = ["0", "1", "2", "3"]
+
+[[variables]]
+foreach = "who"
+name = "y{who}"
+states = ["0", "1", "2"]
+
+[index]
+who = { from = 1, to = 2 }
+
+[[actions]]
+name = "stay"
+
+[[cpds]]
+foreach = "who"
+child = "x{who}"
+parents = ["x{who}"]
+mechanism = "copy"
+
+[[cpds]]
+foreach = "who"
+child = "y{who}"
+parents = ["y{who}"]
+mechanism = "copy"
+
+[[picture]]
+foreach = "who"
+x = "x{who}"
+y = "y{who}"
+label = "{who}"
+"""
+
+
+def test_declared_coordinates_are_drawn_on_a_grid(tmp_path):
+    from fmdp.render.state_picture import CELL, MARGIN, MARKER_COLORS, grid_size
+
+    (tmp_path / "grid.toml").write_text(GRID)
+    env = gymnasium.make(GENERIC_ID, domain=str(tmp_path / "grid.toml"), render_mode="rgb_array").unwrapped
+    env.reset(seed=0)
+    assert grid_size(env.mdp) == (4, 3)
+    for first, second in (((0, 0), (3, 2)), ((2, 1), (1, 2))):
+        env.state = np.array([first[0], second[0], first[1], second[1]])  # x1, x2, y1, y2 in declaration order
+        image = env.render()
+        top = image.shape[0] - (MARGIN * 2 + 3 * CELL) + MARGIN
+        for k, (x, y) in enumerate((first, second)):
+            pixel = image[top + y * CELL + 4, MARGIN + x * CELL + 4]  # inside the cell, off the label
+            assert tuple(pixel) == MARKER_COLORS[k], (k, x, y, tuple(pixel))
+    (tmp_path / "bad.toml").write_text(GRID.replace('x = "x{who}"', 'x = "z{who}"'))
+    with pytest.raises(fmdp.DomainError, match=r"bad.toml: picture\[0\]\{who=1\}.x: expected a variable of this domain, found 'z1'"):
+        fmdp.load(tmp_path / "bad.toml")

@@ -29,7 +29,10 @@ registered name or a SPUDD file is an environment as soon as it loads:
 Every step is one call of the compiled step (:mod:`fmdp.env.kernel`: sampling, reward, termination,
 truncation and the ψ mask together), the call :class:`fmdp.env.vector.FactoredMDPVectorEnv` makes for
 N copies — so copy i of a vector environment seeded with ``seed`` is this environment seeded with
-``seed + i``.  Nothing is allocated per step but the returned observation and info; the mask is
+``seed + i``.  The single environment's kernel draws with the table-driven sampler (one compiled
+function for every domain: a new domain costs no compilation, and a step's time is Python's), the
+vector environment's with the domain's generated one; both give the same next states from the same
+stream (:mod:`fmdp.compile.codegen`).  Nothing is allocated per step but the returned observation and info; the mask is
 computed in the step only for domains whose ψ forbids something, and not at all with
 ``info_mask=False`` (then :meth:`FactoredMDPEnv.action_mask` computes it when asked).  Initial
 states, transitions and role draws come from one xorshift stream seeded from the generator.
@@ -82,7 +85,7 @@ class FactoredMDPEnv(gymnasium.Env):
         self.observation_space = self.named.observation_space if self.observation == "dict" else observation_space(self.mdp, self.flat)
         self.action_space = self.named.action_space if action == "dict" else spaces.Discrete(len(self.mdp.actions))
         self.horizon = self.mdp.horizon if horizon is None else int(horizon)
-        self._engine = Engine(self.mdp, 1, self.horizon, invalid_action, self.invalid_penalty, objects, want_mask=self.info_mask)
+        self._engine = Engine(self.mdp, 1, self.horizon, invalid_action, self.invalid_penalty, objects, want_mask=self.info_mask, generated=False)
         self._copies = self._engine.copies
         self._ones = np.ones(len(self.mdp.actions), dtype=np.int8)
         self._ones.setflags(write=False)

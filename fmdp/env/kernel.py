@@ -37,7 +37,7 @@ import numpy as np
 from numba.core import types
 from numba.experimental import structref
 
-from fmdp.compile.jit import _next_uniform, _reset, _terminal, flat_episodes, flat_model, flatten_rewards, transition_reward
+from fmdp.compile.jit import _next_uniform, _reset, _terminal, flat_episodes, flat_model, flatten_rewards, table_step, transition_reward
 from fmdp.compile.codegen import world_step
 from fmdp.compile.specialize import specialized
 from fmdp.errors import DomainError
@@ -424,15 +424,19 @@ def mask_copy(core, i):  # pragma: no cover - compiled
 
 
 class Engine:
-    """The compiled step of one domain for N copies: records, buffers and the kernels bound to its
-    generated step (one compiled function per domain structure, cached on disk)."""
+    """The compiled step of one domain for N copies: records, buffers and the kernel bound to its
+    generated step (one compiled function per domain structure, cached on disk) or, with
+    ``generated=False``, to the table-driven step (one compiled function for every domain)."""
 
     def __init__(self, mdp, n: int, horizon: int | None, invalid: str = "noop", penalty: float = 0.0,
-                 objects: Objects = NO_OBJECTS, want_mask: bool = True) -> None:
+                 objects: Objects = NO_OBJECTS, want_mask: bool = True, generated: bool = True) -> None:
         self.model = env_model(mdp, horizon, invalid, penalty, objects, want_mask)
         self.copies = new_copies(self.model, n)
         self.core = EnvCore(self.model, self.copies)
-        self._steps = specialized(_steps_template, step=world_step(flat_model(mdp)))
+        # the generated step (fastest per step, compiled once per model structure) or the table-driven one
+        # (compiled once for every model; the same draws and next states): a single environment's step
+        # is dominated by Python, so it takes the table-driven one and a new domain costs no compilation
+        self._steps = specialized(_steps_template, step=world_step(flat_model(mdp)) if generated else table_step)
         self._one = np.zeros(1, dtype=np.int64)
 
     def seed(self, i: int, rng: np.random.Generator) -> None:

@@ -17,6 +17,8 @@ A domain file declares, in this order of dependence::
     [[initial]]     variable, state | distribution = {state = p}; or variables = [...] with a joint
                     table | mechanism + args (the initial distribution is the product of the
                     entries; default: uniform over S)
+    [[picture]]     x, y (two variables), label: a thing pictures draw on a grid, at column x and row y
+                    (foreach allowed; no effect on the model)
     [[schemas]]     deictic option schemas over this world: name, option (an option-MDP file
                     relative to this one, or a registered name), option_parameters = {NAME = value or
                     the name of one of this world's parameters} (the option MDP loaded with them),
@@ -59,7 +61,7 @@ from fmdp.model.cpd import CPD
 from fmdp.deixis.schema import DeicticOptionSchema, Event, Pointer
 from fmdp.errors import DomainError, DomainErrors, Problem, did_you_mean
 from fmdp.files import read_text_file
-from fmdp.model.mdp import Condition, InitialFactor, RewardTerm, StructuredMDP
+from fmdp.model.mdp import Condition, InitialFactor, Marker, RewardTerm, StructuredMDP
 from fmdp.formats.mechanisms import get_mechanism, require_providers
 from fmdp.model.network import TwoSliceTBN, is_next
 from fmdp.formats.templates import IndexRange, expand, substitute
@@ -67,7 +69,8 @@ from fmdp.model.variables import StateSpace, Variable
 
 __all__ = ["load_toml", "parse_domain"]
 
-SECTIONS = ("domain", "parameters", "index", "variables", "auxiliary", "actions", "cpds", "reward", "admissible", "terminal", "initial", "schemas")
+SECTIONS = ("domain", "parameters", "index", "variables", "auxiliary", "actions", "cpds", "reward", "admissible", "terminal", "initial", "schemas",
+            "picture")
 ENTRY_KEYS = {
     "variables": {"name", "states", "foreach"},
     "auxiliary": {"name", "states", "foreach"},
@@ -76,6 +79,7 @@ ENTRY_KEYS = {
     "reward": {"scope", "table", "value", "when", "actions", "except", "foreach", "note"},
     "admissible": {"actions", "except", "when", "foreach", "note"},
     "terminal": {"when", "foreach", "note"},
+    "picture": {"x", "y", "label", "foreach", "note"},
     "initial": {"variable", "variables", "state", "distribution", "table", "mechanism", "args", "foreach"},
     "schemas": {"name", "option", "option_parameters", "background", "actions", "pointers", "subproblem", "distinct", "reference", "note"},  # no foreach
 }
@@ -178,6 +182,7 @@ class _Builder:
         admissible = self._admissible()
         terminal = self._terminal()
         initial = self._initial()
+        picture = self._picture()
         discount = self._number(domain.get("discount", 1.0), "domain.discount", 0.0, 1.0)
         horizon = domain.get("horizon")
         if horizon is not None:
@@ -201,6 +206,7 @@ class _Builder:
             parameters=dict(self.parameters),
             source=source,
             schemas=schemas,
+            picture=picture,
         )
 
     def _stop_if_problems(self) -> None:
@@ -588,6 +594,20 @@ class _Builder:
             with self.out.attempt():
                 conds.append(self._condition(entry.get("when"), f"{field}.when"))
         return tuple(conds)
+
+    def _picture(self) -> tuple[Marker, ...]:
+        markers = []
+        for field, entry in self._entries("picture"):
+            with self.out.attempt():
+                x, y = (self._required(entry, key, field, str) for key in ("x", "y"))
+                label = self._required(entry, "label", field, str) if "label" in entry else ""
+                positions = []
+                for key, name in (("x", x), ("y", y)):
+                    if name not in self.space.names:
+                        raise DomainError(f"{field}.{key}", "a variable of this domain", repr(name), did_you_mean(name, self.space.names))
+                    positions.append(self.space.names.index(name))
+                markers.append(Marker(positions[0], positions[1], label))
+        return tuple(markers)
 
     # --- deictic option schemas --------------------------------------------------------------
     def _schemas(self) -> dict[str, DeicticOptionSchema]:

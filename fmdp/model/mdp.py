@@ -23,7 +23,7 @@ from fmdp.model.flat import FlatMDP, flatten
 from fmdp.model.network import TwoSliceTBN
 from fmdp.model.variables import StateSpace
 
-__all__ = ["Condition", "Predicate", "InitialFactor", "RewardTerm", "StructuredMDP", "FlatMDP", "FLAT_LIMIT_BYTES"]  # FlatMDP: from fmdp.model.flat
+__all__ = ["Condition", "Predicate", "InitialFactor", "RewardTerm", "Marker", "StructuredMDP", "FlatMDP", "FLAT_LIMIT_BYTES"]  # FlatMDP: from fmdp.model.flat
 
 #: Default ceiling on the memory of :meth:`StructuredMDP.to_flat` (P[A,S,S] plus R[S,A]).
 FLAT_LIMIT_BYTES = 2 * 1024**3
@@ -96,6 +96,16 @@ class RewardTerm:
         return self.table[tuple(transitions[:, i] for i in self.scope)]
 
 
+@dataclass(frozen=True)
+class Marker:
+    """A thing a picture draws on a grid: at column ``state[x]``, row ``state[y]`` (feature positions),
+    labelled ``label`` (a domain file's ``[[picture]]`` entries; no effect on the model)."""
+
+    x: int
+    y: int
+    label: str
+
+
 @dataclass(frozen=True, eq=False)
 class InitialFactor:
     """One factor of the initial distribution: a joint table over the features at ``scope``.
@@ -138,6 +148,7 @@ class StructuredMDP:
     parameters: Mapping[str, Any] = field(default_factory=dict)
     source: str = ""
     schemas: Mapping[str, Any] = field(default_factory=dict)  # name -> DeicticOptionSchema over this world
+    picture: tuple[Marker, ...] = ()  # where pictures draw things on a grid (fmdp.render.state_picture)
 
     def __post_init__(self) -> None:
         """The invariants every reader's model meets, checked here once (TOML, SPUDD and RDDL models
@@ -167,6 +178,10 @@ class StructuredMDP:
         for term in self.rewards:
             if not np.isfinite(term.table).all():
                 raise fail("reward", "finite rewards", "NaN or infinity")
+        object.__setattr__(self, "picture", tuple(self.picture))
+        for marker in self.picture:
+            if not (0 <= marker.x < len(self.space) and 0 <= marker.y < len(self.space)):
+                raise fail("picture", f"feature positions in 0..{len(self.space) - 1}", f"({marker.x}, {marker.y})")
         if self.initial is None:
             object.__setattr__(self, "initial", tuple(InitialFactor((i,), np.full(v.card, 1.0 / v.card)) for i, v in enumerate(self.space)))
         covered = sorted(i for f in self.initial for i in f.scope)

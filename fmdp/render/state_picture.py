@@ -1,9 +1,12 @@
-"""A picture of any factored state: one row per feature, its name and value beside a swatch.
+"""A picture of any factored state: one row per feature, its name and value beside a swatch, and a
+grid where the domain declares coordinates.
 
 ``fmdp render`` draws it for a domain without a picture of its own (a TOML or SPUDD file, an RDDL
 problem): the state after ``steps`` random admissible steps from an initial state, all drawn
 from one seeded ``numpy.random.Generator``.  A boolean feature's swatch is green when true and
-grey when false; a multi-valued one's shade grows with its value's index.
+grey when false; a multi-valued one's shade grows with its value's index.  A domain whose file
+declares ``[[picture]]`` markers (``x``, ``y``: two variables; ``label``) also gets a grid under
+the rows, one cell per (x, y) value pair, each marker a filled cell at its coordinates.
 """
 
 from __future__ import annotations
@@ -18,8 +21,9 @@ from fmdp.render.png import write_png
 
 __all__ = ["state_picture", "random_state", "render_state_png"]
 
-ROW, SWATCH, MARGIN, PER_COLUMN, SCALE = 18, 12, 10, 32, 2
-BACKGROUND, INK, TRUE, FALSE = (255, 255, 255), (30, 30, 30), (46, 139, 87), (200, 200, 200)
+ROW, SWATCH, MARGIN, PER_COLUMN, SCALE, CELL = 18, 12, 10, 32, 2, 28
+BACKGROUND, INK, TRUE, FALSE, GRID_LINE = (255, 255, 255), (30, 30, 30), (46, 139, 87), (200, 200, 200), (190, 190, 190)
+MARKER_COLORS = ((31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189), (255, 127, 14), (140, 86, 75), (227, 119, 194), (23, 190, 207))
 
 
 def _swatch_color(states: tuple[str, ...], index: int) -> tuple[int, int, int]:
@@ -49,6 +53,37 @@ def state_picture(mdp: StructuredMDP, state: np.ndarray, title: str) -> np.ndarr
             draw_text(image, x + SWATCH + 6, y + 1, text, INK, scale=SCALE)
             k += 1
         x += col_width + MARGIN
+    if not mdp.picture:
+        return image
+    grid = _grid(mdp, state, image.shape[1])
+    wide = np.full((image.shape[0], grid.shape[1], 3), BACKGROUND, dtype=np.uint8)  # the rows, widened to the grid's width
+    wide[:, : image.shape[1]] = image
+    return np.concatenate([wide, grid])
+
+
+def grid_size(mdp: StructuredMDP) -> tuple[int, int]:
+    """(columns, rows) of the grid a domain's ``[[picture]]`` markers are drawn on: the largest
+    cardinality among their x features, and among their y features."""
+    cards = mdp.space.cards
+    return max(int(cards[m.x]) for m in mdp.picture), max(int(cards[m.y]) for m in mdp.picture)
+
+
+def _grid(mdp: StructuredMDP, state: np.ndarray, width: int) -> np.ndarray:
+    """The markers on their grid, under the feature rows: one cell per (x, y) value pair, a marker a
+    filled cell with its label (several on one cell: the last drawn, its label first)."""
+    columns, rows = grid_size(mdp)
+    image = np.full((MARGIN * 2 + rows * CELL, max(width, MARGIN * 2 + columns * CELL), 3), BACKGROUND, dtype=np.uint8)
+    top, left = MARGIN, MARGIN
+    for r in range(rows + 1):
+        image[top + r * CELL, left:left + columns * CELL + 1] = GRID_LINE
+    for c in range(columns + 1):
+        image[top:top + rows * CELL + 1, left + c * CELL] = GRID_LINE
+    for k, marker in enumerate(mdp.picture):
+        x, y = int(state[marker.x]), int(state[marker.y])
+        x0, y0 = left + x * CELL + 2, top + y * CELL + 2
+        image[y0:y0 + CELL - 3, x0:x0 + CELL - 3] = MARKER_COLORS[k % len(MARKER_COLORS)]
+        if marker.label:
+            draw_text(image, x0 + 2, y0 + (CELL - 3 - 10) // 2, marker.label[:3], BACKGROUND, scale=SCALE)
     return image
 
 
