@@ -85,7 +85,8 @@ class FactoredMDPEnv(gymnasium.Env):
         self.observation_space = self.named.observation_space if self.observation == "dict" else observation_space(self.mdp, self.flat)
         self.action_space = self.named.action_space if action == "dict" else spaces.Discrete(len(self.mdp.actions))
         self.horizon = self.mdp.horizon if horizon is None else int(horizon)
-        self._engine = Engine(self.mdp, 1, self.horizon, invalid_action, self.invalid_penalty, objects, want_mask=self.info_mask, generated=False)
+        self._engine = Engine(self.mdp, 1, self.horizon, invalid_action, self.invalid_penalty, objects, want_mask=self.info_mask, generated=False,
+                              flat=self.flat)
         self._copies = self._engine.copies
         self._ones = np.ones(len(self.mdp.actions), dtype=np.int8)
         self._ones.setflags(write=False)

@@ -125,7 +125,7 @@ class Rules(NamedTuple):
     penalty: float
     constrained: bool  # does ψ forbid anything anywhere?
     want_mask: bool  # compute the ψ mask after every reset and step
-    strides: np.ndarray  # flat observation index weights (zeros past 2^62 states)
+    strides: np.ndarray  # flat observation index weights (empty when no flat index is wanted)
 
 
 class EnvModel(NamedTuple):
@@ -198,7 +198,7 @@ def _admissible(mdp) -> Admissible:
 
 
 def env_model(mdp, horizon: int | None, invalid: str = "noop", penalty: float = 0.0, objects: Objects = NO_OBJECTS,
-              want_mask: bool = True) -> EnvModel:
+              want_mask: bool = True, flat: bool = False) -> EnvModel:
     """The records of ``mdp``'s environment (a model whose actions compile into one network)."""
     if len(mdp.compiled) != 1:
         raise DomainError("environment", "actions whose 2-TBNs merge into one network (their intra-slice arcs together acyclic)",
@@ -207,7 +207,7 @@ def env_model(mdp, horizon: int | None, invalid: str = "noop", penalty: float = 
     episodes = flat_episodes(mdp)
     rewards, admissible = _tables(mdp)
     space = mdp.space
-    strides = np.array(space.strides, dtype=np.int64) if space.size <= 2**62 else np.zeros(len(space), dtype=np.int64)
+    strides = np.array(space.strides, dtype=np.int64) if flat and space.size <= 2**62 else np.zeros(0, dtype=np.int64)
     rules = Rules(flat.n_features, flat.n_columns, len(mdp.actions), NO_HORIZON if horizon is None else int(horizon),
                   INVALID_RULES[invalid], float(penalty), bool(mdp.constrained_actions()), bool(want_mask), strides)
     return EnvModel(
@@ -289,7 +289,7 @@ def _observe(obs, index, i, x, order, columns, strides):  # pragma: no cover - c
         for f in range(columns.shape[1]):
             obs[i, columns[k, f]] = x[columns[shown, f]]
     flat = 0
-    for j in range(m):
+    for j in range(len(strides)):  # only when a flat index is wanted
         flat += obs[i, j] * strides[j]
     index[i] = flat
 
@@ -429,8 +429,8 @@ class Engine:
     ``generated=False``, to the table-driven step (one compiled function for every domain)."""
 
     def __init__(self, mdp, n: int, horizon: int | None, invalid: str = "noop", penalty: float = 0.0,
-                 objects: Objects = NO_OBJECTS, want_mask: bool = True, generated: bool = True) -> None:
-        self.model = env_model(mdp, horizon, invalid, penalty, objects, want_mask)
+                 objects: Objects = NO_OBJECTS, want_mask: bool = True, generated: bool = True, flat: bool = False) -> None:
+        self.model = env_model(mdp, horizon, invalid, penalty, objects, want_mask, flat)
         self.copies = new_copies(self.model, n)
         self.core = EnvCore(self.model, self.copies)
         # the generated step (fastest per step, compiled once per model structure) or the table-driven one

@@ -57,7 +57,8 @@ class FactoredMDPVectorEnv(VectorEnv):
         self.single_action_space = spaces.Discrete(len(self.mdp.actions))
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self._engine = Engine(self.mdp, self.num_envs, self.horizon, invalid_action, self.invalid_penalty, objects, want_mask=self.info_mask)
+        self._engine = Engine(self.mdp, self.num_envs, self.horizon, invalid_action, self.invalid_penalty, objects, want_mask=self.info_mask,
+                              flat=self.flat)
         self._copies = self._engine.copies
         self._constrained = self._engine.model.rules.constrained
         self._seeded = False
