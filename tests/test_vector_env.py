@@ -295,3 +295,11 @@ def test_info_mask_off_computes_the_mask_only_when_asked(door):
     vector = FactoredMDPVectorEnv(2, door, info_mask=False)
     _, info = vector.reset(seed=0)
     assert "action_mask" not in info and vector.action_masks().tolist() == [[True, False], [True, False]]
+
+
+def test_a_model_whose_actions_do_not_merge_is_refused_in_one_line():
+    path = DATA / "cyclic_across_actions.toml"
+    assert len(fmdp.load(path).compiled) == 2  # one network per action
+    for make in (lambda: FactoredMDPEnv(path), lambda: FactoredMDPVectorEnv(2, path)):
+        with pytest.raises(fmdp.DomainError, match=r"cyclic_across_actions.toml: environment: expected actions whose 2-TBNs merge into one network"):
+            make()
