@@ -19,7 +19,7 @@ import numpy as np
 
 from fmdp.formats.catalog import load, make
 
-__all__ = ["kernel", "spudd", "rddl", "median_seconds", "print_row"]
+__all__ = ["kernel", "spudd", "rddl", "median_seconds", "print_row", "pyrddlgym_rate"]
 
 # The IPPC 2011 SPUDD files vendored with the repository (tests/data/spudd/README.md: provenance
 # and licences); FMDP_SPUDD_DATA may point ``fmdp bench spudd`` at another copy.
@@ -171,7 +171,8 @@ RDDL_INSTANCES = ("SysAdmin_MDP_ippc2011/1", "Elevators_MDP_ippc2011/1", "Traffi
              "TriangleTireworld_MDP_ippc2014/1", "AcademicAdvising_ippc2018/1", "RedFinnedBlueEye_ippc2018/1", "Manufacturer_ippc2018/1")
 
 
-def _pyrddlgym_rate(problem, grounding, labels: list[str], steps: int, seed: int) -> float:
+def pyrddlgym_rate(problem, grounding, labels: list[str], steps: int, seed: int) -> float:
+    """Steps per second of pyRDDLGym's ``RDDLEnv.step`` under ``steps`` uniformly drawn joint actions (resets at episode ends)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         from pyRDDLGym.core.env import RDDLEnv
@@ -229,7 +230,7 @@ def rddl(quick: bool = False) -> int:
         largest = max(c.table.size for net in mdp.networks.values() for c in net.cpds.values())
         print(f"  {name}: {len(mdp.space)} features, {len(mdp.actions)} joint actions, largest CPD {largest:,} entries")
         print_row("    import (parse, ground, evaluate every CPF exactly)", f"{t_import:.2f} s")
-        sim_rate = _pyrddlgym_rate(problem, grounding, list(mdp.actions), sim_steps, seed=1)
+        sim_rate = pyrddlgym_rate(problem, grounding, list(mdp.actions), sim_steps, seed=1)
         env_rate = _environment_rate(mdp, env_steps, seed=1)
         if len(mdp.compiled) == 1:
             fast = FastRandom(np.random.default_rng(0))

@@ -91,25 +91,12 @@ def _bare_rate(mdp, horizon: int | None, steps: int, repeats: int) -> float:
 
 
 def _pyrddlgym_rate(spec: str, mdp, steps: int, repeats: int) -> float:
+    """The best of ``repeats`` runs of :func:`fmdp.cli.benchmarks.pyrddlgym_rate` (a warm-up run first)."""
+    from fmdp.cli.benchmarks import pyrddlgym_rate
     from fmdp.formats.rddl import import_rddl
 
     _, problem, grounding = import_rddl(spec)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        from pyRDDLGym.core.env import RDDLEnv
-
-        env = RDDLEnv(problem.domain_path, problem.instance_path)
-    labels = list(mdp.actions)
-    actions = [grounding.action(labels[i]) for i in np.random.default_rng(0).integers(0, len(labels), steps)]
-    env.reset(seed=0)
-
-    def run():
-        for action in actions:
-            _, _, terminated, truncated, _ = env.step(action)
-            if terminated or truncated:
-                env.reset()
-
-    return _best_rate(run, steps, repeats)
+    return max(pyrddlgym_rate(problem, grounding, list(mdp.actions), steps, seed=0) for _ in range(repeats + 1))
 
 
 def _row(label: str, rate: float | None, baselines: dict[str, float | None]) -> None:

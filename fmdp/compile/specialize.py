@@ -46,21 +46,20 @@ def _cell_identity(value) -> str:
     return kernel_identity(value) if callable(value) and hasattr(getattr(value, "py_func", value), "__code__") else repr(value)
 
 
-def specialized(template, *, inline: bool = False, **kernels):
+def specialized(template, **kernels):
     """The numba function (``cache=True, nogil=True, error_model="numpy"``) of ``template`` with the
-    global names in ``kernels`` bound to those kernels; made once per process and choice of kernels.
-    ``inline``: numba inlines it into its compiled callers (``inline="always"``)."""
+    global names in ``kernels`` bound to those kernels; made once per process and choice of kernels."""
     missing = [name for name in kernels if name not in template.__code__.co_names]
     if missing:
         raise TypeError(f"{template.__qualname__} calls no global named {', '.join(missing)}")
     identities = tuple(sorted((name, kernel_identity(kernel)) for name, kernel in kernels.items()))
-    key = (template, identities, inline)
+    key = (template, identities)
     if key not in _MADE:
-        digest = hashlib.sha256(repr((identities, inline)).encode()).hexdigest()[:16]
+        digest = hashlib.sha256(repr(identities).encode()).hexdigest()[:16]
         bound = dict(template.__globals__, **kernels)
         function = types.FunctionType(template.__code__, bound, template.__name__, template.__defaults__, template.__closure__)
         function.__qualname__ = f"{template.__qualname__}__{digest}"  # its own cache files
         function.__module__ = template.__module__
         function.__doc__ = template.__doc__
-        _MADE[key] = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always" if inline else "never")(function)
+        _MADE[key] = numba.njit(cache=True, nogil=True, error_model="numpy")(function)
     return _MADE[key]

@@ -55,7 +55,7 @@ from fmdp.env.named import ACTIONS, OBSERVATIONS, NamedSpaces, named_spaces
 from fmdp.env.steplog import StepLog
 from fmdp.env.registration import GENERIC_ID
 
-__all__ = ["FactoredMDPEnv", "GENERIC_ID", "open_model", "check_options", "observation_space", "action_index", "warn_no_render_mode"]
+__all__ = ["FactoredMDPEnv", "GENERIC_ID", "open_model", "check_steps", "check_options", "observation_space", "action_index", "warn_no_render_mode"]
 MAX_FLAT_STATES = 2**62
 
 
@@ -119,7 +119,7 @@ class FactoredMDPEnv(gymnasium.Env):
             a = action_index(action, self.action_space, self.mdp.actions)
         if not self._engine.step(a):
             if why is not None:
-                raise DomainError("action", *why.split(", found ", 1))
+                raise why
             raise DomainError("action", "an action ψ admits in this state (info['action_mask'])", repr(self.mdp.actions[a]))
         c = self._copies
         info = self._info()
@@ -193,10 +193,15 @@ class FactoredMDPEnv(gymnasium.Env):
         return None
 
 
+def check_steps(field: str, steps) -> None:
+    """A step limit: a whole number >= 1, or None."""
+    if steps is not None and (isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1):
+        raise DomainError(field, "a whole number of steps >= 1, or None for the domain's", repr(steps))
+
+
 def check_options(render_mode, render_modes, invalid_action, invalid_penalty, horizon) -> None:
     """The constructor options every fmdp environment shares, checked in one line each."""
-    if horizon is not None and (isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1):
-        raise DomainError("horizon", "a whole number of steps >= 1, or None for the domain's", repr(horizon))
+    check_steps("horizon", horizon)
     if render_mode is not None and render_mode not in render_modes:
         raise DomainError("render_mode", f"one of {render_modes} or None", repr(render_mode))
     if invalid_action not in INVALID_RULES:

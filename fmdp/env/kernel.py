@@ -148,7 +148,6 @@ class Copies(NamedTuple):
     rng: np.ndarray  # (N,) uint64 xorshift states
     episodes: np.ndarray  # (N,) episodes begun since seeding
     order: np.ndarray  # (N, K) canonical object shown as object k
-    done: np.ndarray  # (N,) bool: the episode ended, the next vector step resets (autoreset)
     obs: np.ndarray  # (N, features) the observations
     index: np.ndarray  # (N,) their flat indices (when the space has at most 2^62 states)
     reward: np.ndarray  # (N,)
@@ -223,12 +222,13 @@ def env_model(mdp, horizon: int | None, invalid: str = "noop", penalty: float = 
 
 def new_copies(model: EnvModel, n: int) -> Copies:
     """Buffers for ``n`` copies (states zero until their first reset)."""
-    r = model.rules
-    return Copies(np.zeros((n, r.n_features), dtype=np.int64), np.zeros(n, dtype=np.int64), np.ones(n, dtype=np.uint64),
-                  np.zeros(n, dtype=np.int64), np.tile(np.arange(len(model.objects.columns), dtype=np.int64), (n, 1)),
-                  np.zeros(n, dtype=bool), np.zeros((n, r.n_features), dtype=np.int64), np.zeros(n, dtype=np.int64),
-                  np.zeros(n), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool),
-                  np.ones((n, r.n_actions), dtype=np.int8), np.zeros(r.n_columns, dtype=np.int64), np.ones(1, dtype=np.uint64))
+    r, features = model.rules, (n, model.rules.n_features)
+    flags = lambda: np.zeros(n, dtype=bool)  # noqa: E731
+    return Copies(state=np.zeros(features, dtype=np.int64), t=np.zeros(n, dtype=np.int64), rng=np.ones(n, dtype=np.uint64),
+                  episodes=np.zeros(n, dtype=np.int64), order=np.tile(np.arange(len(model.objects.columns), dtype=np.int64), (n, 1)),
+                  obs=np.zeros(features, dtype=np.int64), index=np.zeros(n, dtype=np.int64), reward=np.zeros(n),
+                  terminated=flags(), truncated=flags(), invalid=flags(), mask=np.ones((n, r.n_actions), dtype=np.int8),
+                  work=np.zeros(r.n_columns, dtype=np.int64), stream=np.ones(1, dtype=np.uint64))
 
 
 @structref.register
@@ -331,7 +331,6 @@ def reset_copy(core, i):  # pragma: no cover - compiled
         state[i, j] = x[j]
     copies.rng[i] = stream[0]
     copies.t[i] = 0
-    copies.done[i] = False
     copies.reward[i] = 0.0
     copies.terminated[i] = False
     copies.truncated[i] = False
@@ -356,20 +355,20 @@ def _steps_template(core, actions, autoreset):  # pragma: no cover - compiled
     m, horizon, rule, penalty, n_actions = model.rules.n_features, model.rules.horizon, model.rules.invalid, model.rules.penalty, model.rules.n_actions
     constrained, strides = model.rules.constrained, model.rules.strides
     want_mask = constrained and model.rules.want_mask
-    state, t, rng, order, done = copies.state, copies.t, copies.rng, copies.order, copies.done
+    state, t, rng, order = copies.state, copies.t, copies.rng, copies.order
     obs, index, reward, terminated, truncated = copies.obs, copies.index, copies.reward, copies.terminated, copies.truncated
     invalid, mask, x, stream = copies.invalid, copies.mask, copies.work, copies.stream
-    n = len(done)
+    n = len(t)
     if rule == 2:
         for i in range(n):
             for j in range(m):
                 x[j] = state[i, j]
-            if autoreset and done[i]:
+            if autoreset and (terminated[i] or truncated[i]):  # an ended episode: this step resets it
                 continue
             if actions[i] >= n_actions or constrained and not _admits(x, actions[i], action_start, scope_start, scope, stride, table_start, table):
                 return i
     for i in range(n):
-        if autoreset and done[i]:
+        if autoreset and (terminated[i] or truncated[i]):
             reset_copy(core, i)
             continue
         a = actions[i]
@@ -396,7 +395,6 @@ def _steps_template(core, actions, autoreset):  # pragma: no cover - compiled
             _observe(obs, index, i, x, order, columns, strides)
             if want_mask:
                 _write_mask(mask, i, x, action_start, scope_start, scope, stride, table_start, table)
-        done[i] = terminated[i] or truncated[i]
     return -1
 
 

@@ -38,9 +38,9 @@ def _recode(values: tuple) -> np.ndarray:
     """fmdp state index -> named index for one RDDL feature whose states have the RDDL ``values``."""
     if all(isinstance(v, (bool, np.bool_)) for v in values):
         return np.array([int(bool(v)) for v in values], dtype=np.int64)
-    if all(isinstance(v, (int, np.integer)) for v in values):
+    if all(isinstance(v, (int, np.integer)) for v in values):  # its integer when the range is 0..k-1, else its rank
         order = sorted(values)
-        return np.array([v if order[0] == 0 and order == list(range(len(order))) else order.index(v) for v in values], dtype=np.int64)
+        return np.array([order.index(v) for v in values], dtype=np.int64)
     return np.arange(len(values), dtype=np.int64)  # objects: in the type's declaration order, as fmdp declares them
 
 
@@ -75,10 +75,10 @@ class NamedSpaces:
         """(copies, features) observations as a dictionary of arrays (a vector environment's)."""
         return {k: r[obs[:, j]] for j, (k, r) in enumerate(zip(self.keys, self.recode))}
 
-    def action(self, named) -> tuple[int, str | None]:
-        """(the joint action a named action dictionary sets, None), or (-1, why no joint action sets it)
-        for one that sets too many fluents or a combination no joint action has (module docstring).
-        A dictionary that is not one of the space's is refused in one line."""
+    def action(self, named) -> tuple[int, DomainError | None]:
+        """(the joint action a named action dictionary sets, None), or (-1, the error saying why no joint
+        action sets it: too many fluents, or a combination no joint action has; raised only under
+        ``invalid_action="raise"``). A dictionary that is not one of the space's is refused in one line."""
         if not isinstance(named, dict) or set(named) - set(self.action_keys):
             unknown = sorted(set(named) - set(self.action_keys)) if isinstance(named, dict) else None
             raise DomainError("action", f"a dictionary of the action fluents {', '.join(self.action_keys)}",
@@ -91,10 +91,11 @@ class NamedSpaces:
             if value:
                 chosen.append((key, values[int(value)]))
         if len(chosen) > self.max_set:
-            return -1, f"at most {self.max_set} action fluent(s) set (the problem's max-nondef-actions), found {len(chosen)}: {', '.join(k for k, _ in chosen)}"
+            return -1, DomainError("action", f"at most {self.max_set} action fluent(s) set (the problem's max-nondef-actions)",
+                                   f"{len(chosen)}: {', '.join(k for k, _ in chosen)}")
         index = self.joint.get(frozenset(chosen))
         if index is None:
-            return -1, f"a combination of action fluents one of the problem's joint actions sets, found {', '.join(k for k, _ in chosen)}"
+            return -1, DomainError("action", "a combination of action fluents one of the problem's joint actions sets", ", ".join(k for k, _ in chosen))
         return index, None
 
 

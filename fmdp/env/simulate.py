@@ -105,7 +105,7 @@ def simulate(mdp: StructuredMDP, agent: Policy | str, episodes: int, seed: int =
         alive, total, weight = np.ones(n, dtype=bool), np.zeros(n), 1.0
         for t in range(steps):
             actions = choose(obs, info["action_mask"], t)
-            before = mdp.space.decode(obs) if policy is not None else obs
+            before = (mdp.space.decode(obs) if policy is not None else obs) if log is not None else None
             obs, reward, terminated, truncated, info = env.step(actions)
             if log is not None:
                 rows = np.flatnonzero(alive)

@@ -28,7 +28,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from fmdp.errors import DomainError
-from fmdp.env.environment import check_options, observation_kind, observation_space, open_named
+from fmdp.env.environment import check_options, check_steps, observation_kind, observation_space, open_named
 from fmdp.env.kernel import NO_OBJECTS, Engine, Objects
 from fmdp.model.mdp import StructuredMDP
 
@@ -46,7 +46,7 @@ class FactoredMDPVectorEnv(VectorEnv):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise DomainError("num_envs", "a whole number of copies >= 1", repr(num_envs))
         check_options(render_mode, self.metadata["render_modes"], invalid_action, invalid_penalty, horizon)
-        check_options(None, [], invalid_action, invalid_penalty, max_episode_steps)
+        check_steps("max_episode_steps", max_episode_steps)
         self.observation = observation_kind(observation, flat)
         self.mdp, self.named = open_named(domain, self.observation, "index", **parameters)
         self.num_envs, self.flat, self.info_mask, self.render_mode = int(num_envs), self.observation == "index", bool(info_mask), render_mode
