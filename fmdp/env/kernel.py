@@ -148,6 +148,7 @@ class Copies(NamedTuple):
     rng: np.ndarray  # (N,) uint64 xorshift states
     episodes: np.ndarray  # (N,) episodes begun since seeding
     order: np.ndarray  # (N, K) canonical object shown as object k
+    source: np.ndarray  # (N, features) the model's column observation column j shows (``order`` spelled out per column)
     obs: np.ndarray  # (N, features) the observations
     index: np.ndarray  # (N,) their flat indices (when the space has at most 2^62 states)
     reward: np.ndarray  # (N,)
@@ -226,6 +227,7 @@ def new_copies(model: EnvModel, n: int) -> Copies:
     flags = lambda: np.zeros(n, dtype=bool)  # noqa: E731
     return Copies(state=np.zeros(features, dtype=np.int64), t=np.zeros(n, dtype=np.int64), rng=np.ones(n, dtype=np.uint64),
                   episodes=np.zeros(n, dtype=np.int64), order=np.tile(np.arange(len(model.objects.columns), dtype=np.int64), (n, 1)),
+                  source=np.tile(np.arange(r.n_features, dtype=np.int64), (n, 1)),
                   obs=np.zeros(features, dtype=np.int64), index=np.zeros(n, dtype=np.int64), reward=np.zeros(n),
                   terminated=flags(), truncated=flags(), invalid=flags(), mask=np.ones((n, r.n_actions), dtype=np.int8),
                   work=np.zeros(r.n_columns, dtype=np.int64), stream=np.ones(1, dtype=np.uint64))
@@ -279,15 +281,10 @@ def _write_mask(mask, i, x, action_start, scope_start, scope, stride, table_star
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _observe(obs, index, i, x, order, columns, strides):  # pragma: no cover - compiled
-    """Row i of ``obs`` (shown object k is canonical object ``order[i, k]``) and its flat index."""
-    m = obs.shape[1]
-    for j in range(m):
-        obs[i, j] = x[j]
-    for k in range(columns.shape[0]):
-        shown = order[i, k]
-        for f in range(columns.shape[1]):
-            obs[i, columns[k, f]] = x[columns[shown, f]]
+def _observe(obs, index, i, x, source, strides):  # pragma: no cover - compiled
+    """Row i of ``obs`` (column j shows the model's column ``source[i, j]``) and its flat index."""
+    for j in range(obs.shape[1]):
+        obs[i, j] = x[source[i, j]]
     flat = 0
     for j in range(len(strides)):  # only when a flat index is wanted
         flat += obs[i, j] * strides[j]
@@ -295,8 +292,9 @@ def _observe(obs, index, i, x, order, columns, strides):  # pragma: no cover - c
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _draw_roles(order, i, roles, stream):  # pragma: no cover - compiled
-    """Which shown object plays each of the first ``roles`` canonical objects (without replacement)."""
+def _draw_roles(order, source, i, columns, roles, stream):  # pragma: no cover - compiled
+    """Which shown object plays each of the first ``roles`` canonical objects (without replacement),
+    and the columns the observation shows: shown object k's features are canonical object ``order[i, k]``'s."""
     n = order.shape[1]
     for k in range(n):
         order[i, k] = -1
@@ -313,6 +311,9 @@ def _draw_roles(order, i, roles, stream):  # pragma: no cover - compiled
         if order[i, k] < 0:
             order[i, k] = rest
             rest += 1
+    for k in range(n):
+        for f in range(columns.shape[1]):
+            source[i, columns[k, f]] = columns[order[i, k], f]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -324,7 +325,7 @@ def reset_copy(core, i):  # pragma: no cover - compiled
     x, stream, state = copies.work, copies.stream, copies.state
     stream[0] = copies.rng[i]
     if objects.roles > 0 and copies.episodes[i] % objects.block == 0:
-        _draw_roles(copies.order, i, objects.roles, stream)
+        _draw_roles(copies.order, copies.source, i, objects.columns, objects.roles, stream)
     copies.episodes[i] += 1
     _reset(x, stream, start.scope_start, start.scope, start.cards, start.table_start, start.cumulative)
     for j in range(state.shape[1]):
@@ -335,7 +336,7 @@ def reset_copy(core, i):  # pragma: no cover - compiled
     copies.terminated[i] = False
     copies.truncated[i] = False
     copies.invalid[i] = False
-    _observe(copies.obs, copies.index, i, x, copies.order, objects.columns, model.rules.strides)
+    _observe(copies.obs, copies.index, i, x, copies.source, model.rules.strides)
     if want_mask:
         _write_mask(copies.mask, i, x, p.action_start, p.scope_start, p.scope, p.stride, p.table_start, p.table)
 
@@ -351,11 +352,10 @@ def _steps_template(core, actions, autoreset):  # pragma: no cover - compiled
     w_start, w_scope, w_stride, w_table_start, w_table, w_applies = model.rewards
     e_start, e_position, e_mask_start, e_mask = model.terminal
     action_start, scope_start, scope, stride, table_start, table = model.admissible
-    columns = model.objects.columns
     m, horizon, rule, penalty, n_actions = model.rules.n_features, model.rules.horizon, model.rules.invalid, model.rules.penalty, model.rules.n_actions
     constrained, strides = model.rules.constrained, model.rules.strides
     want_mask = constrained and model.rules.want_mask
-    state, t, rng, order = copies.state, copies.t, copies.rng, copies.order
+    state, t, rng, source = copies.state, copies.t, copies.rng, copies.source
     obs, index, reward, terminated, truncated = copies.obs, copies.index, copies.reward, copies.terminated, copies.truncated
     invalid, mask, x, stream = copies.invalid, copies.mask, copies.work, copies.stream
     n = len(t)
@@ -392,7 +392,7 @@ def _steps_template(core, actions, autoreset):  # pragma: no cover - compiled
             invalid[i] = False
             terminated[i] = _terminal(x, 0, e_start, e_position, e_mask_start, e_mask)
             truncated[i] = not terminated[i] and horizon != NO_HORIZON and t[i] >= horizon
-            _observe(obs, index, i, x, order, columns, strides)
+            _observe(obs, index, i, x, source, strides)
             if want_mask:
                 _write_mask(mask, i, x, action_start, scope_start, scope, stride, table_start, table)
     return -1
@@ -406,7 +406,7 @@ def observe_copy(core, i):  # pragma: no cover - compiled
     x, state = copies.work, copies.state
     for j in range(state.shape[1]):
         x[j] = state[i, j]
-    _observe(copies.obs, copies.index, i, x, copies.order, model.objects.columns, model.rules.strides)
+    _observe(copies.obs, copies.index, i, x, copies.source, model.rules.strides)
     if model.rules.constrained:
         _write_mask(copies.mask, i, x, p.action_start, p.scope_start, p.scope, p.stride, p.table_start, p.table)
 
