@@ -11,7 +11,7 @@ from fmdp.errors import DomainError, DomainErrors
 from fmdp.model.mdp import FlatMDP, StructuredMDP
 from fmdp.formats.mechanisms import allow_mechanisms, mechanism
 from fmdp.model.network import TwoSliceTBN
-from fmdp.cli.registry import register_benchmark, register_command, register_experiment, register_renderer
+from fmdp.plugins import register_benchmark, register_command, register_experiment, register_renderer
 from fmdp.formats.catalog import domain_names, load, make, register
 from fmdp.env.registration import install as _install_gymnasium_ids, register_environment
 from fmdp.model.variables import StateSpace, Variable

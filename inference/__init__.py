@@ -29,7 +29,7 @@ __all__ = [
 def register() -> None:
     """The ``fmdp.plugins`` entry point: ``fmdp bench weights`` and ``fmdp learn``."""
     import fmdp
-    from fmdp.cli.registry import register_command
+    from fmdp.plugins import register_command
 
     register_command("learn", "inference.learn:main", "DOS, IF, IFgreedy or plain Q-learning on any world with a schema (fmdp learn --help)")
     fmdp.register_experiment("learn", "inference.learn:main", "the agents on any world with a schema (fmdp learn --help); sweepable",

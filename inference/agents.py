@@ -349,7 +349,7 @@ def _q_episodes_loop(n_episodes, q, alpha, gamma, epsilon, step_limit, rng_state
         t = 0
         while t < limit:
             a = _epsilon_greedy(q, s, epsilon, rng_state)
-            step(x, lift[a], rng_state, meta, block, parents, cumulative, argmax, first)
+            step(x, lift[a], rng_state, meta, block, parents, cumulative, argmax, first)  # noqa: F821 - bound by specialized
             r = transition_reward(x, lift[a], scope_start, scope, stride, table_start, table, applies)
             s_next = _index(x, m, strides)
             done = _terminal(x, m, episodes[5], episodes[6], episodes[7], episodes[8])
@@ -448,7 +448,7 @@ def _world_episode_loop(trigger_at, trigger_mask, event_instruct, watch_span, wa
         s = _option_index(xw, 0, world_at, acted, comp, bg, slot_option, config_world, option_strides)
         a = greedy_in_row(q, s, _next_uniform(rng_state)) if greedy else _epsilon_greedy(q, s, epsilon, rng_state)
         w = lift[a]
-        step(xw, w, rng_state, meta, block, parents, cumulative, argmax, first)
+        step(xw, w, rng_state, meta, block, parents, cumulative, argmax, first)  # noqa: F821 - bound by specialized
         reward = transition_reward(xw, w, scope_start, scope, stride, table_start, table, applies)
         done = _terminal(xw, mw, world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8])
         if keeping and kept_count[0] < kept.shape[0] and _all_instructed(status):  # a transition whose roles the teacher named: kept for estimation
@@ -463,7 +463,7 @@ def _world_episode_loop(trigger_at, trigger_mask, event_instruct, watch_span, wa
                         not _meets(xw, mw, world_at, watch_at, watch_mask, watch_span[0, l], watch_span[1, l]):
                     status[INSTRUCTED, l] = status[CHOSEN, l]
                     held |= 1 << l
-            updated = update(evidence_o, evidence_r, xw, world_at, option_action_of[w], log_w, status, excluded, work, values, xo, xr,
+            updated = update(evidence_o, evidence_r, xw, world_at, option_action_of[w], log_w, status, excluded, work, values, xo, xr,  # noqa: F821 - bound by specialized
                                   unknown, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o,
                                   reference, settings)
             for l in range(n_pointers if held else 0):

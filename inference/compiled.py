@@ -29,7 +29,6 @@ the table-driven one.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
@@ -39,10 +38,9 @@ from fmdp.compile.codegen import candidates_kernel
 from fmdp.compile.jit import candidates_log_probability, flat_model, no_candidates
 
 from .readings import Cause, Conditioning, Identification, Likelihood
+from .subproblem import PosteriorSettings, Subproblem
 from .unknown import NODES, UnknownParameter, quadrature, uniform_prior
 
-if TYPE_CHECKING:  # the compiled face reads a posterior's settings and sub-problems; it never builds one
-    from .weights import FactoredPosterior, _Subproblem
 
 __all__ = ["CompiledPosterior", "CompiledSchema", "PosteriorState", "bind", "bind_core", "update_core", "update_core_unknown", "identify_core",
            "THRESHOLD", "KNOWLEDGE", "CONFIRM_TOP", "NEVER"]
@@ -574,7 +572,7 @@ def _scan(states, actions, next_states, state, schema, settings, trajectory):  #
 class CompiledPosterior:
     """The compiled face of a :class:`FactoredPosterior` (its schema and settings)."""
 
-    def __init__(self, posterior: FactoredPosterior, unknown: tuple[UnknownParameter, ...] = ()) -> None:
+    def __init__(self, posterior: PosteriorSettings, unknown: tuple[UnknownParameter, ...] = ()) -> None:
         """``unknown``: option-MDP parameters integrated out per candidate (:mod:`inference.unknown`; the
         model-based reading, against the reference under ``ratio``) — a reading the compiled face alone has."""
         if not self.supports(posterior):
@@ -586,7 +584,7 @@ class CompiledPosterior:
                                   float(bool(unknown))])
 
     @staticmethod
-    def supports(posterior: FactoredPosterior) -> bool:
+    def supports(posterior: PosteriorSettings) -> bool:
         schema = posterior.schema
         models = [schema.option_mdp] + ([schema.reference] if posterior.likelihood is Likelihood.RATIO else [])
         return (all(len(c.pointers) == 1 for c in schema.components) and not schema.subproblem
@@ -600,7 +598,7 @@ class CompiledPosterior:
         ``world_at``) after :func:`bind`; a bit per component: 1 if it was updated."""
         return _observe(xw, mw, world_at, action, state.arrays, self.schema.arrays, self.settings)
 
-    def load(self, sub: _Subproblem, instructed: dict[int, int]) -> PosteriorState:
+    def load(self, sub: Subproblem, instructed: dict[int, int]) -> PosteriorState:
         """A compiled state holding ``sub`` (and the instructed pointers)."""
         state = self.new_state()
         for l, i in enumerate(int(v) for v in self.schema.pointer):
@@ -614,7 +612,7 @@ class CompiledPosterior:
             state.refused[l] = sub.refused.get(i, 0)
         return state
 
-    def store(self, state: PosteriorState, sub: _Subproblem) -> None:
+    def store(self, state: PosteriorState, sub: Subproblem) -> None:
         """Write a compiled state back into ``sub``."""
         for l, i in enumerate(int(v) for v in self.schema.pointer):
             sub.log_w[l] = state.log_w[l, : len(sub.log_w[l])].copy()
@@ -627,7 +625,7 @@ class CompiledPosterior:
             if state.refused[l]:
                 sub.refused[i] = int(state.refused[l])
 
-    def run(self, sub: _Subproblem, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray, instructed: dict[int, int]) -> list[np.ndarray | None]:
+    def run(self, sub: Subproblem, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray, instructed: dict[int, int]) -> list[np.ndarray | None]:
         """``update_batch`` on subproblem ``sub``: the (T, C) log weights of each component after each update."""
         state = self.load(sub, instructed)
         n = len(states)

@@ -265,13 +265,11 @@ def format_summary(summary: dict) -> str:
 
 def plot(results: dict, agents: list[str], config: AgentConfig, shared: AgentKernels, out: Path) -> list[Path]:
     """returns.png and, with a schema agent, identification.png."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend stays as it is
 
     paths = []
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig = Figure(figsize=(7, 4))
+    ax = fig.subplots()
     for agent in agents:
         values, x = _curve(results, agent, config)
         mean, half = mean_band(values)
@@ -287,7 +285,8 @@ def plot(results: dict, agents: list[str], config: AgentConfig, shared: AgentKer
     labels = [label for label in ("DOS", "IF") if label in results]
     if labels:
         pointers = [p.name for p in shared.schema.pointers]
-        fig, axes = plt.subplots(2, len(pointers), figsize=(4 * len(pointers), 6), squeeze=False)
+        fig = Figure(figsize=(4 * len(pointers), 6))
+        axes = fig.subplots(2, len(pointers), squeeze=False)
         for j, pointer in enumerate(pointers):
             for label in labels:
                 runs = results[label]
@@ -309,10 +308,7 @@ def plot(results: dict, agents: list[str], config: AgentConfig, shared: AgentKer
 
 
 def _save(fig, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
     fig.tight_layout()
     with atomic_path(path) as tmp, open(tmp, "wb") as f:
         fig.savefig(f, format="png", dpi=110)
-    plt.close(fig)
     return path

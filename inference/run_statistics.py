@@ -2,9 +2,12 @@
 with 95% intervals, and the display helpers of the curves.
 
 Intervals: each run gives one number (its mean over the blocks or episodes in question); the
-interval is mean ± 1.96 standard errors over runs, a difference of two algorithms' means (their
-runs are independent) has standard error sqrt(se₁² + se₂²), and a ratio of means is judged on
-the log scale (delta method: se(log m₁/m₂)² = (se₁/m₁)² + (se₂/m₂)²).
+interval is Student's t over runs, mean ± t₀.₉₇₅(n − 1) standard errors (with the 2–4 runs of the
+quick presets the normal 1.96 would be far too narrow: t₀.₉₇₅(2) = 4.30); a difference of two
+algorithms' means (their runs are independent) has standard error sqrt(se₁² + se₂²) and Welch's
+degrees of freedom, and a ratio of means is judged on the log scale (delta method:
+se(log m₁/m₂)² = (se₁/m₁)² + (se₂/m₂)², Welch's degrees of freedom on those terms).  Summaries
+written before this rule (the committed ``docs/figure2`` and ``docs/instructions`` ones) used mean ± 1.96 se.
 """
 
 from __future__ import annotations
@@ -13,10 +16,11 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats
 
 from fmdp.render.curves import mean_band, smooth  # the display helpers, shared with fmdp sweep
 
-__all__ = ["Estimate", "estimate", "difference", "ratio", "nanmean_rows", "block_table", "updates_matrix", "censored_matrix",
+__all__ = ["Estimate", "estimate", "t_quantile", "difference", "ratio", "nanmean_rows", "block_table", "updates_matrix", "censored_matrix",
            "through_episode_matrix", "returns_matrix", "smooth",
            "mean_band", "run_metrics", "run_curve", "CAUSES"]
 
@@ -32,6 +36,12 @@ class Estimate:
     low: float
     high: float
     runs: int
+    df: float = float("nan")  # the degrees of freedom of its Student-t interval
+
+    @property
+    def se(self) -> float:
+        """The standard error the interval was built from."""
+        return (self.high - self.low) / (2 * t_quantile(self.df))
 
     def as_dict(self) -> dict:
         """JSON-ready, at full precision: a summary printed from its JSON is the summary printed from the runs
@@ -47,8 +57,24 @@ class Estimate:
         return f"{self.mean:.{digits}f} [{self.low:.{digits}f}, {self.high:.{digits}f}]"
 
 
+def t_quantile(df: float) -> float:
+    """t₀.₉₇₅ with ``df`` degrees of freedom (NaN without any)."""
+    return float(stats.t.ppf(0.975, df)) if np.isfinite(df) and df > 0 else float("nan")
+
+
+def _interval(mean: float, se: float, df: float, runs: int) -> Estimate:
+    half = t_quantile(df) * se
+    return Estimate(mean, mean - half, mean + half, runs, df)
+
+
+def _welch(terms: list[tuple[float, float]]) -> float:
+    """Welch–Satterthwaite degrees of freedom of a sum of independent (variance, df) terms."""
+    total = sum(v for v, _ in terms)
+    return total**2 / sum(v**2 / df for v, df in terms) if total > 0 else min(df for _, df in terms)
+
+
 def estimate(per_run: np.ndarray) -> Estimate:
-    """Mean over runs of per-run values (NaNs dropped) and its 95% normal interval."""
+    """Mean over runs of per-run values (NaNs dropped) and its 95% Student-t interval."""
     v = np.asarray(per_run, dtype=float)
     v = v[np.isfinite(v)]
     if v.size == 0:
@@ -56,24 +82,21 @@ def estimate(per_run: np.ndarray) -> Estimate:
     mean = float(v.mean())
     if v.size < 2:
         return Estimate(mean, np.nan, np.nan, 1)
-    half = 1.96 * float(v.std(ddof=1)) / np.sqrt(v.size)
-    return Estimate(mean, mean - half, mean + half, int(v.size))
+    return _interval(mean, float(v.std(ddof=1)) / np.sqrt(v.size), v.size - 1, int(v.size))
 
 
 def difference(a: Estimate, b: Estimate) -> Estimate:
-    """a − b for independent estimates."""
-    se = np.hypot((a.high - a.low) / 3.92, (b.high - b.low) / 3.92)
-    d = a.mean - b.mean
-    return Estimate(d, d - 1.96 * se, d + 1.96 * se, min(a.runs, b.runs))
+    """a − b for independent estimates (Welch)."""
+    return _interval(a.mean - b.mean, float(np.hypot(a.se, b.se)), _welch([(a.se**2, a.df), (b.se**2, b.df)]), min(a.runs, b.runs))
 
 
 def ratio(a: Estimate, b: Estimate) -> Estimate:
     """a / b for independent positive estimates (delta method on the log scale)."""
     if not (a.mean > 0 and b.mean > 0):
         return Estimate(np.nan, np.nan, np.nan, 0)
-    se = np.hypot((a.high - a.low) / 3.92 / a.mean, (b.high - b.low) / 3.92 / b.mean)
-    r = a.mean / b.mean
-    return Estimate(r, r * np.exp(-1.96 * se), r * np.exp(1.96 * se), min(a.runs, b.runs))
+    terms = [((a.se / a.mean) ** 2, a.df), ((b.se / b.mean) ** 2, b.df)]
+    log = _interval(float(np.log(a.mean / b.mean)), float(np.sqrt(sum(v for v, _ in terms))), _welch(terms), min(a.runs, b.runs))
+    return Estimate(a.mean / b.mean, float(np.exp(log.low)), float(np.exp(log.high)), log.runs, log.df)
 
 
 def nanmean_rows(values: np.ndarray) -> np.ndarray:

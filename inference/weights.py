@@ -34,7 +34,6 @@ transition (s, a, s'):
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -43,6 +42,7 @@ from fmdp.errors import DomainError
 
 from .likelihood import LikelihoodRatio, ProjectedLikelihood
 from .readings import Cause, Conditioning, Identification, Likelihood
+from .subproblem import Subproblem
 
 __all__ = ["Cause", "Conditioning", "Identification", "Likelihood", "eq3_log_update", "weight_step", "log_weight_trajectory",
            "first_identification", "FactoredPosterior"]
@@ -104,21 +104,6 @@ def first_identification(log_w: np.ndarray, threshold: float) -> int:
     return int(hits[0]) if len(hits) else -1
 
 
-@dataclass
-class _Subproblem:
-    """The weights of one value of ψ(s), and what has been identified there."""
-
-    log_w: list[np.ndarray]
-    updates: np.ndarray
-    identified: dict[int, int] = field(default_factory=dict)
-    cause: dict[int, Cause] = field(default_factory=dict)
-    #: per pointer: its component's updates when it was identified, the weights' own binding when
-    #: its event first came (right or wrong), and the events ``confirm-top`` refused
-    identified_after: dict[int, int] = field(default_factory=dict)
-    top_at_event: dict[int, int] = field(default_factory=dict)
-    refused: dict[int, int] = field(default_factory=dict)
-
-
 class FactoredPosterior:
     """Weight vectors w^l(·, ψ(s)) over the candidates of each component of a schema (module docstring)."""
 
@@ -146,7 +131,7 @@ class FactoredPosterior:
                                  for c in self.components)
         self._component_of = {schema.pointer_index(p): l for l, c in enumerate(self.components) for p in c.pointers}
         self._internal = [self._internal_conflicts(lk) for lk in self.likelihoods]
-        self._subproblems: dict[tuple[int, ...], _Subproblem] = {}
+        self._subproblems: dict[tuple[int, ...], Subproblem] = {}
 
     # --- state -------------------------------------------------------------------------------
     def _internal_conflicts(self, lk: ProjectedLikelihood) -> np.ndarray:
@@ -158,13 +143,13 @@ class FactoredPosterior:
                     bad |= self.schema.conflicts(i, j)[lk.candidates[:, a], lk.candidates[:, b]]
         return bad
 
-    def _sub(self, key: tuple[int, ...]) -> _Subproblem:
+    def _sub(self, key: tuple[int, ...]) -> Subproblem:
         if key not in self._subproblems:
             log_w = []
             for lk, bad in zip(self.likelihoods, self._internal):
                 w = np.where(bad, -np.inf, 0.0)
                 log_w.append(w - _log_sum(w))
-            self._subproblems[key] = _Subproblem(log_w=log_w, updates=np.zeros(len(self.components), dtype=np.int64))
+            self._subproblems[key] = Subproblem(log_w=log_w, updates=np.zeros(len(self.components), dtype=np.int64))
         return self._subproblems[key]
 
     def reset(self) -> None:
@@ -184,13 +169,13 @@ class FactoredPosterior:
         """The weight of each configuration of ``pointer`` (the marginal within its component)."""
         return self._marginal(self.schema.pointer_index(pointer), self._sub(key))
 
-    def _marginal(self, pointer: int, sub: _Subproblem) -> np.ndarray:
+    def _marginal(self, pointer: int, sub: Subproblem) -> np.ndarray:
         l = self._component_of[pointer]
         lk = self.likelihoods[l]
         k = lk.members.index(pointer)
         return np.bincount(lk.candidates[:, k], weights=np.exp(sub.log_w[l]), minlength=len(self.schema.pointers[pointer]))
 
-    def _admissible_marginal(self, pointer: int, sub: _Subproblem, excluded: np.ndarray) -> np.ndarray:
+    def _admissible_marginal(self, pointer: int, sub: Subproblem, excluded: np.ndarray) -> np.ndarray:
         """The marginal of ``pointer`` given that its component's ``excluded`` candidates are out: the
         weight the threshold rule reads (a candidate held out by another pointer's binding does not
         keep the others below the threshold)."""
@@ -211,7 +196,7 @@ class FactoredPosterior:
                     out |= self.schema.conflicts(i, j)[lk.candidates[:, k], config]
         return out
 
-    def _bind(self, sub: _Subproblem, pinned: Mapping[int, int]) -> tuple[list[int], list[np.ndarray]]:
+    def _bind(self, sub: Subproblem, pinned: Mapping[int, int]) -> tuple[list[int], list[np.ndarray]]:
         """Every pointer's binding, and per component the candidates the pointers bound before it exclude.
 
         Pinned pointers (instructed, identified) come first; then each component in order takes
@@ -236,7 +221,7 @@ class FactoredPosterior:
                 chosen.setdefault(i, int(lk.candidates[c, k]))
         return [chosen[i] for i in range(len(self.schema.pointers))], excluded
 
-    def _pinned(self, sub: _Subproblem, instructed: Mapping[int, int]) -> dict[int, int]:
+    def _pinned(self, sub: Subproblem, instructed: Mapping[int, int]) -> dict[int, int]:
         return {**sub.identified, **instructed}
 
     def binding(self, state: np.ndarray, fixed: Mapping[str | int, int | str] | None = None) -> Binding:
@@ -272,11 +257,11 @@ class FactoredPosterior:
         sub = self._sub(key)
         self._set(sub, i, self.schema.configuration_index(pointer, configuration), Cause.CONFIRMED)
 
-    def _set(self, sub: _Subproblem, pointer: int, configuration: int, cause: Cause) -> None:
+    def _set(self, sub: Subproblem, pointer: int, configuration: int, cause: Cause) -> None:
         sub.identified[pointer], sub.cause[pointer] = configuration, cause
         sub.identified_after[pointer] = int(sub.updates[self._component_of[pointer]])
 
-    def _identify(self, sub: _Subproblem, state: np.ndarray, next_state: np.ndarray, instructed: Mapping[int, int]) -> None:
+    def _identify(self, sub: Subproblem, state: np.ndarray, next_state: np.ndarray, instructed: Mapping[int, int]) -> None:
         """Step 3 of the module docstring, pointer by pointer in component order."""
         if self.identification is Identification.NONE:
             return
@@ -311,12 +296,12 @@ class FactoredPosterior:
             out[i] = self.schema.configuration_index(self.schema.pointers[i].name, config)
         return out
 
-    def _frozen_component(self, l: int, sub: _Subproblem, instructed: Mapping[int, int]) -> bool:
+    def _frozen_component(self, l: int, sub: Subproblem, instructed: Mapping[int, int]) -> bool:
         """No update: every member is instructed, or identified (unless ``keep_updating``).
         (Pinning only part of a mutually dependent set leaves the set's joint update as it is.)"""
         return all(i in instructed or (i in sub.identified and not self.keep_updating) for i in self.likelihoods[l].members)
 
-    def _context_weights(self, lk: ProjectedLikelihood, sub: _Subproblem, pinned: Mapping[int, int]) -> np.ndarray:
+    def _context_weights(self, lk: ProjectedLikelihood, sub: Subproblem, pinned: Mapping[int, int]) -> np.ndarray:
         """(G,) weight of each joint configuration of the dependencies (for AVERAGE)."""
         joint = np.ones(1)
         for i in lk.dependencies:

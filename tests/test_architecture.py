@@ -1,6 +1,7 @@
 """The layers of docs/architecture.md, enforced: imports point down the list, and no module
-imports itself back through others (every import counts, deferred ones inside functions too;
-only ``if TYPE_CHECKING:`` blocks are left out — they never run)."""
+imports itself back through others — every import counts: deferred ones inside functions, those
+under ``if TYPE_CHECKING:`` (a cycle for the type checker is a cycle for a reader) and a
+package's ``__init__``."""
 
 import ast
 from pathlib import Path
@@ -10,7 +11,7 @@ import networkx as nx
 ROOT = Path(__file__).resolve().parents[1]
 #: Lower layers first; a module may import its own layer's modules and any layer before it.
 LAYERS = ["fmdp.errors", "fmdp.files", "fmdp.model", "fmdp.compile", "fmdp.deixis", "fmdp.formats", "fmdp.solve", "fmdp.render",
-          "fmdp.env", "fmdp.cli", "fmdp", "inference", "domains"]
+          "fmdp.env", "fmdp.plugins", "fmdp.cli", "fmdp", "inference", "domains"]
 
 
 def module_name(path: Path) -> str:
@@ -19,15 +20,11 @@ def module_name(path: Path) -> str:
 
 
 def runtime_imports(path: Path) -> set[str]:
-    """Modules of this project that ``path`` imports at run time."""
+    """Modules of this project that ``path`` imports, wherever the import stands."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
-    skipped = {id(n) for node in ast.walk(tree) if isinstance(node, ast.If) and ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING")
-               for child in node.body for n in ast.walk(child)}
     found = set()
     package = module_name(path) if path.name == "__init__.py" else module_name(path).rpartition(".")[0]
     for node in ast.walk(tree):
-        if id(node) in skipped:
-            continue
         if isinstance(node, ast.Import):
             found |= {a.name for a in node.names}
         elif isinstance(node, ast.ImportFrom):
@@ -74,10 +71,16 @@ def test_fmdp_imports_neither_inference_nor_domains():
 
 
 def test_there_is_no_import_cycle():
-    graph = import_graph()
-    package_inits = {n for n in graph if (ROOT / n.replace(".", "/") / "__init__.py").exists()}
-    graph.remove_nodes_from(package_inits)  # a package's __init__ re-exporting its modules is not a cycle of concepts
-    assert list(nx.simple_cycles(graph)) == []
+    assert list(nx.simple_cycles(import_graph())) == []
+
+
+def test_importing_fmdp_does_not_import_the_command_line():
+    import subprocess
+    import sys
+
+    code = "import sys, fmdp; print(sorted(m for m in sys.modules if m.startswith('fmdp.cli')))"
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert run.returncode == 0 and run.stdout.strip() == "[]", run.stdout + run.stderr
 
 
 def test_domains_hold_declarations_mechanisms_and_pictures_not_agents():

@@ -121,18 +121,22 @@ def test_cli_render_writes_a_png(tmp_path):
 
 
 def test_the_legend_names_every_mark_it_shows():
-    """Under the map, a strip with one swatch per mark and its name in dark text; the roles only with debug."""
+    """Under the map, a strip with one disc per mark and its name in dark text; the roles only with debug."""
     from domains.deictic_game.env import LEGEND_TEXT, MARKS
 
-    for debug, rows in ((False, 2), (True, 3)):
+    heights = []
+    for debug in (False, True):
         env = DeicticGameEnv(render_mode="rgb_array", debug=debug)
         env.reset(seed=0)
         strip = env.render()[240:]
-        assert strip.shape[0] == 24 * rows
-        assert (strip == LEGEND_TEXT).all(axis=2).sum() > 200  # the names are written
+        heights.append(strip.shape[0])
+        assert strip.shape[0] in (24, 48, 72)  # whole rows of marks, wrapped to the map's width
+        ink = (np.abs(strip.astype(int) - LEGEND_TEXT).max(axis=2) < 60) & (strip.max(axis=2) < 128)  # the text's colour, antialiased
+        assert ink.sum() > 200  # the names are written
         for name in ("agent", "held agent", "diamond", "adversary"):
             assert (strip == MARKS[name]).all(axis=2).any(), name
         assert (strip == MARKS["delayer"]).all(axis=2).any() == debug
+    assert heights[1] >= heights[0]
 
 
 def test_the_picture_hides_the_roles_unless_asked():

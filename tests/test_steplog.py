@@ -3,7 +3,6 @@
 import csv
 
 import numpy as np
-import pytest
 
 import fmdp
 from fmdp.env.environment import FactoredMDPEnv

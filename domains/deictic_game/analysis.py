@@ -6,7 +6,7 @@ IFgreedy run ``nlearn + episodes`` episodes, DOS ``nlearn`` in the option MDP an
 ``episodes`` in the game world.  The *game-world window* is the last ``episodes`` episodes of
 the axis, where DOS and IF act in the same world; the claims compare them there.
 
-Intervals are those of :mod:`inference.run_statistics` (mean ± 1.96 standard errors over runs).
+Intervals are those of :mod:`inference.run_statistics` (Student-t over runs; Welch for differences).
 """
 
 from __future__ import annotations

@@ -28,6 +28,7 @@ import fmdp
 from fmdp.env.environment import FactoredMDPEnv, warn_no_render_mode
 from fmdp.env.kernel import Objects
 from fmdp.env.vector import FactoredMDPVectorEnv
+from fmdp.render.text import font, text_width
 
 from . import ENV_ID
 from .mechanisms import parse_map
@@ -137,23 +138,30 @@ class DeicticGameEnv(FactoredMDPEnv):
         (red when held), the diamond blue; every adversary the same grey — the roles are hidden,
         as in the observation. With ``debug=True`` the delayer is drawn black and the retriever
         white (paper Fig. 1). ``legend`` adds a strip under the map naming each mark."""
+        from PIL import Image, ImageDraw
+
         h, w = self.map.grid.shape
-        image = np.zeros((h * cell, w * cell, 3), dtype=np.uint8)
+        entries = ["agent", "held agent", "diamond", "adversary"] + (["delayer", "retriever"] if self.debug else [])
+        rows = _legend_rows(entries, w * cell, cell) if legend else []
+        picture = Image.new("RGB", (w * cell, (h + len(rows)) * cell), LEGEND_BACKGROUND)
+        draw = ImageDraw.Draw(picture)
         for y in range(h):
             for x in range(w):
-                image[y * cell : (y + 1) * cell, x * cell : (x + 1) * cell] = TILE_COLOURS[self.map.grid[y, x]]
+                draw.rectangle((x * cell, y * cell, (x + 1) * cell - 1, (y + 1) * cell - 1), fill=TILE_COLOURS[self.map.grid[y, x]])
         agent, adversaries, has, held = self._positions()
         if not has:
-            _disc(image, cell, *self.map.diamond, MARKS["diamond"], 0.3)
+            _disc(draw, cell, *self.map.diamond, "diamond")
         roles = self.roles if self.debug else {"delayer": 0, "retriever": 0}
         for i, (x, y) in enumerate(adversaries):
-            role = "delayer" if i + 1 == roles["delayer"] else "retriever" if i + 1 == roles["retriever"] else "adversary"
-            _disc(image, cell, x, y, MARKS[role], 0.42, outline=role == "retriever")
-        _disc(image, cell, *agent, MARKS["held agent" if held else "agent"], 0.3)
-        if not legend:
-            return image
-        entries = ["agent", "held agent", "diamond", "adversary"] + (["delayer", "retriever"] if self.debug else [])
-        return np.concatenate([image, _legend(entries, w * cell, cell)])
+            _disc(draw, cell, x, y, "delayer" if i + 1 == roles["delayer"] else "retriever" if i + 1 == roles["retriever"] else "adversary")
+        _disc(draw, cell, *agent, "held agent" if held else "agent")
+        for r, row in enumerate(rows):
+            x = 0
+            for name, slot in row:
+                _disc(draw, cell, 0, h + r, name, left=x)
+                draw.text((x + cell + 2, (h + r) * cell + cell / 2), name, fill=LEGEND_TEXT, font=font(), anchor="lm")
+                x += slot
+        return np.asarray(picture).copy()
 
 
 TILE_COLOURS = {"#": (60, 60, 60), ".": (250, 250, 250), "*": (250, 250, 250), "D": (200, 170, 120), "c": (215, 215, 215), "E": (150, 220, 150)}
@@ -163,35 +171,24 @@ LEGEND_BACKGROUND = (235, 235, 235)
 LEGEND_TEXT = (40, 40, 40)
 
 
-def _disc(image: np.ndarray, cell: int, x: int, y: int, color: tuple[int, int, int], radius: float, outline: bool = False) -> None:
-    """A filled disc in grid cell (x, y) (an outlined one for a white mark)."""
-    yy, xx = np.mgrid[0:cell, 0:cell]
-    r = np.hypot(xx - cell / 2 + 0.5, yy - cell / 2 + 0.5)
-    block = image[y * cell : (y + 1) * cell, x * cell : (x + 1) * cell]
-    block[r <= radius * cell] = color
-    if outline:
-        block[(r <= radius * cell) & (r > radius * cell - 2)] = (0, 0, 0)
+def _disc(draw, cell: int, x: int, y: int, mark: str, left: int | None = None) -> None:
+    """The disc of ``mark`` in grid cell (x, y) (or at pixel column ``left`` of row y), the small
+    radius for the agent and the diamond; the white retriever outlined in black."""
+    radius = (0.3 if "agent" in mark or mark == "diamond" else 0.42) * cell
+    cx, cy = (x * cell if left is None else left) + cell / 2, y * cell + cell / 2
+    draw.ellipse((cx - radius, cy - radius, cx + radius, cy + radius), fill=MARKS[mark], outline=(0, 0, 0) if mark == "retriever" else None,
+                 width=2)
 
 
-def _legend(entries: list[str], width: int, cell: int) -> np.ndarray:
-    """Rows of (mark, name) pairs, as many to a row as fit in ``width``."""
-    from fmdp.render.bitmap_font import draw_text, text_width
-
-    slots = [cell + 4 + text_width(name) + cell // 2 for name in entries]
-    rows: list[list[int]] = [[]]
-    for k, slot in enumerate(slots):
-        if rows[-1] and sum(slots[j] for j in rows[-1]) + slot > width:
+def _legend_rows(entries: list[str], width: int, cell: int) -> list[list[tuple[str, int]]]:
+    """The legend's (mark, slot width) pairs, as many to a row as fit in ``width``."""
+    rows: list[list[tuple[str, int]]] = [[]]
+    for name in entries:
+        slot = cell + 4 + text_width(name) + cell // 2
+        if rows[-1] and sum(s for _, s in rows[-1]) + slot > width:
             rows.append([])
-        rows[-1].append(k)
-    strip = np.full((len(rows) * cell, width, 3), LEGEND_BACKGROUND, dtype=np.uint8)
-    for r, row in enumerate(rows):
-        x = 0
-        for k in row:
-            name = entries[k]
-            _disc(strip[:, x : x + cell], cell, 0, r, MARKS[name], 0.3 if "agent" in name or name == "diamond" else 0.42, outline=name == "retriever")
-            draw_text(strip, x + cell + 2, r * cell + (cell - 10) // 2, name, LEGEND_TEXT)
-            x += slots[k]
-    return strip
+        rows[-1].append((name, slot))
+    return rows
 
 
 class DeicticGameVectorEnv(FactoredMDPVectorEnv):

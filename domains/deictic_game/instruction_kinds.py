@@ -311,10 +311,7 @@ def _mean(value, digits: int = 2) -> str:
 def plot(results: dict[str, list[dict]], out: Path) -> list[Path]:
     """instructions-returns.png, instructions-identification.png, instructions.png (those four panels)
     and, with the estimated arm, instructions-estimates.png."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend stays as it is
 
     runs = len(next(iter(results.values())))
 
@@ -360,13 +357,13 @@ def plot(results: dict[str, list[dict]], out: Path) -> list[Path]:
     for name, draws in figures.items():
         rows = 2 if len(draws) == 4 else 1
         columns = len(draws) // rows
-        fig, axes = plt.subplots(rows, columns, figsize=(6.5 * columns, 4.3 * rows), dpi=100, squeeze=False)
+        fig = Figure(figsize=(6.5 * columns, 4.3 * rows), dpi=100)
+        axes = fig.subplots(rows, columns, squeeze=False)
         for ax, draw in zip(axes.flat, draws):
             draw(ax)
         fig.tight_layout()
         with atomic_path(Path(out) / name) as tmp:
             fig.savefig(tmp, format="png")
-        plt.close(fig)
         paths.append(Path(out) / name)
     return paths
 

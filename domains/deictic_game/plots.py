@@ -1,4 +1,4 @@
-"""PNG panels of Figure 2 from saved runs (matplotlib, Agg backend), on the paper's episode axis:
+"""PNG panels of Figure 2 from saved runs (matplotlib's Figure API, no pyplot), on the paper's episode axis:
 DOS's ``nlearn`` training episodes first, then the game world, where IF has been playing all along."""
 
 from __future__ import annotations
@@ -26,10 +26,7 @@ def _band(ax, x, values, label, color, window):
 
 def plot_figure2(results: dict, config: AgentConfig, out: Path) -> list[Path]:
     """Write figure2a.png, figure2b.png, figure2c.png and figure2.png (all three) into ``out``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend stays as it is
 
     out = Path(out)
     runs = len(results["DOS"])
@@ -70,19 +67,19 @@ def plot_figure2(results: dict, config: AgentConfig, out: Path) -> list[Path]:
               ("figure2b.png", lambda ax: identification_panel(ax, "retriever", "b")),
               ("figure2c.png", performance_panel)]
     for name, draw in panels:
-        fig, ax = plt.subplots(figsize=(7.5, 4.5), dpi=110)
+        fig = Figure(figsize=(7.5, 4.5), dpi=110)
+        ax = fig.subplots()
         draw(ax)
         fig.tight_layout()
         with atomic_path(out / name) as tmp:
             fig.savefig(tmp, format="png")
-        plt.close(fig)
         paths.append(out / name)
-    fig, axes = plt.subplots(1, 3, figsize=(20, 5), dpi=90)
+    fig = Figure(figsize=(20, 5), dpi=90)
+    axes = fig.subplots(1, 3)
     for ax, (_, draw) in zip(axes, panels):
         draw(ax)
     fig.tight_layout()
     with atomic_path(out / "figure2.png") as tmp:
         fig.savefig(tmp, format="png")
-    plt.close(fig)
     paths.append(out / "figure2.png")
     return paths

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from fmdp.errors import DomainError, Interrupted, did_you_mean, raise_interrupted
 from fmdp.model.mdp import StructuredMDP
-from fmdp.cli.registry import benchmark, benchmark_listing, command, command_descriptions, command_names, experiment_listing, renderer_names
+from fmdp.plugins import benchmark, benchmark_listing, command, command_descriptions, command_names, experiment_listing, renderer_names
 from fmdp.formats.catalog import domain_names
 from fmdp.formats.catalog import open_domain as registry_open_domain
 
@@ -221,7 +221,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     if args.steps < 0:
         raise DomainError("--steps", "a number of steps >= 0", str(args.steps))
     if args.domain in renderer_names():  # a domain with a picture of its own
-        from fmdp.cli.registry import renderer
+        from fmdp.plugins import renderer
 
         render = renderer(args.domain)
     else:  # any other domain: its features and values
@@ -239,7 +239,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from fmdp.cli.registry import experiment, experiment_names
+    from fmdp.plugins import experiment, experiment_names
 
     if args.name is None:
         raise DomainError("reproduce", "the name of an experiment (fmdp reproduce --help lists them)", "none", f"one of: {', '.join(experiment_names())}")

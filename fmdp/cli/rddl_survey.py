@@ -10,7 +10,6 @@ time limit.  Progress goes to stderr; Ctrl-C stops within a second and keeps the
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import subprocess

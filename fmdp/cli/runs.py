@@ -23,7 +23,6 @@ import json
 import logging
 import signal
 import sys
-import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -32,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from fmdp.errors import DomainError, Interrupted, raise_interrupted
 from fmdp.files import atomic_path, write_atomically
@@ -267,13 +267,6 @@ def executor(workers: int, dask: bool = False, scheduler: str | None = None):
     return DaskExecutor(scheduler, workers) if (dask or scheduler) else LocalExecutor(workers)
 
 
-def _progress(name: str, done: int, total: int, start: float) -> None:
-    elapsed = time.perf_counter() - start
-    eta = elapsed / done * (total - done) if done else float("nan")
-    bar = "#" * int(30 * done / total) + "." * (30 - int(30 * done / total))
-    print(f"\r{name} [{bar}] {done}/{total} runs, {elapsed:5.0f} s elapsed, ~{eta:4.0f} s to go", end="", file=sys.stderr, flush=True)
-
-
 def run_plans(plans: Sequence[Plan], runner=None, workers: int = 1) -> int | None:
     """Compute every missing run of ``plans`` (one pool for all of them); None when all are saved,
     or, after saying what is saved, the exit status of an interrupt (130 Ctrl-C, 128 + signal) or
@@ -290,14 +283,12 @@ def run_plans(plans: Sequence[Plan], runner=None, workers: int = 1) -> int | Non
     where = plans[0].out if len(plans) == 1 else Path(plans[0].out).parent
     print(f"{name}: {total} runs on {runner.describe()}; {done} runs already done in {where}", file=sys.stderr)
     previous = signal.signal(signal.SIGTERM, raise_interrupted)
-    start = time.perf_counter()
+    bar = tqdm(total=total, initial=done, desc=name, unit="run", file=sys.stderr, disable=None, dynamic_ncols=True)  # quiet off a terminal
     try:
         if tasks:
             for task, result in runner.run(tasks):
                 _save(task, result)
-                done += 1
-                _progress(name, done, total, start)
-            print(file=sys.stderr)
+                bar.update(1)
     except (KeyboardInterrupt, Interrupted) as exc:
         runner.abort()
         saved = sum(run_path(p.out, label, r).exists() for p in plans for r in range(p.runs) for label in p.labels)
@@ -314,6 +305,7 @@ def run_plans(plans: Sequence[Plan], runner=None, workers: int = 1) -> int | Non
         runner.abort()
         raise
     finally:
+        bar.close()
         signal.signal(signal.SIGTERM, previous)
         if hasattr(runner, "close"):
             runner.close()

@@ -24,7 +24,7 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from fmdp.cli.registry import experiment_plan, plan_listing
+from fmdp.plugins import experiment_plan, plan_listing
 from fmdp.cli.runs import Plan, executor, load_runs, run_plans, run_seed
 from fmdp.errors import DomainError
 from fmdp.files import write_atomically

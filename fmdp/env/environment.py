@@ -217,7 +217,7 @@ def observation_kind(observation: str | None, flat: bool) -> str:
     if observation not in OBSERVATIONS:
         raise DomainError("observation", f"one of {', '.join(map(repr, OBSERVATIONS))}", repr(observation))
     if flat and observation != "index":
-        raise DomainError("flat", f"flat=True only with observation='index' (or none)", repr(observation))
+        raise DomainError("flat", "flat=True only with observation='index' (or none)", repr(observation))
     return observation
 
 

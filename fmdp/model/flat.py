@@ -2,15 +2,33 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import numpy as np
 
-if TYPE_CHECKING:  # flat.py reads a StructuredMDP through its methods only: no import at run time
-    from fmdp.model.mdp import StructuredMDP
+from fmdp.model.variables import StateSpace
 
-__all__ = ["FlatMDP", "flatten", "expected_rewards"]
+__all__ = ["FlatMDP", "EnumerableMDP", "flatten", "expected_rewards"]
+
+
+class EnumerableMDP(Protocol):
+    """What enumerating a model reads (a :class:`fmdp.model.mdp.StructuredMDP` is one)."""
+
+    space: StateSpace
+    actions: tuple[str, ...]
+    initial: Sequence[Any]  # factors with ``probability(states)``
+    discount: float
+    reward_reads_next_state: bool
+
+    def probability_batch(self, *, next_states: np.ndarray, states: np.ndarray, actions) -> np.ndarray: ...
+
+    def reward_batch(self, states: np.ndarray, actions, next_states: np.ndarray | None = None) -> np.ndarray: ...
+
+    def admissible_batch(self, states: np.ndarray, actions) -> np.ndarray: ...
+
+    def terminal_batch(self, states: np.ndarray) -> np.ndarray: ...
 
 _CHUNK_PAIRS = 1 << 20  # transitions evaluated per batched call
 
@@ -32,7 +50,7 @@ class FlatMDP:
     discount: float
 
 
-def _transition_blocks(mdp: StructuredMDP, states: np.ndarray, a: int):
+def _transition_blocks(mdp: EnumerableMDP, states: np.ndarray, a: int):
     """(first row, P(· | rows, a), R(rows, a, ·) or None) over blocks of source states, every s' at once."""
     n = len(states)
     rows_per_chunk = max(1, _CHUNK_PAIRS // n)
@@ -45,7 +63,7 @@ def _transition_blocks(mdp: StructuredMDP, states: np.ndarray, a: int):
         yield start, p, r
 
 
-def expected_rewards(mdp: StructuredMDP, a: int) -> np.ndarray:
+def expected_rewards(mdp: EnumerableMDP, a: int) -> np.ndarray:
     """R(s, a) = Σ_s' P(s' | s, a) R(s, a, s') for every state (flat order), without storing P."""
     states = mdp.space.all_values()
     if not mdp.reward_reads_next_state:
@@ -56,7 +74,7 @@ def expected_rewards(mdp: StructuredMDP, a: int) -> np.ndarray:
     return out
 
 
-def flatten(mdp: StructuredMDP) -> FlatMDP:
+def flatten(mdp: EnumerableMDP) -> FlatMDP:
     """Enumerate eq. 2 for every (a, s, s'); terminal states become absorbing with R = 0."""
     n = mdp.space.size
     states = mdp.space.all_values()

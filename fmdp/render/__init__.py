@@ -1,2 +1,2 @@
-"""Rendering: text descriptions of a model, drawings of its networks, and PNG pictures (a PNG
-writer and a bitmap font: no imaging library)."""
+"""Rendering: text descriptions of a model, drawings of its networks, curves over runs, and
+pictures of states (drawn by Pillow, written as PNG files)."""

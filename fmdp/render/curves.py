@@ -1,5 +1,5 @@
 """Curves over runs for display: a moving average that ignores NaNs, the mean over runs with its
-95% band, and PNG panels of several settings' curves (matplotlib, Agg)."""
+95% band, and PNG panels of several settings' curves (matplotlib's Figure API: no global backend is changed)."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+from scipy import stats
 
 from fmdp.files import atomic_path
 
@@ -29,26 +30,25 @@ def smooth(y: np.ndarray, window: int) -> np.ndarray:
 
 def mean_band(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per column: the mean over runs (NaNs ignored) and the half-width of its 95% band
-    (1.96 standard errors, as :func:`estimate`)."""
+    (Student's t₀.₉₇₅(n − 1) standard errors, as :func:`inference.run_statistics.estimate`)."""
     n = np.sum(~np.isnan(values), axis=0)
     with warnings.catch_warnings():  # columns with fewer than two values have no band: NaN, said here once
         warnings.simplefilter("ignore", RuntimeWarning)
         mean = np.nanmean(values, axis=0)
         sd = np.nanstd(values, axis=0, ddof=1)
-    return mean, 1.96 * np.divide(sd, np.sqrt(n), out=np.full_like(mean, np.nan), where=n > 1)
+    quantile = stats.t.ppf(0.975, np.maximum(n - 1, 1))
+    return mean, quantile * np.divide(sd, np.sqrt(n), out=np.full_like(mean, np.nan), where=n > 1)
 
 
 def plot_panels(panels: Mapping[str, Mapping[str, Sequence[tuple[np.ndarray, np.ndarray]]]], path: Path, ylabel: str = "return per episode") -> Path:
     """One panel per setting: per label, the mean of its runs' (x, y) curves with a 95% band
     (runs of one label share x), smoothed over about 1% of the axis for display."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend stays as it is
 
     columns = min(3, len(panels))
     rows = -(-len(panels) // columns)
-    fig, axes = plt.subplots(rows, columns, figsize=(4.5 * columns, 3.3 * rows), squeeze=False, sharey=True)
+    fig = Figure(figsize=(4.5 * columns, 3.3 * rows))
+    axes = fig.subplots(rows, columns, squeeze=False, sharey=True)
     labels = sorted({label for curves in panels.values() for label in curves})
     for ax, (title, curves) in zip(axes.flat, panels.items()):
         for label, runs in curves.items():
@@ -70,7 +70,6 @@ def plot_panels(panels: Mapping[str, Mapping[str, Sequence[tuple[np.ndarray, np.
     fig.tight_layout()
     with atomic_path(Path(path)) as tmp, open(tmp, "wb") as f:
         fig.savefig(f, format="png", dpi=100)
-    plt.close(fig)
     return Path(path)
 
 

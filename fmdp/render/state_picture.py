@@ -15,13 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
+from PIL import Image, ImageDraw
+
 from fmdp.model.mdp import StructuredMDP
-from fmdp.render.bitmap_font import draw_text, text_width
 from fmdp.render.png import write_png
+from fmdp.render.text import font, text_width
 
 __all__ = ["state_picture", "random_state", "render_state_png"]
 
-ROW, SWATCH, MARGIN, PER_COLUMN, SCALE, CELL = 18, 12, 10, 32, 2, 28
+ROW, SWATCH, MARGIN, PER_COLUMN, CELL = 18, 12, 10, 32, 28
 BACKGROUND, INK, TRUE, FALSE, GRID_LINE = (255, 255, 255), (30, 30, 30), (46, 139, 87), (200, 200, 200), (190, 190, 190)
 MARKER_COLORS = ((31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189), (255, 127, 14), (140, 86, 75), (227, 119, 194), (23, 190, 207))
 
@@ -37,28 +39,28 @@ def state_picture(mdp: StructuredMDP, state: np.ndarray, title: str) -> np.ndarr
     """An (H, W, 3) uint8 image of ``state`` (a value vector of ``mdp``); every state of a domain gets
     the same size for the same title length (a video's frames must)."""
     labels = [f"{v.name} = {v.states[int(x)]}" for v, x in zip(mdp.space, state)]
-    widest = [max(text_width(f"{v.name} = {name}", SCALE) for name in v.states) for v in mdp.space]  # the size is the domain's, not the state's
-    columns = [labels[i:i + PER_COLUMN] for i in range(0, len(labels), PER_COLUMN)] or [[]]
-    width_of = [SWATCH + 6 + max(widest[i:i + PER_COLUMN], default=0) for i in range(0, max(len(labels), 1), PER_COLUMN)]
-    width = max(sum(width_of) + MARGIN * (len(columns) + 1), text_width(title, SCALE) + 2 * MARGIN)
-    height = MARGIN * 3 + ROW * (1 + max(len(c) for c in columns))
-    image = np.full((height, width, 3), BACKGROUND, dtype=np.uint8)
-    draw_text(image, MARGIN, MARGIN, title, INK, scale=SCALE)
+    widest = [max(text_width(f"{v.name} = {name}") for name in v.states) for v in mdp.space]  # the size is the domain's, not the state's
+    columns = [labels[i : i + PER_COLUMN] for i in range(0, len(labels), PER_COLUMN)] or [[]]
+    width_of = [SWATCH + 6 + max(widest[i : i + PER_COLUMN], default=0) for i in range(0, max(len(labels), 1), PER_COLUMN)]
+    width = max(sum(width_of) + MARGIN * (len(columns) + 1), text_width(title) + 2 * MARGIN)
+    rows_height = MARGIN * 3 + ROW * (1 + max(len(c) for c in columns))
+    grid = grid_size(mdp) if mdp.picture else None
+    if grid is not None:
+        width = max(width, MARGIN * 2 + grid[0] * CELL)
+    picture = Image.new("RGB", (width, rows_height + (MARGIN * 2 + grid[1] * CELL if grid else 0)), BACKGROUND)
+    draw = ImageDraw.Draw(picture)
+    draw.text((MARGIN, MARGIN), title, fill=INK, font=font())
     x, k = MARGIN, 0
     for col, col_width in zip(columns, width_of):
         for r, text in enumerate(col):
             y = MARGIN * 2 + ROW * (r + 1)
-            variable = mdp.space.variables[k]
-            image[y:y + SWATCH, x:x + SWATCH] = _swatch_color(variable.states, int(state[k]))
-            draw_text(image, x + SWATCH + 6, y + 1, text, INK, scale=SCALE)
+            draw.rectangle((x, y, x + SWATCH - 1, y + SWATCH - 1), fill=_swatch_color(mdp.space.variables[k].states, int(state[k])))
+            draw.text((x + SWATCH + 6, y - 1), text, fill=INK, font=font())
             k += 1
         x += col_width + MARGIN
-    if not mdp.picture:
-        return image
-    grid = _grid(mdp, state, image.shape[1])
-    wide = np.full((image.shape[0], grid.shape[1], 3), BACKGROUND, dtype=np.uint8)  # the rows, widened to the grid's width
-    wide[:, : image.shape[1]] = image
-    return np.concatenate([wide, grid])
+    if grid is not None:
+        _grid(draw, mdp, state, rows_height + MARGIN, *grid)
+    return np.asarray(picture).copy()
 
 
 def grid_size(mdp: StructuredMDP) -> tuple[int, int]:
@@ -68,23 +70,19 @@ def grid_size(mdp: StructuredMDP) -> tuple[int, int]:
     return max(int(cards[m.x]) for m in mdp.picture), max(int(cards[m.y]) for m in mdp.picture)
 
 
-def _grid(mdp: StructuredMDP, state: np.ndarray, width: int) -> np.ndarray:
+def _grid(draw: ImageDraw.ImageDraw, mdp: StructuredMDP, state: np.ndarray, top: int, columns: int, rows: int) -> None:
     """The markers on their grid, under the feature rows: one cell per (x, y) value pair, a marker a
     filled cell with its label (several on one cell: the last drawn, its label first)."""
-    columns, rows = grid_size(mdp)
-    image = np.full((MARGIN * 2 + rows * CELL, max(width, MARGIN * 2 + columns * CELL), 3), BACKGROUND, dtype=np.uint8)
-    top, left = MARGIN, MARGIN
+    left = MARGIN
     for r in range(rows + 1):
-        image[top + r * CELL, left:left + columns * CELL + 1] = GRID_LINE
+        draw.line((left, top + r * CELL, left + columns * CELL, top + r * CELL), fill=GRID_LINE)
     for c in range(columns + 1):
-        image[top:top + rows * CELL + 1, left + c * CELL] = GRID_LINE
+        draw.line((left + c * CELL, top, left + c * CELL, top + rows * CELL), fill=GRID_LINE)
     for k, marker in enumerate(mdp.picture):
-        x, y = int(state[marker.x]), int(state[marker.y])
-        x0, y0 = left + x * CELL + 2, top + y * CELL + 2
-        image[y0:y0 + CELL - 3, x0:x0 + CELL - 3] = MARKER_COLORS[k % len(MARKER_COLORS)]
+        x0, y0 = left + int(state[marker.x]) * CELL + 2, top + int(state[marker.y]) * CELL + 2
+        draw.rectangle((x0, y0, x0 + CELL - 4, y0 + CELL - 4), fill=MARKER_COLORS[k % len(MARKER_COLORS)])
         if marker.label:
-            draw_text(image, x0 + 2, y0 + (CELL - 3 - 10) // 2, marker.label[:3], BACKGROUND, scale=SCALE)
-    return image
+            draw.text((x0 + (CELL - 3) / 2, y0 + (CELL - 3) / 2), marker.label[:3], fill=BACKGROUND, font=font(), anchor="mm")
 
 
 def random_state(mdp: StructuredMDP, rng: np.random.Generator, steps: int) -> tuple[np.ndarray, int]:

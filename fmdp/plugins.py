@@ -1,5 +1,7 @@
-"""The command line's registries: benchmarks, renderers, experiments and commands, each a name
-bound to a ``"module:function"`` string (registered by plugins, resolved on first use)."""
+"""The registries plugins fill for the command line: benchmarks, renderers, experiments and
+commands, each a name bound to a ``"module:function"`` string (registered by plugins, resolved on
+first use).  Below :mod:`fmdp.cli`, so that ``import fmdp`` (whose ``register_*`` functions are
+these) never imports the command line."""
 
 from __future__ import annotations
 
