@@ -25,13 +25,23 @@ DOMAINS = {
 RENDERERS = {"deictic_game": "domains.deictic_game.env:render_png"}
 BENCHMARKS = {
     "game": ("domains.deictic_game.bench:game", "deictic game world steps per second: generated, table-driven, batched numpy, pgmpy"),
-    "agents": ("domains.deictic_game.bench:agents", "the DOS/IF agent loop per second with the weights of eq. 3 (projected, ratio, instructed)"),
+    "agents": (
+        "domains.deictic_game.bench:agents",
+        "the DOS/IF agent loop per second with the weights of eq. 3 (projected, ratio, instructed)",
+    ),
 }
-EXPERIMENTS = {"figure2": ("domains.deictic_game.figure2:main", "Figure 2 of the paper: DOS vs IF and IFgreedy in the deictic game, with its four claims",
-                           "domains.deictic_game.figure2:plan"),
-               "instructions": ("domains.deictic_game.instruction_kinds:main",
-                                "the instruction kinds of paper §4 (index, salient feature, period) and the estimates of §7: IF in the deictic game",
-                                "domains.deictic_game.instruction_kinds:plan")}
+EXPERIMENTS = {
+    "figure2": (
+        "domains.deictic_game.figure2:main",
+        "Figure 2 of the paper: DOS vs IF and IFgreedy in the deictic game, with its four claims",
+        "domains.deictic_game.figure2:plan",
+    ),
+    "instructions": (
+        "domains.deictic_game.instruction_kinds:main",
+        "the instruction kinds of paper §4 (index, salient feature, period) and the estimates of §7: IF in the deictic game",
+        "domains.deictic_game.instruction_kinds:plan",
+    ),
+}
 
 
 def register() -> None:
@@ -45,8 +55,12 @@ def register() -> None:
     for name, (target, description, plan) in EXPERIMENTS.items():
         fmdp.register_experiment(name, target, description, plan)
     step_limit = tomllib.loads((HERE / "deictic_game" / "domain.toml").read_text(encoding="utf-8"))["parameters"]["STEP_LIMIT"]
-    fmdp.register_environment(GAME_ENV_ID, "domains.deictic_game.env:DeicticGameEnv", max_episode_steps=step_limit,
-                              vector_entry_point="domains.deictic_game.env:DeicticGameVectorEnv")
+    fmdp.register_environment(
+        GAME_ENV_ID,
+        "domains.deictic_game.env:DeicticGameEnv",
+        max_episode_steps=step_limit,
+        vector_entry_point="domains.deictic_game.env:DeicticGameVectorEnv",
+    )
 
 
 install()  # the Gymnasium ids, once Gymnasium is imported (fmdp.env.registration)

@@ -83,9 +83,7 @@ class DomainErrors(DomainError):
         return self._problems
 
     def located(self, source: str) -> DomainErrors:
-        return DomainErrors(
-            [p if p.source else Problem(p.field, p.expected, p.found, p.hint, source) for p in self._problems]
-        )
+        return DomainErrors([p if p.source else Problem(p.field, p.expected, p.found, p.hint, source) for p in self._problems])
 
 
 class Interrupted(Exception):

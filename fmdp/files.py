@@ -38,7 +38,9 @@ def read_text_file(path: Path, what: str, undecodable: str = "strict") -> str:
             raise DomainError("file", f"a readable {what} (a regular file)", found, source=source)
         size = path.stat().st_size
         if size > MAX_FILE_BYTES:
-            raise DomainError("file", f"a {what} of at most {MAX_FILE_BYTES:,} bytes (put big tables in .npy files)", f"{size:,} bytes", source=source)
+            raise DomainError(
+                "file", f"a {what} of at most {MAX_FILE_BYTES:,} bytes (put big tables in .npy files)", f"{size:,} bytes", source=source
+            )
         text = path.read_bytes().decode("utf-8", errors=undecodable)
     except OSError as exc:
         raise DomainError("file", f"a readable {what}", exc.strerror or str(exc), source=source) from None
@@ -47,7 +49,9 @@ def read_text_file(path: Path, what: str, undecodable: str = "strict") -> str:
     long_number = _LONG_NUMBER.search(text)
     if long_number:
         line = text.count("\n", 0, long_number.start()) + 1
-        raise DomainError(f"line {line}", f"numbers of at most {MAX_NUMBER_TEXT} digits", f"a run of {len(long_number.group()):,} digits", source=source)
+        raise DomainError(
+            f"line {line}", f"numbers of at most {MAX_NUMBER_TEXT} digits", f"a run of {len(long_number.group()):,} digits", source=source
+        )
     return text
 
 

@@ -11,9 +11,25 @@ from typing import Any
 from fmdp.errors import DomainError, did_you_mean
 from fmdp.formats.catalog import load_plugins, resolve
 
-__all__ = ["register_benchmark", "register_renderer", "register_experiment", "register_command", "benchmark", "benchmark_names",
-           "benchmark_listing", "renderer", "renderer_names", "experiment", "experiment_names", "experiment_listing", "command",
-           "command_names", "command_descriptions", "experiment_plan", "plan_listing"]
+__all__ = [
+    "register_benchmark",
+    "register_renderer",
+    "register_experiment",
+    "register_command",
+    "benchmark",
+    "benchmark_names",
+    "benchmark_listing",
+    "renderer",
+    "renderer_names",
+    "experiment",
+    "experiment_names",
+    "experiment_listing",
+    "command",
+    "command_names",
+    "command_descriptions",
+    "experiment_plan",
+    "plan_listing",
+]
 
 
 class _Targets:
@@ -41,22 +57,38 @@ class _Targets:
     def get(self, name: str) -> Callable[..., Any]:
         load_plugins()
         if name not in self.targets:
-            raise DomainError(self.kind, f"{self.described} ({', '.join(sorted(self.targets)) or 'none'})", repr(name), did_you_mean(name, self.targets))
+            raise DomainError(
+                self.kind, f"{self.described} ({', '.join(sorted(self.targets)) or 'none'})", repr(name), did_you_mean(name, self.targets)
+            )
         return resolve(self.targets[name])
 
 
-_BENCHMARKS = _Targets("benchmark", "a benchmark", {
-    "kernel": ("fmdp.cli.benchmarks:kernel", "eq. 2 probabilities and sampling per second against pgmpy; loading; bytes"),
-    "spudd": ("fmdp.cli.benchmarks:spudd", "parse and compile the IPPC files, solve each instance that fits, V*(s0)"),
-    "rddl": ("fmdp.cli.benchmarks:rddl", "import RDDL problems; fmdp's compiled step and environment against pyRDDLGym's simulator"),
-    "env": ("fmdp.cli.env_benchmark:env", "single, Gymnasium-vectorised and native vector environments against pyRDDLGym and the bare compiled step"),
-})
+_BENCHMARKS = _Targets(
+    "benchmark",
+    "a benchmark",
+    {
+        "kernel": ("fmdp.cli.benchmarks:kernel", "eq. 2 probabilities and sampling per second against pgmpy; loading; bytes"),
+        "spudd": ("fmdp.cli.benchmarks:spudd", "parse and compile the IPPC files, solve each instance that fits, V*(s0)"),
+        "rddl": ("fmdp.cli.benchmarks:rddl", "import RDDL problems; fmdp's compiled step and environment against pyRDDLGym's simulator"),
+        "env": (
+            "fmdp.cli.env_benchmark:env",
+            "single, Gymnasium-vectorised and native vector environments against pyRDDLGym and the bare compiled step",
+        ),
+    },
+)
 _RENDERERS = _Targets("render", "a domain with a renderer")
 _EXPERIMENTS = _Targets("reproduce", "an experiment")
-_COMMANDS = _Targets("command", "a command", {
-    "sweep": ("fmdp.cli.sweep:main", "an experiment over a grid of its options, on local processes or Dask (fmdp sweep --help)"),
-    "rddl": ("fmdp.cli.rddl_survey:main", "rddlrepository's problems: list them, or import (and solve) each and tabulate (fmdp rddl --help)"),
-})
+_COMMANDS = _Targets(
+    "command",
+    "a command",
+    {
+        "sweep": ("fmdp.cli.sweep:main", "an experiment over a grid of its options, on local processes or Dask (fmdp sweep --help)"),
+        "rddl": (
+            "fmdp.cli.rddl_survey:main",
+            "rddlrepository's problems: list them, or import (and solve) each and tabulate (fmdp rddl --help)",
+        ),
+    },
+)
 _PLANS = _Targets("sweep", "an experiment that can be swept")
 
 
@@ -88,5 +120,3 @@ command, command_names, command_descriptions = _COMMANDS.get, _COMMANDS.names, _
 renderer, renderer_names = _RENDERERS.get, _RENDERERS.names
 experiment, experiment_names, experiment_listing = _EXPERIMENTS.get, _EXPERIMENTS.names, _EXPERIMENTS.listing
 experiment_plan, plan_listing = _PLANS.get, _PLANS.listing
-
-

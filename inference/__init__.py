@@ -5,8 +5,17 @@ compiled face for agents, and the binders that use them.  Imports flow one way: 
 
 from .binders import BayesianBinder, InstructedBinder
 from .likelihood import LikelihoodRatio, ProjectedLikelihood
-from .weights import (Cause, Conditioning, FactoredPosterior, Identification, Likelihood, eq3_log_update, first_identification,
-                      log_weight_trajectory, weight_step)
+from .weights import (
+    Cause,
+    Conditioning,
+    FactoredPosterior,
+    Identification,
+    Likelihood,
+    eq3_log_update,
+    first_identification,
+    log_weight_trajectory,
+    weight_step,
+)
 
 __all__ = [
     "BayesianBinder",
@@ -31,11 +40,18 @@ def register() -> None:
     import fmdp
     from fmdp.plugins import register_command
 
-    register_command("learn", "inference.learn:main", "DOS, IF, IFgreedy or plain Q-learning on any world with a schema (fmdp learn --help)")
-    fmdp.register_experiment("learn", "inference.learn:main", "the agents on any world with a schema (fmdp learn --help); sweepable",
-                             "inference.learn:plan")
+    register_command(
+        "learn", "inference.learn:main", "DOS, IF, IFgreedy or plain Q-learning on any world with a schema (fmdp learn --help)"
+    )
+    fmdp.register_experiment(
+        "learn", "inference.learn:main", "the agents on any world with a schema (fmdp learn --help); sweepable", "inference.learn:plan"
+    )
 
-    fmdp.register_benchmark("weights", "inference.benchmarks:weights", "projected likelihoods P^l_O per second, batched and step by step; recovery after a role swap")
+    fmdp.register_benchmark(
+        "weights",
+        "inference.benchmarks:weights",
+        "projected likelihoods P^l_O per second, batched and step by step; recovery after a role swap",
+    )
 
 
 from fmdp.env.registration import install  # noqa: E402  (fmdp's Gymnasium ids, once this plugin is initialised)

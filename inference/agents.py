@@ -85,16 +85,56 @@ from fmdp.model.mdp import StructuredMDP
 from .objects import ObjectParameters
 from .unknown import UnknownParameter, parse_unknown, unknown_parameters
 from .instructions import Condition, parse_when, period_instructions, q_prior, salient_instructions
-from .compiled import (CHOSEN, IDENTIFIED, INSTRUCTED, SLOT_END, SLOT_START, UPDATES, CompiledPosterior, PosteriorState, bind_core,
-                       identify_core, update_core, update_core_unknown)
+from .compiled import (
+    CHOSEN,
+    IDENTIFIED,
+    INSTRUCTED,
+    SLOT_END,
+    SLOT_START,
+    UPDATES,
+    CompiledPosterior,
+    PosteriorState,
+    bind_core,
+    identify_core,
+    update_core,
+    update_core_unknown,
+)
 from .weights import FactoredPosterior, Identification, Likelihood
 
-__all__ = ["AgentConfig", "AgentKernels", "AGENTS", "BINDERS", "SCOPES", "STATS", "MAX_Q_ENTRIES", "LATER_FIELDS", "run_agent", "run_dos", "run_if",
-           "run_q", "relabelling", "instruction_event", "watch_arrays", "check_instructions", "TransitionBuffer"]
+__all__ = [
+    "AgentConfig",
+    "AgentKernels",
+    "AGENTS",
+    "BINDERS",
+    "SCOPES",
+    "STATS",
+    "MAX_Q_ENTRIES",
+    "LATER_FIELDS",
+    "run_agent",
+    "run_dos",
+    "run_if",
+    "run_q",
+    "relabelling",
+    "instruction_event",
+    "watch_arrays",
+    "check_instructions",
+    "TransitionBuffer",
+]
 
 #: Per role block and pointer, what a run records (see the module docstring).
-STATS = ("updates", "how", "identified", "correct", "top_at_event", "truth", "for_good", "block_updates", "refused", "told_after",
-         "through_episode")
+STATS = (
+    "updates",
+    "how",
+    "identified",
+    "correct",
+    "top_at_event",
+    "truth",
+    "for_good",
+    "block_updates",
+    "refused",
+    "told_after",
+    "through_episode",
+)
 AGENTS = ("dos", "if", "ifgreedy", "q")
 BINDERS = ("bayes", "oracle")
 SCOPES = ("episode", "block")  # how long a teacher's names hold: Algorithm 2's episode, or the rest of the role block
@@ -125,29 +165,47 @@ class AgentConfig:
     instruction_every: int | None = None  # IF: instruct every k-th episode (a fixed schedule, in place of the uniform draws)
     instruction_at: str | None = None  # IF: instruct at an event, e.g. "has=no,has'=yes" (the pickup), in place of the uniform draws
     salient: str | None = None  # DOS, IF: salient features as a prior over Q, e.g. "held=yes;has=yes:+1" (inference.instructions)
-    watch: str | None = None  # DOS, IF: period instructions, e.g. "retriever:has=yes" (its weights move only while the agent has the diamond)
+    watch: str | None = (
+        None  # DOS, IF: period instructions, e.g. "retriever:has=yes" (its weights move only while the agent has the diamond)
+    )
     unknown: str | None = None  # option-MDP parameters integrated out per candidate, e.g. "OPTION_CHASE,OPTION_HOLD" (inference.unknown)
 
     def __post_init__(self) -> None:
         modes = [m.value for m in Identification]  # "none": the weights never stop (a benchmark's and a tracker's reading)
-        checks = [("episodes", self.episodes >= 1, "an integer >= 1"), ("nlearn", self.nlearn >= 0, "an integer >= 0"),
-                  ("alpha", 0 < self.alpha <= 1, "a rate in (0, 1]"), ("epsilon", 0 <= self.epsilon <= 1, "a probability in [0, 1]"),
-                  ("instruction_prob", 0 <= self.instruction_prob <= 1, "a probability in [0, 1]"),
-                  ("instruction_scope", self.instruction_scope in SCOPES, f"one of {list(SCOPES)}"),
-                  ("greedy_every", self.greedy_every >= 1, "an integer >= 1"), ("forgetting", 0 <= self.forgetting < 1, "a rate in [0, 1)"),
-                  ("identify", self.identify in modes, f"one of {modes}"),
-                  ("likelihood", self.likelihood in [m.value for m in Likelihood], f"one of {[m.value for m in Likelihood]}"),
-                  ("nu", 0 < self.nu <= 1, "a floor in (0, 1]"), ("threshold", 0 < self.threshold <= 1, "a weight in (0, 1]"),
-                  ("step_limit", self.step_limit >= 1, "an integer >= 1"),
-                  ("role_block", self.role_block is None or self.role_block >= 1, "None or an integer >= 1"),
-                  ("binder", self.binder in BINDERS, f"one of {list(BINDERS)}"),
-                  ("instruction_every", self.instruction_every is None or self.instruction_every >= 1, "None or an integer >= 1"),
-                  ("instruction_at", self.instruction_at is None or (isinstance(self.instruction_at, str) and self.instruction_at.strip()),
-                   "None or a condition FEATURE=STATE[|STATE],... (primed for slice t+1)"),
-                  ("salient", self.salient is None or (isinstance(self.salient, str) and self.salient.strip()),
-                   "None or salient features FEATURE=STATE[|STATE],...[:VALUE];..."),
-                  ("watch", self.watch is None or (isinstance(self.watch, str) and self.watch.strip()), "None or periods POINTER:CONDITION;..."),
-                  ("unknown", self.unknown is None or (isinstance(self.unknown, str) and self.unknown.strip()), "None or world parameters NAME[,NAME...]")]
+        checks = [
+            ("episodes", self.episodes >= 1, "an integer >= 1"),
+            ("nlearn", self.nlearn >= 0, "an integer >= 0"),
+            ("alpha", 0 < self.alpha <= 1, "a rate in (0, 1]"),
+            ("epsilon", 0 <= self.epsilon <= 1, "a probability in [0, 1]"),
+            ("instruction_prob", 0 <= self.instruction_prob <= 1, "a probability in [0, 1]"),
+            ("instruction_scope", self.instruction_scope in SCOPES, f"one of {list(SCOPES)}"),
+            ("greedy_every", self.greedy_every >= 1, "an integer >= 1"),
+            ("forgetting", 0 <= self.forgetting < 1, "a rate in [0, 1)"),
+            ("identify", self.identify in modes, f"one of {modes}"),
+            ("likelihood", self.likelihood in [m.value for m in Likelihood], f"one of {[m.value for m in Likelihood]}"),
+            ("nu", 0 < self.nu <= 1, "a floor in (0, 1]"),
+            ("threshold", 0 < self.threshold <= 1, "a weight in (0, 1]"),
+            ("step_limit", self.step_limit >= 1, "an integer >= 1"),
+            ("role_block", self.role_block is None or self.role_block >= 1, "None or an integer >= 1"),
+            ("binder", self.binder in BINDERS, f"one of {list(BINDERS)}"),
+            ("instruction_every", self.instruction_every is None or self.instruction_every >= 1, "None or an integer >= 1"),
+            (
+                "instruction_at",
+                self.instruction_at is None or (isinstance(self.instruction_at, str) and self.instruction_at.strip()),
+                "None or a condition FEATURE=STATE[|STATE],... (primed for slice t+1)",
+            ),
+            (
+                "salient",
+                self.salient is None or (isinstance(self.salient, str) and self.salient.strip()),
+                "None or salient features FEATURE=STATE[|STATE],...[:VALUE];...",
+            ),
+            ("watch", self.watch is None or (isinstance(self.watch, str) and self.watch.strip()), "None or periods POINTER:CONDITION;..."),
+            (
+                "unknown",
+                self.unknown is None or (isinstance(self.unknown, str) and self.unknown.strip()),
+                "None or world parameters NAME[,NAME...]",
+            ),
+        ]
         for name, ok, expected in checks:
             if not ok:
                 raise DomainError(name, expected, repr(getattr(self, name)))
@@ -253,22 +311,32 @@ class AgentKernels:
         """:attr:`declared_truth`, refused unless every pointer declares one."""
         missing = [p.name for p in self.schema.pointers if p.truth is None]
         if missing:
-            raise DomainError(f"schema {self.schema.name!r}: pointers {', '.join(missing)}",
-                              "a declared truth (truth = \"LABEL\"): the teacher and the scores need it", "none")
+            raise DomainError(
+                f"schema {self.schema.name!r}: pointers {', '.join(missing)}",
+                'a declared truth (truth = "LABEL"): the teacher and the scores need it',
+                "none",
+            )
         return self.declared_truth
 
     def check_roles(self) -> None:
         """Role redraws relabel objects: every pointer must range over the same configurations."""
         first = self.schema.pointers[0].configurations
         if any(p.configurations != first for p in self.schema.pointers) or len(first) < len(self.schema.pointers):
-            raise DomainError(f"schema {self.schema.name!r}", "pointers that share their configurations (the objects roles are drawn among)",
-                              "different configurations")
+            raise DomainError(
+                f"schema {self.schema.name!r}",
+                "pointers that share their configurations (the objects roles are drawn among)",
+                "different configurations",
+            )
 
     def check_q(self) -> None:
         """The plain Q baseline tabulates the world's own states: refuse a table past :data:`MAX_Q_ENTRIES`."""
         entries = self.world.space.size * len(self.world.actions)
         if entries > MAX_Q_ENTRIES:
-            raise DomainError(f"agent q on {self.world.name!r}", f"a world Q-table of at most {MAX_Q_ENTRIES:,} entries (states x actions)", f"{entries:,}")
+            raise DomainError(
+                f"agent q on {self.world.name!r}",
+                f"a world Q-table of at most {MAX_Q_ENTRIES:,} entries (states x actions)",
+                f"{entries:,}",
+            )
 
     def check_instructions(self, config: AgentConfig) -> None:
         """:func:`check_instructions` on this world's schema."""
@@ -294,8 +362,14 @@ class AgentKernels:
         """The compiled posterior of ``config``'s reading."""
         key = (config.nu, config.threshold, config.identify, config.likelihood, config.forgetting, config.unknown)
         if key not in self._posteriors:
-            posterior = FactoredPosterior(self.schema, nu=config.nu, threshold=config.threshold, identification=config.identify,
-                                          likelihood=config.likelihood, forgetting=config.forgetting)
+            posterior = FactoredPosterior(
+                self.schema,
+                nu=config.nu,
+                threshold=config.threshold,
+                identification=config.identify,
+                likelihood=config.likelihood,
+                forgetting=config.forgetting,
+            )
             self._posteriors[key] = CompiledPosterior(posterior, self.unknown(config.unknown))
         return self._posteriors[key]
 
@@ -333,8 +407,9 @@ def _q_episodes(step):
     return specialized(_q_episodes_loop, step=step)
 
 
-def _q_episodes_loop(n_episodes, q, alpha, gamma, epsilon, step_limit, rng_state, strides, n_columns, model, episodes, rewards, lift,
-                     returns, steps):  # pragma: no cover
+def _q_episodes_loop(
+    n_episodes, q, alpha, gamma, epsilon, step_limit, rng_state, strides, n_columns, model, episodes, rewards, lift, returns, steps
+):  # pragma: no cover
     """ε-greedy Q-learning episodes on a model's own flat state (DOS's learning phase; the Q baseline); a
     template of :func:`_q_episodes`, which binds ``step``."""
     meta, block, parents, cumulative, argmax, first = model
@@ -397,13 +472,47 @@ def _world_episode(step, evidence_o, evidence_r, unknown: bool = False):
     candidates kernels, with :func:`update_core_unknown` as its posterior update when some parameter
     is unknown (else :func:`update_core`): one compiled loop per domain and reading, kept in numba's
     disk cache (:mod:`fmdp.compile.specialize`)."""
-    return specialized(_world_episode_loop, step=step, evidence_o=evidence_o, evidence_r=evidence_r,
-                       update=update_core_unknown if unknown else update_core)
+    return specialized(
+        _world_episode_loop, step=step, evidence_o=evidence_o, evidence_r=evidence_r, update=update_core_unknown if unknown else update_core
+    )
 
 
-def _world_episode_loop(trigger_at, trigger_mask, event_instruct, watch_span, watch_at, watch_mask, kept, kept_actions,
-                        kept_count, q, world_at, truth, acted, for_good, ranks, lift, learn, schedule, greedy, alpha, gamma, epsilon, step_limit,
-                        rng_state, option_strides, mw, world_columns, world_model, world_episodes, world_rewards, post, schema, settings, stats):  # pragma: no cover
+def _world_episode_loop(
+    trigger_at,
+    trigger_mask,
+    event_instruct,
+    watch_span,
+    watch_at,
+    watch_mask,
+    kept,
+    kept_actions,
+    kept_count,
+    q,
+    world_at,
+    truth,
+    acted,
+    for_good,
+    ranks,
+    lift,
+    learn,
+    schedule,
+    greedy,
+    alpha,
+    gamma,
+    epsilon,
+    step_limit,
+    rng_state,
+    option_strides,
+    mw,
+    world_columns,
+    world_model,
+    world_episodes,
+    world_rewards,
+    post,
+    schema,
+    settings,
+    stats,
+):  # pragma: no cover
     """One world episode of the deictic agent (mw world features); a template of :func:`_world_episode`, which binds
     ``step``, ``update``, ``evidence_o`` and ``evidence_r``. ``stats`` gets (return, steps).
 
@@ -415,8 +524,30 @@ def _world_episode_loop(trigger_at, trigger_mask, event_instruct, watch_span, wa
     meta, block, parents, cumulative, argmax, first = world_model
     scope_start, scope, stride, table_start, table, applies = world_rewards
     log_w, status, excluded, work, values, xo, xr, grid, scratch = post
-    (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, groups_o, meta_o, bases_o, parents_o, argmax_o,
-     log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, log_unknown, theta) = schema
+    (
+        comp,
+        bg,
+        slot_option,
+        config_world,
+        conflict,
+        events,
+        event_mask,
+        option_action_of,
+        groups_o,
+        meta_o,
+        bases_o,
+        parents_o,
+        argmax_o,
+        log_o,
+        groups_r,
+        meta_r,
+        bases_r,
+        parents_r,
+        argmax_r,
+        log_r,
+        log_unknown,
+        theta,
+    ) = schema
     unknown = (log_unknown, theta, grid, scratch)
     reference = (groups_r, meta_r, bases_r, parents_r, argmax_r, log_r)
     mo = len(xo) - meta_o.shape[0]
@@ -451,7 +582,9 @@ def _world_episode_loop(trigger_at, trigger_mask, event_instruct, watch_span, wa
         step(xw, w, rng_state, meta, block, parents, cumulative, argmax, first)  # noqa: F821 - bound by specialized
         reward = transition_reward(xw, w, scope_start, scope, stride, table_start, table, applies)
         done = _terminal(xw, mw, world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8])
-        if keeping and kept_count[0] < kept.shape[0] and _all_instructed(status):  # a transition whose roles the teacher named: kept for estimation
+        if (
+            keeping and kept_count[0] < kept.shape[0] and _all_instructed(status)
+        ):  # a transition whose roles the teacher named: kept for estimation
             for j in range(2 * mw):
                 kept[kept_count[0], j] = xw[j]
             kept_actions[kept_count[0]] = w
@@ -459,18 +592,46 @@ def _world_episode_loop(trigger_at, trigger_mask, event_instruct, watch_span, wa
         if weighing:
             held = 0  # pointers outside their period: held at their binding for this update
             for l in range(n_pointers if watching else 0):
-                if watch_span[1, l] > watch_span[0, l] and status[INSTRUCTED, l] < 0 and \
-                        not _meets(xw, mw, world_at, watch_at, watch_mask, watch_span[0, l], watch_span[1, l]):
+                if (
+                    watch_span[1, l] > watch_span[0, l]
+                    and status[INSTRUCTED, l] < 0
+                    and not _meets(xw, mw, world_at, watch_at, watch_mask, watch_span[0, l], watch_span[1, l])
+                ):
                     status[INSTRUCTED, l] = status[CHOSEN, l]
                     held |= 1 << l
-            updated = update(evidence_o, evidence_r, xw, world_at, option_action_of[w], log_w, status, excluded, work, values, xo, xr,  # noqa: F821 - bound by specialized
-                                  unknown, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o,
-                                  reference, settings)
+            updated = update(  # noqa: F821 - bound by specialized
+                evidence_o,  # noqa: F821
+                evidence_r,  # noqa: F821
+                xw,
+                world_at,
+                option_action_of[w],
+                log_w,
+                status,
+                excluded,
+                work,
+                values,
+                xo,
+                xr,
+                unknown,
+                comp,
+                bg,
+                slot_option,
+                config_world,
+                groups_o,
+                meta_o,
+                bases_o,
+                parents_o,
+                argmax_o,
+                log_o,
+                reference,
+                settings,
+            )
             for l in range(n_pointers if held else 0):
                 if held >> l & 1:
                     status[INSTRUCTED, l] = -1
-            identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
-                          mo, threshold)
+            identify_core(
+                xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask, mo, threshold
+            )
             _track_truth(log_w, status, excluded, work, truth, for_good, updated)
         if learn:
             rate = alpha
@@ -552,7 +713,7 @@ class TransitionBuffer:
         """The rows from ``start`` on were told under ``roles`` (one object per pointer)."""
         if self.roles.shape[1] != len(roles):
             self.roles = np.full((len(self.rows), len(roles)), -1, dtype=np.int64)
-        self.roles[start: self.count] = roles
+        self.roles[start : self.count] = roles
 
     @property
     def count(self) -> int:
@@ -560,13 +721,25 @@ class TransitionBuffer:
 
     def transitions(self, start: int = 0, stop: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(states, actions, next states) of the kept transitions ``start:stop``."""
-        rows = self.rows[start: self.count if stop is None else stop]
-        return rows[:, : self.n_features], self.actions[start: self.count if stop is None else stop], rows[:, self.n_features:]
+        rows = self.rows[start : self.count if stop is None else stop]
+        return rows[:, : self.n_features], self.actions[start : self.count if stop is None else stop], rows[:, self.n_features :]
 
 
-def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: np.ndarray, rng: np.random.Generator, fast: FastRandom,
-                 learn: bool, schedule: bool, instruct: bool, evaluation: Evaluation | None = None, told: TransitionBuffer | None = None,
-                 objects: ObjectParameters | None = None, prior: np.ndarray | None = None) -> dict[str, np.ndarray]:
+def _world_phase(
+    kernels: AgentKernels,
+    config: AgentConfig,
+    episodes: int,
+    q: np.ndarray,
+    rng: np.random.Generator,
+    fast: FastRandom,
+    learn: bool,
+    schedule: bool,
+    instruct: bool,
+    evaluation: Evaluation | None = None,
+    told: TransitionBuffer | None = None,
+    objects: ObjectParameters | None = None,
+    prior: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
     """``episodes`` world episodes of one run: per episode return, steps, instructed; per role
     block and pointer the :data:`STATS` (see the module docstring). A pointer identified before an
     instruction came counts as identified by its cause.  With ``evaluation``, an IFgreedy
@@ -578,12 +751,18 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
     compiled = kernels.posterior(config)
     names = [kernels.schema.pointers[int(i)].name for i in compiled.schema.pointer]
     block_length = config.role_block or episodes
-    canonical = kernels.truth if (instruct or config.binder == "oracle" or config.role_block) else kernels.declared_truth  # DOS scores only what it can check
+    canonical = (
+        kernels.truth if (instruct or config.binder == "oracle" or config.role_block) else kernels.declared_truth
+    )  # DOS scores only what it can check
     if config.role_block:
         kernels.check_roles()
     n_blocks = -(-episodes // block_length)
-    out = {"returns": np.zeros(episodes), "steps": np.zeros(episodes, dtype=np.int64),
-           "instructed": np.zeros(episodes, dtype=bool), "role_block": np.array(block_length)}
+    out = {
+        "returns": np.zeros(episodes),
+        "steps": np.zeros(episodes, dtype=np.int64),
+        "instructed": np.zeros(episodes, dtype=bool),
+        "role_block": np.array(block_length),
+    }
     for name in names:
         for stat in STATS:
             out[f"{name}_{stat}"] = np.full(n_blocks, -1, dtype=np.int64) if stat != "correct" else np.zeros(n_blocks, dtype=bool)
@@ -613,7 +792,11 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
                 drawn, order = _draw_roles(kernels, canonical, rng)
                 world_at = relabelling(kernels.schema, order)
             else:
-                drawn, world_at, order = canonical, np.arange(len(kernels.world.space)), np.arange(len(kernels.schema.pointers[0].configurations))
+                drawn, world_at, order = (
+                    canonical,
+                    np.arange(len(kernels.world.space)),
+                    np.arange(len(kernels.schema.pointers[0].configurations)),
+                )
             if objects is not None:
                 world_model = objects.arrays(order)
             if told is not None:
@@ -637,11 +820,42 @@ def _world_phase(kernels: AgentKernels, config: AgentConfig, episodes: int, q: n
             _first_told(told_after, state)
             state.instructed[:] = truth
         before, known = state.updates.copy(), state.identified >= 0
-        episode(trigger_at, trigger_mask, instruct and config.instruction_at is not None, watch_span, watch_at, watch_mask, buffer.rows,
-                buffer.actions, buffer.counter, q, world_at, truth, acted, for_good, ranks, lift, learn, schedule, not learn,
-                config.alpha, kernels.option.discount, config.epsilon, config.step_limit, fast.state, kernels.option_strides,
-                kernels.world_flat.n_features, kernels.world_flat.n_columns, world_model, kernels.world_episodes.arrays,
-                kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)
+        episode(
+            trigger_at,
+            trigger_mask,
+            instruct and config.instruction_at is not None,
+            watch_span,
+            watch_at,
+            watch_mask,
+            buffer.rows,
+            buffer.actions,
+            buffer.counter,
+            q,
+            world_at,
+            truth,
+            acted,
+            for_good,
+            ranks,
+            lift,
+            learn,
+            schedule,
+            not learn,
+            config.alpha,
+            kernels.option.discount,
+            config.epsilon,
+            config.step_limit,
+            fast.state,
+            kernels.option_strides,
+            kernels.world_flat.n_features,
+            kernels.world_flat.n_columns,
+            world_model,
+            kernels.world_episodes.arrays,
+            kernels.world_rewards.arrays,
+            state.arrays,
+            compiled.schema.arrays,
+            compiled.settings,
+            stats,
+        )
         out["returns"][e], out["steps"][e] = stats[0], int(stats[1])
         out["instructed"][e] = instructed or stats[2] > 0
         if stats[2] > 0:  # told at an event inside the episode: no update came after it
@@ -687,8 +901,17 @@ class Evaluation:
         self.ranks = kernels.ranks(compiled)
         self.none = TransitionBuffer(kernels.world_flat.n_features, 0)
 
-    def play(self, kernels: AgentKernels, compiled: CompiledPosterior, episode, q: np.ndarray, config: AgentConfig, canonical: np.ndarray,
-             objects: ObjectParameters | None, after: int) -> None:
+    def play(
+        self,
+        kernels: AgentKernels,
+        compiled: CompiledPosterior,
+        episode,
+        q: np.ndarray,
+        config: AgentConfig,
+        canonical: np.ndarray,
+        objects: ObjectParameters | None,
+        after: int,
+    ) -> None:
         n = len(kernels.schema.pointers[0].configurations)
         if config.role_block:
             drawn, order = _draw_roles(kernels, canonical, self.rng)
@@ -701,11 +924,39 @@ class Evaluation:
         state.reset()  # from the prior: nothing carried in
         if config.binder == "oracle":
             state.instructed[:] = truth
-        episode(*self.trigger, False, *self.watch, none.rows, none.actions, none.counter, q, world_at, truth,
-                np.zeros(m, dtype=np.int64), np.full(m, -1, dtype=np.int64), self.ranks, kernels.lift, False, True, True,
-                config.alpha, kernels.option.discount, config.epsilon, config.step_limit, self.fast.state, kernels.option_strides,
-                kernels.world_flat.n_features, kernels.world_flat.n_columns, world_model, kernels.world_episodes.arrays,
-                kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)
+        episode(
+            *self.trigger,
+            False,
+            *self.watch,
+            none.rows,
+            none.actions,
+            none.counter,
+            q,
+            world_at,
+            truth,
+            np.zeros(m, dtype=np.int64),
+            np.full(m, -1, dtype=np.int64),
+            self.ranks,
+            kernels.lift,
+            False,
+            True,
+            True,
+            config.alpha,
+            kernels.option.discount,
+            config.epsilon,
+            config.step_limit,
+            self.fast.state,
+            kernels.option_strides,
+            kernels.world_flat.n_features,
+            kernels.world_flat.n_columns,
+            world_model,
+            kernels.world_episodes.arrays,
+            kernels.world_rewards.arrays,
+            state.arrays,
+            compiled.schema.arrays,
+            compiled.settings,
+            stats,
+        )
         self.returns.append(float(stats[0]))
         self.steps.append(int(stats[1]))
         self.at.append(self.offset + after)
@@ -714,9 +965,13 @@ class Evaluation:
 
     def take(self) -> dict[str, np.ndarray]:
         """The episodes played so far, as run arrays (and none kept: a later phase adds its own)."""
-        out = {"greedy_returns": np.array(self.returns), "greedy_steps": np.array(self.steps, dtype=np.int64),
-               "greedy_at": np.array(self.at, dtype=np.int64), "greedy_updates": np.array(self.updates, dtype=np.int64).reshape(-1, self.n_pointers),
-               "greedy_told": np.array(self.told, dtype=bool)}
+        out = {
+            "greedy_returns": np.array(self.returns),
+            "greedy_steps": np.array(self.steps, dtype=np.int64),
+            "greedy_at": np.array(self.at, dtype=np.int64),
+            "greedy_updates": np.array(self.updates, dtype=np.int64).reshape(-1, self.n_pointers),
+            "greedy_told": np.array(self.told, dtype=bool),
+        }
         self.returns, self.steps, self.at, self.updates, self.told = [], [], [], [], []
         return out
 
@@ -727,8 +982,16 @@ def _first_told(told_after: np.ndarray, state: PosteriorState) -> None:
     told_after[first] = state.updates[first]
 
 
-def _record_block(out: dict, b: int, names: list[str], state: PosteriorState, truth: np.ndarray, for_good: np.ndarray,
-                  told_after: np.ndarray, through: np.ndarray) -> None:
+def _record_block(
+    out: dict,
+    b: int,
+    names: list[str],
+    state: PosteriorState,
+    truth: np.ndarray,
+    for_good: np.ndarray,
+    told_after: np.ndarray,
+    through: np.ndarray,
+) -> None:
     """A block's figures: an identification made by the weights or an event counts as itself, even
     after an instruction whose episode had ended (``instruction_scope="episode"``); a pointer never
     so identified but named by the teacher counts as instructed."""
@@ -751,13 +1014,29 @@ def _record_block(out: dict, b: int, names: list[str], state: PosteriorState, tr
 def _learn(step, model_arrays, episodes_arrays, rewards_arrays, strides, n_columns, n_episodes, q, gamma, lift, config, fast):
     """``n_episodes`` of ε-greedy Q-learning on a model's own state (returns and steps per episode)."""
     returns, steps = np.zeros(n_episodes), np.zeros(n_episodes, dtype=np.int64)
-    _q_episodes(step)(n_episodes, q, config.alpha, gamma, config.epsilon, config.step_limit, fast.state, strides, n_columns,
-                model_arrays, episodes_arrays, rewards_arrays, lift, returns, steps)
+    _q_episodes(step)(
+        n_episodes,
+        q,
+        config.alpha,
+        gamma,
+        config.epsilon,
+        config.step_limit,
+        fast.state,
+        strides,
+        n_columns,
+        model_arrays,
+        episodes_arrays,
+        rewards_arrays,
+        lift,
+        returns,
+        steps,
+    )
     return returns, steps
 
 
-def run_dos(kernels: AgentKernels, config: AgentConfig, seed: int, q: np.ndarray | None = None,
-            objects: ObjectParameters | None = None) -> dict[str, np.ndarray]:
+def run_dos(
+    kernels: AgentKernels, config: AgentConfig, seed: int, q: np.ndarray | None = None, objects: ObjectParameters | None = None
+) -> dict[str, np.ndarray]:
     """Algorithm 1: the learning phase in the option MDP, then the world without Q updates.
     ``q``: the option Q-table to start from (updated in place; default :meth:`AgentKernels.new_q`);
     ``objects``: per-object parameters of the world (:class:`inference.objects.ObjectParameters`)."""
@@ -765,23 +1044,47 @@ def run_dos(kernels: AgentKernels, config: AgentConfig, seed: int, q: np.ndarray
     fast = FastRandom(rng)
     q = kernels.new_q(config.salient) if q is None else _checked_q(kernels, q)
     identity = np.arange(len(kernels.option.actions), dtype=np.int64)
-    learning, _ = _learn(kernels.option_step, kernels.option_flat.arrays, kernels.option_episodes.arrays, kernels.option_rewards.arrays,
-                         kernels.option_strides, kernels.option_flat.n_columns, config.nlearn, q, kernels.option.discount, identity, config, fast)
+    learning, _ = _learn(
+        kernels.option_step,
+        kernels.option_flat.arrays,
+        kernels.option_episodes.arrays,
+        kernels.option_rewards.arrays,
+        kernels.option_strides,
+        kernels.option_flat.n_columns,
+        config.nlearn,
+        q,
+        kernels.option.discount,
+        identity,
+        config,
+        fast,
+    )
     out = _world_phase(kernels, config, config.episodes, q, rng, fast, learn=False, schedule=False, instruct=False, objects=objects)
     out["learning_returns"] = learning
     return out
 
 
-def run_if(kernels: AgentKernels, config: AgentConfig, seed: int, q: np.ndarray | None = None,
-           objects: ObjectParameters | None = None) -> dict[str, np.ndarray]:
+def run_if(
+    kernels: AgentKernels, config: AgentConfig, seed: int, q: np.ndarray | None = None, objects: ObjectParameters | None = None
+) -> dict[str, np.ndarray]:
     """Algorithm 2 over ``nlearn + episodes`` episodes (DOS's axis), with IFgreedy's evaluation episodes (:class:`Evaluation`).
     ``q``: the option Q-table to start from (updated in place; default :meth:`AgentKernels.new_q`);
     ``objects``: per-object parameters of the world (:class:`inference.objects.ObjectParameters`)."""
     rng = np.random.default_rng(seed)
     fast = FastRandom(rng)
     q = kernels.new_q(config.salient) if q is None else _checked_q(kernels, q)
-    return _world_phase(kernels, config, config.nlearn + config.episodes, q, rng, fast, learn=True, schedule=True,
-                        instruct=True, evaluation=Evaluation(rng, len(kernels.schema.pointers)), objects=objects)
+    return _world_phase(
+        kernels,
+        config,
+        config.nlearn + config.episodes,
+        q,
+        rng,
+        fast,
+        learn=True,
+        schedule=True,
+        instruct=True,
+        evaluation=Evaluation(rng, len(kernels.schema.pointers)),
+        objects=objects,
+    )
 
 
 def _checked_q(kernels: AgentKernels, q: np.ndarray) -> np.ndarray:
@@ -801,8 +1104,20 @@ def run_q(kernels: AgentKernels, config: AgentConfig, seed: int) -> dict[str, np
     q = np.zeros((world.space.size, len(world.actions)), dtype=np.float32)
     strides = np.array(world.space.strides, dtype=np.int64)
     identity = np.arange(len(world.actions), dtype=np.int64)
-    returns, steps = _learn(kernels.world_step, kernels.world_flat.arrays, kernels.world_episodes.arrays, kernels.world_rewards.arrays,
-                            strides, kernels.world_flat.n_columns, config.nlearn + config.episodes, q, world.discount, identity, config, fast)
+    returns, steps = _learn(
+        kernels.world_step,
+        kernels.world_flat.arrays,
+        kernels.world_episodes.arrays,
+        kernels.world_rewards.arrays,
+        strides,
+        kernels.world_flat.n_columns,
+        config.nlearn + config.episodes,
+        q,
+        world.discount,
+        identity,
+        config,
+        fast,
+    )
     return {"returns": returns, "steps": steps}
 
 

@@ -52,8 +52,16 @@ def simulate(world: StructuredMDP, steps: int, rng: np.random.Generator) -> tupl
     return np.array(states), np.array(actions), np.array(nexts)
 
 
-def trace_posterior(schema: DeicticOptionSchema, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray,
-                    nu: float = 0.01, threshold: float = 0.9, instructions: Mapping[str, int | str] | None = None, **options) -> PosteriorTrace:
+def trace_posterior(
+    schema: DeicticOptionSchema,
+    states: np.ndarray,
+    actions: np.ndarray,
+    next_states: np.ndarray,
+    nu: float = 0.01,
+    threshold: float = 0.9,
+    instructions: Mapping[str, int | str] | None = None,
+    **options,
+) -> PosteriorTrace:
     """Run the posterior over a recorded run (batched) and keep every intermediate weight vector.
 
     ``options`` go to :class:`FactoredPosterior` (identification, likelihood, forgetting, ...);
@@ -79,7 +87,9 @@ def evidence_map(trace: PosteriorTrace, component: int, truth: int, x: int, y: i
     return out
 
 
-def role_swap_run(before: StructuredMDP, after: StructuredMDP, steps_before: int, steps_after: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def role_swap_run(
+    before: StructuredMDP, after: StructuredMDP, steps_before: int, steps_after: int, seed: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A random-policy run of ``before`` whose dynamics become ``after``'s (the same state space,
     other roles) at step ``steps_before``: (states, actions, next_states), compiled steps."""
     from fmdp.compile.jit import FastRandom, flat_model, step

@@ -27,8 +27,10 @@ def weights(quick: bool = False) -> int:
     chaser, follower = (ProjectedLikelihood(schema, c) for c in schema.components)
     context = rng.integers(0, len(schema.pointers[0]), size=(n, 1))
     per_call = chaser.n_candidates
-    print(f"fmdp bench weights — pursuit with K = 8 objects: {per_call} candidates per component, "
-          f"{len(schema.components)} components ({per_call * len(schema.components)} likelihoods per transition), {n:,} transitions, one core")
+    print(
+        f"fmdp bench weights — pursuit with K = 8 objects: {per_call} candidates per component, "
+        f"{len(schema.components)} components ({per_call * len(schema.components)} likelihoods per transition), {n:,} transitions, one core"
+    )
     t_ind = median_seconds(lambda: chaser(states, actions, next_states), repeats)
     t_dep = median_seconds(lambda: follower(states, actions, next_states, context), repeats)
     _row("P^l_O, independent component, batched", f"{n * per_call / t_ind:,.0f} /s", "(target >= 10,000,000)")
@@ -38,7 +40,11 @@ def weights(quick: bool = False) -> int:
         FactoredPosterior(schema, identification="none").update_batch(states, actions, next_states)
 
     t_upd = median_seconds(batched_update, repeats)
-    _row("eq. 3 over both components, update_batch (compiled: likelihoods + updates)", f"{n * 2 * per_call / t_upd:,.0f} /s", f"{n / t_upd:,.0f} transitions/s")
+    _row(
+        "eq. 3 over both components, update_batch (compiled: likelihoods + updates)",
+        f"{n * 2 * per_call / t_upd:,.0f} /s",
+        f"{n / t_upd:,.0f} transitions/s",
+    )
     steps = 2_000
     posterior = FactoredPosterior(schema, identification="none")
 
@@ -47,7 +53,11 @@ def weights(quick: bool = False) -> int:
             posterior.update(states[t], int(actions[t]), next_states[t])
 
     t_step = median_seconds(stepwise, 3)
-    _row("eq. 3 over both components, one Python call per transition", f"{steps * 2 * per_call / t_step:,.0f} /s", f"{steps / t_step:,.0f} transitions/s")
+    _row(
+        "eq. 3 over both components, one Python call per transition",
+        f"{steps * 2 * per_call / t_step:,.0f} /s",
+        f"{steps / t_step:,.0f} transitions/s",
+    )
     recovery(quick)
     return 0
 
@@ -66,12 +76,18 @@ def recovery(quick: bool = False) -> None:
     worlds = make("deictic_game", DELAYER=1, RETRIEVER=2), make("deictic_game", DELAYER=2, RETRIEVER=3)
     S, A, N = role_swap_run(*worlds, before, after, seed=3)
     schema = worlds[0].schemas["fetch"]
-    print(f"recovery after a role swap — deictic game, random policy, delayer adversary 1 for {before:,} updates, then adversary 2 "
-          f"for {after:,}: updates until adversary 2 is on top for 500 in a row")
+    print(
+        f"recovery after a role swap — deictic game, random policy, delayer adversary 1 for {before:,} updates, then adversary 2 "
+        f"for {after:,}: updates until adversary 2 is on top for 500 in a row"
+    )
     for likelihood in ("projected", "ratio"):
         cells = []
         for forgetting in (0.0, 0.005, 0.02, 0.05):
-            top = FactoredPosterior(schema, identification="none", likelihood=likelihood, forgetting=forgetting).update_batch(S, A, N)[0].argmax(axis=1)
+            top = (
+                FactoredPosterior(schema, identification="none", likelihood=likelihood, forgetting=forgetting)
+                .update_batch(S, A, N)[0]
+                .argmax(axis=1)
+            )
             r = recovered_after(top[before:], 1)
             cells.append(f"λ={forgetting:g}: {'never' if r is None else f'{r:,}'}")
         _row(f"likelihood {likelihood}", "; ".join(cells))

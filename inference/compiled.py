@@ -42,8 +42,20 @@ from .subproblem import PosteriorSettings, Subproblem
 from .unknown import NODES, UnknownParameter, quadrature, uniform_prior
 
 
-__all__ = ["CompiledPosterior", "CompiledSchema", "PosteriorState", "bind", "bind_core", "update_core", "update_core_unknown", "identify_core",
-           "THRESHOLD", "KNOWLEDGE", "CONFIRM_TOP", "NEVER"]
+__all__ = [
+    "CompiledPosterior",
+    "CompiledSchema",
+    "PosteriorState",
+    "bind",
+    "bind_core",
+    "update_core",
+    "update_core_unknown",
+    "identify_core",
+    "THRESHOLD",
+    "KNOWLEDGE",
+    "CONFIRM_TOP",
+    "NEVER",
+]
 
 #: Identification codes of the compiled steps (per pointer: a pointer with no event uses THRESHOLD).
 THRESHOLD, KNOWLEDGE, CONFIRM_TOP, NEVER = 0, 1, 2, 3
@@ -91,7 +103,9 @@ class CompiledSchema:
     n_unknown: int = 0
 
     @staticmethod
-    def build(schema: DeicticOptionSchema, identification: Identification, ratio: bool, unknown: tuple[UnknownParameter, ...] = ()) -> CompiledSchema:
+    def build(
+        schema: DeicticOptionSchema, identification: Identification, ratio: bool, unknown: tuple[UnknownParameter, ...] = ()
+    ) -> CompiledSchema:
         order = [schema.pointer_index(c.pointers[0]) for c in schema.components]
         n = len(order)
         comp = np.zeros((8, n), dtype=np.int64)
@@ -100,8 +114,10 @@ class CompiledSchema:
         option, reference = schema.option_mdp, schema.reference if ratio else schema.option_mdp
         flat_o, flat_r = flat_model(option), flat_model(reference)
         mo = len(option.space)
-        bg = np.array([[option.space.position(o) for o in schema.background], [schema.world_space.position(w) for w in schema.background.values()]],
-                      dtype=np.int64).reshape(2, -1)
+        bg = np.array(
+            [[option.space.position(o) for o in schema.background], [schema.world_space.position(w) for w in schema.background.values()]],
+            dtype=np.int64,
+        ).reshape(2, -1)
         ends = np.cumsum([len(schema.pointers[i].slots) for i in order])
         comp[SLOT_START], comp[SLOT_END] = ends - [len(schema.pointers[i].slots) for i in order], ends
         slot_option = np.concatenate([schema.slot_positions[i] for i in order]).astype(np.int64)
@@ -113,14 +129,20 @@ class CompiledSchema:
         for l, i in enumerate(order):
             for k, j in enumerate(order):
                 conflict[l, k, : comp[N_CONF, l], : comp[N_CONF, k]] = schema.conflicts(i, j)
-        comp[MODE] = [NEVER if identification is Identification.NONE else _MODES[identification] if schema.pointers[i].confirm is not None
-                      else THRESHOLD for i in order]
+        comp[MODE] = [
+            NEVER
+            if identification is Identification.NONE
+            else _MODES[identification]
+            if schema.pointers[i].confirm is not None
+            else THRESHOLD
+            for i in order
+        ]
         background = set(bg[0].tolist()) | {p + mo for p in bg[0].tolist()}
         events, event_mask = _event_arrays(schema, order, background, comp)
         slots = [set(schema.slot_positions[i].tolist()) for i in order]
         columns = np.zeros((n, s_max, 2), dtype=np.int64)  # each component's slots: their option columns in slices t and t+1
         for l in range(n):
-            slot = slot_option[comp[SLOT_START, l]: comp[SLOT_END, l]]
+            slot = slot_option[comp[SLOT_START, l] : comp[SLOT_END, l]]
             columns[l, : len(slot)] = np.stack([slot, slot + mo], axis=1)
         n_slots = comp[SLOT_END] - comp[SLOT_START]
         features = [c.features for c in schema.components]
@@ -134,10 +156,26 @@ class CompiledSchema:
         log_unknown = np.zeros((len(unknown), 2, len(flat_o.log_prob)))
         for p, u in enumerate(unknown):
             log_unknown[p] = flat_model(u.at_zero).log_prob, flat_model(u.at_one).log_prob
-        arrays = (comp, bg, slot_option, config_world, conflict, events, event_mask, schema.option_action_of.astype(np.int64), groups_o,
-                  *_model_arrays(flat_o), groups_r, *_model_arrays(flat_r), log_unknown, quadrature(NODES)[0])
+        arrays = (
+            comp,
+            bg,
+            slot_option,
+            config_world,
+            conflict,
+            events,
+            event_mask,
+            schema.option_action_of.astype(np.int64),
+            groups_o,
+            *_model_arrays(flat_o),
+            groups_r,
+            *_model_arrays(flat_r),
+            log_unknown,
+            quadrature(NODES)[0],
+        )
         kernels = (candidates_kernel(flat_o, groups_o), candidates_kernel(flat_r, groups_r) if ratio else no_candidates)
-        return CompiledSchema(n, np.array(order, dtype=np.int64), arrays, kernels, flat_o.n_columns, flat_r.n_columns, s_max, d_max, len(unknown))
+        return CompiledSchema(
+            n, np.array(order, dtype=np.int64), arrays, kernels, flat_o.n_columns, flat_r.n_columns, s_max, d_max, len(unknown)
+        )
 
 
 def _model_arrays(flat) -> tuple:
@@ -169,7 +207,9 @@ def _node_groups(flat, model, features: list, slots: list[set[int]], mo: int, co
     return nodes, np.array(counts, dtype=np.int64).reshape(-1, 3), columns
 
 
-def _event_arrays(schema: DeicticOptionSchema, order: list[int], background_positions: set[int], comp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _event_arrays(
+    schema: DeicticOptionSchema, order: list[int], background_positions: set[int], comp: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Every pointer's event (component order) as rows of one table, their ranges into ``comp``."""
     space = schema.option_mdp.space
     m = len(space)
@@ -367,8 +407,33 @@ def _update_core(marginal: bool):
     loop carries none of the other's code."""
 
     @numba.njit(nogil=True, error_model="numpy", inline="always")  # not cached: specialized to the kernels it is given
-    def update(evidence_o, evidence_r, xw, world_at, option_action, log_w, status, excluded, work, values, xo, xr, unknown, comp, bg, slot_option,
-               config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o, reference, settings):  # pragma: no cover - compiled
+    def update(
+        evidence_o,
+        evidence_r,
+        xw,
+        world_at,
+        option_action,
+        log_w,
+        status,
+        excluded,
+        work,
+        values,
+        xo,
+        xr,
+        unknown,
+        comp,
+        bg,
+        slot_option,
+        config_world,
+        groups_o,
+        meta_o,
+        bases_o,
+        parents_o,
+        argmax_o,
+        log_o,
+        reference,
+        settings,
+    ):  # pragma: no cover - compiled
         """Step 2, after :func:`bind_core`: project the world transition in ``xw`` under the binding,
         and update every component that is not frozen (eq. 3 or the ratio, excluded candidates
         held, forgetting), its candidates' log P^l by the kernels ``evidence_o`` (option model) and
@@ -391,7 +456,9 @@ def _update_core(marginal: bool):
             if oa >= 0:
                 _candidate_values(values, xw, mw, world_at, comp, config_world, l)
                 if marginal:  # a constant of this compiled function
-                    marginal_numerator(l, xo, values, n, oa, log_nu, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o, unknown, status.shape[1])
+                    marginal_numerator(
+                        l, xo, values, n, oa, log_nu, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o, unknown, status.shape[1]
+                    )
                 else:
                     evidence_o(l, xo, values, n, oa, log_nu, 1.0, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o)
                 if settings[RATIO] != 0.0:  # the reference's log P of the same projections
@@ -413,8 +480,9 @@ update_core_unknown = _update_core(True)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def marginal_numerator(l, xo, values, n, oa, log_nu, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o, unknown,
-                       n_components):  # pragma: no cover - compiled
+def marginal_numerator(
+    l, xo, values, n, oa, log_nu, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o, unknown, n_components
+):  # pragma: no cover - compiled
     """The numerator with unknown parameters: the features no unknown parameter governs, then each
     parameter's factor integrated over the candidate's posterior (:func:`_marginal_evidence`), floored at ν.
     The table-driven kernel (a global, not the generated one passed in): the loops that call it stay cached on disk."""
@@ -426,7 +494,22 @@ def marginal_numerator(l, xo, values, n, oa, log_nu, work, groups_o, meta_o, bas
         for v in range(2):
             for c in range(n):
                 scratch[v, c] = 0.0
-            evidence_o(first + 1 + p, xo, values, n, oa, -np.inf, 1.0, scratch[v:], groups_o, meta_o, bases_o, parents_o, argmax_o, log_unknown[p, v])
+            evidence_o(
+                first + 1 + p,
+                xo,
+                values,
+                n,
+                oa,
+                -np.inf,
+                1.0,
+                scratch[v:],
+                groups_o,
+                meta_o,
+                bases_o,
+                parents_o,
+                argmax_o,
+                log_unknown[p, v],
+            )
         for c in range(n):
             work[0, c] += _marginal_evidence(grid, l, c, p, theta, scratch[1, c], scratch[0, c])
     for c in range(n):
@@ -469,8 +552,9 @@ def _event_holds(l, xo, comp, events, event_mask, background_only):  # pragma: n
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
-                  mo, threshold):  # pragma: no cover - compiled
+def identify_core(
+    xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask, mo, threshold
+):  # pragma: no cover - compiled
     """Step 3, after :func:`update_core` projected the transition into ``xo``: identify, pointer
     by pointer in component order (the threshold, or the declared event on exactly one
     admissible candidate; ``confirm-top`` only on the top one)."""
@@ -522,19 +606,104 @@ def _observe(xw, mw, world_at, action, state, schema, settings):  # pragma: no c
     table-driven kernels: cached on disk, no compilation per process).  Returns a bit per
     component: 1 if it was updated."""
     log_w, status, excluded, work, values, xo, xr, grid, scratch = state
-    (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, groups_o, meta_o, bases_o, parents_o, argmax_o,
-     log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, log_unknown, theta) = schema
+    (
+        comp,
+        bg,
+        slot_option,
+        config_world,
+        conflict,
+        events,
+        event_mask,
+        option_action_of,
+        groups_o,
+        meta_o,
+        bases_o,
+        parents_o,
+        argmax_o,
+        log_o,
+        groups_r,
+        meta_r,
+        bases_r,
+        parents_r,
+        argmax_r,
+        log_r,
+        log_unknown,
+        theta,
+    ) = schema
     unknown, reference, at = (log_unknown, theta, grid, scratch), (groups_r, meta_r, bases_r, parents_r, argmax_r, log_r), world_at[:mw]
     if settings[MODEL] == 0.0:
-        updated = update_core(candidates_log_probability, candidates_log_probability, xw, at, option_action_of[action], log_w, status, excluded, work,
-                              values, xo, xr, unknown, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o,
-                              reference, settings)
+        updated = update_core(
+            candidates_log_probability,
+            candidates_log_probability,
+            xw,
+            at,
+            option_action_of[action],
+            log_w,
+            status,
+            excluded,
+            work,
+            values,
+            xo,
+            xr,
+            unknown,
+            comp,
+            bg,
+            slot_option,
+            config_world,
+            groups_o,
+            meta_o,
+            bases_o,
+            parents_o,
+            argmax_o,
+            log_o,
+            reference,
+            settings,
+        )
     else:
-        updated = update_core_unknown(candidates_log_probability, candidates_log_probability, xw, at, option_action_of[action], log_w, status,
-                                      excluded, work, values, xo, xr, unknown, comp, bg, slot_option, config_world, groups_o, meta_o, bases_o,
-                                      parents_o, argmax_o, log_o, reference, settings)
-    identify_core(xw, mw, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
-                  len(xo) - meta_o.shape[0], settings[THRESHOLD_AT])
+        updated = update_core_unknown(
+            candidates_log_probability,
+            candidates_log_probability,
+            xw,
+            at,
+            option_action_of[action],
+            log_w,
+            status,
+            excluded,
+            work,
+            values,
+            xo,
+            xr,
+            unknown,
+            comp,
+            bg,
+            slot_option,
+            config_world,
+            groups_o,
+            meta_o,
+            bases_o,
+            parents_o,
+            argmax_o,
+            log_o,
+            reference,
+            settings,
+        )
+    identify_core(
+        xw,
+        mw,
+        world_at,
+        log_w,
+        status,
+        excluded,
+        xo,
+        comp,
+        slot_option,
+        config_world,
+        conflict,
+        events,
+        event_mask,
+        len(xo) - meta_o.shape[0],
+        settings[THRESHOLD_AT],
+    )
     return updated
 
 
@@ -545,8 +714,30 @@ def _scan(states, actions, next_states, state, schema, settings, trajectory):  #
     disk: a batch call costs no compilation in a new process (the agents' loops, compiled per
     process anyway, take the generated kernels)."""
     log_w, status, excluded, work, values, xo, xr, grid, scratch = state
-    (comp, bg, slot_option, config_world, conflict, events, event_mask, option_action_of, groups_o, meta_o, bases_o, parents_o, argmax_o,
-     log_o, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r, log_unknown, theta) = schema
+    (
+        comp,
+        bg,
+        slot_option,
+        config_world,
+        conflict,
+        events,
+        event_mask,
+        option_action_of,
+        groups_o,
+        meta_o,
+        bases_o,
+        parents_o,
+        argmax_o,
+        log_o,
+        groups_r,
+        meta_r,
+        bases_r,
+        parents_r,
+        argmax_r,
+        log_r,
+        log_unknown,
+        theta,
+    ) = schema
     m = states.shape[1]
     mo = len(xo) - meta_o.shape[0]
     xw = np.zeros(2 * m, dtype=np.int64)
@@ -557,12 +748,50 @@ def _scan(states, actions, next_states, state, schema, settings, trajectory):  #
             xw[k] = states[t, k]
             xw[m + k] = next_states[t, k]
         bind_core(log_w, status, excluded, comp, conflict)
-        touched |= update_core(candidates_log_probability, candidates_log_probability, xw, world_at, option_action_of[actions[t]],
-                               log_w, status, excluded, work, values, xo, xr, (log_unknown, theta, grid, scratch), comp, bg, slot_option,
-                               config_world, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o, (groups_r, meta_r, bases_r, parents_r, argmax_r,
-                               log_r), settings)
-        identify_core(xw, m, world_at, log_w, status, excluded, xo, comp, slot_option, config_world, conflict, events, event_mask,
-                      mo, settings[THRESHOLD_AT])
+        touched |= update_core(
+            candidates_log_probability,
+            candidates_log_probability,
+            xw,
+            world_at,
+            option_action_of[actions[t]],
+            log_w,
+            status,
+            excluded,
+            work,
+            values,
+            xo,
+            xr,
+            (log_unknown, theta, grid, scratch),
+            comp,
+            bg,
+            slot_option,
+            config_world,
+            groups_o,
+            meta_o,
+            bases_o,
+            parents_o,
+            argmax_o,
+            log_o,
+            (groups_r, meta_r, bases_r, parents_r, argmax_r, log_r),
+            settings,
+        )
+        identify_core(
+            xw,
+            m,
+            world_at,
+            log_w,
+            status,
+            excluded,
+            xo,
+            comp,
+            slot_option,
+            config_world,
+            conflict,
+            events,
+            event_mask,
+            mo,
+            settings[THRESHOLD_AT],
+        )
         for l in range(log_w.shape[0]):
             for c in range(log_w.shape[1]):
                 trajectory[t, l, c] = log_w[l, c]
@@ -580,15 +809,27 @@ class CompiledPosterior:
         self.posterior = posterior
         self.ratio = posterior.likelihood is Likelihood.RATIO
         self.schema = CompiledSchema.build(posterior.schema, posterior.identification, self.ratio, tuple(unknown))
-        self.settings = np.array([posterior.nu, posterior.threshold, posterior.forgetting, float(posterior.keep_updating), float(self.ratio),
-                                  float(bool(unknown))])
+        self.settings = np.array(
+            [
+                posterior.nu,
+                posterior.threshold,
+                posterior.forgetting,
+                float(posterior.keep_updating),
+                float(self.ratio),
+                float(bool(unknown)),
+            ]
+        )
 
     @staticmethod
     def supports(posterior: PosteriorSettings) -> bool:
         schema = posterior.schema
         models = [schema.option_mdp] + ([schema.reference] if posterior.likelihood is Likelihood.RATIO else [])
-        return (all(len(c.pointers) == 1 for c in schema.components) and not schema.subproblem
-                and posterior.conditioning is Conditioning.ARGMAX and all(len(m.compiled) == 1 for m in models))
+        return (
+            all(len(c.pointers) == 1 for c in schema.components)
+            and not schema.subproblem
+            and posterior.conditioning is Conditioning.ARGMAX
+            and all(len(m.compiled) == 1 for m in models)
+        )
 
     def new_state(self) -> PosteriorState:
         return PosteriorState(self.schema)
@@ -625,13 +866,22 @@ class CompiledPosterior:
             if state.refused[l]:
                 sub.refused[i] = int(state.refused[l])
 
-    def run(self, sub: Subproblem, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray, instructed: dict[int, int]) -> list[np.ndarray | None]:
+    def run(
+        self, sub: Subproblem, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray, instructed: dict[int, int]
+    ) -> list[np.ndarray | None]:
         """``update_batch`` on subproblem ``sub``: the (T, C) log weights of each component after each update."""
         state = self.load(sub, instructed)
         n = len(states)
         trajectory = np.empty((n, *state.log_w.shape))
-        touched = _scan(np.ascontiguousarray(states, dtype=np.int64), np.ascontiguousarray(actions, dtype=np.int64),
-                        np.ascontiguousarray(next_states, dtype=np.int64), state.arrays, self.schema.arrays, self.settings, trajectory)
+        touched = _scan(
+            np.ascontiguousarray(states, dtype=np.int64),
+            np.ascontiguousarray(actions, dtype=np.int64),
+            np.ascontiguousarray(next_states, dtype=np.int64),
+            state.arrays,
+            self.schema.arrays,
+            self.settings,
+            trajectory,
+        )
         self.store(state, sub)
         n_conf = self.schema.arrays[0][N_CONF]
         return [trajectory[:, l, : n_conf[l]].copy() if touched >> l & 1 else None for l in range(self.schema.n_pointers)]

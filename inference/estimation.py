@@ -70,7 +70,9 @@ def stage_length(after: int, config: AgentConfig) -> int:
     return -(-after // period) * period
 
 
-def estimates_over_episodes(parameter: AffineParameter, buffer: TransitionBuffer, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray, BetaMixturePosterior]:
+def estimates_over_episodes(
+    parameter: AffineParameter, buffer: TransitionBuffer, counts: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, BetaMixturePosterior]:
     """The posterior mean and sd after each episode (``counts``: the buffer's count after it), and the final posterior."""
     a, b = parameter.coefficients(*buffer.transitions()) if buffer.count else (np.zeros(0), np.zeros(0))
     posterior = BetaMixturePosterior()
@@ -118,9 +120,17 @@ def _priors(kernels: AgentKernels, config: AgentConfig, posteriors: Mapping[str,
     return prior
 
 
-def run_if_estimating(make_world: Callable[..., StructuredMDP], parameters: Mapping, schema: str | None, config: AgentConfig, seed: int,
-                      estimated: Sequence[Estimated], after: int, capacity: int = 20_000,
-                      objects: Mapping[str, Sequence[float]] | None = None) -> dict[str, np.ndarray]:
+def run_if_estimating(
+    make_world: Callable[..., StructuredMDP],
+    parameters: Mapping,
+    schema: str | None,
+    config: AgentConfig,
+    seed: int,
+    estimated: Sequence[Estimated],
+    after: int,
+    capacity: int = 20_000,
+    objects: Mapping[str, Sequence[float]] | None = None,
+) -> dict[str, np.ndarray]:
     """IF over ``nlearn + episodes`` episodes that estimates ``estimated`` in its first ``after``
     and plays the rest on the option MDP at the estimates (module docstring).  ``make_world(**p)``
     loads the world (``parameters`` and the estimates' option parameters among ``p``); ``objects``:

@@ -50,8 +50,21 @@ from fmdp.model.variables import StateSpace
 
 from .weights import FactoredPosterior
 
-__all__ = ["Condition", "IndexInstruction", "PeriodInstruction", "SalientFeatureInstruction", "UniformSchedule", "EpisodeSchedule",
-           "EventSchedule", "Teacher", "InstructedPosterior", "parse_when", "salient_instructions", "period_instructions", "q_prior"]
+__all__ = [
+    "Condition",
+    "IndexInstruction",
+    "PeriodInstruction",
+    "SalientFeatureInstruction",
+    "UniformSchedule",
+    "EpisodeSchedule",
+    "EventSchedule",
+    "Teacher",
+    "InstructedPosterior",
+    "parse_when",
+    "salient_instructions",
+    "period_instructions",
+    "q_prior",
+]
 
 
 @dataclass(frozen=True)
@@ -73,8 +86,12 @@ class Condition:
             labels = [states] if isinstance(states, str) else list(states)
             for label in labels:
                 if label not in variable.states:
-                    raise DomainError(f"{field_name}.{ref}", f"a state of {name!r} ({', '.join(variable.states)})", repr(label),
-                                      did_you_mean(label, variable.states))
+                    raise DomainError(
+                        f"{field_name}.{ref}",
+                        f"a state of {name!r} ({', '.join(variable.states)})",
+                        repr(label),
+                        did_you_mean(label, variable.states),
+                    )
             offset = len(names) if ref.endswith("'") else 0
             out.append((offset + space.position(name), frozenset(variable.states.index(label) for label in labels)))
         return Condition(tuple(out))
@@ -266,7 +283,9 @@ class Teacher:
     """An instruction and when it is given: call :meth:`episode` at each episode's start and
     :meth:`transition` after each step; each returns the instruction when it is given, else None."""
 
-    def __init__(self, instruction: IndexInstruction | PeriodInstruction | SalientFeatureInstruction, schedule, rng: np.random.Generator) -> None:
+    def __init__(
+        self, instruction: IndexInstruction | PeriodInstruction | SalientFeatureInstruction, schedule, rng: np.random.Generator
+    ) -> None:
         self.instruction, self.schedule, self.rng = instruction, schedule, rng
         self._spoken = False
 
@@ -274,7 +293,9 @@ class Teacher:
         self._spoken = False
         return self.instruction if self.schedule.at_episode(number, self.rng) else None
 
-    def transition(self, state: np.ndarray, next_state: np.ndarray) -> IndexInstruction | PeriodInstruction | SalientFeatureInstruction | None:
+    def transition(
+        self, state: np.ndarray, next_state: np.ndarray
+    ) -> IndexInstruction | PeriodInstruction | SalientFeatureInstruction | None:
         if self._spoken or not self.schedule.at_transition(state, next_state):
             return None
         self._spoken = True
@@ -301,12 +322,16 @@ class InstructedPosterior:
                 self.index[pointer] = config
         elif isinstance(instruction, PeriodInstruction):
             schema.pointer_index(instruction.pointer)
-            self.periods[instruction.pointer] = Condition.of(schema.world_space, instruction.during, f"instruction {instruction.pointer!r}.during")
+            self.periods[instruction.pointer] = Condition.of(
+                schema.world_space, instruction.during, f"instruction {instruction.pointer!r}.during"
+            )
         elif isinstance(instruction, SalientFeatureInstruction):
             instruction.condition(schema.option_mdp), instruction.value_in(schema.option_mdp)  # unreadable: one located error now
             self.salient.append(instruction)
         else:
-            raise DomainError("instruction", "an IndexInstruction, a PeriodInstruction or a SalientFeatureInstruction", type(instruction).__name__)
+            raise DomainError(
+                "instruction", "an IndexInstruction, a PeriodInstruction or a SalientFeatureInstruction", type(instruction).__name__
+            )
 
     def binding(self, state: np.ndarray) -> Binding:
         return self.posterior.binding(state, fixed=self.index)

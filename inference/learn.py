@@ -56,27 +56,60 @@ def _parser() -> argparse.ArgumentParser:
     d = AgentConfig()
     p = _Parser(prog="fmdp learn", description="DOS, IF, IFgreedy and plain Q-learning on any world with a deictic option schema.")
     p.add_argument("world", help="a registered domain or a domain file with a [[schemas]] section")
-    p.add_argument("--agent", type=_agents, default=["dos", "if"], help=f"comma-separated agents among {', '.join(AGENTS)} (default dos,if)")
+    p.add_argument(
+        "--agent", type=_agents, default=["dos", "if"], help=f"comma-separated agents among {', '.join(AGENTS)} (default dos,if)"
+    )
     p.add_argument("--schema", help="the schema to use (default: the world's first)")
-    p.add_argument("--param", type=_parameter, action="append", default=[], metavar="NAME=VALUE", help="override a world parameter (repeatable)")
+    p.add_argument(
+        "--param", type=_parameter, action="append", default=[], metavar="NAME=VALUE", help="override a world parameter (repeatable)"
+    )
     p.add_argument("--runs", type=int, help=f"independent runs per agent (default {DEFAULTS['runs']})")
-    p.add_argument("--episodes", type=int, help=f"world episodes after DOS's learning phase; IF and Q run nlearn + episodes (default {DEFAULTS['episodes']})")
+    p.add_argument(
+        "--episodes",
+        type=int,
+        help=f"world episodes after DOS's learning phase; IF and Q run nlearn + episodes (default {DEFAULTS['episodes']})",
+    )
     p.add_argument("--nlearn", type=int, help=f"DOS's learning-phase episodes in the option MDP (default {DEFAULTS['nlearn']})")
     p.add_argument("--step-limit", type=int, help="truncation of every episode (default: the world's horizon, else 1000)")
     p.add_argument("--role-block", type=int, help="redraw the pointers' true objects every k episodes (default: never)")
     add_instruction_options(p)
-    p.add_argument("--greedy-every", type=int, default=d.greedy_every, help=f"IFgreedy: an evaluation episode after every k-th IF episode (default {d.greedy_every})")
-    p.add_argument("--binder", choices=BINDERS, default=d.binder, help="bayes: the weights of eq. 3 (default); oracle: the true binding from the start")
-    p.add_argument("--identify", choices=("confirm-top", "knowledge", "threshold"), default=d.identify,
-                   help=f"a pointer's confirming event on its top-weighted candidate, the event on any candidate, or weight >= --threshold (default {d.identify})")
-    p.add_argument("--likelihood", choices=("projected", "ratio"), default=d.likelihood, help="eq. 3 as written (default) or divided by the reference model")
-    p.add_argument("--forgetting", type=float, default=d.forgetting, help=f"forgetting rate of the log-weights in [0, 1) (default {d.forgetting})")
+    p.add_argument(
+        "--greedy-every",
+        type=int,
+        default=d.greedy_every,
+        help=f"IFgreedy: an evaluation episode after every k-th IF episode (default {d.greedy_every})",
+    )
+    p.add_argument(
+        "--binder", choices=BINDERS, default=d.binder, help="bayes: the weights of eq. 3 (default); oracle: the true binding from the start"
+    )
+    p.add_argument(
+        "--identify",
+        choices=("confirm-top", "knowledge", "threshold"),
+        default=d.identify,
+        help=f"a pointer's confirming event on its top-weighted candidate, the event on any candidate, or weight >= --threshold (default {d.identify})",
+    )
+    p.add_argument(
+        "--likelihood",
+        choices=("projected", "ratio"),
+        default=d.likelihood,
+        help="eq. 3 as written (default) or divided by the reference model",
+    )
+    p.add_argument(
+        "--forgetting", type=float, default=d.forgetting, help=f"forgetting rate of the log-weights in [0, 1) (default {d.forgetting})"
+    )
     p.add_argument("--nu", type=float, default=d.nu, help=f"the floor of eq. 3 (default {d.nu})")
-    p.add_argument("--threshold", type=float, default=d.threshold, help=f"the weight that identifies under the threshold rule (default {d.threshold})")
+    p.add_argument(
+        "--threshold", type=float, default=d.threshold, help=f"the weight that identifies under the threshold rule (default {d.threshold})"
+    )
     p.add_argument("--alpha", type=float, default=d.alpha, help=f"Q-learning rate (default {d.alpha})")
     p.add_argument("--epsilon", type=float, default=d.epsilon, help=f"exploration rate (default {d.epsilon})")
     p.add_argument("--seed", type=int, default=0, help="the experiment seed: run r of agent i uses SeedSequence([seed, r, i]) (default 0)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes; the results do not depend on it (default: the number of cores)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="worker processes; the results do not depend on it (default: the number of cores)",
+    )
     p.add_argument("--out", help="output folder (default results/learn/WORLD)")
     p.add_argument("--quick", action="store_true", help=f"a small preset {QUICK} (explicit options win)")
     return p
@@ -85,19 +118,49 @@ def _parser() -> argparse.ArgumentParser:
 def add_instruction_options(p: argparse.ArgumentParser) -> None:
     """The instruction options of the agents' commands (``fmdp learn``, ``fmdp reproduce figure2``), and ``--unknown``: AgentConfig's fields."""
     d = AgentConfig()
-    p.add_argument("--instruction-prob", type=float, default=d.instruction_prob, help=f"IF: probability that an episode is instructed (default {d.instruction_prob})")
-    p.add_argument("--instruction-scope", choices=SCOPES, default=d.instruction_scope,
-                   help=f"IF: the teacher's names hold for their episode (Algorithm 2) or the rest of the role block (default {d.instruction_scope})")
-    p.add_argument("--instruction-every", type=int, default=None, metavar="K",
-                   help="IF: instruct every K-th episode instead of the uniform draws (a fixed schedule)")
-    p.add_argument("--instruction-at", default=None, metavar="CONDITION",
-                   help="IF: instruct at an event instead, e.g. \"has=no,has'=yes\": world features, primed for slice t+1, and their states")
-    p.add_argument("--salient", default=None, metavar="FEATURES",
-                   help="DOS, IF: salient features as a prior over Q, e.g. \"held=yes;has=yes:+1\" (option-MDP states and their worth; default -max|R|)")
-    p.add_argument("--watch", default=None, metavar="POINTER:CONDITION",
-                   help="DOS, IF: a period instruction, e.g. \"retriever:has=yes\" (the pointer's weights move only on transitions meeting it)")
-    p.add_argument("--unknown", default=None, metavar="PARAMETERS",
-                   help="model-based identification: world parameters that set the option MDP's, integrated out per candidate, e.g. OPTION_CHASE")
+    p.add_argument(
+        "--instruction-prob",
+        type=float,
+        default=d.instruction_prob,
+        help=f"IF: probability that an episode is instructed (default {d.instruction_prob})",
+    )
+    p.add_argument(
+        "--instruction-scope",
+        choices=SCOPES,
+        default=d.instruction_scope,
+        help=f"IF: the teacher's names hold for their episode (Algorithm 2) or the rest of the role block (default {d.instruction_scope})",
+    )
+    p.add_argument(
+        "--instruction-every",
+        type=int,
+        default=None,
+        metavar="K",
+        help="IF: instruct every K-th episode instead of the uniform draws (a fixed schedule)",
+    )
+    p.add_argument(
+        "--instruction-at",
+        default=None,
+        metavar="CONDITION",
+        help='IF: instruct at an event instead, e.g. "has=no,has\'=yes": world features, primed for slice t+1, and their states',
+    )
+    p.add_argument(
+        "--salient",
+        default=None,
+        metavar="FEATURES",
+        help='DOS, IF: salient features as a prior over Q, e.g. "held=yes;has=yes:+1" (option-MDP states and their worth; default -max|R|)',
+    )
+    p.add_argument(
+        "--watch",
+        default=None,
+        metavar="POINTER:CONDITION",
+        help='DOS, IF: a period instruction, e.g. "retriever:has=yes" (the pointer\'s weights move only on transitions meeting it)',
+    )
+    p.add_argument(
+        "--unknown",
+        default=None,
+        metavar="PARAMETERS",
+        help="model-based identification: world parameters that set the option MDP's, integrated out per candidate, e.g. OPTION_CHASE",
+    )
 
 
 def flag_name(field: str) -> str:
@@ -114,8 +177,13 @@ def _settings(args: argparse.Namespace, world: fmdp.StructuredMDP) -> tuple[int,
     if args.workers < 1:
         raise DomainError("--workers", "at least 1 worker", str(args.workers))
     step_limit = args.step_limit if args.step_limit is not None else (world.horizon or 1000)
-    values = {"episodes": episodes, "nlearn": nlearn, "step_limit": step_limit, "role_block": args.role_block,
-              **{f.name: getattr(args, f.name) for f in fields(AgentConfig) if f.name not in ("episodes", "nlearn", "step_limit", "role_block")}}
+    values = {
+        "episodes": episodes,
+        "nlearn": nlearn,
+        "step_limit": step_limit,
+        "role_block": args.role_block,
+        **{f.name: getattr(args, f.name) for f in fields(AgentConfig) if f.name not in ("episodes", "nlearn", "step_limit", "role_block")},
+    }
     try:
         return runs, AgentConfig(**values)
     except DomainError as exc:  # name the flag, not the field
@@ -150,7 +218,9 @@ def _flag_errors(check) -> None:
 def _plan(args: argparse.Namespace) -> tuple[Plan, AgentKernels]:
     parameters = dict(args.param)
     world = open_domain(args.world, **parameters)
-    shared = AgentKernels(world, args.schema, lambda **other: open_domain(args.world, **{**parameters, **other}))  # refuses a world without a usable schema, here
+    shared = AgentKernels(
+        world, args.schema, lambda **other: open_domain(args.world, **{**parameters, **other})
+    )  # refuses a world without a usable schema, here
     runs, config = _settings(args, world)
     _flag_errors(lambda: shared.posterior(config))  # unknown parameters the option MDP cannot take: one line here
     teacher = bool({"if", "ifgreedy"} & set(args.agent))
@@ -163,9 +233,20 @@ def _plan(args: argparse.Namespace) -> tuple[Plan, AgentKernels]:
     target = str(Path(args.world).resolve()) if Path(args.world).exists() else args.world
     out = output_folder(args.out or f"results/learn/{world.name}")
     settings = {"world": target, "parameters": parameters, "schema": shared.schema.name, **config.settings()}
-    plan = Plan(f"learn/{world.name}", out, labels, runs, args.seed, settings, work="inference.learn:work", setup="inference.learn:kernels",
-                setup_args=(target, parameters, args.schema), first=("IF", "Q"), metrics="inference.run_statistics:run_metrics",
-                curve="inference.run_statistics:run_curve")
+    plan = Plan(
+        f"learn/{world.name}",
+        out,
+        labels,
+        runs,
+        args.seed,
+        settings,
+        work="inference.learn:work",
+        setup="inference.learn:kernels",
+        setup_args=(target, parameters, args.schema),
+        first=("IF", "Q"),
+        metrics="inference.run_statistics:run_metrics",
+        curve="inference.run_statistics:run_curve",
+    )
     return plan, shared
 
 
@@ -185,7 +266,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = the_plan.out
     results = load_runs(out, the_plan.labels, the_plan.runs)
     summary = summarize(results, args.agent, config, shared)
-    summary.update(world=shared.world.name, runs=the_plan.runs, settings=the_plan.settings, wall_seconds_this_invocation=round(time.perf_counter() - start, 1))
+    summary.update(
+        world=shared.world.name,
+        runs=the_plan.runs,
+        settings=the_plan.settings,
+        wall_seconds_this_invocation=round(time.perf_counter() - start, 1),
+    )
     text = format_summary(summary)
     print(text)
     write_atomically(out / "summary.txt", text + "\n")
@@ -217,8 +303,10 @@ def summarize(results: dict, agents: list[str], config: AgentConfig, shared: Age
         values, x = _curve(results, agent, config)
         window = x > x[-1] - config.episodes if agent != "dos" else x > config.nlearn
         tail = x > x[-1] - max(1, config.episodes // 5)
-        performance[CURVES[agent]] = {"return, world window": estimate(values[:, window].mean(axis=1)).as_dict(),
-                                      "return, last fifth": estimate(values[:, tail].mean(axis=1)).as_dict()}
+        performance[CURVES[agent]] = {
+            "return, world window": estimate(values[:, window].mean(axis=1)).as_dict(),
+            "return, last fifth": estimate(values[:, tail].mean(axis=1)).as_dict(),
+        }
     identification = {}
     for label in ("DOS", "IF"):
         if label not in results:
@@ -247,11 +335,14 @@ def _cell(e: dict, digits: int) -> str:
 
 def format_summary(summary: dict) -> str:
     s = summary["settings"]
-    lines = [f"fmdp learn {summary['world']} — {summary['runs']} runs per agent; NLEARN {s['nlearn']} + {s['episodes']} world episodes; "
-             f"binder {s['binder']}, identify {s['identify']}, likelihood {s['likelihood']}, instruction probability {s['instruction_prob']}, "
-             f"role block {s['role_block'] or 'none'}",
-             "[a, b] are 95% intervals over runs.", "",
-             f"  {'return per episode':<28}{'world window':>26}{'last fifth':>26}"]
+    lines = [
+        f"fmdp learn {summary['world']} — {summary['runs']} runs per agent; NLEARN {s['nlearn']} + {s['episodes']} world episodes; "
+        f"binder {s['binder']}, identify {s['identify']}, likelihood {s['likelihood']}, instruction probability {s['instruction_prob']}, "
+        f"role block {s['role_block'] or 'none'}",
+        "[a, b] are 95% intervals over runs.",
+        "",
+        f"  {'return per episode':<28}{'world window':>26}{'last fifth':>26}",
+    ]
     for agent, p in summary["performance"].items():
         lines.append(f"  {agent:<28}{_cell(p['return, world window'], 3):>26}{_cell(p['return, last fifth'], 3):>26}")
     for label, pointers in summary["identification"].items():
@@ -294,7 +385,10 @@ def plot(results: dict, agents: list[str], config: AgentConfig, shared: AgentKer
                 offset = config.nlearn if label == "DOS" else 0
                 u = updates_matrix(runs, pointer)
                 x = offset + block * (np.arange(u.shape[1]) + 1)
-                for row, values in ((0, u), (1, np.where(block_table(runs, pointer, "how") >= 0, block_table(runs, pointer, "correct"), np.nan))):
+                for row, values in (
+                    (0, u),
+                    (1, np.where(block_table(runs, pointer, "how") >= 0, block_table(runs, pointer, "correct"), np.nan)),
+                ):
                     mean, half = mean_band(values.astype(float))
                     w = max(1, len(x) // 50)
                     mean, half = smooth(mean, w), smooth(half, w)

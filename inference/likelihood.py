@@ -65,7 +65,9 @@ class ProjectedLikelihood:
         if not self.dependencies:
             return index
         if context is None or np.shape(context) != (n, len(self.dependencies)):
-            raise ValueError(f"component {self.component.pointers} needs a context of shape ({n}, {len(self.dependencies)}), found {np.shape(context)}")
+            raise ValueError(
+                f"component {self.component.pointers} needs a context of shape ({n}, {len(self.dependencies)}), found {np.shape(context)}"
+            )
         index = index.copy()
         for d, i in enumerate(self.dependencies):
             slots = self.schema.slot_positions[i]
@@ -85,10 +87,17 @@ class ProjectedLikelihood:
         step = max(1, CHUNK // self.n_candidates)
         if len(states) <= step:
             return self._chunk(states, actions, next_states, context)
-        return np.concatenate([
-            self._chunk(states[lo : lo + step], actions[lo : lo + step], next_states[lo : lo + step], None if context is None else context[lo : lo + step])
-            for lo in range(0, len(states), step)
-        ])
+        return np.concatenate(
+            [
+                self._chunk(
+                    states[lo : lo + step],
+                    actions[lo : lo + step],
+                    next_states[lo : lo + step],
+                    None if context is None else context[lo : lo + step],
+                )
+                for lo in range(0, len(states), step)
+            ]
+        )
 
     def _chunk(self, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray, context: np.ndarray | None) -> np.ndarray:
         n, c = len(states), self.n_candidates
@@ -129,6 +138,10 @@ class LikelihoodRatio(ProjectedLikelihood):
         self.nu = nu
 
     def _score(self, option_next: np.ndarray, option_s: np.ndarray, option_a: np.ndarray) -> np.ndarray:
-        numerator = self.schema.option_mdp.probability_batch(next_states=option_next, states=option_s, actions=option_a, features=self.features)
-        denominator = self.schema.reference.probability_batch(next_states=option_next, states=option_s, actions=option_a, features=self.features)
+        numerator = self.schema.option_mdp.probability_batch(
+            next_states=option_next, states=option_s, actions=option_a, features=self.features
+        )
+        denominator = self.schema.reference.probability_batch(
+            next_states=option_next, states=option_s, actions=option_a, features=self.features
+        )
         return np.maximum(self.nu, numerator) / np.maximum(self.nu, denominator)

@@ -47,8 +47,10 @@ class ObjectParameters:
         self.model = world.compiled[0]
         self.base = flatten_model(self.model)
         self.governed = self._governed(make_world, {int(p): k for k, row in enumerate(configurations) for p in row})
-        self.rows = {i: self._slices(flatten_model(make_world(**{n: float(v[i]) for n, v in self.values.items()}).compiled[0]))
-                     for i in range(self.n_objects)}
+        self.rows = {
+            i: self._slices(flatten_model(make_world(**{n: float(v[i]) for n, v in self.values.items()}).compiled[0]))
+            for i in range(self.n_objects)
+        }
         self.cumulative = self.base.cumulative.copy()  # rewritten per role draw
 
     def _governed(self, make_world, object_of: dict[int, int]) -> dict[int, int]:
@@ -61,8 +63,11 @@ class ObjectParameters:
                 node = nodes[i]
                 owners = {object_of[node.column - m]} if node.column - m in object_of else self._read_objects(i, columns, object_of, m)
                 if len(owners) != 1:
-                    raise DomainError(f"objects.{name}", "nodes that belong to one object (its feature, or reading one object's features)",
-                                      f"{node.name} reads objects {sorted(owners)}")
+                    raise DomainError(
+                        f"objects.{name}",
+                        "nodes that belong to one object (its feature, or reading one object's features)",
+                        f"{node.name} reads objects {sorted(owners)}",
+                    )
                 out[i] = owners.pop()
         return out
 

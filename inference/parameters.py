@@ -65,16 +65,23 @@ class AffineParameter:
         for world in (self.at_one, self.at_zero, self.at_half):
             world.features(self.features)  # unknown names: one located error
 
-    def coefficients(self, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray,
-                     features: Iterable[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def coefficients(
+        self, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray, features: Iterable[str] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(a, b) per transition: the likelihood over the features (or ``features``: another set θ governs) at θ = 1 and at θ = 0."""
         features = self.features if features is None else tuple(features)
-        a, b, half = (w.probability_batch(next_states=next_states, states=states, actions=actions, features=features) for w in (self.at_one, self.at_zero, self.at_half))
+        a, b, half = (
+            w.probability_batch(next_states=next_states, states=states, actions=actions, features=features)
+            for w in (self.at_one, self.at_zero, self.at_half)
+        )
         off = np.abs(half - (a + b) / 2)
         if off.size and off.max() > self.tolerance:
             t = int(off.argmax())
-            raise DomainError(f"parameter {self.name}", f"a likelihood over {', '.join(features)} affine in it (P(1/2) = (P(0) + P(1)) / 2)",
-                              f"P(1/2) = {half[t]:.6g} against {(a[t] + b[t]) / 2:.6g} (transition {t})")
+            raise DomainError(
+                f"parameter {self.name}",
+                f"a likelihood over {', '.join(features)} affine in it (P(1/2) = (P(0) + P(1)) / 2)",
+                f"P(1/2) = {half[t]:.6g} against {(a[t] + b[t]) / 2:.6g} (transition {t})",
+            )
         return a, b
 
 
@@ -174,13 +181,17 @@ class BetaMixturePosterior:
 
         pi, a, b = self.components
         theta = np.asarray(theta, dtype=float)
-        return np.tensordot(pi, beta_distribution.pdf(theta[None, ...], a.reshape(-1, *([1] * theta.ndim)), b.reshape(-1, *([1] * theta.ndim))), 1)
+        return np.tensordot(
+            pi, beta_distribution.pdf(theta[None, ...], a.reshape(-1, *([1] * theta.ndim)), b.reshape(-1, *([1] * theta.ndim))), 1
+        )
 
 
 def log_evidence(world: StructuredMDP, features: Iterable[str], states: np.ndarray, actions: np.ndarray, next_states: np.ndarray) -> float:
     """log Π_t P_J(s'_t | s_t, a_t) under ``world`` (every parameter known): a fixed hypothesis's evidence."""
     with np.errstate(divide="ignore"):
-        return float(np.log(world.probability_batch(next_states=next_states, states=states, actions=actions, features=tuple(features))).sum())
+        return float(
+            np.log(world.probability_batch(next_states=next_states, states=states, actions=actions, features=tuple(features))).sum()
+        )
 
 
 def role_posterior(role: np.ndarray, other: np.ndarray) -> np.ndarray:
@@ -208,8 +219,15 @@ class RoleIdentification:
     :func:`role_posterior`; each candidate's parameter estimate comes with it.  For the game's
     delayer: ``role_world = lambda k, c: fmdp.make("deictic_game", DELAYER=k + 1, RETRIEVER=..., CHASE=c)``."""
 
-    def __init__(self, schema, pointer: str, parameter: str, role_world: Callable[[int, float], StructuredMDP],
-                 other_world: Callable[[int], StructuredMDP], prior: tuple[float, float] = (1.0, 1.0)) -> None:
+    def __init__(
+        self,
+        schema,
+        pointer: str,
+        parameter: str,
+        role_world: Callable[[int, float], StructuredMDP],
+        other_world: Callable[[int], StructuredMDP],
+        prior: tuple[float, float] = (1.0, 1.0),
+    ) -> None:
         declared = schema.pointers[schema.pointer_index(pointer)]
         self.pointer, self.labels = pointer, tuple(declared.labels)
         self.features = [tuple(c) for c in declared.configurations]

@@ -20,9 +20,24 @@ from scipy import stats
 
 from fmdp.render.curves import mean_band, smooth  # the display helpers, shared with fmdp sweep
 
-__all__ = ["Estimate", "estimate", "t_quantile", "difference", "ratio", "nanmean_rows", "block_table", "updates_matrix", "censored_matrix",
-           "through_episode_matrix", "returns_matrix", "smooth",
-           "mean_band", "run_metrics", "run_curve", "CAUSES"]
+__all__ = [
+    "Estimate",
+    "estimate",
+    "t_quantile",
+    "difference",
+    "ratio",
+    "nanmean_rows",
+    "block_table",
+    "updates_matrix",
+    "censored_matrix",
+    "through_episode_matrix",
+    "returns_matrix",
+    "smooth",
+    "mean_band",
+    "run_metrics",
+    "run_curve",
+    "CAUSES",
+]
 
 #: The causes a run records per block (agents' ``{pointer}_how``), -1 = never identified.
 CAUSES = {0: "weights", 1: "event", 2: "instruction", -1: "never"}

@@ -76,11 +76,17 @@ class UnknownParameter:
         states = rng.integers(0, space.cards, size=(samples, len(space.cards)))
         actions = rng.integers(0, len(self.at_half.actions), size=samples)
         next_states = self.at_half.sample_batch(states, actions, rng)
-        p0, ph, p1 = (m.probability_batch(next_states=next_states, states=states, actions=actions, features=sorted(features)) for m in (self.at_zero, self.at_half, self.at_one))
+        p0, ph, p1 = (
+            m.probability_batch(next_states=next_states, states=states, actions=actions, features=sorted(features))
+            for m in (self.at_zero, self.at_half, self.at_one)
+        )
         off = np.abs(ph - (p0 + p1) / 2)
         if off.size and off.max() > AFFINE_TOLERANCE:
-            raise DomainError(f"unknown.{self.name}", f"a likelihood over {', '.join(sorted(features))} affine in it (P(1/2) = (P(0) + P(1)) / 2)",
-                              f"off by {off.max():.3g}")
+            raise DomainError(
+                f"unknown.{self.name}",
+                f"a likelihood over {', '.join(sorted(features))} affine in it (P(1/2) = (P(0) + P(1)) / 2)",
+                f"off by {off.max():.3g}",
+            )
 
 
 def parse_unknown(text: str | None) -> tuple[str, ...]:
@@ -111,13 +117,18 @@ def unknown_parameters(make_world: Callable[..., StructuredMDP], schema: str, na
         for i in governed_nodes(at[0.0], at[1.0]):
             node = at[0.0].compiled[0].nodes[i]
             if node.name in owner:
-                raise DomainError(f"unknown.{name}", "features governed by one unknown parameter each", f"{node.name} also by {owner[node.name]}")
+                raise DomainError(
+                    f"unknown.{name}", "features governed by one unknown parameter each", f"{node.name} also by {owner[node.name]}"
+                )
             owner[node.name] = name
             governed.add(node.name)
         parameter = UnknownParameter(name, at[0.0], at[0.5], at[1.0], frozenset(governed))
         if not any(parameter.governed & c for c in components):
-            raise DomainError(f"unknown.{name}", f"a parameter that governs some weight component's features ({', '.join(sorted(frozenset().union(*components)))})",
-                              f"only {', '.join(sorted(governed))}" if governed else "no table changes with it")
+            raise DomainError(
+                f"unknown.{name}",
+                f"a parameter that governs some weight component's features ({', '.join(sorted(frozenset().union(*components)))})",
+                f"only {', '.join(sorted(governed))}" if governed else "no table changes with it",
+            )
         for c in components:
             if parameter.governed & c:
                 parameter.check_affine(parameter.governed & c)
@@ -128,11 +139,18 @@ def unknown_parameters(make_world: Callable[..., StructuredMDP], schema: str, na
 def _check_layout(declared: StructuredMDP, option: StructuredMDP, name: str) -> None:
     """The candidates kernels read the tables at θ with the declared model's structure: refuse a parameter that changes it."""
     a, b = flat_model(declared), flat_model(option)
-    same = (a.log_prob.shape == b.log_prob.shape and np.array_equal(a.meta[:, [0, 1, 3, 4, 5, 7, 8, 9]], b.meta[:, [0, 1, 3, 4, 5, 7, 8, 9]])
-            and np.array_equal(a.block, b.block) and np.array_equal(a.parents, b.parents))
+    same = (
+        a.log_prob.shape == b.log_prob.shape
+        and np.array_equal(a.meta[:, [0, 1, 3, 4, 5, 7, 8, 9]], b.meta[:, [0, 1, 3, 4, 5, 7, 8, 9]])
+        and np.array_equal(a.block, b.block)
+        and np.array_equal(a.parents, b.parents)
+    )
     for i, node in enumerate(declared.compiled[0].nodes if same else ()):  # the auxiliary nodes' values (the kernels compute them)
         rows = slice(int(a.meta[i, 7]), int(a.meta[i, 7]) + len(node.argmax))
         same = same and (not node.auxiliary or np.array_equal(a.argmax[rows], b.argmax[rows]))
     if not same:
-        raise DomainError(f"unknown.{name}", "a parameter that changes the option MDP's probabilities, not its structure or deterministic nodes",
-                          "a different structure")
+        raise DomainError(
+            f"unknown.{name}",
+            "a parameter that changes the option MDP's probabilities, not its structure or deterministic nodes",
+            "a different structure",
+        )

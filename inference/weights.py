@@ -44,8 +44,17 @@ from .likelihood import LikelihoodRatio, ProjectedLikelihood
 from .readings import Cause, Conditioning, Identification, Likelihood
 from .subproblem import Subproblem
 
-__all__ = ["Cause", "Conditioning", "Identification", "Likelihood", "eq3_log_update", "weight_step", "log_weight_trajectory",
-           "first_identification", "FactoredPosterior"]
+__all__ = [
+    "Cause",
+    "Conditioning",
+    "Identification",
+    "Likelihood",
+    "eq3_log_update",
+    "weight_step",
+    "log_weight_trajectory",
+    "first_identification",
+    "FactoredPosterior",
+]
 
 #: ν, the floor of eq. 3 (the deictic game declares the same value, NU).
 DEFAULT_NU = 0.01
@@ -72,7 +81,9 @@ def eq3_log_update(log_w_tm1: np.ndarray, p_t: np.ndarray, nu: float) -> np.ndar
     return _log_normalize(log_w_tm1 + np.log(np.maximum(nu, p_t)))
 
 
-def weight_step(log_w_tm1: np.ndarray, log_evidence_t: np.ndarray, excluded: np.ndarray | None = None, forgetting: float = 0.0) -> np.ndarray:
+def weight_step(
+    log_w_tm1: np.ndarray, log_evidence_t: np.ndarray, excluded: np.ndarray | None = None, forgetting: float = 0.0
+) -> np.ndarray:
     """One step of a component's weights (C,) in log space: forget, then weigh the evidence.
 
     Forgetting tempers the weights, w ∝ w_{t-1}^(1−λ); then every admissible candidate gets its
@@ -107,9 +118,17 @@ def first_identification(log_w: np.ndarray, threshold: float) -> int:
 class FactoredPosterior:
     """Weight vectors w^l(·, ψ(s)) over the candidates of each component of a schema (module docstring)."""
 
-    def __init__(self, schema: DeicticOptionSchema, nu: float = DEFAULT_NU, threshold: float = DEFAULT_THRESHOLD,
-                 conditioning: Conditioning | str = Conditioning.ARGMAX, identification: Identification | str = Identification.KNOWLEDGE,
-                 likelihood: Likelihood | str = Likelihood.PROJECTED, forgetting: float = 0.0, keep_updating: bool = False) -> None:
+    def __init__(
+        self,
+        schema: DeicticOptionSchema,
+        nu: float = DEFAULT_NU,
+        threshold: float = DEFAULT_THRESHOLD,
+        conditioning: Conditioning | str = Conditioning.ARGMAX,
+        identification: Identification | str = Identification.KNOWLEDGE,
+        likelihood: Likelihood | str = Likelihood.PROJECTED,
+        forgetting: float = 0.0,
+        keep_updating: bool = False,
+    ) -> None:
         if not 0.0 < nu <= 1.0:
             raise DomainError("nu", "a floor in (0, 1]", repr(nu))
         if not 0.0 < threshold <= 1.0:
@@ -125,10 +144,14 @@ class FactoredPosterior:
         self.forgetting = forgetting
         self.keep_updating = keep_updating
         if self.likelihood is Likelihood.RATIO and schema.reference is None:
-            raise DomainError(f"schema {schema.name!r}: reference", "a reference model for the ratio likelihood (schemas.reference)", "none")
+            raise DomainError(
+                f"schema {schema.name!r}: reference", "a reference model for the ratio likelihood (schemas.reference)", "none"
+            )
         self.components = schema.components
-        self.likelihoods = tuple(LikelihoodRatio(schema, c, nu) if self.likelihood is Likelihood.RATIO else ProjectedLikelihood(schema, c)
-                                 for c in self.components)
+        self.likelihoods = tuple(
+            LikelihoodRatio(schema, c, nu) if self.likelihood is Likelihood.RATIO else ProjectedLikelihood(schema, c)
+            for c in self.components
+        )
         self._component_of = {schema.pointer_index(p): l for l, c in enumerate(self.components) for p in c.pointers}
         self._internal = [self._internal_conflicts(lk) for lk in self.likelihoods]
         self._subproblems: dict[tuple[int, ...], Subproblem] = {}
@@ -332,8 +355,9 @@ class FactoredPosterior:
             sub.updates[l] += 1
         self._identify(sub, state[None], next_state[None], instructed)
 
-    def update_batch(self, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray,
-                     fixed: Mapping[str | int, int | str] | None = None) -> list[np.ndarray | None]:
+    def update_batch(
+        self, states: np.ndarray, actions: np.ndarray, next_states: np.ndarray, fixed: Mapping[str | int, int | str] | None = None
+    ) -> list[np.ndarray | None]:
         """T consecutive updates, exactly as :meth:`update` makes them one by one.
 
         Returns, per component, the (T, C) normalised log weights after each update (None for a

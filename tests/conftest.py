@@ -45,8 +45,9 @@ def pgmpy_conditional(mdp: StructuredMDP, state: np.ndarray, action: int) -> np.
     return values.reshape(-1)
 
 
-def random_mdp(seed: int, n_features: int = 3, max_card: int = 3, n_aux: int = 1, n_actions: int = 2,
-               intra: float = 0.5, max_parents: int = 3) -> StructuredMDP:
+def random_mdp(
+    seed: int, n_features: int = 3, max_card: int = 3, n_aux: int = 1, n_actions: int = 2, intra: float = 0.5, max_parents: int = 3
+) -> StructuredMDP:
     """A random structured MDP with intra-slice arcs, deterministic auxiliary nodes and shared CPDs.
 
     Each action orders its slice t+1 and auxiliary nodes at random; a node's parents are drawn
@@ -62,8 +63,10 @@ def random_mdp(seed: int, n_features: int = 3, max_card: int = 3, n_aux: int = 1
         order = [str(c) for c in rng.permutation(children)]
         cpds = {}
         for pos, child in enumerate(order):
-            if child in shared and rng.random() < 0.5 and all(
-                (p in space.names) or (p.rstrip("'") in order[:pos]) or (p in order[:pos]) for p in shared[child].parents
+            if (
+                child in shared
+                and rng.random() < 0.5
+                and all((p in space.names) or (p.rstrip("'") in order[:pos]) or (p in order[:pos]) for p in shared[child].parents)
             ):
                 cpds[child] = shared[child]  # the same object under two actions
                 continue
@@ -129,7 +132,7 @@ def live_processes() -> dict[int, tuple[int, int, str]]:
             command = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
         except OSError:
             continue
-        fields = stat[stat.rindex(")") + 2:].split()
+        fields = stat[stat.rindex(")") + 2 :].split()
         if fields[0] != "Z":
             found[int(entry.name)] = (int(fields[1]), int(fields[2]), command)
     return found

@@ -31,11 +31,39 @@ def one_step(kernels, q, identified, alpha=0.2):
     stats = np.zeros(3)  # return, steps, told
     truth = np.array([0, 1])
     buffer = TransitionBuffer(kernels.world_flat.n_features, 0)
-    _world_episode(kernels.world_step, *compiled.schema.kernels)(*kernels.trigger(None), False, *kernels.watch(compiled, None), buffer.rows,
-                   buffer.actions, buffer.counter, q, np.arange(len(kernels.world.space)), truth, np.zeros(2, dtype=np.int64), np.full(2, -1),
-                   kernels.ranks(compiled), kernels.lift, True, True, False, alpha, kernels.option.discount, 0.1, 1, FastRandom(np.random.default_rng(0)).state, kernels.option_strides,
-                  kernels.world_flat.n_features, kernels.world_flat.n_columns, kernels.world_flat.arrays, kernels.world_episodes.arrays,
-                  kernels.world_rewards.arrays, state.arrays, compiled.schema.arrays, compiled.settings, stats)
+    _world_episode(kernels.world_step, *compiled.schema.kernels)(
+        *kernels.trigger(None),
+        False,
+        *kernels.watch(compiled, None),
+        buffer.rows,
+        buffer.actions,
+        buffer.counter,
+        q,
+        np.arange(len(kernels.world.space)),
+        truth,
+        np.zeros(2, dtype=np.int64),
+        np.full(2, -1),
+        kernels.ranks(compiled),
+        kernels.lift,
+        True,
+        True,
+        False,
+        alpha,
+        kernels.option.discount,
+        0.1,
+        1,
+        FastRandom(np.random.default_rng(0)).state,
+        kernels.option_strides,
+        kernels.world_flat.n_features,
+        kernels.world_flat.n_columns,
+        kernels.world_flat.arrays,
+        kernels.world_episodes.arrays,
+        kernels.world_rewards.arrays,
+        state.arrays,
+        compiled.schema.arrays,
+        compiled.settings,
+        stats,
+    )
     assert stats[1] == 1 and stats[0] == 0.0
     return q
 
@@ -56,8 +84,17 @@ def test_if_learning_rate_schedule(kernels, identified, rate):
 
 def test_instructed_episodes_bind_the_true_roles_from_the_first_step(kernels):
     config = agent_config(episodes=40, nlearn=0, instruction_prob=1.0, greedy_every=10**6)
-    out = _world_phase(kernels, config, 40, kernels.new_q(), np.random.default_rng(0), FastRandom(np.random.default_rng(1)),
-                      learn=True, schedule=True, instruct=True)
+    out = _world_phase(
+        kernels,
+        config,
+        40,
+        kernels.new_q(),
+        np.random.default_rng(0),
+        FastRandom(np.random.default_rng(1)),
+        learn=True,
+        schedule=True,
+        instruct=True,
+    )
     assert out["instructed"].all()
     for pointer in ("delayer", "retriever"):
         assert (out[f"{pointer}_how"] == 2).all() and out[f"{pointer}_correct"].all()
@@ -68,8 +105,9 @@ def test_dos_makes_no_q_update_in_the_game_world(kernels):
     q = np.random.default_rng(0).random((kernels.option.space.size, 4)).astype(np.float32)
     before = q.copy()
     config = agent_config(episodes=20, nlearn=0)
-    _world_phase(kernels, config, 20, q, np.random.default_rng(1), FastRandom(np.random.default_rng(2)),
-                learn=False, schedule=False, instruct=False)
+    _world_phase(
+        kernels, config, 20, q, np.random.default_rng(1), FastRandom(np.random.default_rng(2)), learn=False, schedule=False, instruct=False
+    )
     np.testing.assert_array_equal(q, before)
 
 
@@ -100,7 +138,7 @@ def test_ifgreedy_evaluations_leave_if_unchanged(kernels):
 def _block_steps(out: dict, block: int) -> np.ndarray:
     """Cumulative steps of a block's episodes (the weights' updates while a pointer is unknown and untold)."""
     length = int(out["role_block"])
-    return np.cumsum(out["steps"][block * length: (block + 1) * length])
+    return np.cumsum(out["steps"][block * length : (block + 1) * length])
 
 
 def test_the_episode_count_runs_to_the_end_of_the_identifying_episode(kernels):
@@ -165,8 +203,10 @@ def test_knowledge_identifies_the_true_roles_and_the_delayer_first(kernels, like
     delayer in fewer updates than the retriever."""
     from domains.deictic_game.analysis import updates_matrix
 
-    runs = [run_if(kernels, agent_config(episodes=200, nlearn=0, instruction_prob=0.0, likelihood=likelihood, identify="knowledge"), seed)
-            for seed in range(3)]
+    runs = [
+        run_if(kernels, agent_config(episodes=200, nlearn=0, instruction_prob=0.0, likelihood=likelihood, identify="knowledge"), seed)
+        for seed in range(3)
+    ]
     for pointer in ("delayer", "retriever"):
         how = np.concatenate([r[f"{pointer}_how"] for r in runs])
         correct = np.concatenate([r[f"{pointer}_correct"] for r in runs])
@@ -184,7 +224,22 @@ def test_two_pointers_never_bind_one_adversary_in_the_agents(kernels):
 
 
 def reproduce(out, *extra):
-    return [sys.executable, "-m", "fmdp", "reproduce", "figure2", "--runs", "2", "--episodes", "30", "--nlearn", "300", "--out", str(out), *extra]
+    return [
+        sys.executable,
+        "-m",
+        "fmdp",
+        "reproduce",
+        "figure2",
+        "--runs",
+        "2",
+        "--episodes",
+        "30",
+        "--nlearn",
+        "300",
+        "--out",
+        str(out),
+        *extra,
+    ]
 
 
 @pytest.mark.slow
@@ -310,11 +365,19 @@ def test_changed_settings_in_the_same_folder_are_refused(tmp_path):
 
 @pytest.mark.slow
 def test_bad_arguments(tmp_path):
-    bad = subprocess.run([sys.executable, "-m", "fmdp", "reproduce", "figure2", "--runs", "0", "--out", str(tmp_path)], capture_output=True, text=True)
+    bad = subprocess.run(
+        [sys.executable, "-m", "fmdp", "reproduce", "figure2", "--runs", "0", "--out", str(tmp_path)], capture_output=True, text=True
+    )
     assert bad.returncode == 2 and "--runs" in bad.stderr and "Traceback" not in bad.stderr
-    for flag, value, expected in (("--forgetting", "1.5", "a rate in [0, 1)"), ("--episodes", "0", "an integer >= 1"),
-                                  ("--identify", "weights", "invalid choice"), ("--likelihood", "exact", "invalid choice")):
-        bad = subprocess.run([sys.executable, "-m", "fmdp", "reproduce", "figure2", flag, value, "--out", str(tmp_path)], capture_output=True, text=True)
+    for flag, value, expected in (
+        ("--forgetting", "1.5", "a rate in [0, 1)"),
+        ("--episodes", "0", "an integer >= 1"),
+        ("--identify", "weights", "invalid choice"),
+        ("--likelihood", "exact", "invalid choice"),
+    ):
+        bad = subprocess.run(
+            [sys.executable, "-m", "fmdp", "reproduce", "figure2", flag, value, "--out", str(tmp_path)], capture_output=True, text=True
+        )
         assert bad.returncode == 2 and flag in bad.stderr and expected in bad.stderr and "Traceback" not in bad.stderr, bad.stderr
     bad = subprocess.run([sys.executable, "-m", "fmdp", "reproduce", "figure3"], capture_output=True, text=True)
     assert bad.returncode == 2 and "did you mean 'figure2'?" in bad.stderr
@@ -341,10 +404,17 @@ def test_agents_posterior_on_relabelled_worlds_is_the_librarys(kernels):
         out[xs], out[ys] = v[xs[order]], v[ys[order]]
         return out
 
-    for config in (agent_config(), agent_config(likelihood="ratio"), agent_config(identify="confirm-top"), agent_config(identify="threshold", forgetting=0.01)):
+    for config in (
+        agent_config(),
+        agent_config(likelihood="ratio"),
+        agent_config(identify="confirm-top"),
+        agent_config(identify="threshold", forgetting=0.01),
+    ):
         compiled = kernels.posterior(config)
         state = compiled.new_state()
-        reference = FactoredPosterior(kernels.schema, identification=config.identify, likelihood=config.likelihood, forgetting=config.forgetting)
+        reference = FactoredPosterior(
+            kernels.schema, identification=config.identify, likelihood=config.likelihood, forgetting=config.forgetting
+        )
         world_at = relabelling(kernels.schema, order)
         for s, a, n in zip(S, A, N):
             bind(state.arrays, compiled.schema.arrays)

@@ -10,8 +10,22 @@ import networkx as nx
 
 ROOT = Path(__file__).resolve().parents[1]
 #: Lower layers first; a module may import its own layer's modules and any layer before it.
-LAYERS = ["fmdp.errors", "fmdp.files", "fmdp.model", "fmdp.compile", "fmdp.deixis", "fmdp.formats", "fmdp.solve", "fmdp.render",
-          "fmdp.env", "fmdp.plugins", "fmdp.cli", "fmdp", "inference", "domains"]
+LAYERS = [
+    "fmdp.errors",
+    "fmdp.files",
+    "fmdp.model",
+    "fmdp.compile",
+    "fmdp.deixis",
+    "fmdp.formats",
+    "fmdp.solve",
+    "fmdp.render",
+    "fmdp.env",
+    "fmdp.plugins",
+    "fmdp.cli",
+    "fmdp",
+    "inference",
+    "domains",
+]
 
 
 def module_name(path: Path) -> str:

@@ -66,7 +66,11 @@ def test_prob_projected_on_features():
 
 
 def test_prob_bad_state_value_names_the_near_state():
-    assert_user_error(fmdp_cli("prob", "coffee_robot", "--state", STATE.replace("office", "offce"), "--action", "delc", "--next", NEXT), "'offce'", "did you mean 'office'?")
+    assert_user_error(
+        fmdp_cli("prob", "coffee_robot", "--state", STATE.replace("office", "offce"), "--action", "delc", "--next", NEXT),
+        "'offce'",
+        "did you mean 'office'?",
+    )
 
 
 def test_prob_invalid_action():
@@ -93,8 +97,12 @@ def test_bad_out_paths_get_one_line(tmp_path, where, command):
     (tmp_path / "afile").write_text("x")
     (tmp_path / "ro").mkdir()
     (tmp_path / "ro").chmod(0o500)
-    target = {"missing parent": tmp_path / "no" / "such" / "x.out", "a directory": tmp_path,
-              "a file as the parent": tmp_path / "afile" / "x.out", "read-only folder": tmp_path / "ro" / "x.out"}[where]
+    target = {
+        "missing parent": tmp_path / "no" / "such" / "x.out",
+        "a directory": tmp_path,
+        "a file as the parent": tmp_path / "afile" / "x.out",
+        "read-only folder": tmp_path / "ro" / "x.out",
+    }[where]
     try:
         run = fmdp_cli(*command, "--out", target)
     finally:
@@ -123,7 +131,9 @@ def test_bad_out_folder_for_a_reproduction(tmp_path, where):
 
 def test_a_closed_pipe_is_not_a_traceback():
     """`fmdp info sysadmin --param n=120 | head -1`: the reader leaves long before the output (past a pipe's 64 KB) is written."""
-    proc = subprocess.Popen([sys.executable, "-m", "fmdp", "info", "sysadmin", "--param", "n=120"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fmdp", "info", "sysadmin", "--param", "n=120"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT
+    )
     proc.stdout.readline()
     proc.stdout.close()
     err = proc.stderr.read().decode()
@@ -132,16 +142,27 @@ def test_a_closed_pipe_is_not_a_traceback():
 
 
 def test_a_pipe_closed_after_the_last_write_is_quiet_too():
-    run = subprocess.run(f"{sys.executable} -m fmdp export {ROOT / 'tests/data/spudd/ippc2011/game_of_life_inst_mdp__1.spudd'} | head -c 10",
-                         shell=True, capture_output=True, text=True, cwd=ROOT, executable="/bin/bash")
+    run = subprocess.run(
+        f"{sys.executable} -m fmdp export {ROOT / 'tests/data/spudd/ippc2011/game_of_life_inst_mdp__1.spudd'} | head -c 10",
+        shell=True,
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        executable="/bin/bash",
+    )
     assert run.stdout == "// exporte" and run.stderr == "", run.stderr
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_long_command_stops_on_a_signal_with_one_line(sig, code):
     """`fmdp solve` of a 2^20-state model takes minutes: a signal stops it within seconds, one line, no traceback."""
-    proc = subprocess.Popen([sys.executable, "-m", "fmdp", "solve", "sysadmin", "--param", "n=20", "--horizon", "3"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fmdp", "solve", "sysadmin", "--param", "n=20", "--horizon", "3"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
     time.sleep(4)
     assert proc.poll() is None, "the solve should still be running"
     sent = time.time()
@@ -185,13 +206,19 @@ def test_every_option_of_every_command_has_help():
     from domains.deictic_game.instruction_kinds import _parser as instructions_parser
     from fmdp.cli.main import build_parser
 
-    assert _undocumented(build_parser(), "fmdp") + _undocumented(figure2_parser(), "fmdp reproduce figure2") + \
-        _undocumented(instructions_parser(), "fmdp reproduce instructions") == []
+    assert (
+        _undocumented(build_parser(), "fmdp")
+        + _undocumented(figure2_parser(), "fmdp reproduce figure2")
+        + _undocumented(instructions_parser(), "fmdp reproduce instructions")
+        == []
+    )
 
 
 def test_type_errors_name_kinds_in_words(tmp_path):
     path = tmp_path / "d.toml"
-    path.write_text('[parameters]\nn = 3\n[[variables]]\nname = 1\nstates = ["a"]\n[[actions]]\nname = "go"\n[[cpds]]\nchild = "x"\nmechanism = "uniform"\n')
+    path.write_text(
+        '[parameters]\nn = 3\n[[variables]]\nname = 1\nstates = ["a"]\n[[actions]]\nname = "go"\n[[cpds]]\nchild = "x"\nmechanism = "uniform"\n'
+    )
     run = fmdp_cli("check", path)
     assert run.returncode == 2 and "expected a string, found an integer 1" in run.stderr, run.stderr
     run = fmdp_cli("info", "sysadmin", "--param", "n=2.5")
@@ -199,16 +226,28 @@ def test_type_errors_name_kinds_in_words(tmp_path):
 
 
 def test_prob_errors_name_the_flag_and_features_need_only_what_they_read(tmp_path):
-    assert_user_error(fmdp_cli("prob", "coffee_robot", "--state", STATE, "--action", "delc", "--next", "huc=yes"), "--next", "no value for hrc")
+    assert_user_error(
+        fmdp_cli("prob", "coffee_robot", "--state", STATE, "--action", "delc", "--next", "huc=yes"), "--next", "no value for hrc"
+    )
     run = fmdp_cli("prob", "coffee_robot", "--state", STATE, "--action", "delc", "--next", "huc=yes", "--features", "huc")
     assert run.returncode == 0 and float(run.stdout.splitlines()[0].split("=")[-1]) == pytest.approx(0.75, abs=1e-15), run.stderr
-    assert_user_error(fmdp_cli("prob", "coffee_robot", "--state", STATE, "--action", "delc", "--next", "huc=yes", "--features", "hux"), "--features", "did you mean 'huc'?")
+    assert_user_error(
+        fmdp_cli("prob", "coffee_robot", "--state", STATE, "--action", "delc", "--next", "huc=yes", "--features", "hux"),
+        "--features",
+        "did you mean 'huc'?",
+    )
     # an intra-slice arc: lane' reads speed', so projecting on lane needs speed in --next too
     readme = (ROOT / "README.md").read_text()
     (tmp_path / "robot.toml").write_text(re.search(r"```toml\n(.*?)```", readme, re.S).group(1))
     robot = tmp_path / "robot.toml"
-    assert_user_error(fmdp_cli("prob", robot, "--state", "speed=slow,lane=mid", "--action", "go", "--next", "lane=right", "--features", "lane"), "--next", "no value for speed")
-    run = fmdp_cli("prob", robot, "--state", "speed=slow,lane=mid", "--action", "go", "--next", "lane=right,speed=fast", "--features", "lane")
+    assert_user_error(
+        fmdp_cli("prob", robot, "--state", "speed=slow,lane=mid", "--action", "go", "--next", "lane=right", "--features", "lane"),
+        "--next",
+        "no value for speed",
+    )
+    run = fmdp_cli(
+        "prob", robot, "--state", "speed=slow,lane=mid", "--action", "go", "--next", "lane=right,speed=fast", "--features", "lane"
+    )
     assert run.returncode == 0 and float(run.stdout.splitlines()[0].split("=")[-1]) == pytest.approx(0.5, abs=1e-15), run.stderr
 
 
@@ -230,13 +269,16 @@ def test_version_and_bare_fmdp():
     assert bare.stderr.startswith("usage: fmdp") and "a command is needed" in bare.stderr.splitlines()[-1]
 
 
-@pytest.mark.parametrize("args, suggestion", [
-    (["solve", "sysadmin", "--hoizon", "3"], "did you mean '--horizon'?"),
-    (["prob", "sysadmin", "--sate", "c1=up", "--action", "noop", "--next", "c1=up"], "did you mean '--state'?"),
-    (["--mechansms", "x", "check", "sysadmin"], "did you mean '--mechanisms'?"),
-    (["slove", "sysadmin"], "did you mean 'solve'?"),
-    (["bench", "--quik", "kernel"], "did you mean '--quick'?"),
-])
+@pytest.mark.parametrize(
+    "args, suggestion",
+    [
+        (["solve", "sysadmin", "--hoizon", "3"], "did you mean '--horizon'?"),
+        (["prob", "sysadmin", "--sate", "c1=up", "--action", "noop", "--next", "c1=up"], "did you mean '--state'?"),
+        (["--mechansms", "x", "check", "sysadmin"], "did you mean '--mechanisms'?"),
+        (["slove", "sysadmin"], "did you mean 'solve'?"),
+        (["bench", "--quik", "kernel"], "did you mean '--quick'?"),
+    ],
+)
 def test_a_mistyped_option_or_command_gets_a_did_you_mean(args, suggestion):
     assert_user_error(fmdp_cli(*args), suggestion)
 
@@ -260,8 +302,24 @@ def _option_lines(help_text: str) -> list[str]:
     return [" ".join(" ".join(e).split()) for e in entries if not e[0].lstrip().startswith(("-h,", "--version"))]
 
 
-@pytest.mark.parametrize("command", [[], ["check"], ["info"], ["prob"], ["solve"], ["export"], ["render"], ["bench"], ["learn"],
-                                     ["sweep"], ["rddl", "table"], ["reproduce", "figure2"], ["reproduce", "instructions"]])
+@pytest.mark.parametrize(
+    "command",
+    [
+        [],
+        ["check"],
+        ["info"],
+        ["prob"],
+        ["solve"],
+        ["export"],
+        ["render"],
+        ["bench"],
+        ["learn"],
+        ["sweep"],
+        ["rddl", "table"],
+        ["reproduce", "figure2"],
+        ["reproduce", "instructions"],
+    ],
+)
 def test_every_option_says_its_default_in_help(command):
     run = fmdp_cli(*command, "--help")
     assert run.returncode == 0, run.stderr
@@ -273,7 +331,9 @@ def test_solve_prints_its_size_and_estimate_first_then_an_eta():
     run = fmdp_cli("solve", ROOT / "tests/data/spudd/ippc2011/sysadmin_inst_mdp__1.spudd")
     assert run.returncode == 0, run.stderr
     lines = run.stderr.splitlines()
-    assert re.match(r"solve: sysadmin_inst_mdp__1: 1,024 states x 11 actions, 40 backups \(flat\); estimated [\d.]+ (s|ms) \(set-up", lines[0]), lines
+    assert re.match(
+        r"solve: sysadmin_inst_mdp__1: 1,024 states x 11 actions, 40 backups \(flat\); estimated [\d.]+ (s|ms) \(set-up", lines[0]
+    ), lines
     assert all(line.startswith("solve: ") and "elapsed" in line for line in lines[1:]), lines
     assert all(re.match(r"solve: (backups|building P|step \d+/40, .*, ETA )", line) for line in lines[1:]), lines
 

@@ -59,9 +59,16 @@ def test_generated_modules_are_cached_by_content(tmp_path, monkeypatch):
     assert "import numba" in source and "eval" not in source and "exec" not in source
 
 
-@pytest.mark.parametrize("name, parameters, features", [("sysadmin", {"n": 6}, None), ("sysadmin", {"n": 6}, ["c2", "c3"]),
-                                                          ("coffee_robot", {}, None), ("deictic_game", {"N_ADVERSARIES": 3}, None),
-                                                          ("deictic_game", {"N_ADVERSARIES": 3}, ["ax", "ay"])])
+@pytest.mark.parametrize(
+    "name, parameters, features",
+    [
+        ("sysadmin", {"n": 6}, None),
+        ("sysadmin", {"n": 6}, ["c2", "c3"]),
+        ("coffee_robot", {}, None),
+        ("deictic_game", {"N_ADVERSARIES": 3}, None),
+        ("deictic_game", {"N_ADVERSARIES": 3}, ["ax", "ay"]),
+    ],
+)
 def test_the_generated_batch_probability_is_eq2_bit_for_bit(name, parameters, features):
     """The generated loop adds the same log entries in the same order as the numpy path: equal
     log P (and projections through auxiliary nodes), impossible transitions included; out-of-range
@@ -74,10 +81,16 @@ def test_the_generated_batch_probability_is_eq2_bit_for_bit(name, parameters, fe
     actions = rng.integers(0, len(mdp.actions), size=2000)
     next_states = mdp.sample_batch(states, actions, rng)
     next_states[::5] = mdp.sample_initial(rng, len(next_states[::5]))
-    np.testing.assert_array_equal(log_probability_batch(mdp, next_states, states, actions, features),
-                                  mdp.log_probability_batch(next_states=next_states, states=states, actions=actions, features=features))
-    np.testing.assert_allclose(probability_batch(mdp, next_states, states, actions, features),
-                               mdp.probability_batch(next_states=next_states, states=states, actions=actions, features=features), rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(
+        log_probability_batch(mdp, next_states, states, actions, features),
+        mdp.log_probability_batch(next_states=next_states, states=states, actions=actions, features=features),
+    )
+    np.testing.assert_allclose(
+        probability_batch(mdp, next_states, states, actions, features),
+        mdp.probability_batch(next_states=next_states, states=states, actions=actions, features=features),
+        rtol=1e-12,
+        atol=0,
+    )
     bad = states.copy()
     bad[7, 0] = mdp.space.variables[0].card
     with pytest.raises(fmdp.DomainError, match=rf"state values \[{mdp.space.names[0]}\]"):
@@ -86,7 +99,9 @@ def test_the_generated_batch_probability_is_eq2_bit_for_bit(name, parameters, fe
         log_probability_batch(mdp, next_states, states, np.full(len(states), len(mdp.actions)), features)
 
 
-@pytest.mark.parametrize("name, schema_name, ratio", [("deictic_game", "fetch", False), ("deictic_game", "fetch", True), ("pursuit", "evade", False)])
+@pytest.mark.parametrize(
+    "name, schema_name, ratio", [("deictic_game", "fetch", False), ("deictic_game", "fetch", True), ("pursuit", "evade", False)]
+)
 def test_the_generated_candidates_kernel_equals_the_table_kernel(name, schema_name, ratio):
     """The weight components' projected likelihoods (eq. 3) as generated code: every candidate's
     log P^l_O and the auxiliary values left in x equal the table-driven kernel's, float for float."""

@@ -51,7 +51,9 @@ def _read_summary_csv(path: Path):
     keys = [c for c in rows[0] if not any(c.startswith(m + " ") for m in measures)]
     number = lambda text: float(text) if text else float("nan")
     points = [tuple((k, row[k]) for k in keys) for row in rows]
-    estimates = [{m: Estimate(number(row[f"{m} mean"]), number(row[f"{m} low"]), number(row[f"{m} high"]), 0) for m in measures} for row in rows]
+    estimates = [
+        {m: Estimate(number(row[f"{m} mean"]), number(row[f"{m} low"]), number(row[f"{m} high"]), 0) for m in measures} for row in rows
+    ]
     return points, estimates
 
 
@@ -88,8 +90,12 @@ def _printed_figures() -> str:
     ``fmdp learn``'s pursuit runs, and the summary of commit 57a8b9f kept under docs/figure2/history
     with its command)."""
     docs = ROOT / "docs"
-    paths = [*(docs / "figure2").rglob("summary.txt"), *(docs / "instructions").rglob("summary.txt"), *(docs / "learn").rglob("summary.txt"),
-             *(docs / "figure2" / "history").glob("*.txt")]
+    paths = [
+        *(docs / "figure2").rglob("summary.txt"),
+        *(docs / "instructions").rglob("summary.txt"),
+        *(docs / "learn").rglob("summary.txt"),
+        *(docs / "figure2" / "history").glob("*.txt"),
+    ]
     return "\n".join(p.read_text(encoding="utf-8") for p in paths)
 
 

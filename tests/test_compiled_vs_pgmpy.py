@@ -18,7 +18,10 @@ def assert_matches_pgmpy(mdp, states=None):
             np.testing.assert_allclose(ours, oracle, rtol=0, atol=1e-12)
             with np.errstate(divide="ignore"):
                 np.testing.assert_allclose(
-                    mdp.log_probability_batch(next_states=all_next, states=np.tile(s, (len(all_next), 1)), actions=a), np.log(oracle), rtol=0, atol=1e-9
+                    mdp.log_probability_batch(next_states=all_next, states=np.tile(s, (len(all_next), 1)), actions=a),
+                    np.log(oracle),
+                    rtol=0,
+                    atol=1e-9,
                 )
 
 

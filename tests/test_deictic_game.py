@@ -41,7 +41,16 @@ def binom_ok(successes, n, p):
 
 def test_parameters_are_the_design_defaults(world):
     p = world.parameters
-    assert (p["SLIP"], p["CHASE"], p["HOLD"], p["N_ADVERSARIES"], p["ROLE_BLOCK"], p["STEP_LIMIT"], p["GAMMA"], p["NU"]) == (0.1, 0.8, 0.7, 8, 10, 1000, 0.95, 0.01)
+    assert (p["SLIP"], p["CHASE"], p["HOLD"], p["N_ADVERSARIES"], p["ROLE_BLOCK"], p["STEP_LIMIT"], p["GAMMA"], p["NU"]) == (
+        0.1,
+        0.8,
+        0.7,
+        8,
+        10,
+        1000,
+        0.95,
+        0.01,
+    )
     option = world.schemas["fetch"].option_mdp
     assert (option.parameters["CHASE"], option.parameters["HOLD"]) == (0.75, 0.75)
     assert option.parameters["MAP"] != p["MAP"]  # the option MDP's obstacles differ
@@ -220,7 +229,12 @@ def test_roles_as_parameters_relabel_the_canonical_world(world):
     s = world.sample_initial(rng, size=3000)
     a = rng.integers(0, 4, size=3000)
     s_next = world.sample_batch(s, a, rng)
-    np.testing.assert_allclose(other.probability_batch(next_states=relabel(s_next), states=relabel(s), actions=a), world.probability_batch(next_states=s_next, states=s, actions=a), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(
+        other.probability_batch(next_states=relabel(s_next), states=relabel(s), actions=a),
+        world.probability_batch(next_states=s_next, states=s, actions=a),
+        rtol=1e-12,
+        atol=0,
+    )
 
 
 def test_malformed_map_is_reported(tmp_path):
@@ -269,7 +283,9 @@ def test_chase_is_uniform_among_the_free_reducing_moves(world):
     nxt = s.copy()
     nxt[world.space.position("y1")] = 3
     for feature in ("x1", "y1"):
-        assert pgmpy_local_conditional(world, 0, s, nxt, feature) == pytest.approx(world.probability(next_state=nxt, state=s, action=0, features=[feature]), abs=1e-12)
+        assert pgmpy_local_conditional(world, 0, s, nxt, feature) == pytest.approx(
+            world.probability(next_state=nxt, state=s, action=0, features=[feature]), abs=1e-12
+        )
 
 
 def test_chase_rule_any_is_the_earlier_rule(world):
@@ -299,7 +315,9 @@ def test_benign_adversaries_and_the_benign_retriever_are_mobile_obstacles(world,
     assert p == pytest.approx({"N": SLIP / 4, "S": SLIP / 4, "E": 0.0, "W": SLIP / 4, "s": 1 - SLIP + SLIP / 4}, abs=1e-12)
     nxt = s.copy()  # the agent stays
     for feature in ("ax", "ay"):
-        assert pgmpy_local_conditional(world, e, s, nxt, feature) == pytest.approx(world.probability(next_state=nxt, state=s, action=e, features=[feature]), abs=1e-12)
+        assert pgmpy_local_conditional(world, e, s, nxt, feature) == pytest.approx(
+            world.probability(next_state=nxt, state=s, action=e, features=[feature]), abs=1e-12
+        )
 
 
 def test_the_delayer_and_the_chasing_retriever_do_not_block(world):

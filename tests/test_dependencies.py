@@ -101,11 +101,14 @@ def test_fmdp_info_prints_the_analysis():
     assert "chaser: independent; J = {c}" in text and "follower: dependent on chaser; J = {f}" in text
 
 
-@pytest.mark.parametrize("broken,message", [
-    ('background = { a = "o1" }', None),
-    ('background = { aa = "a" }', "did you mean 'a'?"),
-    ('background = { }', "every option feature filled"),
-])
+@pytest.mark.parametrize(
+    "broken,message",
+    [
+        ('background = { a = "o1" }', None),
+        ('background = { aa = "a" }', "did you mean 'a'?"),
+        ("background = { }", "every option feature filled"),
+    ],
+)
 def test_schema_declaration_errors(tmp_path, broken, message):
     from pathlib import Path
 

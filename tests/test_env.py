@@ -99,7 +99,9 @@ def test_render_modes():
     env.reset(seed=0)
     text = env.render()
     x, y = env.map.diamond
-    assert text.count("\n") == 11 and "A" in text and text.splitlines()[y][x] in "*12345678"  # the diamond, unless an adversary stands on it
+    assert (
+        text.count("\n") == 11 and "A" in text and text.splitlines()[y][x] in "*12345678"
+    )  # the diamond, unless an adversary stands on it
     env = DeicticGameEnv(render_mode="rgb_array")
     env.reset(seed=0)
     image = env.render()

@@ -18,8 +18,11 @@ from fmdp.env.registration import fmdp_ids
 from test_generic_env import ADMISSIBLE
 
 # rddlrepository problems whose preconditions are state-dependent (ψ forbids actions in some states)
-RDDL_WITH_PSI = ["rddl:TSP_or/0", pytest.param("rddl:RedFinnedBlueEye_ippc2018/1", marks=pytest.mark.slow),
-                 pytest.param("rddl:Manufacturer_ippc2018/1", marks=pytest.mark.slow)]
+RDDL_WITH_PSI = [
+    "rddl:TSP_or/0",
+    pytest.param("rddl:RedFinnedBlueEye_ippc2018/1", marks=pytest.mark.slow),
+    pytest.param("rddl:Manufacturer_ippc2018/1", marks=pytest.mark.slow),
+]
 
 
 def _checked(env: gymnasium.Env) -> None:

@@ -12,8 +12,10 @@ from inference.agents import TransitionBuffer, _world_phase, run_if
 from inference.estimation import Estimated, run_if_estimating, stage_length
 
 ESTIMATED = (Estimated("CHASE", "OPTION_CHASE", ("x1", "y1")), Estimated("HOLD", "OPTION_HOLD", ("held",)))
-ESTIMATED_PER_OBJECT = (Estimated("CHASE", "OPTION_CHASE", ("x1", "y1"), {"delayer": ("x1", "y1"), "retriever": ("x2", "y2")}),
-                        Estimated("HOLD", "OPTION_HOLD", ("held",), {"delayer": ("held",)}))
+ESTIMATED_PER_OBJECT = (
+    Estimated("CHASE", "OPTION_CHASE", ("x1", "y1"), {"delayer": ("x1", "y1"), "retriever": ("x2", "y2")}),
+    Estimated("HOLD", "OPTION_HOLD", ("held",), {"delayer": ("held",)}),
+)
 WORLD = {"CHASE": 0.6, "HOLD": 0.85}  # away from the option MDP's 0.75 and 0.75
 
 
@@ -33,9 +35,13 @@ def test_the_estimates_converge_to_the_worlds_chase_and_hold(estimating_run):
         assert abs(mean - truth) < min(0.02, 3 * sd + 1e-3) and float(out[f"option_{name}"]) == mean
         assert float(out[f"truth_{name}"]) == truth
         curve = np.abs(out[f"estimate_{name}"] - truth)
-        evidence = np.flatnonzero(out[f"estimate_sd_{name}"] < out[f"estimate_sd_{name}"][0])  # the episodes after the first told transition
+        evidence = np.flatnonzero(
+            out[f"estimate_sd_{name}"] < out[f"estimate_sd_{name}"][0]
+        )  # the episodes after the first told transition
         quarter = max(1, len(evidence) // 4)
-        assert curve[evidence[-quarter:]].mean() < curve[evidence[:quarter]].mean()  # closer over the last quarter than over the first (one early estimate can be close by chance)
+        assert (
+            curve[evidence[-quarter:]].mean() < curve[evidence[:quarter]].mean()
+        )  # closer over the last quarter than over the first (one early estimate can be close by chance)
     assert int(out["told_transitions"]) == 20_000
 
 
@@ -47,7 +53,9 @@ def test_stage_one_is_the_plain_if_run_and_stage_two_reads_the_estimates(estimat
     plain = run_if(game_kernels(**WORLD), config, 3)
     np.testing.assert_array_equal(out["returns"][:first], plain["returns"][:first])
     np.testing.assert_array_equal(out["delayer_how"][: first // 10], plain["delayer_how"][: first // 10])
-    assert not np.array_equal(out["delayer_updates"][first // 10:], plain["delayer_updates"][first // 10:])  # another option MDP from episode 501 on
+    assert not np.array_equal(
+        out["delayer_updates"][first // 10 :], plain["delayer_updates"][first // 10 :]
+    )  # another option MDP from episode 501 on
 
 
 @pytest.mark.slow
@@ -60,22 +68,35 @@ def test_the_kept_transitions_are_the_worlds_own_and_only_the_told_ones():
     from fmdp.compile.jit import FastRandom
 
     buffer = TransitionBuffer(len(kernels.world.space), 5000)
-    out = _world_phase(kernels, config, 60, kernels.new_q(), rng, FastRandom(rng), learn=True, schedule=True, instruct=True,
-                       told=buffer)
+    out = _world_phase(kernels, config, 60, kernels.new_q(), rng, FastRandom(rng), learn=True, schedule=True, instruct=True, told=buffer)
     S, A, N = buffer.transitions()
     assert 0 < len(S) <= 5000 and (kernels.world.probability_batch(next_states=N, states=S, actions=A) > 0).all()
     grew = np.diff(np.r_[0, out["told_count"]]) > 0
     instructed = out["instructed"]
-    assert grew.any() and all(instructed[10 * (e // 10): e + 1].any() for e in np.flatnonzero(grew))  # names hold from the instruction to the block's end
+    assert grew.any() and all(
+        instructed[10 * (e // 10) : e + 1].any() for e in np.flatnonzero(grew)
+    )  # names hold from the instruction to the block's end
     none = TransitionBuffer(len(kernels.world.space), 100)
-    _world_phase(kernels, agent_config(episodes=20, nlearn=0, instruction_prob=0.0), 20, kernels.new_q(), rng, FastRandom(rng), learn=True,
-                 schedule=True, instruct=True, told=none)
+    _world_phase(
+        kernels,
+        agent_config(episodes=20, nlearn=0, instruction_prob=0.0),
+        20,
+        kernels.new_q(),
+        rng,
+        FastRandom(rng),
+        learn=True,
+        schedule=True,
+        instruct=True,
+        told=none,
+    )
     assert none.count == 0  # and run_if_estimating then keeps the declared option MDP (below)
 
 
 def test_stage_lengths_keep_the_schedules_aligned():
     assert stage_length(1, agent_config(greedy_every=10)) == 10 and stage_length(11, agent_config(greedy_every=10)) == 20
-    assert stage_length(11, agent_config(greedy_every=4)) == 20 and stage_length(5, agent_config(instruction_every=3, greedy_every=10)) == 30
+    assert (
+        stage_length(11, agent_config(greedy_every=4)) == 20 and stage_length(5, agent_config(instruction_every=3, greedy_every=10)) == 30
+    )
     with pytest.raises(fmdp.DomainError, match="estimate_after"):
         run_if_estimating(canonical_world, WORLD, "fetch", agent_config(episodes=20, nlearn=0), 0, ESTIMATED, after=20)
 
@@ -95,8 +116,24 @@ def test_the_experiments_worlds_and_option_mdps(tmp_path):
     from domains.deictic_game.instruction_kinds import _parser, _plan, work, world_parameters
     from fmdp.cli.runs import run_seed
 
-    plan = _plan(_parser().parse_args(["--runs", "40", "--arms", "index,exact", "--chase-range", "0.5,0.6", "--hold-range", "0.8,0.9",
-                                       "--episodes", "40", "--out", str(tmp_path / "unused")]))
+    plan = _plan(
+        _parser().parse_args(
+            [
+                "--runs",
+                "40",
+                "--arms",
+                "index,exact",
+                "--chase-range",
+                "0.5,0.6",
+                "--hold-range",
+                "0.8,0.9",
+                "--episodes",
+                "40",
+                "--out",
+                str(tmp_path / "unused"),
+            ]
+        )
+    )
     draws = [world_parameters(plan.settings, run_seed(0, r, 0)) for r in range(40)]
     assert all(0.5 <= d["CHASE"] <= 0.6 and 0.8 <= d["HOLD"] <= 0.9 for d in draws) and len({d["CHASE"] for d in draws}) == 40
     assert all(world_parameters(plan.settings, run_seed(0, r, 1)) == draws[r] for r in range(40))  # paired: run r of every arm

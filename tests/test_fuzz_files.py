@@ -25,16 +25,67 @@ import fmdp
 from conftest import SPUDD_DATA
 
 ROOT = Path(__file__).resolve().parents[1]
-TOML_FILES = ["sysadmin/domain.toml", "coffee_robot/domain.toml", "pursuit/domain.toml", "pursuit/option.toml",
-              "deictic_game/domain.toml", "deictic_game/option.toml"]
-SPUDD_FILES = [ROOT / "tests/data/tiny_rddl.spudd", ROOT / "tests/data/tiny_classic.dat",
-               SPUDD_DATA / "classic/coffee.dat", SPUDD_DATA / "ippc2011/navigation_inst_mdp__1.spudd"]
+TOML_FILES = [
+    "sysadmin/domain.toml",
+    "coffee_robot/domain.toml",
+    "pursuit/domain.toml",
+    "pursuit/option.toml",
+    "deictic_game/domain.toml",
+    "deictic_game/option.toml",
+]
+SPUDD_FILES = [
+    ROOT / "tests/data/tiny_rddl.spudd",
+    ROOT / "tests/data/tiny_classic.dat",
+    SPUDD_DATA / "classic/coffee.dat",
+    SPUDD_DATA / "ippc2011/navigation_inst_mdp__1.spudd",
+]
 HANG_SECONDS = 10
 NUMBER = re.compile(r"(?<![\w.\"'])-?\d+(\.\d+)?([eE][-+]?\d+)?(?![\w.])")
 STRING = re.compile(r'"[^"\n]*"')
-VALUES = ["nan", "inf", "-1", "1.5", "0", "100000000", "true", '"x"', '""', "[]", "{}", "[1, 2]", '["a", "b"]', "{ a = 1 }",
-          "[[0.5, 0.5], [0.5, 0.5]]", '{ foreach = "i" }', "3", '"../../x.npy"', '"/dev/zero"', '"n"', "[[1]]", "-0.0", "1e308"]
-REPLACEMENTS = ["nan", "inf", "-inf", "-1", "1.5", "0", "2", "1e999", "1" * 5000, "100000000", "0.5", "true", '"x"', "[]", "{}", "-0.0", "3.7"]
+VALUES = [
+    "nan",
+    "inf",
+    "-1",
+    "1.5",
+    "0",
+    "100000000",
+    "true",
+    '"x"',
+    '""',
+    "[]",
+    "{}",
+    "[1, 2]",
+    '["a", "b"]',
+    "{ a = 1 }",
+    "[[0.5, 0.5], [0.5, 0.5]]",
+    '{ foreach = "i" }',
+    "3",
+    '"../../x.npy"',
+    '"/dev/zero"',
+    '"n"',
+    "[[1]]",
+    "-0.0",
+    "1e308",
+]
+REPLACEMENTS = [
+    "nan",
+    "inf",
+    "-inf",
+    "-1",
+    "1.5",
+    "0",
+    "2",
+    "1e999",
+    "1" * 5000,
+    "100000000",
+    "0.5",
+    "true",
+    '"x"',
+    "[]",
+    "{}",
+    "-0.0",
+    "3.7",
+]
 
 
 class Hang(Exception):
@@ -60,13 +111,17 @@ def mutate(text: str, rng: np.random.Generator) -> str | bytes:
         spots = list(NUMBER.finditer(text))
         if spots:
             m = spots[rng.integers(len(spots))]
-            return text[:m.start()] + REPLACEMENTS[rng.integers(len(REPLACEMENTS))] + text[m.end():]
+            return text[: m.start()] + REPLACEMENTS[rng.integers(len(REPLACEMENTS))] + text[m.end() :]
     if kind == 2:  # replace a string by another of the file, an empty one or a path outside
         spots = list(STRING.finditer(text))
         if spots:
             m = spots[rng.integers(len(spots))]
-            other = spots[rng.integers(len(spots))].group() if rng.random() < 0.6 else rng.choice(['""', '"../x.npy"', '"/etc/passwd"', '"payload"', '"{i+9}"'])
-            return text[:m.start()] + other + text[m.end():]
+            other = (
+                spots[rng.integers(len(spots))].group()
+                if rng.random() < 0.6
+                else rng.choice(['""', '"../x.npy"', '"/etc/passwd"', '"payload"', '"{i+9}"'])
+            )
+            return text[: m.start()] + other + text[m.end() :]
     if kind == 3:  # delete a line
         del lines[rng.integers(len(lines))]
         return "\n".join(lines)
@@ -219,7 +274,9 @@ def test_mutants_through_the_command_line(tmp_path):
         source = sources[k % len(sources)]
         target = (folder if source.suffix == ".toml" else tmp_path) / f"m{k}{source.suffix}"
         _write(target, mutate(source.read_text(), rng))
-        run = subprocess.run([sys.executable, "-m", "fmdp", "check", str(target), "--no-pgmpy"], capture_output=True, text=True, timeout=20 + HANG_SECONDS)
+        run = subprocess.run(
+            [sys.executable, "-m", "fmdp", "check", str(target), "--no-pgmpy"], capture_output=True, text=True, timeout=20 + HANG_SECONDS
+        )
         lines = run.stderr.strip().splitlines()
         if run.returncode == 0:
             assert "ok" in run.stdout and not lines, run.stderr

@@ -57,7 +57,7 @@ def mutate(domain: str, instance: str, rng: np.random.Generator) -> tuple[str, s
         spots = _entries(instance, r"\binit-state") + _entries(instance, r"\bnon-fluents")
         if spots:
             m = pick(spots)
-            return domain, instance[:m.start()] + f"{m.group(1)} = {pick(VALUES)};" + instance[m.end():]
+            return domain, instance[: m.start()] + f"{m.group(1)} = {pick(VALUES)};" + instance[m.end() :]
     if kind == 2:
         return domain, re.sub(r"horizon\s*=\s*[^;]+;", f"horizon = {pick(HORIZONS)};", instance, count=1)
     if kind == 3:
@@ -74,7 +74,7 @@ def mutate(domain: str, instance: str, rng: np.random.Generator) -> tuple[str, s
         text = (domain, instance)[which]
         spots = [m.start() for m in re.finditer(r"[{};]", text)]
         k = pick(spots)
-        text = text[:k] + text[k + 1:]
+        text = text[:k] + text[k + 1 :]
         return (text, instance) if which == 0 else (domain, text)
     if kind == 6:  # a reward that is not finite (or, for the last, still fine)
         return re.sub(r"\breward\s*=\s*", lambda m: m.group(0) + pick(REWARDS), domain, count=1), instance
@@ -82,11 +82,11 @@ def mutate(domain: str, instance: str, rng: np.random.Generator) -> tuple[str, s
         spots = list(re.finditer(r"default\s*=\s*[^}\s]+", domain))
         if spots:
             m = pick(spots)
-            return domain[:m.start()] + f"default = {pick(VALUES)}" + domain[m.end():], instance
+            return domain[: m.start()] + f"default = {pick(VALUES)}" + domain[m.end() :], instance
     which = int(rng.integers(2))  # a line deleted or duplicated
     lines = (domain, instance)[which].split("\n")
     k = int(rng.integers(len(lines)))
-    lines[k:k + 1] = [] if rng.random() < 0.5 else [lines[k], lines[k]]
+    lines[k : k + 1] = [] if rng.random() < 0.5 else [lines[k], lines[k]]
     text = "\n".join(lines)
     return (text, instance) if which == 0 else (domain, text)
 

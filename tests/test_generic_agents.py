@@ -36,7 +36,12 @@ def test_a_role_redraw_is_the_world_declared_with_the_drawn_truths(kernels):
         world_at = relabelling(kernels.schema, order)
         declared = fmdp.make("pursuit", K=5, CHASER=int(drawn[0]) + 1, FOLLOWER=int(drawn[1]) + 1)
         seen_s, seen_n = S[:, world_at], N[:, world_at]  # observed feature i is the world's feature world_at[i]
-        np.testing.assert_allclose(declared.probability_batch(next_states=seen_n, states=seen_s, actions=A), kernels.world.probability_batch(next_states=N, states=S, actions=A), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(
+            declared.probability_batch(next_states=seen_n, states=seen_s, actions=A),
+            kernels.world.probability_batch(next_states=N, states=S, actions=A),
+            rtol=0,
+            atol=1e-12,
+        )
         np.testing.assert_array_equal(declared.reward_batch(seen_s, A, seen_n), kernels.world.reward_batch(S, A, N))
 
 
@@ -48,8 +53,9 @@ def test_the_agents_posterior_through_a_relabelling_is_inferences(kernels):
     for config in (AgentConfig(identify="threshold"), AgentConfig(identify="threshold", likelihood="projected", forgetting=0.02)):
         compiled = kernels.posterior(config)
         state = compiled.new_state()
-        reference = FactoredPosterior(kernels.schema, nu=config.nu, threshold=config.threshold, identification=config.identify,
-                                      forgetting=config.forgetting)
+        reference = FactoredPosterior(
+            kernels.schema, nu=config.nu, threshold=config.threshold, identification=config.identify, forgetting=config.forgetting
+        )
         for s, a, n in zip(S, A, N):
             bind(state.arrays, compiled.schema.arrays)
             compiled.observe(np.concatenate([s, n]), len(s), world_at, int(a), state)
@@ -68,8 +74,10 @@ def test_the_learning_rate_rule_follows_the_dependency_types(kernels):
 
 @pytest.mark.slow
 def test_instructions_and_the_oracle_bind_the_truth_with_no_weight_update(kernels):
-    for config in (AgentConfig(episodes=60, nlearn=0, instruction_prob=1.0, greedy_every=10**6, role_block=10, step_limit=50),
-                   AgentConfig(episodes=60, nlearn=0, instruction_prob=0.0, role_block=10, step_limit=50, binder="oracle")):
+    for config in (
+        AgentConfig(episodes=60, nlearn=0, instruction_prob=1.0, greedy_every=10**6, role_block=10, step_limit=50),
+        AgentConfig(episodes=60, nlearn=0, instruction_prob=0.0, role_block=10, step_limit=50, binder="oracle"),
+    ):
         out = run_if(kernels, config, 1)
         for pointer in ("chaser", "follower"):
             assert out[f"{pointer}_correct"].all() and (out[f"{pointer}_block_updates"] == 0).all()
@@ -102,9 +110,23 @@ def test_an_episode_that_starts_in_a_terminal_state_is_over_at_once(kernels):
     option = kernels.option
     returns, steps = np.zeros(400), np.zeros(400, dtype=np.int64)
     q = kernels.new_q()
-    _q_episodes(kernels.option_step)(400, q, 0.2, option.discount, 0.1, 100, FastRandom(np.random.default_rng(0)).state, kernels.option_strides,
-                kernels.option_flat.n_columns, kernels.option_flat.arrays, kernels.option_episodes.arrays, kernels.option_rewards.arrays,
-                np.arange(len(option.actions)), returns, steps)
+    _q_episodes(kernels.option_step)(
+        400,
+        q,
+        0.2,
+        option.discount,
+        0.1,
+        100,
+        FastRandom(np.random.default_rng(0)).state,
+        kernels.option_strides,
+        kernels.option_flat.n_columns,
+        kernels.option_flat.arrays,
+        kernels.option_episodes.arrays,
+        kernels.option_rewards.arrays,
+        np.arange(len(option.actions)),
+        returns,
+        steps,
+    )
     assert 40 < (steps == 0).sum() < 130  # about one in five (L = 5)
     assert (returns[steps == 0] == 0).all()
 

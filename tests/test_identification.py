@@ -74,7 +74,9 @@ def twin_schema(distinct=True):
     option = StructuredMDP("twins", space, ("u",), {"u": net})
     world = StateSpace(tuple(var(f"o{k}") for k in range(1, 5)))
     configs = tuple((f"o{k}",) for k in range(1, 5))
-    return DeicticOptionSchema("twins", option, world, ("u",), (Pointer("p", ("x",), configs), Pointer("q", ("y",), configs)), {}, distinct=distinct)
+    return DeicticOptionSchema(
+        "twins", option, world, ("u",), (Pointer("p", ("x",), configs), Pointer("q", ("y",), configs)), {}, distinct=distinct
+    )
 
 
 @pytest.mark.parametrize("mode", MODES)
@@ -229,8 +231,14 @@ def test_ratio_likelihood_by_hand(game):
 
 # --- the compiled posterior against the reference, and recovery after a swap --------------------------------------
 # two of the eight readings in the quick suite, all eight behind the marker
-@pytest.mark.parametrize("mode, likelihood", [(m, l) if (m, l) in (("knowledge", "projected"), ("confirm-top", "ratio")) else pytest.param(m, l, marks=pytest.mark.slow)
-                                              for l in LIKELIHOODS for m in MODES])
+@pytest.mark.parametrize(
+    "mode, likelihood",
+    [
+        (m, l) if (m, l) in (("knowledge", "projected"), ("confirm-top", "ratio")) else pytest.param(m, l, marks=pytest.mark.slow)
+        for l in LIKELIHOODS
+        for m in MODES
+    ],
+)
 def test_compiled_posterior_equals_the_reference_in_the_game(game, mode, likelihood):
     S, A, N = simulate(game, 2500, np.random.default_rng(5))
     transitions = list(zip(S, A, N))
@@ -239,8 +247,13 @@ def test_compiled_posterior_equals_the_reference_in_the_game(game, mode, likelih
         for l in range(2):
             np.testing.assert_allclose(batch.log_weights(l), step.log_weights(l), atol=1e-9)
         for p in ("delayer", "retriever"):
-            assert (batch.identified(p), batch.identified_by(p), batch.identified_after(p), batch.top_at_event(p), batch.refused(p)) == \
-                   (step.identified(p), step.identified_by(p), step.identified_after(p), step.top_at_event(p), step.refused(p))
+            assert (batch.identified(p), batch.identified_by(p), batch.identified_after(p), batch.top_at_event(p), batch.refused(p)) == (
+                step.identified(p),
+                step.identified_by(p),
+                step.identified_after(p),
+                step.top_at_event(p),
+                step.refused(p),
+            )
 
 
 def test_compiled_posterior_with_an_instruction(game):
@@ -271,17 +284,35 @@ def test_forgetting_recovers_after_a_role_swap(likelihood):
 
 
 # --- the declarations, malformed -------------------------------------------------------------------------------
-@pytest.mark.parametrize("old,new,expected", [
-    ('confirm = { when = { held = "no", "held\'" = "yes" }', 'confirm = { when = { hold = "no", "held\'" = "yes" }', "did you mean 'held'?"),
-    ('confirm = { when = { held = "no", "held\'" = "yes" }', 'confirm = { when = { held = "nope", "held\'" = "yes" }', "a state of 'held'"),
-    ('same = [["dx\'", "ax\'"], ["dy\'", "ay\'"]] }', 'same = [["dx\'", "ax\'"], ["dy\'"]] }', "a pair [option feature, option feature]"),
-    ('same = [["dx\'", "ax\'"], ["dy\'", "ay\'"]] }', 'same = [["rx\'", "ax\'"]] }', "background or of the pointer's slots"),
-    ('confirm = { when = { held = "no", "held\'" = "yes" }, same = [["dx\'", "ax\'"], ["dy\'", "ay\'"]] }',
-     'confirm = { when = { held = "no", "held\'" = "yes" } }', "reads the pointer's own slots"),
-    ("distinct = true\nreference", 'distinct = "yes"\nreference', "distinct: expected a bool"),
-    ('parameters = { DELAYER_KIND = "benign"', 'parameters = { DELAYER_KIN = "benign"', "DELAYER_KIN"),
-    ('reference = { option = "option.toml"', 'reference = { option = "nowhere.toml"', "no file"),
-])
+@pytest.mark.parametrize(
+    "old,new,expected",
+    [
+        (
+            'confirm = { when = { held = "no", "held\'" = "yes" }',
+            'confirm = { when = { hold = "no", "held\'" = "yes" }',
+            "did you mean 'held'?",
+        ),
+        (
+            'confirm = { when = { held = "no", "held\'" = "yes" }',
+            'confirm = { when = { held = "nope", "held\'" = "yes" }',
+            "a state of 'held'",
+        ),
+        (
+            'same = [["dx\'", "ax\'"], ["dy\'", "ay\'"]] }',
+            'same = [["dx\'", "ax\'"], ["dy\'"]] }',
+            "a pair [option feature, option feature]",
+        ),
+        ('same = [["dx\'", "ax\'"], ["dy\'", "ay\'"]] }', 'same = [["rx\'", "ax\'"]] }', "background or of the pointer's slots"),
+        (
+            'confirm = { when = { held = "no", "held\'" = "yes" }, same = [["dx\'", "ax\'"], ["dy\'", "ay\'"]] }',
+            'confirm = { when = { held = "no", "held\'" = "yes" } }',
+            "reads the pointer's own slots",
+        ),
+        ("distinct = true\nreference", 'distinct = "yes"\nreference', "distinct: expected a bool"),
+        ('parameters = { DELAYER_KIND = "benign"', 'parameters = { DELAYER_KIN = "benign"', "DELAYER_KIN"),
+        ('reference = { option = "option.toml"', 'reference = { option = "nowhere.toml"', "no file"),
+    ],
+)
 def test_malformed_schema_declarations_get_located_errors(tmp_path, old, new, expected):
     from pathlib import Path
 

@@ -8,8 +8,16 @@ import pytest
 from scipy import stats
 
 import fmdp
-from inference.instructions import (Condition, EpisodeSchedule, EventSchedule, IndexInstruction, InstructedPosterior, PeriodInstruction,
-                                    Teacher, UniformSchedule)
+from inference.instructions import (
+    Condition,
+    EpisodeSchedule,
+    EventSchedule,
+    IndexInstruction,
+    InstructedPosterior,
+    PeriodInstruction,
+    Teacher,
+    UniformSchedule,
+)
 from inference.weights import FactoredPosterior
 
 
@@ -73,7 +81,9 @@ def test_schedules_fire_when_declared(world):
     fired = sum(uniform.at_episode(e, rng) for e in range(4000))
     assert stats.binomtest(fired, 4000, 0.3).pvalue > 1e-3
     pickup = EventSchedule.of(world.space, {"has": ["no"], "has'": ["yes"]})
-    s = world.space.values({"ax": 1, "ay": 2, "held": 0, "has": 0, **{f"x{k}": 9 for k in range(1, 9)}, **{f"y{k}": 9 for k in range(1, 9)}})
+    s = world.space.values(
+        {"ax": 1, "ay": 2, "held": 0, "has": 0, **{f"x{k}": 9 for k in range(1, 9)}, **{f"y{k}": 9 for k in range(1, 9)}}
+    )
     picked = s.copy()
     picked[world.space.position("has")] = 1
     assert pickup.at_transition(s, picked) and not pickup.at_transition(s, s) and not pickup.at_transition(picked, picked)
@@ -139,15 +149,20 @@ def test_an_event_schedule_instructs_once_per_block_when_the_event_comes(game_ke
     from domains.deictic_game.settings import agent_config
     from inference.agents import run_if
 
-    out = run_if(game_kernels, agent_config(episodes=30, nlearn=0, instruction_at="held=no", greedy_every=1000, instruction_scope="block"), 2)
+    out = run_if(
+        game_kernels, agent_config(episodes=30, nlearn=0, instruction_at="held=no", greedy_every=1000, instruction_scope="block"), 2
+    )
     assert out["instructed"].tolist() == [e % 10 == 0 for e in range(30)]
     every = run_if(game_kernels, agent_config(episodes=30, nlearn=0, instruction_at="held=no", greedy_every=1000), 2)
     assert every["instructed"].all()  # Algorithm 2's scope: the names lapse with their episode, and the event comes again
     for name in ("delayer", "retriever"):
         assert ((out[f"{name}_how"] == 2) | (out[f"{name}_updates"] == 0)).all()  # told at the first step, unless identified by it
         assert (out[f"{name}_identified"] == out[f"{name}_truth"]).all()
-    pickup = run_if(game_kernels, agent_config(episodes=200, nlearn=0, instruction_at="has=no,has'=yes", greedy_every=1000,
-                                               instruction_scope="block"), 3)
+    pickup = run_if(
+        game_kernels,
+        agent_config(episodes=200, nlearn=0, instruction_at="has=no,has'=yes", greedy_every=1000, instruction_scope="block"),
+        3,
+    )
     told = pickup["instructed"].reshape(20, 10)
     assert told.sum(axis=1).max() <= 1 and 0 < told.sum() < 20
 
@@ -178,17 +193,24 @@ def test_settings_keep_their_keys_unless_a_schedule_is_set():
     assert AgentConfig(**AgentConfig(instruction_at="has=yes").settings()) == AgentConfig(instruction_at="has=yes")
 
 
-@pytest.mark.parametrize("command, flag", [(["reproduce", "figure2", "--quick", "--instruction-at", "hass=yes"], "--instruction-at.hass"),
-                                           (["learn", "pursuit", "--agent", "if", "--quick", "--instruction-at", "nope=1"], "--instruction-at.nope"),
-                                           (["reproduce", "figure2", "--quick", "--instruction-every", "0"], "--instruction-every"),
-                                           (["reproduce", "figure2", "--quick", "--watch", "retriever:hass=yes"], "--watch.retriever.hass"),
-                                           (["learn", "deictic_game", "--quick", "--salient", "held=maybe"], "--salient.held"),
-                                           (["learn", "deictic_game", "--quick", "--salient", "held=yes:much"], "--salient.value")])
+@pytest.mark.parametrize(
+    "command, flag",
+    [
+        (["reproduce", "figure2", "--quick", "--instruction-at", "hass=yes"], "--instruction-at.hass"),
+        (["learn", "pursuit", "--agent", "if", "--quick", "--instruction-at", "nope=1"], "--instruction-at.nope"),
+        (["reproduce", "figure2", "--quick", "--instruction-every", "0"], "--instruction-every"),
+        (["reproduce", "figure2", "--quick", "--watch", "retriever:hass=yes"], "--watch.retriever.hass"),
+        (["learn", "deictic_game", "--quick", "--salient", "held=maybe"], "--salient.held"),
+        (["learn", "deictic_game", "--quick", "--salient", "held=yes:much"], "--salient.value"),
+    ],
+)
 def test_a_bad_schedule_at_the_command_line_is_one_line_exit_2(tmp_path, command, flag):
     import subprocess
     import sys
 
-    proc = subprocess.run([sys.executable, "-m", "fmdp", *command, "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "fmdp", *command, "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=300
+    )
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and proc.stderr.startswith(flag), proc.stderr
     assert not (tmp_path / "out" / "runs").exists()
 
@@ -242,17 +264,23 @@ def test_the_agents_start_from_the_salient_prior(game_kernels):
     told = agent_config(episodes=120, nlearn=0, instruction_prob=0.0, salient="held=yes")
     plain = agent_config(episodes=120, nlearn=0, instruction_prob=0.0)
     by_hand = q_prior(game_kernels.option, [SalientFeatureInstruction({"held": ["yes"]}, -1.0)])
-    with_prior, from_hand, from_zeros = run_if(game_kernels, told, 4), run_if(game_kernels, plain, 4, q=by_hand.copy()), run_if(game_kernels, plain, 4)  # run_if updates q in place
+    with_prior, from_hand, from_zeros = (
+        run_if(game_kernels, told, 4),
+        run_if(game_kernels, plain, 4, q=by_hand.copy()),
+        run_if(game_kernels, plain, 4),
+    )  # run_if updates q in place
     for key in with_prior:
         np.testing.assert_array_equal(with_prior[key], from_hand[key])
     assert not np.array_equal(with_prior["steps"], from_zeros["steps"])
     dos = agent_config(episodes=20, nlearn=300, salient="held=yes")
-    np.testing.assert_array_equal(run_dos(game_kernels, dos, 2)["learning_returns"],
-                                  run_dos(game_kernels, agent_config(episodes=20, nlearn=300), 2, q=by_hand.copy())["learning_returns"])
+    np.testing.assert_array_equal(
+        run_dos(game_kernels, dos, 2)["learning_returns"],
+        run_dos(game_kernels, agent_config(episodes=20, nlearn=300), 2, q=by_hand.copy())["learning_returns"],
+    )
 
 
 def test_a_watched_pointer_moves_only_inside_its_period_in_the_agents(game_kernels):
-    """"Watch the retriever while the agent has the diamond" inside the compiled IF: a period that
+    """ "Watch the retriever while the agent has the diamond" inside the compiled IF: a period that
     always holds changes nothing; a period that never holds (the agent on a wall cell) leaves the
     retriever with no update while the event still identifies it (under knowledge: confirm-top
     would refuse an event on any but the weights' top, which never moves); the has=yes period

@@ -101,6 +101,11 @@ def test_the_compiled_batch_probability_is_eq2(name, parameters):
     expected = mdp.log_probability_batch(next_states=next_states, states=states, actions=actions)
     np.testing.assert_array_equal(log_probability_batch(mdp, next_states, states, actions), expected)
     assert np.isfinite(expected).any() and (np.isneginf(expected).any() or name == "sysadmin")  # sysadmin: every transition possible
-    np.testing.assert_allclose(probability_batch(mdp, next_states, states, actions), mdp.probability_batch(next_states=next_states, states=states, actions=actions), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(
+        probability_batch(mdp, next_states, states, actions),
+        mdp.probability_batch(next_states=next_states, states=states, actions=actions),
+        rtol=1e-12,
+        atol=0,
+    )
     one = log_probability_batch(mdp, next_states, states, 1)
     np.testing.assert_array_equal(one, mdp.log_probability_batch(next_states=next_states, states=states, actions=1))

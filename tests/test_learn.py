@@ -24,7 +24,10 @@ def test_learn_writes_a_summary_and_curves_resumes_and_ignores_the_worker_count(
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert set(summary["performance"]) == {"DOS", "IF", "IFgreedy", "Q"}
     assert set(summary["identification"]["IF"]) == {"chaser", "follower"}
-    assert summary["identification"]["DOS"]["chaser"]["blocks"]["weights"] + summary["identification"]["DOS"]["chaser"]["blocks"]["never"] == 2 * 10
+    assert (
+        summary["identification"]["DOS"]["chaser"]["blocks"]["weights"] + summary["identification"]["DOS"]["chaser"]["blocks"]["never"]
+        == 2 * 10
+    )
     assert "return per episode" in first.stdout and "updates to identify" in first.stdout
     again = learn(*common, "--workers", "2", "--out", tmp_path / "a")
     assert again.returncode == 0 and "6 runs already done" in again.stderr, again.stderr
@@ -34,10 +37,15 @@ def test_learn_writes_a_summary_and_curves_resumes_and_ignores_the_worker_count(
 
 
 def test_learn_refuses_in_one_line(tmp_path):
-    cases = [(["pursuit", "--agent", "dos,sarsa"], "--agent"), (["sysadmin"], "a world with a deictic option schema"),
-             (["deictic_game", "--agent", "q"], "world Q-table of at most"), (["pursuit", "--runs", "0"], "--runs"),
-             (["pursuit", "--forgetting", "2"], "--forgetting"), (["pursuit", "--schema", "evad"], "schema"),
-             (["pursuit", "--param", "K=0"], "K")]
+    cases = [
+        (["pursuit", "--agent", "dos,sarsa"], "--agent"),
+        (["sysadmin"], "a world with a deictic option schema"),
+        (["deictic_game", "--agent", "q"], "world Q-table of at most"),
+        (["pursuit", "--runs", "0"], "--runs"),
+        (["pursuit", "--forgetting", "2"], "--forgetting"),
+        (["pursuit", "--schema", "evad"], "schema"),
+        (["pursuit", "--param", "K=0"], "K"),
+    ]
     for args, expected in cases:
         done = learn(*args, "--out", tmp_path / "x")
         assert done.returncode == 2 and expected in done.stderr and "Traceback" not in done.stderr, (args, done.stderr)
@@ -56,8 +64,27 @@ def test_a_killed_worker_ends_the_command_in_one_line_and_the_rerun_resumes(tmp_
     from conftest import _descendants
 
     out = tmp_path / "killed"
-    command = [sys.executable, "-m", "fmdp", "learn", "pursuit", "--agent", "dos,if", "--runs", "4", "--episodes", "600", "--nlearn", "6000",
-               "--role-block", "10", "--workers", "2", "--out", str(out)]
+    command = [
+        sys.executable,
+        "-m",
+        "fmdp",
+        "learn",
+        "pursuit",
+        "--agent",
+        "dos,if",
+        "--runs",
+        "4",
+        "--episodes",
+        "600",
+        "--nlearn",
+        "6000",
+        "--role-block",
+        "10",
+        "--workers",
+        "2",
+        "--out",
+        str(out),
+    ]
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while time.time() < deadline and not list(out.glob("runs/*.npz")):  # the first run is saved: the others are in flight

@@ -121,7 +121,7 @@ def test_nan_entry(tmp_path):
 
 
 def test_cycle_inside_slice_t_plus_one(tmp_path):
-    text = VALID.replace('parents = ["speed"]\ntable = [[0.9, 0.1], [0.2, 0.8]]', "parents = [\"lane'\"]\nmechanism = \"uniform\"")
+    text = VALID.replace('parents = ["speed"]\ntable = [[0.9, 0.1], [0.2, 0.8]]', 'parents = ["lane\'"]\nmechanism = "uniform"')
     found = problems(tmp_path, text)
     assert [p.field for p in found] == ["action 'go': arcs", "action 'wait': arcs"]
     assert all(p.found in ("the cycle speed' -> lane' -> speed'", "the cycle lane' -> speed' -> lane'") for p in found)
@@ -140,8 +140,8 @@ def test_unknown_mechanism_argument(tmp_path):
 def test_unknown_parameter_reference_with_near_name(tmp_path):
     text = VALID.replace('mechanism = "uniform"', 'mechanism = "categorical"\nargs = { probs = [0.2, 0.3, 0.5] }')
     text = text.replace("[[0.9, 0.1], [0.2, 0.8]]", "[[0.9, 0.1], [0.2, 0.8]]")
-    text = "[domain]\nmechanisms = [\"domains.sysadmin.mechanisms\"]\n" + text.replace(
-        'table = [[0.9, 0.1], [0.2, 0.8]]', 'mechanism = "sysadmin_running"\nargs = { base = "STAYY", span = 0.0, restart = 0.1 }'
+    text = '[domain]\nmechanisms = ["domains.sysadmin.mechanisms"]\n' + text.replace(
+        "table = [[0.9, 0.1], [0.2, 0.8]]", 'mechanism = "sysadmin_running"\nargs = { base = "STAYY", span = 0.0, restart = 0.1 }'
     )
     p = one(tmp_path, text)
     assert p.field == "cpds[0].args.base" and p.expected == "a number or the name of a parameter" and p.hint == "did you mean 'STAY'?"
@@ -184,7 +184,9 @@ def test_unknown_section_with_near_name(tmp_path):
 
 
 def test_auxiliary_node_must_be_deterministic(tmp_path):
-    text = VALID.replace('mechanism = "uniform"', 'mechanism = "copy"\nargs = { of = "lane" }').replace("parents = [\"lane\", \"speed'\"]", 'parents = ["lane", "fast"]')
+    text = VALID.replace('mechanism = "uniform"', 'mechanism = "copy"\nargs = { of = "lane" }').replace(
+        'parents = ["lane", "speed\'"]', 'parents = ["lane", "fast"]'
+    )
     text += '\n[[auxiliary]]\nname = "fast"\nstates = ["no", "yes"]\n\n[[cpds]]\nchild = "fast"\nparents = ["speed\'"]\ntable = [[0.5, 0.5], [0.0, 1.0]]\n'
     p = one(tmp_path, text)
     assert "deterministic" in p.expected and p.field == "cpds[2].table"
@@ -197,7 +199,11 @@ def test_several_problems_are_reported_together(tmp_path):
 
 def test_cli_check_prints_one_line_per_problem_and_exits_2(tmp_path):
     path = tmp_path / "bad.toml"
-    path.write_text(VALID.replace('parents = ["speed"]', 'parents = ["sped"]').replace("[0.2, 0.8]", "[0.2, 0.7]").replace('mechanism = "uniform"', 'mechanism = "unifrom"'))
+    path.write_text(
+        VALID.replace('parents = ["speed"]', 'parents = ["sped"]')
+        .replace("[0.2, 0.8]", "[0.2, 0.7]")
+        .replace('mechanism = "uniform"', 'mechanism = "unifrom"')
+    )
     run = subprocess.run([sys.executable, "-m", "fmdp.cli.main", "check", str(path)], capture_output=True, text=True)
     assert run.returncode == 2
     lines = run.stderr.strip().splitlines()
@@ -221,7 +227,11 @@ def _special(tmp_path, kind, suffix):
     elif kind == "50 MB number":
         path.write_text(VALID.replace("STAY = 0.9", "STAY = 0." + "1" * 50_000_000))
     elif kind == "deep nesting":
-        path.write_text(VALID + "\nx = " + "[" * 5000 + "]" * 5000 + "\n" if suffix == ".toml" else "(variables (a true false))\nreward " + "[+ " * 5000 + "(1.0)" + "]" * 5000)
+        path.write_text(
+            VALID + "\nx = " + "[" * 5000 + "]" * 5000 + "\n"
+            if suffix == ".toml"
+            else "(variables (a true false))\nreward " + "[+ " * 5000 + "(1.0)" + "]" * 5000
+        )
     return path
 
 
@@ -234,15 +244,18 @@ def test_special_and_huge_files_get_one_line_fast(tmp_path, kind, suffix):
     assert run.returncode == 2 and "Traceback" not in run.stderr and len(lines) == 1 and lines[0].startswith(str(path)), run.stderr
 
 
-@pytest.mark.parametrize("edit, field, expected", [
-    (("STAY = 0.9", "STAY = nan"), "parameters.STAY", "a finite number"),
-    (("STAY = 0.9", "STAY = inf"), "parameters.STAY", "a finite number"),
-    (("[[variables]]", '[domain]\ndiscount = 1.5\nhorizon = 0.5\n\n[[variables]]'), "domain.discount", "a number in [0, 1]"),
-    (("[[variables]]", '[domain]\nhorizon = -3\n\n[[variables]]'), "domain.horizon", "a positive integer"),
-    (("[[variables]]", '[index]\ni = { from = 1, to = 100000000 }\n\n[[variables]]'), "index.i", "at most 100,000 values"),
-    (('states = ["slow", "fast"]', "states = { count = 100000000 }"), "variables[0].states.count", "at most 1,048,576 states"),
-    (('name = "speed"', 'foreach = 3\nname = "speed"'), "variables[0].foreach", "an index name or a list of index names"),
-])
+@pytest.mark.parametrize(
+    "edit, field, expected",
+    [
+        (("STAY = 0.9", "STAY = nan"), "parameters.STAY", "a finite number"),
+        (("STAY = 0.9", "STAY = inf"), "parameters.STAY", "a finite number"),
+        (("[[variables]]", "[domain]\ndiscount = 1.5\nhorizon = 0.5\n\n[[variables]]"), "domain.discount", "a number in [0, 1]"),
+        (("[[variables]]", "[domain]\nhorizon = -3\n\n[[variables]]"), "domain.horizon", "a positive integer"),
+        (("[[variables]]", "[index]\ni = { from = 1, to = 100000000 }\n\n[[variables]]"), "index.i", "at most 100,000 values"),
+        (('states = ["slow", "fast"]', "states = { count = 100000000 }"), "variables[0].states.count", "at most 1,048,576 states"),
+        (('name = "speed"', 'foreach = 3\nname = "speed"'), "variables[0].foreach", "an index name or a list of index names"),
+    ],
+)
 def test_numbers_and_sizes_are_checked_before_any_work(tmp_path, edit, field, expected):
     text = VALID.replace(*edit, 1)
     assert text != VALID
@@ -254,7 +267,10 @@ def test_numbers_and_sizes_are_checked_before_any_work(tmp_path, edit, field, ex
 
 
 def test_initial_nan_is_refused(tmp_path):
-    text = VALID + '\n[[initial]]\nvariable = "speed"\ndistribution = { slow = nan, fast = 1.0 }\n[[initial]]\nvariable = "lane"\nstate = "mid"\n'
+    text = (
+        VALID
+        + '\n[[initial]]\nvariable = "speed"\ndistribution = { slow = nan, fast = 1.0 }\n[[initial]]\nvariable = "lane"\nstate = "mid"\n'
+    )
     path = tmp_path / "domain.toml"
     path.write_text(text)
     with pytest.raises(fmdp.DomainError, match="initial"):

@@ -106,13 +106,19 @@ def test_named_actions_outside_the_joint_actions_are_forbidden_steps_or_refused(
     assert "invalid_action" not in info
     strict = FactoredMDPEnv(spec, action="dict", invalid_action="raise")
     strict.reset(seed=0)
-    with pytest.raises(fmdp.DomainError, match=r"^action: expected at most 1 action fluent\(s\) set \(the problem's max-nondef-actions\), found 2: reboot___c1, reboot___c2$"):
+    with pytest.raises(
+        fmdp.DomainError,
+        match=r"^action: expected at most 1 action fluent\(s\) set \(the problem's max-nondef-actions\), found 2: reboot___c1, reboot___c2$",
+    ):
         strict.step({"reboot___c1": 1, "reboot___c2": 1})
     with pytest.raises(fmdp.DomainError, match=r"action: expected a dictionary of the action fluents .* found unknown \['reboot___c99'\]"):
         env.step({"reboot___c99": 1})
     with pytest.raises(fmdp.DomainError, match=r"action\['reboot___c1'\]: expected an index in 0..1, found 2"):
         env.step({"reboot___c1": 2})
-    with pytest.raises(fmdp.DomainError, match="action: expected 'dict' for an RDDL problem given by its spec .* found sysadmin, whose actions are plain names"):
+    with pytest.raises(
+        fmdp.DomainError,
+        match="action: expected 'dict' for an RDDL problem given by its spec .* found sysadmin, whose actions are plain names",
+    ):
         FactoredMDPEnv("sysadmin", action="dict")
     with pytest.raises(fmdp.DomainError, match="observation: expected one of 'vector', 'index', 'dict', found 'names'"):
         FactoredMDPEnv("sysadmin", observation="names")
@@ -123,5 +129,7 @@ def test_gymnasiums_checker_passes_with_named_spaces():
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        check_env(gymnasium.make(GENERIC_ID, domain="rddl:AcademicAdvising_ippc2018/1", observation="dict", action="dict").unwrapped,
-                  skip_render_check=True)
+        check_env(
+            gymnasium.make(GENERIC_ID, domain="rddl:AcademicAdvising_ippc2018/1", observation="dict", action="dict").unwrapped,
+            skip_render_check=True,
+        )

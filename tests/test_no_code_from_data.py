@@ -42,7 +42,9 @@ def _fmdp(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 
 
 def _fresh_load(path: Path, cwd: Path) -> subprocess.CompletedProcess:
-    code = f"import fmdp\ntry:\n    fmdp.load({str(path)!r}); print('loaded')\nexcept fmdp.DomainError as e:\n    print('refused'); print(e)\n"
+    code = (
+        f"import fmdp\ntry:\n    fmdp.load({str(path)!r}); print('loaded')\nexcept fmdp.DomainError as e:\n    print('refused'); print(e)\n"
+    )
     return subprocess.run([sys.executable, "-c", code], cwd=cwd, capture_output=True, text=True, timeout=120)
 
 
@@ -80,7 +82,8 @@ def test_an_installed_module_with_side_effects_is_not_imported(tmp_path):
 def test_the_caller_may_allow_a_module(tmp_path, payload):
     """The caller's own authority (``--mechanisms``) is the one way to run a module's code."""
     (tmp_path / "noisy.py").write_text(
-        "import numpy as np, fmdp\n@fmdp.mechanism('flip_test')\ndef flip(child, parents):\n    return np.array([[0.0, 1.0], [1.0, 0.0]])\n")
+        "import numpy as np, fmdp\n@fmdp.mechanism('flip_test')\ndef flip(child, parents):\n    return np.array([[0.0, 1.0], [1.0, 0.0]])\n"
+    )
     path = _write(tmp_path, '["noisy"]', 'mechanism = "flip_test"')
     assert _fmdp("check", path.name, cwd=tmp_path).returncode == 2
     run = _fmdp("--mechanisms", "noisy", "check", path.name, "--no-pgmpy", cwd=tmp_path)
@@ -129,7 +132,9 @@ def test_table_files_stay_inside_the_folder_and_hold_real_numbers(tmp_path, wher
 
         os.mkfifo(folder / "pipe.npy")
     if where in ("complex", "strings", "bools"):
-        np.save(folder / "t.npy", {"complex": table.astype(complex), "strings": np.array([["a", "b"], ["c", "d"]]), "bools": table > 0.5}[where])
+        np.save(
+            folder / "t.npy", {"complex": table.astype(complex), "strings": np.array([["a", "b"], ["c", "d"]]), "bools": table > 0.5}[where]
+        )
     path = _write(folder, "[]", f"table_file = {name!r}")
     run = _fmdp("check", str(path), cwd=tmp_path)
     assert run.returncode == 2, run.stdout
@@ -155,6 +160,6 @@ def test_an_option_file_stays_inside_the_folder(tmp_path, option):
     world = folder / "domain.toml"
     text = world.read_text()
     assert 'option = "option.toml"' in text
-    world.write_text(text.replace('option = "option.toml"', f'option = {option!r}', 1))
+    world.write_text(text.replace('option = "option.toml"', f"option = {option!r}", 1))
     run = _fmdp("check", str(world), "--no-pgmpy", cwd=tmp_path)
     assert run.returncode == 2 and "inside this file's folder" in run.stderr and len(run.stderr.strip().splitlines()) == 1, run.stderr

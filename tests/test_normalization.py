@@ -25,7 +25,11 @@ def test_sysadmin_cpds_are_the_ippc_law_by_hand(n):
         assert mdp.networks[f"reboot{i % n + 1}"].cpds[f"c{i}"] is running  # one object, shared by the other actions
 
 
-@pytest.mark.parametrize("mdp", [fmdp.make("coffee_robot"), fmdp.make("sysadmin", n=5), random_mdp(7, n_features=4, n_aux=2, intra=1.0)], ids=["coffee", "sysadmin5", "random"])
+@pytest.mark.parametrize(
+    "mdp",
+    [fmdp.make("coffee_robot"), fmdp.make("sysadmin", n=5), random_mdp(7, n_features=4, n_aux=2, intra=1.0)],
+    ids=["coffee", "sysadmin5", "random"],
+)
 def test_flat_rows_sum_to_one(mdp):
     flat = mdp.to_flat()
     assert flat.P.shape == (len(mdp.actions), mdp.space.size, mdp.space.size)

@@ -12,8 +12,13 @@ FIGURE = re.compile(r"\bplt\.(subplots|figure)\(")
 
 
 def test_there_are_notebooks():
-    assert [p.name for p in NOTEBOOKS] == ["01_declare_a_domain.ipynb", "02_weight_posteriors.ipynb", "03_likelihood_math.ipynb", "04_your_own_domain.ipynb",
-                                           "05_parameter_posteriors.ipynb"]
+    assert [p.name for p in NOTEBOOKS] == [
+        "01_declare_a_domain.ipynb",
+        "02_weight_posteriors.ipynb",
+        "03_likelihood_math.ipynb",
+        "04_your_own_domain.ipynb",
+        "05_parameter_posteriors.ipynb",
+    ]
 
 
 def executed(path: Path) -> nbformat.NotebookNode:
@@ -24,7 +29,9 @@ def executed(path: Path) -> nbformat.NotebookNode:
 
 
 def printed(book: nbformat.NotebookNode) -> str:
-    return "".join(out.get("text", "") for cell in book.cells if cell.cell_type == "code" for out in cell.outputs if out.output_type == "stream")
+    return "".join(
+        out.get("text", "") for cell in book.cells if cell.cell_type == "code" for out in cell.outputs if out.output_type == "stream"
+    )
 
 
 def check_01(text: str, book: nbformat.NotebookNode) -> None:
@@ -70,7 +77,9 @@ def garden_value(book: nbformat.NotebookNode) -> float:
                 for n_soil in range(3):
                     for n_w in range(2):
                         P[a, 2 * s_soil + s_w, 2 * n_soil + n_w] = weather[s_w, n_w] * soil[name][s_soil, n_w, n_soil]
-                R[a, 2 * s_soil: 2 * s_soil + 2] = data["reward"][0]["table"][s_soil] + (data["reward"][1]["value"] if name == "water" else 0.0)
+                R[a, 2 * s_soil : 2 * s_soil + 2] = data["reward"][0]["table"][s_soil] + (
+                    data["reward"][1]["value"] if name == "water" else 0.0
+                )
     v = np.zeros(6)
     for _ in range(2000):
         v = (R + 0.9 * P @ v).max(axis=0)
@@ -99,22 +108,35 @@ def check_05(text: str, book: nbformat.NotebookNode) -> None:
     scores = [float(v) for v in re.search(r"CHASE of each adversary scored as the delayer: ([0-9. ]+)", text).group(1).split()]
     assert len(scores) == 8 and scores[2] > 0.6 and max(scores[:2] + scores[3:]) < 0.2
     assert float(re.search(r"model-based: P\(adversary 3 delays\) = ([0-9.]+)", text).group(1)) > 0.99
-    period = {name: re.search(rf"period, {name}: (\d+) retriever updates \((\d+) carrying transitions of (\d+)\); P\(true retriever\) = ([0-9.]+)",
-                              text).groups() for name in ("watched", "plain")}
+    period = {
+        name: re.search(
+            rf"period, {name}: (\d+) retriever updates \((\d+) carrying transitions of (\d+)\); P\(true retriever\) = ([0-9.]+)", text
+        ).groups()
+        for name in ("watched", "plain")
+    }
     assert period["watched"][0] == period["watched"][1] and int(period["plain"][0]) == int(period["plain"][2])  # updates only in the period
     assert float(period["watched"][3]) > 0.99 and abs(float(period["watched"][3]) - float(period["plain"][3])) < 0.01
-    salient = dict(re.findall(r"(none|held=yes|has=yes:\+1|both) ([0-9.]+)", text.split("salient features, mean return")[1].splitlines()[0]))
+    salient = dict(
+        re.findall(r"(none|held=yes|has=yes:\+1|both) ([0-9.]+)", text.split("salient features, mean return")[1].splitlines()[0])
+    )
     assert float(salient["has=yes:+1"]) > float(salient["none"]) + 0.05 and float(salient["both"]) > float(salient["none"]) + 0.05
     assert float(re.search(r"compiled, CHASE unknown: P\(adversary 3 delays\) = ([0-9.]+)", text).group(1)) > 0.99
     compiled = [float(v) for v in re.search(r"each candidate's CHASE as the delayer \(compiled\): ([0-9. ]+)", text).group(1).split()]
     assert abs(compiled[2] - 0.8) < 0.1 and max(compiled[:2] + compiled[3:]) < 0.2  # the delayer's own CHASE; the others look like walkers
 
 
-CHECKS = {"01_declare_a_domain": check_01, "02_weight_posteriors": check_02, "03_likelihood_math": check_03, "04_your_own_domain": check_04,
-          "05_parameter_posteriors": check_05}
+CHECKS = {
+    "01_declare_a_domain": check_01,
+    "02_weight_posteriors": check_02,
+    "03_likelihood_math": check_03,
+    "04_your_own_domain": check_04,
+    "05_parameter_posteriors": check_05,
+}
 
 
-@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.stem[:2] in ("02", "04", "05") else p for p in NOTEBOOKS], ids=lambda p: p.stem)
+@pytest.mark.parametrize(
+    "path", [pytest.param(p, marks=pytest.mark.slow) if p.stem[:2] in ("02", "04", "05") else p for p in NOTEBOOKS], ids=lambda p: p.stem
+)
 def test_notebook_executes_shows_its_figures_and_prints_the_right_numbers(path):
     book = executed(path)
     drawn = sum(len(FIGURE.findall(cell.source)) for cell in book.cells if cell.cell_type == "code")

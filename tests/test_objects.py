@@ -20,8 +20,10 @@ from inference.unknown import quadrature
 
 CHASE = np.array([0.55, 0.9, 0.6, 0.85, 0.65, 0.8, 0.7, 0.75])
 HOLD = np.array([0.6, 0.85, 0.65, 0.8, 0.7, 0.75, 0.5, 0.9])
-ESTIMATED = (Estimated("CHASE", "OPTION_CHASE", ("x1", "y1"), {"delayer": ("x1", "y1"), "retriever": ("x2", "y2")}),
-             Estimated("HOLD", "OPTION_HOLD", ("held",), {"delayer": ("held",)}))
+ESTIMATED = (
+    Estimated("CHASE", "OPTION_CHASE", ("x1", "y1"), {"delayer": ("x1", "y1"), "retriever": ("x2", "y2")}),
+    Estimated("HOLD", "OPTION_HOLD", ("held",), {"delayer": ("held",)}),
+)
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +59,9 @@ def test_tables_per_role_draw_are_the_declaration_at_the_players_values(objects,
 def test_sampled_moves_follow_the_drawn_delayer_chase(objects):
     """The delayer's next cell, sampled by the compiled step from the per-draw tables, against the declared world at its values."""
     world = canonical_world()
-    state = world.space.values({"ax": 4, "ay": 4, "held": 0, "has": 0, **{f"x{k}": k for k in range(1, 9)}, **{f"y{k}": 8 for k in range(1, 9)}})
+    state = world.space.values(
+        {"ax": 4, "ay": 4, "held": 0, "has": 0, **{f"x{k}": k for k in range(1, 9)}, **{f"y{k}": 8 for k in range(1, 9)}}
+    )
     arrays = objects.arrays(order_with(3, 6))
     fast = FastRandom(np.random.default_rng(11))
     m = len(world.space)
@@ -72,13 +76,19 @@ def test_sampled_moves_follow_the_drawn_delayer_chase(objects):
     cells = sorted({(cx, cy) for cx in range(10) for cy in range(10)})
     nexts = np.tile(state, (len(cells), 1))
     nexts[:, world.space.position("x1")], nexts[:, world.space.position("y1")] = zip(*cells)
-    p = truth.probability_batch(next_states=nexts, states=np.tile(state, (len(cells), 1)), actions=np.zeros(len(cells), dtype=int), features=["x1", "y1"])
+    p = truth.probability_batch(
+        next_states=nexts, states=np.tile(state, (len(cells), 1)), actions=np.zeros(len(cells), dtype=int), features=["x1", "y1"]
+    )
     support = p > 0
     observed = np.array([counts.get(c, 0) for c in cells])
     assert observed[~support].sum() == 0
     assert chisquare(observed[support], 6000 * p[support]).pvalue > 0.001
-    other = canonical_world(CHASE=CHASE[0], HOLD=HOLD[0]).probability_batch(next_states=nexts, states=np.tile(state, (len(cells), 1)), actions=np.zeros(len(cells), dtype=int), features=["x1", "y1"])
-    assert chisquare(observed[support], 6000 * other[support] / other[support].sum()).pvalue < 1e-6  # another adversary's CHASE is told apart
+    other = canonical_world(CHASE=CHASE[0], HOLD=HOLD[0]).probability_batch(
+        next_states=nexts, states=np.tile(state, (len(cells), 1)), actions=np.zeros(len(cells), dtype=int), features=["x1", "y1"]
+    )
+    assert (
+        chisquare(observed[support], 6000 * other[support] / other[support].sum()).pvalue < 1e-6
+    )  # another adversary's CHASE is told apart
 
 
 def test_bad_values_are_refused_in_one_line():
@@ -129,6 +139,8 @@ def test_the_estimates_become_each_candidate_prior():
 
 
 def test_per_adversary_needs_ranges():
-    done = subprocess.run([sys.executable, "-m", "fmdp", "reproduce", "instructions", "--quick", "--per-adversary"], capture_output=True, text=True)
+    done = subprocess.run(
+        [sys.executable, "-m", "fmdp", "reproduce", "instructions", "--quick", "--per-adversary"], capture_output=True, text=True
+    )
     assert done.returncode != 0 and len(done.stderr.strip().splitlines()) == 1
     assert "--per-adversary: expected --chase-range or --hold-range" in done.stderr

@@ -12,12 +12,14 @@ from inference.parameters import AffineParameter, BetaMixturePosterior, RoleIden
 
 def quad_moments(alpha, beta, a, b):
     """Mean, variance and normaliser of prior × Π (a θ + b (1 − θ)) by quadrature (the oracle)."""
+
     def density(t):
         return stats.beta.pdf(t, alpha, beta) * np.prod(a * t + b * (1 - t))
+
     z = integrate.quad(density, 0, 1, limit=200)[0]
     m1 = integrate.quad(lambda t: t * density(t), 0, 1, limit=200)[0] / z
     m2 = integrate.quad(lambda t: t * t * density(t), 0, 1, limit=200)[0] / z
-    return m1, m2 - m1 ** 2, z, density
+    return m1, m2 - m1**2, z, density
 
 
 def test_the_mixture_posterior_equals_numerical_integration():
@@ -63,7 +65,10 @@ def test_pruning_keeps_the_long_posterior_exact_to_double_precision():
     weights = np.exp(log_p - log_p.max())
     mean = np.trapezoid(grid * weights, grid) / np.trapezoid(weights, grid)
     assert posterior.mean() == pytest.approx(mean, abs=1e-8)
-    assert abs(posterior.mean() - theta) < 0.03 and 0.6 + 20 * posterior.variance() ** 0.5 < posterior.mean() < 0.95 - 20 * posterior.variance() ** 0.5
+    assert (
+        abs(posterior.mean() - theta) < 0.03
+        and 0.6 + 20 * posterior.variance() ** 0.5 < posterior.mean() < 0.95 - 20 * posterior.variance() ** 0.5
+    )
     assert len(posterior.components[0]) < posterior.n / 3  # the support was pruned, not the mass
 
 
@@ -103,7 +108,9 @@ def test_the_coefficients_are_the_declared_model_at_any_value(start):
     S, A, N = start
     chase = AffineParameter("CHASE", lambda c: fmdp.make("deictic_game", CHASE=c, DELAYER=3, RETRIEVER=6), ["x3", "y3"])
     a, b = chase.coefficients(S[:2000], A[:2000], N[:2000])
-    declared = fmdp.make("deictic_game", CHASE=0.37, DELAYER=3, RETRIEVER=6).probability_batch(next_states=N[:2000], states=S[:2000], actions=A[:2000], features=["x3", "y3"])
+    declared = fmdp.make("deictic_game", CHASE=0.37, DELAYER=3, RETRIEVER=6).probability_batch(
+        next_states=N[:2000], states=S[:2000], actions=A[:2000], features=["x3", "y3"]
+    )
     np.testing.assert_allclose(0.37 * a + 0.63 * b, declared, rtol=1e-12, atol=1e-15)
     assert (a != b).mean() > 0.3  # most of the delayer's moves say something about CHASE
 
@@ -125,11 +132,13 @@ def test_estimates_converge_to_the_worlds_chase_and_hold(trajectory):
     S, A, N = trajectory
     estimates = {}
     for name, features, k in (("CHASE", ["x3", "y3"], 3), ("HOLD", ["held"], 3), ("CHASE", ["x5", "y5"], 5)):
-        parameter = AffineParameter(name, lambda v, name=name, k=k: fmdp.make("deictic_game", **{name: v}, DELAYER=k, RETRIEVER=6), features)
+        parameter = AffineParameter(
+            name, lambda v, name=name, k=k: fmdp.make("deictic_game", **{name: v}, DELAYER=k, RETRIEVER=6), features
+        )
         posterior = BetaMixturePosterior()
         posterior.observe_batch(*parameter.coefficients(S, A, N))
         estimates[name, k] = posterior
-    for (name, truth) in (("CHASE", 0.8), ("HOLD", 0.7)):
+    for name, truth in (("CHASE", 0.8), ("HOLD", 0.7)):
         post = estimates[name, 3]
         assert abs(post.mean() - truth) < min(0.05, 3 * np.sqrt(post.variance())), (name, post.mean(), post.variance())
     assert estimates["HOLD", 3].n == 0 and estimates["HOLD", 3].alpha + estimates["HOLD", 3].beta > 100  # HOLD: Bernoulli observations only
@@ -162,11 +171,17 @@ def test_the_evidence_identifies_the_delayer_with_its_chase_unknown(trajectory):
     assert p.argmax() == 2 and p[2] > 0.99 and p.sum() == pytest.approx(1.0)
     # the streaming identifier (batches of 500, then one transition at a time) gives the same posterior
     world = fmdp.make("deictic_game", DELAYER=3)
-    identifier = RoleIdentification(world.schemas["fetch"], "delayer", "CHASE",
-                                    lambda k, c: fmdp.make("deictic_game", CHASE=c, DELAYER=k + 1, RETRIEVER=(k + 1) % 8 + 1),
-                                    lambda k: fmdp.make("deictic_game", DELAYER=(k + 1) % 8 + 1, RETRIEVER=(k + 2) % 8 + 1))
+    identifier = RoleIdentification(
+        world.schemas["fetch"],
+        "delayer",
+        "CHASE",
+        lambda k, c: fmdp.make("deictic_game", CHASE=c, DELAYER=k + 1, RETRIEVER=(k + 1) % 8 + 1),
+        lambda k: fmdp.make("deictic_game", DELAYER=(k + 1) % 8 + 1, RETRIEVER=(k + 2) % 8 + 1),
+    )
     for start in range(0, len(S) - 3, 500):
-        identifier.observe_batch(S[start: min(start + 500, len(S) - 3)], A[start: min(start + 500, len(S) - 3)], N[start: min(start + 500, len(S) - 3)])
+        identifier.observe_batch(
+            S[start : min(start + 500, len(S) - 3)], A[start : min(start + 500, len(S) - 3)], N[start : min(start + 500, len(S) - 3)]
+        )
     for t in range(len(S) - 3, len(S)):
         identifier.observe(S[t], int(A[t]), N[t])
     np.testing.assert_allclose(identifier.probabilities(), p, rtol=1e-9, atol=1e-300)

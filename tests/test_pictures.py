@@ -27,8 +27,12 @@ def test_every_domain_draws_its_state(domain):
 
 @pytest.mark.parametrize("env_id, kwargs", [(GENERIC_ID, {"domain": "coffee_robot"}), ("fmdp/DeicticGame-v0", {})])
 def test_record_video_writes_an_episode_to_a_file(tmp_path, env_id, kwargs):
-    env = RecordVideo(gymnasium.make(env_id, render_mode="rgb_array", max_episode_steps=12, **kwargs), video_folder=str(tmp_path / "videos"),
-                      episode_trigger=lambda episode: True, disable_logger=True)
+    env = RecordVideo(
+        gymnasium.make(env_id, render_mode="rgb_array", max_episode_steps=12, **kwargs),
+        video_folder=str(tmp_path / "videos"),
+        episode_trigger=lambda episode: True,
+        disable_logger=True,
+    )
     env.reset(seed=0)
     done = False
     while not done:

@@ -52,7 +52,9 @@ def _policy_value(mdp, policy: Policy) -> float:
     return float(init @ v)
 
 
-@pytest.mark.parametrize("domain, kwargs", [("sysadmin", {"horizon": 8}), ("coffee_robot", {"discount": 0.9}), ("pursuit", {"horizon": 12})])
+@pytest.mark.parametrize(
+    "domain, kwargs", [("sysadmin", {"horizon": 8}), ("coffee_robot", {"discount": 0.9}), ("pursuit", {"horizon": 12})]
+)
 def test_the_stored_policy_is_optimal_by_exact_evaluation(domain, kwargs):
     mdp = fmdp.make(domain, **({"n": 4} if domain == "sysadmin" else {}))
     sol = solve(mdp, policy=True, **kwargs)
@@ -74,7 +76,10 @@ def test_policy_files_round_trip_and_refuse_what_is_not_theirs(tmp_path):
     assert back.horizon == 5 and back.value == policy.value and back.actions == policy.actions
     np.testing.assert_array_equal(back.table, policy.table)
     back.matches(mdp)
-    with pytest.raises(fmdp.DomainError, match=r"policy: expected a policy for sysadmin \(4 features, 5 actions\), found one for sysadmin \(3 features, 4 actions\)"):
+    with pytest.raises(
+        fmdp.DomainError,
+        match=r"policy: expected a policy for sysadmin \(4 features, 5 actions\), found one for sysadmin \(3 features, 4 actions\)",
+    ):
         back.matches(fmdp.make("sysadmin", n=4))
     (tmp_path / "junk.npz").write_text("not a policy")
     with pytest.raises(fmdp.DomainError, match=r"junk.npz: policy file: expected an .npz policy written by fmdp solve --policy"):
@@ -90,7 +95,9 @@ def _inside(result, value, level=0.999):
     return abs(result.mean - value) <= half, (result.mean, half, value)
 
 
-@pytest.mark.parametrize("domain", ["sysadmin4", "rddl:SysAdmin_MDP_ippc2011/1", pytest.param("rddl:Elevators_MDP_ippc2011/1", marks=pytest.mark.slow)])
+@pytest.mark.parametrize(
+    "domain", ["sysadmin4", "rddl:SysAdmin_MDP_ippc2011/1", pytest.param("rddl:Elevators_MDP_ippc2011/1", marks=pytest.mark.slow)]
+)
 def test_simulated_returns_hold_the_exact_values(domain):
     mdp = fmdp.make("sysadmin", n=4) if domain == "sysadmin4" else fmdp.load(domain)
     sol = solve(mdp, horizon=None if mdp.horizon else 15, policy=True, fixed_action="noop")
@@ -124,7 +131,9 @@ def _pyrddlgym_returns(spec, policy: Policy, episodes: int, seed: int) -> np.nda
     return out
 
 
-@pytest.mark.parametrize("spec, episodes", [("rddl:SysAdmin_MDP_ippc2011/1", 150), pytest.param("rddl:Elevators_MDP_ippc2011/1", 300, marks=pytest.mark.slow)])
+@pytest.mark.parametrize(
+    "spec, episodes", [("rddl:SysAdmin_MDP_ippc2011/1", 150), pytest.param("rddl:Elevators_MDP_ippc2011/1", 300, marks=pytest.mark.slow)]
+)
 def test_the_policy_holds_its_value_in_pyrddlgyms_simulator(spec, episodes):
     mdp = fmdp.load(spec)
     sol = solve(mdp, policy=True)
@@ -140,21 +149,39 @@ def test_the_commands_write_and_simulate_a_policy(tmp_path):
     assert done.returncode == 0, done.stderr
     assert f"policy: {tmp_path / 'p.npz'} (one table per step, 6 x 8;" in done.stdout
     value = float(next(line for line in done.stdout.splitlines() if line.startswith("V*(s0) = ")).split(" = ")[1])
-    run = fmdp_cli("simulate", "sysadmin", "--param", "n=3", "--policy", tmp_path / "p.npz", "--episodes", 3000, "--seed", 2,
-                   "--log", tmp_path / "steps.csv")
+    run = fmdp_cli(
+        "simulate",
+        "sysadmin",
+        "--param",
+        "n=3",
+        "--policy",
+        tmp_path / "p.npz",
+        "--episodes",
+        3000,
+        "--seed",
+        2,
+        "--log",
+        tmp_path / "steps.csv",
+    )
     assert run.returncode == 0, run.stderr
     assert len((tmp_path / "steps.csv").read_text().splitlines()) == 1 + 3000 * 6  # a header, then a row per step
     assert f"V*(s0) = {value!r} (from the policy file): inside the interval" in run.stdout
     assert "simulate: 3,000 of 3,000 episodes" in run.stderr
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--agent", "random", "--policy", "p.npz"], "simulate: expected one of --policy FILE or --agent random|noop, found both"),
-    ([], "simulate: expected one of --policy FILE or --agent random|noop, found neither"),
-    (["--policy", "missing.npz"], "missing.npz: policy file: expected an .npz policy written by fmdp solve --policy, found FileNotFoundError"),
-    (["--agent", "random", "--episodes", "0"], "--episodes: expected a whole number of episodes >= 1, found 0"),
-    (["--agent", "noop", "--param", "n=3"], None),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--agent", "random", "--policy", "p.npz"], "simulate: expected one of --policy FILE or --agent random|noop, found both"),
+        ([], "simulate: expected one of --policy FILE or --agent random|noop, found neither"),
+        (
+            ["--policy", "missing.npz"],
+            "missing.npz: policy file: expected an .npz policy written by fmdp solve --policy, found FileNotFoundError",
+        ),
+        (["--agent", "random", "--episodes", "0"], "--episodes: expected a whole number of episodes >= 1, found 0"),
+        (["--agent", "noop", "--param", "n=3"], None),
+    ],
+)
 def test_simulate_refuses_in_one_line(tmp_path, args, message):
     run = fmdp_cli("simulate", "coffee_robot" if message is None else "sysadmin", *args, cwd=tmp_path)
     if message is None:  # coffee_robot has no noop action (and no n parameter: the first problem is said)
@@ -165,5 +192,7 @@ def test_simulate_refuses_in_one_line(tmp_path, args, message):
 
 
 def test_the_noop_agent_needs_a_noop_action():
-    with pytest.raises(fmdp.DomainError, match="--agent: expected an agent this domain has \\(coffee_robot has no action named 'noop'\\), found 'noop'"):
+    with pytest.raises(
+        fmdp.DomainError, match="--agent: expected an agent this domain has \\(coffee_robot has no action named 'noop'\\), found 'noop'"
+    ):
         simulate(fmdp.make("coffee_robot"), "noop", episodes=5, steps=3)

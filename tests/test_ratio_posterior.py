@@ -37,8 +37,10 @@ TRUE_DELAYER, TRUE_RETRIEVER = 2, 0  # configuration indices (adversary3, advers
 def game():
     matched = {"N_ADVERSARIES": K, "OPTION_CHASE": 0.8, "OPTION_HOLD": 0.7}  # the option MDP's CHASE and HOLD at the world's
     option_map = fmdp.make("deictic_game", **matched).schemas["fetch"].option_mdp.parameters["MAP"]
-    worlds = {(d, r): fmdp.make("deictic_game", **matched, MAP=option_map, DELAYER=d + 1, RETRIEVER=r + 1)
-              for d, r in itertools.permutations(range(K), 2)}
+    worlds = {
+        (d, r): fmdp.make("deictic_game", **matched, MAP=option_map, DELAYER=d + 1, RETRIEVER=r + 1)
+        for d, r in itertools.permutations(range(K), 2)
+    }
     return worlds, option_map
 
 
@@ -58,8 +60,14 @@ def scenario(world: fmdp.StructuredMDP, option_map: str, n: int, has: tuple[str,
         ax, ay = cells[rng.integers(len(cells))]
         far = [c for c in cells if abs(c[0] - ax) + abs(c[1] - ay) >= 3]
         adversaries = [far[i] for i in rng.choice(len(far), size=K)]
-        assignment = {"ax": ax, "ay": ay, "held": "no", "has": has[len(states) % len(has)],
-                      **{f"x{k + 1}": adversaries[k][0] for k in range(K)}, **{f"y{k + 1}": adversaries[k][1] for k in range(K)}}
+        assignment = {
+            "ax": ax,
+            "ay": ay,
+            "held": "no",
+            "has": has[len(states) % len(has)],
+            **{f"x{k + 1}": adversaries[k][0] for k in range(K)},
+            **{f"y{k + 1}": adversaries[k][1] for k in range(K)},
+        }
         s = world.space.values({k: str(v) for k, v in assignment.items()})
         a = int(rng.integers(len(world.actions)))
         states.append(s)
@@ -126,8 +134,9 @@ def test_the_factored_posterior_under_the_ratio_is_the_exact_conditional_of_the_
     posterior.update_batch(*evidence, fixed={"delayer": TRUE_DELAYER})
     w = posterior.weights("retriever")
     admissible = np.arange(K) != TRUE_DELAYER
-    np.testing.assert_allclose(w[admissible] / w[admissible].sum(), exact[TRUE_DELAYER, admissible] / exact[TRUE_DELAYER].sum(),
-                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        w[admissible] / w[admissible].sum(), exact[TRUE_DELAYER, admissible] / exact[TRUE_DELAYER].sum(), rtol=0, atol=1e-12
+    )
 
 
 def test_the_independent_pointers_weights_are_its_exact_marginal_while_the_retriever_is_benign(game):

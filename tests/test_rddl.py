@@ -32,9 +32,14 @@ DATA = Path(__file__).parent / "data" / "rddl"
 TOY = f"{DATA / 'toy_domain.rddl'},{DATA / 'toy_instance.rddl'}"
 
 SPUDD_TWINS = {
-    "sysadmin": "SysAdmin_MDP_ippc2011", "crossing_traffic": "CrossingTraffic_MDP_ippc2011", "elevators": "Elevators_MDP_ippc2011",
-    "game_of_life": "GameOfLife_MDP_ippc2011", "navigation": "Navigation_MDP_ippc2011", "recon": "CooperativeRecon_MDP_ippc2011",
-    "skill_teaching": "SkillTeaching_MDP_ippc2011", "traffic": "Traffic_CTM_MDP_ippc2011",
+    "sysadmin": "SysAdmin_MDP_ippc2011",
+    "crossing_traffic": "CrossingTraffic_MDP_ippc2011",
+    "elevators": "Elevators_MDP_ippc2011",
+    "game_of_life": "GameOfLife_MDP_ippc2011",
+    "navigation": "Navigation_MDP_ippc2011",
+    "recon": "CooperativeRecon_MDP_ippc2011",
+    "skill_teaching": "SkillTeaching_MDP_ippc2011",
+    "traffic": "Traffic_CTM_MDP_ippc2011",
 }
 SOLVABLE = 2**18  # states up to which the oracle solves both models exactly
 
@@ -61,8 +66,13 @@ def _same_state(rddl, spudd, x: np.ndarray) -> np.ndarray:
 
 
 # the four largest twins are long oracles; the four smallest stay in the quick suite
-@pytest.mark.parametrize("short", [pytest.param(s, marks=pytest.mark.slow) if s in ("elevators", "sysadmin", "crossing_traffic", "traffic") else s
-                                   for s in sorted(SPUDD_TWINS)])
+@pytest.mark.parametrize(
+    "short",
+    [
+        pytest.param(s, marks=pytest.mark.slow) if s in ("elevators", "sysadmin", "crossing_traffic", "traffic") else s
+        for s in sorted(SPUDD_TWINS)
+    ],
+)
 def test_rddl_import_equals_the_spudd_translation(short):
     rddl = load_rddl(f"rddl:{SPUDD_TWINS[short]}/1")
     spudd = load_spudd(SPUDD_DATA / "ippc2011" / f"{short}_inst_mdp__1.spudd")
@@ -72,12 +82,19 @@ def test_rddl_import_equals_the_spudd_translation(short):
     for action in spudd.actions:
         for child in spudd.space.names:
             parents = sorted(set(rddl.networks[action].cpds[child].parents) | set(spudd.networks[action].cpds[child].parents))
-            np.testing.assert_allclose(_as_function(rddl, action, child, parents), _as_function(spudd, action, child, parents),
-                                       rtol=0, atol=1e-12, err_msg=f"{short}: {action}, {child}'")
+            np.testing.assert_allclose(
+                _as_function(rddl, action, child, parents),
+                _as_function(spudd, action, child, parents),
+                rtol=0,
+                atol=1e-12,
+                err_msg=f"{short}: {action}, {child}'",
+            )
     rng = np.random.default_rng(5)
     x = np.stack([rng.integers(0, c, 3000) for c in spudd.space.cards], axis=1)
     for action in spudd.actions:
-        np.testing.assert_allclose(rddl.reward_batch(_same_state(rddl, spudd, x), action), spudd.reward_batch(x, action), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(
+            rddl.reward_batch(_same_state(rddl, spudd, x), action), spudd.reward_batch(x, action), rtol=0, atol=1e-12
+        )
     s0 = spudd.sample_initial(rng)[None]
     assert rddl.initial_probability(_same_state(rddl, spudd, s0)[0]) == spudd.initial_probability(s0[0]) == 1.0
     if spudd.space.size <= SOLVABLE:  # recon (2^31 states) and traffic (2^32) are past any exact solver
@@ -85,8 +102,16 @@ def test_rddl_import_equals_the_spudd_translation(short):
 
 
 # --- (b) pyRDDLGym's simulator ----------------------------------------------------------------------
-SIMULATED = ["SysAdmin_MDP_ippc2011", "Elevators_MDP_ippc2011", "Wildfire_MDP_ippc2014", "TriangleTireworld_MDP_ippc2014",
-             "Tamarisk_MDP_ippc2014", "AcademicAdvising_ippc2018", "RedFinnedBlueEye_ippc2018", "EarthObservation_ippc2018"]
+SIMULATED = [
+    "SysAdmin_MDP_ippc2011",
+    "Elevators_MDP_ippc2011",
+    "Wildfire_MDP_ippc2014",
+    "TriangleTireworld_MDP_ippc2014",
+    "Tamarisk_MDP_ippc2014",
+    "AcademicAdvising_ippc2018",
+    "RedFinnedBlueEye_ippc2018",
+    "EarthObservation_ippc2018",
+]
 STEPS = {"TriangleTireworld_MDP_ippc2014": 8000}  # most random joint actions there move nothing: walk longer
 
 
@@ -140,7 +165,7 @@ def _slice_order(mdp) -> list[str]:
 
     graph = nx.DiGraph()
     for net in mdp.networks.values():
-        graph.add_edges_from((p, net.node(child)) for child, cpd in net.cpds.items() for p in cpd.parents if not p in mdp.space.names)
+        graph.add_edges_from((p, net.node(child)) for child, cpd in net.cpds.items() for p in cpd.parents if p not in mdp.space.names)
         graph.add_nodes_from(f"{v}'" for v in mdp.space.names)
     return [n[:-1] for n in nx.lexicographical_topological_sort(graph) if n.endswith("'") and n[:-1] in mdp.space.names]
 
@@ -264,7 +289,9 @@ def test_toy_probabilities_by_hand(toy):
     for coin, mode, counts in (("true", "mid", {"1": 0.5, "2": 0.5}), ("false", "low", {"1": 1.0})):
         assert mdp.probability(next_state=nxt(coin=coin, mode=mode), state=s, action="noop", features=["mode"]) == 1.0
         for count, p in counts.items():
-            assert mdp.probability(next_state=nxt(coin=coin, count=count), state=s, action="noop", features=["count"]) == pytest.approx(p, abs=1e-15)
+            assert mdp.probability(next_state=nxt(coin=coin, count=count), state=s, action="noop", features=["count"]) == pytest.approx(
+                p, abs=1e-15
+            )
     assert mdp.probability(next_state=nxt(coin="true"), state=s, action="noop", features=["coin"]) == 0.5
     mid = _state(mdp, mode="mid")
     for mode, p in (("low", 0.2), ("mid", 0.5), ("high", 0.3)):
@@ -274,7 +301,9 @@ def test_toy_probabilities_by_hand(toy):
     assert mdp.probability(next_state=nxt(mode="mid"), state=high, action="noop", features=["mode"]) == 1.0
     # the whole transition: the product over the features (eq. 2), coin included
     full = nxt(on__c2="true", mode="mid", count="2", coin="true")
-    assert mdp.probability(next_state=full, state=s, action="noop") == pytest.approx(1.0 * 0.3 * 1.0 * 1.0 * 0.5 * 0.5, abs=1e-15)  # on1 on2 on3 mode count coin
+    assert mdp.probability(next_state=full, state=s, action="noop") == pytest.approx(
+        1.0 * 0.3 * 1.0 * 1.0 * 0.5 * 0.5, abs=1e-15
+    )  # on1 on2 on3 mode count coin
 
 
 def test_toy_reward_psi_and_terminal(toy):
@@ -311,15 +340,22 @@ def _variant(tmp_path, old: str, new: str, instance: tuple[str, str] | None = No
     return f"{domain},{tmp_path / 'instance.rddl'}"
 
 
-@pytest.mark.parametrize("old, new, found", [
-    ("count' = min[count + lit + Bernoulli(0.5) * coin, 3];", "count' = count + 1;", "unbounded integer"),
-    ("coin = Bernoulli(0.5);", "coin = Bernoulli(0.5 + lit);", "Bernoulli probability"),
-    ("coin = Bernoulli(0.5);", "coin = Poisson(2) > 1;", "Poisson"),
-    ("count : { state-fluent, int, default = 0 };", "count : { state-fluent, real, default = 0 };", "real-valued state fluent"),
-    ("boost : { action-fluent, bool, default = false };", "boost : { action-fluent, int, default = 0 };", "int-valued action fluent"),
-    ("mode : { state-fluent, grade, default = @low };", "mode : { state-fluent, grade, default = @low }", "expected RDDL syntax, found 'count'"),
-    ("Discrete(grade, @low : 0.2, @mid : 0.5, @high : 0.3)", "Discrete(grade, @low : 0.2, @mid : 0.5, @high : 0.2)", "summing to"),
-])
+@pytest.mark.parametrize(
+    "old, new, found",
+    [
+        ("count' = min[count + lit + Bernoulli(0.5) * coin, 3];", "count' = count + 1;", "unbounded integer"),
+        ("coin = Bernoulli(0.5);", "coin = Bernoulli(0.5 + lit);", "Bernoulli probability"),
+        ("coin = Bernoulli(0.5);", "coin = Poisson(2) > 1;", "Poisson"),
+        ("count : { state-fluent, int, default = 0 };", "count : { state-fluent, real, default = 0 };", "real-valued state fluent"),
+        ("boost : { action-fluent, bool, default = false };", "boost : { action-fluent, int, default = 0 };", "int-valued action fluent"),
+        (
+            "mode : { state-fluent, grade, default = @low };",
+            "mode : { state-fluent, grade, default = @low }",
+            "expected RDDL syntax, found 'count'",
+        ),
+        ("Discrete(grade, @low : 0.2, @mid : 0.5, @high : 0.3)", "Discrete(grade, @low : 0.2, @mid : 0.5, @high : 0.2)", "summing to"),
+    ],
+)
 def test_refused_with_one_located_line(tmp_path, old, new, found):
     spec = _variant(tmp_path, old, new)
     with pytest.raises(DomainError) as info:
@@ -365,7 +401,9 @@ def test_cli_takes_rddl(tmp_path):
     run = _fmdp("solve", "rddl:SysAdmin_MDP_ippc2011/1")
     assert run.returncode == 0 and "V*(s0) = 342.68046367996" in run.stdout
     state = "on__c1=true,on__c2=false,on__c3=false,mode=low,count=0,coin=false"
-    run = _fmdp("prob", TOY, "--state", state, "--action", "noop", "--next", state.replace("on__c2=false", "on__c2=true"), "--features", "on__c2")
+    run = _fmdp(
+        "prob", TOY, "--state", state, "--action", "noop", "--next", state.replace("on__c2=false", "on__c2=true"), "--features", "on__c2"
+    )
     assert run.returncode == 0 and "P_J (J = on__c2) = 0.3" in run.stdout
     run = _fmdp("export", "rddl:Wildfire_MDP_ippc2014/1", "--out", str(tmp_path / "wildfire.spudd"))
     assert run.returncode == 0
@@ -374,7 +412,11 @@ def test_cli_takes_rddl(tmp_path):
     x = np.stack([rng.integers(0, 2, 500) for _ in original.space], axis=1)
     for a in original.actions:
         y = original.sample_batch(x, a, rng)
-        np.testing.assert_allclose(exported.probability_batch(next_states=y, states=x, actions=a), original.probability_batch(next_states=y, states=x, actions=a), rtol=1e-12)
+        np.testing.assert_allclose(
+            exported.probability_batch(next_states=y, states=x, actions=a),
+            original.probability_batch(next_states=y, states=x, actions=a),
+            rtol=1e-12,
+        )
         np.testing.assert_allclose(exported.reward_batch(x, a), original.reward_batch(x, a), rtol=0, atol=1e-12)
     run = _fmdp("info", "rddl:SysAdmin_MDP_ipc2011")
     assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1 and "did you mean" in run.stderr
@@ -411,8 +453,11 @@ def test_spudd_export_composes_auxiliary_nodes_and_refuses_what_spudd_cannot_say
     with pytest.raises(DomainError, match="SPUDD rewards do not read s'"):
         write_spudd(toy)
     # the same dynamics with a reward over s only: lit (an auxiliary node) is composed into count's CPD
-    spec = _variant(tmp_path, "reward = lit - 0.5 * (sum_{?c : cell} [ toggle(?c) ]) + [mode' == @high];",
-                    "reward = lit - 0.5 * (sum_{?c : cell} [ toggle(?c) ]) + [mode == @high];")
+    spec = _variant(
+        tmp_path,
+        "reward = lit - 0.5 * (sum_{?c : cell} [ toggle(?c) ]) + [mode' == @high];",
+        "reward = lit - 0.5 * (sum_{?c : cell} [ toggle(?c) ]) + [mode == @high];",
+    )
     mdp = load_rddl(spec)
     assert mdp.networks["noop"].auxiliary
     text = write_spudd(mdp)
@@ -421,7 +466,11 @@ def test_spudd_export_composes_auxiliary_nodes_and_refuses_what_spudd_cannot_say
     x = mdp.space.all_values()
     for a in mdp.actions:
         y = mdp.sample_batch(x, a, np.random.default_rng(1))
-        np.testing.assert_allclose(back.probability_batch(next_states=y, states=x, actions=a), mdp.probability_batch(next_states=y, states=x, actions=a), rtol=1e-12)
+        np.testing.assert_allclose(
+            back.probability_batch(next_states=y, states=x, actions=a),
+            mdp.probability_batch(next_states=y, states=x, actions=a),
+            rtol=1e-12,
+        )
         np.testing.assert_allclose(back.reward_batch(x, a), mdp.reward_batch(x, a), rtol=0, atol=1e-12)
 
 
@@ -440,9 +489,11 @@ def test_the_rddl_page_example():
 def test_enum_valued_action_fluents(tmp_path):
     """An action fluent over an enumerated type: each non-default value is its own joint action."""
     domain = (DATA / "toy_domain.rddl").read_text()
-    for old, new in (("boost : { action-fluent, bool, default = false };", "boost : { action-fluent, grade, default = @low };"),
-                     ("default : if (boost) then @high else @mid", "default : if (boost == @high) then @high else @mid"),
-                     ("boost => (mode ~= @low);", "(boost ~= @low) => (mode ~= @low);")):
+    for old, new in (
+        ("boost : { action-fluent, bool, default = false };", "boost : { action-fluent, grade, default = @low };"),
+        ("default : if (boost) then @high else @mid", "default : if (boost == @high) then @high else @mid"),
+        ("boost => (mode ~= @low);", "(boost ~= @low) => (mode ~= @low);"),
+    ):
         assert old in domain
         domain = domain.replace(old, new)
     (tmp_path / "domain.rddl").write_text(domain)

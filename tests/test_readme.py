@@ -21,7 +21,9 @@ def test_readme_domain_and_example(tmp_path, monkeypatch):
     namespace = {}
     exec(block("python"), namespace)
     mdp = namespace["mdp"]
-    assert mdp.probability(next_state={"speed": "fast", "lane": "right"}, state={"speed": "slow", "lane": "mid"}, action="go") == pytest.approx(0.4, abs=1e-15)
+    assert mdp.probability(
+        next_state={"speed": "fast", "lane": "right"}, state={"speed": "slow", "lane": "mid"}, action="go"
+    ) == pytest.approx(0.4, abs=1e-15)
     assert mdp.networks["go"].cpds["lane"] is mdp.networks["wait"].cpds["lane"]
     assert mdp.reward({"speed": "slow", "lane": "right"}, "wait") == 1.0
     assert len(block("toml").strip().splitlines()) <= 28
@@ -39,7 +41,7 @@ def test_readme_is_a_front_door():
 
 
 def test_readme_weights_example():
-    code = python_block("FactoredPosterior(world.schemas[\"evade\"]")
+    code = python_block('FactoredPosterior(world.schemas["evade"]')
     namespace = {}
     exec(code, namespace)
     posterior = namespace["posterior"]

@@ -45,11 +45,13 @@ def random_states(world, rng, n):
 def scripted_states(world):
     """The rules' corners: caught and held, carrying with the retriever adjacent, blocked by a benign one."""
     base = dict(ax=5, ay=8, held=0, has=0, **{f"x{k}": 0 for k in range(1, 9)}, **{f"y{k}": 9 for k in range(1, 9)})
-    cases = [dict(),  # delayer (3) far: it chases
-             dict(held=1, x3=5, y3=8),  # held on the delayer's cell
-             dict(has=1, x6=5, y6=7, x4=4, y4=8),  # the retriever above, a benign adversary to the west
-             dict(has=1, x3=5, y3=8, x6=6, y6=8),  # carrying on the delayer's cell: the retriever is benign
-             dict(ax=1, ay=2, x5=1, y5=3, x3=2, y3=2)]  # next to the diamond, a benign one south, the delayer east
+    cases = [
+        dict(),  # delayer (3) far: it chases
+        dict(held=1, x3=5, y3=8),  # held on the delayer's cell
+        dict(has=1, x6=5, y6=7, x4=4, y4=8),  # the retriever above, a benign adversary to the west
+        dict(has=1, x3=5, y3=8, x6=6, y6=8),  # carrying on the delayer's cell: the retriever is benign
+        dict(ax=1, ay=2, x5=1, y5=3, x3=2, y3=2),
+    ]  # next to the diamond, a benign one south, the delayer east
     return [world.space.values({**base, **c}) for c in cases]
 
 
@@ -74,7 +76,9 @@ def chi_square_p(world, rules, s, action, pairs, flags=(), n=20_000, seed=0):
     """p-value of the reference's next values of the ``pairs`` and ``flags`` against their exact distribution."""
     names = [f for pair in pairs for f in pair] + list(flags)
     outcomes = group_outcomes(world, s, pairs, flags)
-    exact = world.probability_batch(next_states=outcomes, states=np.tile(s, (len(outcomes), 1)), actions=np.full(len(outcomes), action), features=names)
+    exact = world.probability_batch(
+        next_states=outcomes, states=np.tile(s, (len(outcomes), 1)), actions=np.full(len(outcomes), action), features=names
+    )
     assert abs(exact.sum() - 1.0) < 1e-9  # the enumeration holds the whole support
     cols = [world.space.position(n) for n in names]
     index = {tuple(r[cols]): i for i, r in enumerate(outcomes)}
@@ -107,7 +111,10 @@ def test_reference_step_agent_delayer_retriever_against_eq2(world, rules, case):
 
 def test_reference_step_on_random_states_against_eq2(world, rules):
     rng = np.random.default_rng(5)
-    p = [chi_square_p(world, rules, s, int(rng.integers(0, 4)), **AGENT_GROUP, n=5_000, seed=i) for i, s in enumerate(random_states(world, rng, 8))]
+    p = [
+        chi_square_p(world, rules, s, int(rng.integers(0, 4)), **AGENT_GROUP, n=5_000, seed=i)
+        for i, s in enumerate(random_states(world, rng, 8))
+    ]
     p += [chi_square_p(world, rules, s, 0, [("x4", "y4")], n=5_000, seed=50 + i) for i, s in enumerate(random_states(world, rng, 4))]
     assert min(p) > 1e-4 / len(p)  # Bonferroni over the states
 

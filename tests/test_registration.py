@@ -32,8 +32,10 @@ def test_an_fmdp_id_is_made_in_a_fresh_interpreter(code):
 
 
 def test_every_registered_domain_has_an_id_with_its_horizon():
-    run = _python("import gymnasium, fmdp\nfrom fmdp.env.registration import fmdp_ids\n"
-                  "print(fmdp_ids()); print([(n, gymnasium.spec(f'fmdp/{n}-v0').max_episode_steps, fmdp.make(n).horizon) for n in fmdp.domain_names()])")
+    run = _python(
+        "import gymnasium, fmdp\nfrom fmdp.env.registration import fmdp_ids\n"
+        "print(fmdp_ids()); print([(n, gymnasium.spec(f'fmdp/{n}-v0').max_episode_steps, fmdp.make(n).horizon) for n in fmdp.domain_names()])"
+    )
     assert run.returncode == 0, run.stderr
     ids, horizons = map(eval, run.stdout.splitlines())
     assert {"fmdp/FactoredMDP-v0", "fmdp/DeicticGame-v0"} <= set(ids) and len(horizons) >= 4

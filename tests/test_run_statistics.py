@@ -41,7 +41,11 @@ def test_a_ratio_is_welchs_interval_on_the_log_scale():
     df = (va + vb) ** 2 / (va**2 / (a.size - 1) + vb**2 / (b.size - 1))
     half = stats.t.ppf(0.975, df) * np.sqrt(va + vb)
     center = np.log(a.mean() / b.mean())
-    assert (r.mean, r.low, r.high) == (pytest.approx(a.mean() / b.mean()), pytest.approx(np.exp(center - half)), pytest.approx(np.exp(center + half)))
+    assert (r.mean, r.low, r.high) == (
+        pytest.approx(a.mean() / b.mean()),
+        pytest.approx(np.exp(center - half)),
+        pytest.approx(np.exp(center + half)),
+    )
 
 
 def test_the_curves_band_is_each_columns_interval():

@@ -11,7 +11,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-MODULE = '''
+MODULE = """
 import numba
 from fmdp.compile.specialize import specialized
 
@@ -34,7 +34,7 @@ def loop(n):
     for _ in range(n):
         t = step(t)
     return t
-'''
+"""
 
 
 def _run(folder: Path, code: str) -> str:
@@ -77,7 +77,9 @@ def test_the_agents_world_episode_comes_from_the_disk_cache_in_a_new_process():
         episode = _world_episode(kernels.world_step, *kernels.posterior(config).schema.kernels)
         print(episode.stats.cache_hits.total(), episode.stats.cache_misses.total())
     """
-    _run_default = lambda: subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    _run_default = lambda: subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, cwd=ROOT, timeout=600
+    )
     first = _run_default()  # compiles once if the cache is cold
     assert first.returncode == 0, first.stderr
     again = _run_default()

@@ -61,7 +61,11 @@ def test_every_vendored_file_parses_with_normalised_cpts(path):
 ERRORS = [
     ("unbalanced", lambda t: t.rsplit(")", 1)[0], "end of the file"),
     ("unknown value", lambda t: t.replace("(false (a' (true (0.9))", "(falsy (a' (true (0.9))", 1), "'falsy'"),
-    ("duplicate branch", lambda t: t.replace("(false (a' (true (0.9)) (false (0.1)))))", "(true (a' (true (0.9)) (false (0.1)))))", 1), "a second branch for 'true'"),
+    (
+        "duplicate branch",
+        lambda t: t.replace("(false (a' (true (0.9)) (false (0.1)))))", "(true (a' (true (0.9)) (false (0.1)))))", 1),
+        "a second branch for 'true'",
+    ),
     ("missing CPT", lambda t: t.replace("\tb\n\t\t(b' (true (0.5)) (false (0.5)))\n", ""), "none for ['b']"),
     ("not summing to one", lambda t: t.replace("(a' (true (0.1)) (false (0.9)))", "(a' (true (0.1)) (false (0.8)))", 1), "to sum to 1"),
     ("POMDP", lambda t: t.replace("discount 1.0", "observations (o x y)\ndiscount 1.0"), "POMDP"),
@@ -75,8 +79,16 @@ ERRORS = [
     ("NaN leaf", lambda t: t.replace("(a' (true (0.1)) (false (0.9)))", "(a' (true (nan)) (false (0.9)))", 1), "a finite number"),
     ("NaN reward", lambda t: t.replace("(b (true (1.0)) (false (0.0)))", "(b (true (nan)) (false (0.0)))"), "a finite number"),
     ("primed reward", lambda t: t.replace("(b (true (1.0)) (false (0.0)))", "(b' (true (1.0)) (false (0.0)))"), "current-state variables"),
-    ("init not a distribution", lambda t: t.replace("(b (true (0.25)) (false (0.75)))", "(b (true (0.25)) (false (0.95)))"), "init factors that are distributions"),
-    ("deep nesting", lambda t: t.replace("reward\n", "reward\n" + "[+ " * 300, 1).replace("discount 1.0", "]" * 300 + "\ndiscount 1.0"), "nested at most 200"),
+    (
+        "init not a distribution",
+        lambda t: t.replace("(b (true (0.25)) (false (0.75)))", "(b (true (0.25)) (false (0.95)))"),
+        "init factors that are distributions",
+    ),
+    (
+        "deep nesting",
+        lambda t: t.replace("reward\n", "reward\n" + "[+ " * 300, 1).replace("discount 1.0", "]" * 300 + "\ndiscount 1.0"),
+        "nested at most 200",
+    ),
     ("no actions", lambda t: t[: t.index("action flip")], "at least one action"),
 ]
 
@@ -99,9 +111,13 @@ def test_malformed_files_name_file_line_and_column(tmp_path, name, mutate, messa
 
 @pytest.mark.parametrize("source", ["tiny_rddl", "tiny_classic", "coffee_robot", "sysadmin4", "barrels"])
 def test_export_then_import_keeps_every_probability_and_reward(tmp_path, source):
-    mdp = {"tiny_rddl": lambda: fmdp.load(DATA / "tiny_rddl.spudd"), "tiny_classic": lambda: fmdp.load(DATA / "tiny_classic.dat"),
-           "coffee_robot": lambda: fmdp.make("coffee_robot"), "sysadmin4": lambda: fmdp.make("sysadmin", n=4),
-           "barrels": lambda: fmdp.load(DATA / "barrels.toml")}[source]()
+    mdp = {
+        "tiny_rddl": lambda: fmdp.load(DATA / "tiny_rddl.spudd"),
+        "tiny_classic": lambda: fmdp.load(DATA / "tiny_classic.dat"),
+        "coffee_robot": lambda: fmdp.make("coffee_robot"),
+        "sysadmin4": lambda: fmdp.make("sysadmin", n=4),
+        "barrels": lambda: fmdp.load(DATA / "barrels.toml"),
+    }[source]()
     path = tmp_path / ("x.spudd" if all(set(v.states) == {"true", "false"} for v in mdp.space) else "x.dat")
     write_spudd(mdp, path)
     again = fmdp.load(path)
@@ -167,8 +183,13 @@ def test_ippc_sysadmin_beside_the_toml_sysadmin():
         cpd = ippc.networks["noop"].cpds[v.name]
         parents = [v.name] + [q for q in cpd.parents if q != v.name]
         up_first = [ippc.space.variable(q) for q in parents]
-        ours = sysadmin_running(fmdp.Variable("c", ("down", "up")), [fmdp.Variable(q.name, ("down", "up")) for q in up_first],
-                                base=p["STAY_BASE"], span=p["STAY_SPAN"], restart=p["RESTART"])
+        ours = sysadmin_running(
+            fmdp.Variable("c", ("down", "up")),
+            [fmdp.Variable(q.name, ("down", "up")) for q in up_first],
+            base=p["STAY_BASE"],
+            span=p["STAY_SPAN"],
+            restart=p["RESTART"],
+        )
         # IPPC lists true (up) first: flip every axis, then order the parents as the IPPC CPT does
         ours = np.flip(ours, axis=tuple(range(ours.ndim)))
         ours = np.transpose(ours, [parents.index(q) for q in cpd.parents] + [len(parents)])
@@ -185,7 +206,9 @@ def test_cli_solve_and_export(tmp_path):
     assert run.returncode == 0, run.stderr
     assert "V*(s0) = " in run.stdout and "first greedy action: " in run.stdout and "uniform-random" in run.stdout
     out = tmp_path / "coffee.dat"
-    run = subprocess.run([sys.executable, "-m", "fmdp", "export", "coffee_robot", "--format", "spudd", "--out", str(out)], capture_output=True, text=True)
+    run = subprocess.run(
+        [sys.executable, "-m", "fmdp", "export", "coffee_robot", "--format", "spudd", "--out", str(out)], capture_output=True, text=True
+    )
     assert run.returncode == 0 and out.exists()
     bad = subprocess.run([sys.executable, "-m", "fmdp", "solve", "coffee_robot", "--horizon", "0"], capture_output=True, text=True)
     assert bad.returncode == 2 and "--horizon" in bad.stderr
@@ -199,8 +222,15 @@ def test_flat_and_factored_agree_on_the_ippc_sysadmin():
         assert a == pytest.approx(b, abs=1e-9)
 
 
-@pytest.mark.parametrize("instance, value", [("navigation", -9.5669), ("skill_teaching", 66.2647), ("game_of_life", 209.4349),
-                                             pytest.param("sysadmin", 342.6805, marks=pytest.mark.slow)])  # sysadmin: flat P, ~10 s
+@pytest.mark.parametrize(
+    "instance, value",
+    [
+        ("navigation", -9.5669),
+        ("skill_teaching", 66.2647),
+        ("game_of_life", 209.4349),
+        pytest.param("sysadmin", 342.6805, marks=pytest.mark.slow),
+    ],
+)  # sysadmin: flat P, ~10 s
 def test_exact_values_of_ippc_instances(instance, value):
     """V*(s0) of IPPC 2011 instance 1 (horizon 40, no discount) to 4 decimals, as the README tables it."""
     path = SPUDD_DATA / "ippc2011" / f"{instance}_inst_mdp__1.spudd"

@@ -20,14 +20,32 @@ def test_a_copy_with_nothing_beside_it_runs_a_spudd_test(tmp_path):
     shutil.copytree(ROOT, lonely, ignore=NOT_COPIED)
     assert sorted(p.name for p in lonely.parent.iterdir()) == ["fmdp"]
     env = {k: v for k, v in os.environ.items() if k not in ("FMDP_SPUDD_DATA", "PYTHONPATH")}
-    where = subprocess.run([sys.executable, "-c", "import fmdp, conftest; print(fmdp.__file__); print(conftest.SPUDD_DATA)"],
-                           cwd=lonely, env={**env, "PYTHONPATH": str(lonely / "tests")}, capture_output=True, text=True, timeout=120)
+    where = subprocess.run(
+        [sys.executable, "-c", "import fmdp, conftest; print(fmdp.__file__); print(conftest.SPUDD_DATA)"],
+        cwd=lonely,
+        env={**env, "PYTHONPATH": str(lonely / "tests")},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert where.returncode == 0, where.stderr
     assert all(Path(line).is_relative_to(lonely) for line in where.stdout.split()), where.stdout  # the copy's code and data
-    run = subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider",
-                          "tests/test_spudd.py::test_coffee_dat_is_the_toml_coffee_robot",
-                          "tests/test_spudd.py::test_every_vendored_file_parses_with_normalised_cpts"],
-                         cwd=lonely, env=env, capture_output=True, text=True, timeout=300)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-p",
+            "no:cacheprovider",
+            "tests/test_spudd.py::test_coffee_dat_is_the_toml_coffee_robot",
+            "tests/test_spudd.py::test_every_vendored_file_parses_with_normalised_cpts",
+        ],
+        cwd=lonely,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
     assert "11 passed" in run.stdout, run.stdout[-500:]
 

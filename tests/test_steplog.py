@@ -51,4 +51,6 @@ def test_a_simulations_log_adds_up_to_its_returns(tmp_path):
         per_episode[int(r["episode"])] += discount ** int(r["step"]) * float(r["reward"])
     np.testing.assert_allclose(per_episode, result.returns, rtol=1e-12, atol=1e-12)
     first = [r for r in rows if r["step"] == "0"]
-    assert all(r["action"] == mdp.actions[int(policy.act(mdp.space.encode(mdp.space.values({k: r[k] for k in mdp.space.names}))))] for r in first)
+    assert all(
+        r["action"] == mdp.actions[int(policy.act(mdp.space.encode(mdp.space.values({k: r[k] for k in mdp.space.names}))))] for r in first
+    )

@@ -153,7 +153,10 @@ def test_a_user_mechanism_registered_by_decorator(tmp_path):
         return table
 
     path = tmp_path / "d.toml"
-    text = DOOR.replace('parents = ["key"]\nactions = ["step"]\nmechanism = "copy"', 'parents = ["key"]\nactions = ["step"]\nmechanism = "test_noisy_copy"\nargs = { p = 0.9 }')
+    text = DOOR.replace(
+        'parents = ["key"]\nactions = ["step"]\nmechanism = "copy"',
+        'parents = ["key"]\nactions = ["step"]\nmechanism = "test_noisy_copy"\nargs = { p = 0.9 }',
+    )
     assert text != DOOR
     path.write_text(text)
     mdp = fmdp.load(path)

@@ -14,8 +14,22 @@ import numpy as np
 
 from conftest import assert_same_runs, run_files
 
-SWEEP = ["learn", "pursuit", "--grid", "instruction-prob=0,1", "--runs", "2", "--episodes", "40", "--nlearn", "60", "--role-block", "10",
-         "--agent", "dos,if"]
+SWEEP = [
+    "learn",
+    "pursuit",
+    "--grid",
+    "instruction-prob=0,1",
+    "--runs",
+    "2",
+    "--episodes",
+    "40",
+    "--nlearn",
+    "60",
+    "--role-block",
+    "10",
+    "--agent",
+    "dos,if",
+]
 
 
 def sweep(*args, timeout=600):
@@ -57,8 +71,27 @@ def test_dask_gives_the_same_bytes_as_local_processes(tmp_path):
 @pytest.mark.slow
 def test_an_interrupted_dask_sweep_keeps_whole_files_and_resumes(tmp_path):
     out = tmp_path / "stop"
-    command = [sys.executable, "-m", "fmdp", "sweep", *SWEEP[:-6], "--episodes", "300", "--nlearn", "100000", "--role-block", "10", "--agent", "dos,if",
-               "--workers", "2", "--dask", "local", "--out", str(out)]  # ~2 s a run: the signal comes while runs are in flight
+    command = [
+        sys.executable,
+        "-m",
+        "fmdp",
+        "sweep",
+        *SWEEP[:-6],
+        "--episodes",
+        "300",
+        "--nlearn",
+        "100000",
+        "--role-block",
+        "10",
+        "--agent",
+        "dos,if",
+        "--workers",
+        "2",
+        "--dask",
+        "local",
+        "--out",
+        str(out),
+    ]  # ~2 s a run: the signal comes while runs are in flight
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while time.time() < deadline and not list(out.rglob("runs/*.npz")):
@@ -77,12 +110,15 @@ def test_an_interrupted_dask_sweep_keeps_whole_files_and_resumes(tmp_path):
 
 @pytest.mark.slow
 def test_bad_sweeps_are_refused_in_one_line(tmp_path):
-    for args, expected in ((["learn", "pursuit", "--runs", "1"], "--grid"), (["figure3", "--grid", "runs=1"], "did you mean 'figure2'?"),
-                           (["learn", "pursuit", "--grid", "instruction-prb=0,1"], "instruction-prb"),
-                           (["learn", "pursuit", "--grid", "instruction-prob"], "--grid"),
-                           (["learn", "pursuit", "--grid", "forgetting=0,2"], "--forgetting"),
-                           (["learn", "pursuit", "--grid", "runs=1", "--scheduler", "tcp://127.0.0.1:9"], "--scheduler"),
-                           (["learn", "pursuit", "--grid", "out=a,b"], "the sweep itself sets --out")):
+    for args, expected in (
+        (["learn", "pursuit", "--runs", "1"], "--grid"),
+        (["figure3", "--grid", "runs=1"], "did you mean 'figure2'?"),
+        (["learn", "pursuit", "--grid", "instruction-prb=0,1"], "instruction-prb"),
+        (["learn", "pursuit", "--grid", "instruction-prob"], "--grid"),
+        (["learn", "pursuit", "--grid", "forgetting=0,2"], "--forgetting"),
+        (["learn", "pursuit", "--grid", "runs=1", "--scheduler", "tcp://127.0.0.1:9"], "--scheduler"),
+        (["learn", "pursuit", "--grid", "out=a,b"], "the sweep itself sets --out"),
+    ):
         done = sweep(*args, "--out", tmp_path / "x", timeout=120)
         assert done.returncode == 2 and expected in done.stderr and "Traceback" not in done.stderr, (args, done.stderr)
 
@@ -95,8 +131,12 @@ def test_a_dask_worker_killed_mid_sweep_costs_nothing(tmp_path):
 
     args = [*SWEEP[:-6], "--episodes", "200", "--nlearn", "100000", "--role-block", "10", "--agent", "dos,if"]  # ~2 s a run
     out = tmp_path / "killed"
-    proc = subprocess.Popen([sys.executable, "-m", "fmdp", "sweep", *args, "--workers", "2", "--dask", "local", "--out", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fmdp", "sweep", *args, "--workers", "2", "--dask", "local", "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 120
     victims = []
     while time.time() < deadline and not victims:
@@ -132,10 +172,16 @@ def test_a_sweep_on_a_running_scheduler_as_the_readme_starts_it(tmp_path):
     dask = Path(sys.executable).parent / "dask"
     port = free_port()
     address = f"tcp://127.0.0.1:{port}"
-    scheduler = subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    worker = subprocess.Popen([str(dask), "worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    scheduler = subprocess.Popen(
+        [str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    worker = subprocess.Popen(
+        [str(dask), "worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         done = sweep(*SWEEP, "--scheduler", address, "--out", tmp_path / "remote")
         assert done.returncode == 0 and f"Dask scheduler {address}" in done.stderr, done.stderr

@@ -14,7 +14,12 @@ def test_the_testing_page_runs_as_written(tmp_path):
     assert sorted(files) == ["robot.toml", "test_robot.py"]
     for name, text in files.items():
         (tmp_path / name).write_text(text, encoding="utf-8")
-    run = subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", "test_robot.py"], cwd=tmp_path,
-                         capture_output=True, text=True, timeout=300)
+    run = subprocess.run(
+        [sys.executable, "-m", "pytest", "-p", "no:cacheprovider", "test_robot.py"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
     assert re.search(r"\b4 passed\b", run.stdout), run.stdout[-500:]

@@ -40,9 +40,14 @@ def test_quadrature_integrates_polynomials_of_degree_below_twice_the_nodes():
 
 def test_the_game_chase_governs_each_adversary_move_and_hold_no_component(world, chase):
     assert chase[0].governed == {"dx", "dy", "rx", "ry"}
-    with pytest.raises(DomainError, match=r"unknown.OPTION_HOLD: expected a parameter that governs some weight component's features .*found only held"):
+    with pytest.raises(
+        DomainError, match=r"unknown.OPTION_HOLD: expected a parameter that governs some weight component's features .*found only held"
+    ):
         unknown_parameters(lambda **o: canonical_world(**o), SCHEMA, ["OPTION_HOLD"])
-    with pytest.raises(DomainError, match=r"unknown.SLIP: expected a parameter that governs some weight component.s features .*found no table changes with it"):
+    with pytest.raises(
+        DomainError,
+        match=r"unknown.SLIP: expected a parameter that governs some weight component.s features .*found no table changes with it",
+    ):
         unknown_parameters(lambda **o: canonical_world(**o), SCHEMA, ["SLIP"])
 
 
@@ -63,7 +68,9 @@ def oracle(world, chase, states, actions, next_states, likelihood):
     for c in range(n):
         binding = (c, (c + 1) % n)  # the delayer's features J = (dx, dy) read only its own slots
         s, s2 = schema.project(states, binding), schema.project(next_states, binding)
-        a, b = (m.probability_batch(next_states=s2, states=s, actions=oa, features=["dx", "dy"]) for m in (chase[0].at_one, chase[0].at_zero))
+        a, b = (
+            m.probability_batch(next_states=s2, states=s, actions=oa, features=["dx", "dy"]) for m in (chase[0].at_one, chase[0].at_zero)
+        )
         posterior, before = BetaMixturePosterior(), 0.0
         for t in range(len(states)):
             if a[t] == b[t] == 0:  # no θ explains it: floored, the posterior left as it was
@@ -75,7 +82,9 @@ def oracle(world, chase, states, actions, next_states, likelihood):
             before = after
         if likelihood == "ratio":
             with np.errstate(divide="ignore"):
-                steps[:, c] -= np.maximum(np.log(NU), np.log(reference.probability_batch(next_states=s2, states=s, actions=oa, features=["dx", "dy"])))
+                steps[:, c] -= np.maximum(
+                    np.log(NU), np.log(reference.probability_batch(next_states=s2, states=s, actions=oa, features=["dx", "dy"]))
+                )
         means[c] = posterior.mean()
     log_w = np.cumsum(steps, axis=0) - np.log(n)
     return log_w - np.logaddexp.reduce(log_w, axis=1, keepdims=True), means
@@ -119,7 +128,9 @@ def test_quadrature_error_on_long_blocks_is_small(world, chase):
     s, s2 = schema.project(states, (0, 1)), schema.project(next_states, (0, 1))
     oa = schema.option_action_of[actions]
     exact = BetaMixturePosterior()
-    exact.observe_batch(*(u.probability_batch(next_states=s2, states=s, actions=oa, features=["dx", "dy"]) for u in (chase[0].at_one, chase[0].at_zero)))
+    exact.observe_batch(
+        *(u.probability_batch(next_states=s2, states=s, actions=oa, features=["dx", "dy"]) for u in (chase[0].at_one, chase[0].at_zero))
+    )
     assert abs(state.estimates()[0, 0, 0] - exact.mean()) < 1e-3  # the true delayer's CHASE estimate
     assert abs(exact.mean() - 0.7) < 0.05
 
@@ -128,7 +139,10 @@ def test_quadrature_error_on_long_blocks_is_small(world, chase):
 def test_agents_read_unknown_parameters_and_refuse_them_without_a_loader():
     kernels = game_kernels()
     config = agent_config(episodes=20, nlearn=20, likelihood="ratio", identify="threshold", unknown="OPTION_CHASE")
-    unknown, fixed = run_if(kernels, config, 5), run_if(kernels, agent_config(episodes=20, nlearn=20, likelihood="ratio", identify="threshold"), 5)
+    unknown, fixed = (
+        run_if(kernels, config, 5),
+        run_if(kernels, agent_config(episodes=20, nlearn=20, likelihood="ratio", identify="threshold"), 5),
+    )
     assert not np.array_equal(unknown["delayer_updates"], fixed["delayer_updates"])
     bare = AgentKernels(canonical_world(), SCHEMA)
     with pytest.raises(DomainError, match="unknown: expected agent kernels built with make_world"):

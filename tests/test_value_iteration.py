@@ -68,7 +68,12 @@ def test_rewards_over_the_next_state_are_solved_in_expectation():
     world = fmdp.make("pursuit", K=2, CHASER=1, FOLLOWER=2)
     states = world.space.all_values()
     n, A = len(states), len(world.actions)
-    P = np.stack([np.stack([world.probability_batch(next_states=states, states=np.repeat(s[None], n, 0), actions=a) for s in states]) for a in range(A)])
+    P = np.stack(
+        [
+            np.stack([world.probability_batch(next_states=states, states=np.repeat(s[None], n, 0), actions=a) for s in states])
+            for a in range(A)
+        ]
+    )
     R = np.stack([[P[a, i] @ world.reward_batch(np.repeat(s[None], n, 0), a, states) for a in range(A)] for i, s in enumerate(states)])
     terminal = world.terminal_batch(states)
     P[:, terminal] = 0.0

@@ -278,7 +278,9 @@ def test_bad_arguments_are_refused_in_one_line(door):
 
 def test_gymnasiums_vector_wrappers_run_on_it():
     """RecordEpisodeStatistics reads the autoreset mode: with horizon 5 an episode ends every 6th step."""
-    env = RecordEpisodeStatistics(gymnasium.make_vec(GENERIC_ID, num_envs=4, vectorization_mode="vector_entry_point", domain=str(DATA / "tiny_rddl.spudd")))
+    env = RecordEpisodeStatistics(
+        gymnasium.make_vec(GENERIC_ID, num_envs=4, vectorization_mode="vector_entry_point", domain=str(DATA / "tiny_rddl.spudd"))
+    )
     env.reset(seed=0)
     lengths = []
     for _ in range(100):
@@ -301,5 +303,7 @@ def test_a_model_whose_actions_do_not_merge_is_refused_in_one_line():
     path = DATA / "cyclic_across_actions.toml"
     assert len(fmdp.load(path).compiled) == 2  # one network per action
     for make in (lambda: FactoredMDPEnv(path), lambda: FactoredMDPVectorEnv(2, path)):
-        with pytest.raises(fmdp.DomainError, match=r"cyclic_across_actions.toml: environment: expected actions whose 2-TBNs merge into one network"):
+        with pytest.raises(
+            fmdp.DomainError, match=r"cyclic_across_actions.toml: environment: expected actions whose 2-TBNs merge into one network"
+        ):
             make()

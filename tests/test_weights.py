@@ -1,6 +1,5 @@
 """Eq. 3 and the factored posterior: hand computations, the joint posterior, floors, stability."""
 
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -97,7 +96,9 @@ def positive_schema(seed, dependent, mutual=False):
     world_space = StateSpace((var("b"),) + tuple(var(f"o{k}") for k in range(1, 5)))
     configs = tuple((f"o{k}",) for k in range(1, 5))
     # distinct = False: the joint posterior over all of H is the oracle, pairs on one object included
-    return DeicticOptionSchema("s", option, world_space, ("u", "v"), (Pointer("p", ("x",), configs), Pointer("q", ("y",), configs)), {"b": "b"}, distinct=False)
+    return DeicticOptionSchema(
+        "s", option, world_space, ("u", "v"), (Pointer("p", ("x",), configs), Pointer("q", ("y",), configs)), {"b": "b"}, distinct=False
+    )
 
 
 def joint_posterior(schema, S, A, N):
@@ -206,11 +207,22 @@ def test_batched_updates_of_a_dependent_on_a_mutually_dependent_set():
     var = lambda n: Variable(n, tuple(map(str, range(card))))
     space = StateSpace(tuple(var(f) for f in ("b", "x", "y", "z")))
     parents = {"b": ("b",), "x": ("x", "y"), "y": ("y", "x"), "z": ("z", "y")}
-    networks = {a: TwoSliceTBN(a, space, {f: CPD(f, ps, rng.dirichlet(np.ones(card), size=(card,) * len(ps))) for f, ps in parents.items()}) for a in ("u", "v")}
+    networks = {
+        a: TwoSliceTBN(a, space, {f: CPD(f, ps, rng.dirichlet(np.ones(card), size=(card,) * len(ps))) for f, ps in parents.items()})
+        for a in ("u", "v")
+    }
     option = StructuredMDP("opt3", space, ("u", "v"), networks)
     world = StateSpace((var("b"),) + tuple(var(f"o{k}") for k in range(1, 4)))
     configs = tuple((f"o{k}",) for k in range(1, 4))
-    schema = DeicticOptionSchema("s3", option, world, ("u", "v"), tuple(Pointer(n, (f,), configs) for n, f in (("p", "x"), ("q", "y"), ("r", "z"))), {"b": "b"}, distinct=False)
+    schema = DeicticOptionSchema(
+        "s3",
+        option,
+        world,
+        ("u", "v"),
+        tuple(Pointer(n, (f,), configs) for n, f in (("p", "x"), ("q", "y"), ("r", "z"))),
+        {"b": "b"},
+        distinct=False,
+    )
     assert [c.pointers for c in schema.components] == [("p", "q"), ("r",)]
     S = rng.integers(0, 3, size=(150, 4))
     N = rng.integers(0, 3, size=(150, 4))

@@ -13,11 +13,33 @@ from __future__ import annotations
 
 import numpy as np
 
-from inference.run_statistics import (CAUSES, Estimate, block_table, censored_matrix, difference, estimate, nanmean_rows, ratio, returns_matrix,
-                                      through_episode_matrix, updates_matrix)
+from inference.run_statistics import (
+    CAUSES,
+    Estimate,
+    block_table,
+    censored_matrix,
+    difference,
+    estimate,
+    nanmean_rows,
+    ratio,
+    returns_matrix,
+    through_episode_matrix,
+    updates_matrix,
+)
 
-__all__ = ["Estimate", "block_table", "estimate", "identification_summary", "performance_summary", "claims", "counting_units", "format_summary",
-           "returns_matrix", "updates_matrix", "CAUSES"]
+__all__ = [
+    "Estimate",
+    "block_table",
+    "estimate",
+    "identification_summary",
+    "performance_summary",
+    "claims",
+    "counting_units",
+    "format_summary",
+    "returns_matrix",
+    "updates_matrix",
+    "CAUSES",
+]
 
 POINTERS = ("delayer", "retriever")
 DECLARED_ROOM = "10x10"  # settings.DECLARED_ROOM (analysis reads saved runs only: it imports no settings)
@@ -66,8 +88,10 @@ def identification_summary(results: dict[str, list[dict]]) -> dict:
         out[algorithm] = {}
         for pointer in POINTERS:
             n = block_table(runs, pointer, "how").shape[1]
-            out[algorithm][pointer] = {"all": _block_stats(runs, pointer, slice(0, n)),
-                                       "quarters": [_block_stats(runs, pointer, q) for q in _quarters(n)]}
+            out[algorithm][pointer] = {
+                "all": _block_stats(runs, pointer, slice(0, n)),
+                "quarters": [_block_stats(runs, pointer, q) for q in _quarters(n)],
+            }
     return out
 
 
@@ -85,11 +109,13 @@ def performance_summary(results: dict[str, list[dict]], episodes: int) -> dict:
         total = at[-1] if which == "DOS" else len(runs[0]["returns"])
         window = at > total - episodes
         fifth = at > total - max(1, total // 5)
-        out[which] = {"game-world window": estimate(values[:, window].mean(axis=1)),
-                      "last fifth": estimate(values[:, fifth].mean(axis=1)),
-                      "mean steps": round(float(np.mean([r["greedy_steps" if which == "IFgreedy" else "steps"].mean() for r in runs])), 1)}
+        out[which] = {
+            "game-world window": estimate(values[:, window].mean(axis=1)),
+            "last fifth": estimate(values[:, fifth].mean(axis=1)),
+            "mean steps": round(float(np.mean([r["greedy_steps" if which == "IFgreedy" else "steps"].mean() for r in runs])), 1),
+        }
     learning = [r["learning_returns"] for r in results["DOS"] if len(r["learning_returns"])]
-    out["DOS learning phase, last fifth"] = estimate([l[-max(1, len(l) // 5):].mean() for l in learning]) if learning else None
+    out["DOS learning phase, last fifth"] = estimate([l[-max(1, len(l) // 5) :].mean() for l in learning]) if learning else None
     return out
 
 
@@ -111,21 +137,38 @@ def claims(results: dict[str, list[dict]], episodes: int, block_length: int) -> 
     falls, below = difference(r_first, r_last), difference(r_dos, r_if)
     above = [difference(perf[w]["game-world window"], perf["DOS"]["game-world window"]) for w in ("IF", "IFgreedy")]
     return [
-        {"claim": "1. the delayer takes about as many weight updates to identify with IF as with DOS (Fig. 2a)",
-         "measure": "IF / DOS, mean updates to identify the delayer, game-world window",
-         "value": delayer_ratio, "reproduced": bool(EQUIVALENT[0] <= delayer_ratio.low and delayer_ratio.high <= EQUIVALENT[1]),
-         "rule": f"the 95% interval lies within {EQUIVALENT[0]}–{EQUIVALENT[1]}"},
-        {"claim": "2. the delayer is identified in fewer updates than the retriever (≈450 vs ≈1250)",
-         "measure": "retriever − delayer updates: DOS; IF (game-world window)",
-         "value": fewer, "reproduced": bool(all(f.low > 0 for f in fewer)), "rule": "both 95% intervals lie above 0"},
-        {"claim": "3. IF's retriever count falls as IF learns and ends below DOS's (Fig. 2b)",
-         "measure": "IF first − last quarter; DOS − IF (game-world window)",
-         "value": [falls, below], "reproduced": bool(falls.low > 0 and below.low > 0), "rule": "both 95% intervals lie above 0",
-         "censored": {"measure": "the same, every block counted (told blocks censored at the instruction, unidentified ones at the block's end)",
-                      "value": [falls_censored, below_censored]}},
-        {"claim": "4. IF and IFgreedy perform above DOS (Fig. 2c)",
-         "measure": "mean return, game-world window: IF − DOS; IFgreedy − DOS",
-         "value": above, "reproduced": bool(all(a.low > 0 for a in above)), "rule": "both 95% intervals lie above 0"},
+        {
+            "claim": "1. the delayer takes about as many weight updates to identify with IF as with DOS (Fig. 2a)",
+            "measure": "IF / DOS, mean updates to identify the delayer, game-world window",
+            "value": delayer_ratio,
+            "reproduced": bool(EQUIVALENT[0] <= delayer_ratio.low and delayer_ratio.high <= EQUIVALENT[1]),
+            "rule": f"the 95% interval lies within {EQUIVALENT[0]}–{EQUIVALENT[1]}",
+        },
+        {
+            "claim": "2. the delayer is identified in fewer updates than the retriever (≈450 vs ≈1250)",
+            "measure": "retriever − delayer updates: DOS; IF (game-world window)",
+            "value": fewer,
+            "reproduced": bool(all(f.low > 0 for f in fewer)),
+            "rule": "both 95% intervals lie above 0",
+        },
+        {
+            "claim": "3. IF's retriever count falls as IF learns and ends below DOS's (Fig. 2b)",
+            "measure": "IF first − last quarter; DOS − IF (game-world window)",
+            "value": [falls, below],
+            "reproduced": bool(falls.low > 0 and below.low > 0),
+            "rule": "both 95% intervals lie above 0",
+            "censored": {
+                "measure": "the same, every block counted (told blocks censored at the instruction, unidentified ones at the block's end)",
+                "value": [falls_censored, below_censored],
+            },
+        },
+        {
+            "claim": "4. IF and IFgreedy perform above DOS (Fig. 2c)",
+            "measure": "mean return, game-world window: IF − DOS; IFgreedy − DOS",
+            "value": above,
+            "reproduced": bool(all(a.low > 0 for a in above)),
+            "rule": "both 95% intervals lie above 0",
+        },
     ]
 
 
@@ -150,16 +193,23 @@ def _values(v) -> str:
 def format_summary(summary: dict) -> str:
     """The summary table: identification per algorithm and pointer by quarter, returns, claims."""
     s = summary["settings"]
-    lines = [f"Figure 2 — {summary['runs']} runs per algorithm; NLEARN {s['nlearn']}, game-world episodes {s['episodes']} "
-             f"(IF runs {s['nlearn'] + s['episodes']}); identify {s['identify']}, likelihood {s['likelihood']}, forgetting {s['forgetting']}; "
-             f"instruction probability {s['instruction_prob']}, each for its {s.get('instruction_scope', 'block')}"
-             + (f"; room {s['room']}" if s.get("room", DECLARED_ROOM) != DECLARED_ROOM else ""),
-             "Updates are eq. 3 updates, one per world step while the pointer is unidentified, per 10-episode role block;",
-             "[a, b] are 95% intervals over runs; quarters are quarters of each algorithm's blocks.", ""]
-    rows = [("updates to identify", "updates to identify", 1), ("  every block (censored)", "updates, every block (censored)", 1),
-            ("  through the identifying episode", "updates through the identifying episode", 1), ("identification accuracy", "accuracy", 3),
-            ("weights' top right at the event", "weights' top right at the event", 3),
-            ("updates until true >= 0.9 for good", "updates until the true one holds 0.9 for good", 1)]
+    lines = [
+        f"Figure 2 — {summary['runs']} runs per algorithm; NLEARN {s['nlearn']}, game-world episodes {s['episodes']} "
+        f"(IF runs {s['nlearn'] + s['episodes']}); identify {s['identify']}, likelihood {s['likelihood']}, forgetting {s['forgetting']}; "
+        f"instruction probability {s['instruction_prob']}, each for its {s.get('instruction_scope', 'block')}"
+        + (f"; room {s['room']}" if s.get("room", DECLARED_ROOM) != DECLARED_ROOM else ""),
+        "Updates are eq. 3 updates, one per world step while the pointer is unidentified, per 10-episode role block;",
+        "[a, b] are 95% intervals over runs; quarters are quarters of each algorithm's blocks.",
+        "",
+    ]
+    rows = [
+        ("updates to identify", "updates to identify", 1),
+        ("  every block (censored)", "updates, every block (censored)", 1),
+        ("  through the identifying episode", "updates through the identifying episode", 1),
+        ("identification accuracy", "accuracy", 3),
+        ("weights' top right at the event", "weights' top right at the event", 3),
+        ("updates until true >= 0.9 for good", "updates until the true one holds 0.9 for good", 1),
+    ]
     for pointer in POINTERS:
         lines.append(f"{pointer} (paper: {PAPER[pointer]} updates)")
         lines.append(f"  {'':36} {'all':>24} {'1st quarter':>24} {'last quarter':>24}")
@@ -182,8 +232,10 @@ def format_summary(summary: dict) -> str:
         lines += ["", "Counting units (IF over the game-world window; the paper: delayer ≈450, retriever ≈1250, ratio ≈2.8):"]
         for unit, by in summary["counting units"].items():
             for algorithm, c in by.items():
-                lines.append(f"  {unit + ', ' + algorithm:44} delayer {_cell(c['delayer'], 1)}, retriever {_cell(c['retriever'], 1)}, "
-                             f"retriever / delayer {_cell(c['retriever / delayer'], 2)}")
+                lines.append(
+                    f"  {unit + ', ' + algorithm:44} delayer {_cell(c['delayer'], 1)}, retriever {_cell(c['retriever'], 1)}, "
+                    f"retriever / delayer {_cell(c['retriever / delayer'], 2)}"
+                )
     lines += ["", "The paper's claims (each reproduced when its rule holds):"]
     for c in summary["claims"]:
         verdict = "reproduced" if c["reproduced"] else "NOT reproduced"

@@ -164,9 +164,22 @@ class DeicticGameEnv(FactoredMDPEnv):
         return np.asarray(picture).copy()
 
 
-TILE_COLOURS = {"#": (60, 60, 60), ".": (250, 250, 250), "*": (250, 250, 250), "D": (200, 170, 120), "c": (215, 215, 215), "E": (150, 220, 150)}
-MARKS = {"agent": (30, 170, 60), "held agent": (220, 40, 40), "diamond": (40, 90, 230), "adversary": (150, 150, 150),
-         "delayer": (0, 0, 0), "retriever": (255, 255, 255)}
+TILE_COLOURS = {
+    "#": (60, 60, 60),
+    ".": (250, 250, 250),
+    "*": (250, 250, 250),
+    "D": (200, 170, 120),
+    "c": (215, 215, 215),
+    "E": (150, 220, 150),
+}
+MARKS = {
+    "agent": (30, 170, 60),
+    "held agent": (220, 40, 40),
+    "diamond": (40, 90, 230),
+    "adversary": (150, 150, 150),
+    "delayer": (0, 0, 0),
+    "retriever": (255, 255, 255),
+}
 LEGEND_BACKGROUND = (235, 235, 235)
 LEGEND_TEXT = (40, 40, 40)
 
@@ -176,8 +189,9 @@ def _disc(draw, cell: int, x: int, y: int, mark: str, left: int | None = None) -
     radius for the agent and the diamond; the white retriever outlined in black."""
     radius = (0.3 if "agent" in mark or mark == "diamond" else 0.42) * cell
     cx, cy = (x * cell if left is None else left) + cell / 2, y * cell + cell / 2
-    draw.ellipse((cx - radius, cy - radius, cx + radius, cy + radius), fill=MARKS[mark], outline=(0, 0, 0) if mark == "retriever" else None,
-                 width=2)
+    draw.ellipse(
+        (cx - radius, cy - radius, cx + radius, cy + radius), fill=MARKS[mark], outline=(0, 0, 0) if mark == "retriever" else None, width=2
+    )
 
 
 def _legend_rows(entries: list[str], width: int, cell: int) -> list[list[tuple[str, int]]]:

@@ -41,28 +41,59 @@ ALGORITHMS = {"DOS": 0, "IF": 1}
 #: 30 runs (the paper averages 50: ``--runs 50``) keep the default reading within 10 minutes on 2 cores.
 DEFAULTS = {"runs": 30, "episodes": 20_000, "nlearn": 60_000}
 QUICK = {"runs": 4, "episodes": 200, "nlearn": 2000}
-SMOKE_TEST = ("--quick is a smoke test of the whole pipeline: at NLEARN 2,000 neither DOS's option policy nor IF has "
-              "learnt to fetch the diamond (that takes 20,000-40,000 episodes), so the return curves stay near 0 and the "
-              "claims are not meant to hold; `fmdp reproduce figure2` runs the paper's scale.")
+SMOKE_TEST = (
+    "--quick is a smoke test of the whole pipeline: at NLEARN 2,000 neither DOS's option policy nor IF has "
+    "learnt to fetch the diamond (that takes 20,000-40,000 episodes), so the return curves stay near 0 and the "
+    "claims are not meant to hold; `fmdp reproduce figure2` runs the paper's scale."
+)
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="fmdp reproduce figure2", description="Reproduce Figure 2 of Korupolu & Ravindran (DOS vs IF) on the paper's episode axis.")
+    p = _Parser(
+        prog="fmdp reproduce figure2", description="Reproduce Figure 2 of Korupolu & Ravindran (DOS vs IF) on the paper's episode axis."
+    )
     p.add_argument("--runs", type=int, default=None, help=f"independent runs per algorithm (default {DEFAULTS['runs']})")
-    p.add_argument("--episodes", type=int, default=None, help=f"game-world episodes after DOS's learning phase (default {DEFAULTS['episodes']})")
-    p.add_argument("--nlearn", type=int, default=None, help=f"DOS learning-phase episodes; IF runs nlearn + episodes (default {DEFAULTS['nlearn']})")
+    p.add_argument(
+        "--episodes", type=int, default=None, help=f"game-world episodes after DOS's learning phase (default {DEFAULTS['episodes']})"
+    )
+    p.add_argument(
+        "--nlearn", type=int, default=None, help=f"DOS learning-phase episodes; IF runs nlearn + episodes (default {DEFAULTS['nlearn']})"
+    )
     add_instruction_options(p)
-    p.add_argument("--greedy-every", type=int, default=AgentConfig().greedy_every,
-                   help=f"IFgreedy: an evaluation episode after every k-th IF episode (default {AgentConfig().greedy_every})")
-    p.add_argument("--identify", choices=("confirm-top", "knowledge", "threshold"), default=AgentConfig().identify,
-                   help="what identifies a pointer: its declared confirming event on the top-weighted candidate (default: the weights nominate, "
-                        "the event confirms), the event on any candidate (the upper bound: events identify), or weight >= threshold (weights alone)")
-    p.add_argument("--likelihood", choices=("projected", "ratio"), default="projected",
-                   help="eq. 3 as written (default), or divided by the schema's reference model (the benign walk)")
+    p.add_argument(
+        "--greedy-every",
+        type=int,
+        default=AgentConfig().greedy_every,
+        help=f"IFgreedy: an evaluation episode after every k-th IF episode (default {AgentConfig().greedy_every})",
+    )
+    p.add_argument(
+        "--identify",
+        choices=("confirm-top", "knowledge", "threshold"),
+        default=AgentConfig().identify,
+        help="what identifies a pointer: its declared confirming event on the top-weighted candidate (default: the weights nominate, "
+        "the event confirms), the event on any candidate (the upper bound: events identify), or weight >= threshold (weights alone)",
+    )
+    p.add_argument(
+        "--likelihood",
+        choices=("projected", "ratio"),
+        default="projected",
+        help="eq. 3 as written (default), or divided by the schema's reference model (the benign walk)",
+    )
     p.add_argument("--forgetting", type=float, default=0.0, help="forgetting rate of the log-weights, in [0, 1) (default 0)")
-    p.add_argument("--room", default=DECLARED_ROOM, help=f"the room: {', '.join(rooms())} (default {DECLARED_ROOM}, the declared one; the others: rooms.toml)")
-    p.add_argument("--seed", type=int, default=0, help="the experiment seed: run r of algorithm A uses SeedSequence([seed, r, A]) (default 0)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes; the results do not depend on it (default: the number of cores)")
+    p.add_argument(
+        "--room",
+        default=DECLARED_ROOM,
+        help=f"the room: {', '.join(rooms())} (default {DECLARED_ROOM}, the declared one; the others: rooms.toml)",
+    )
+    p.add_argument(
+        "--seed", type=int, default=0, help="the experiment seed: run r of algorithm A uses SeedSequence([seed, r, A]) (default 0)"
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="worker processes; the results do not depend on it (default: the number of cores)",
+    )
     p.add_argument("--out", default="results/figure2", help="output folder (default results/figure2)")
     p.add_argument("--quick", action="store_true", help=f"a small preset {QUICK}: a smoke test, not a reproduction")
     return p
@@ -76,10 +107,24 @@ def _config(args: argparse.Namespace) -> tuple[int, AgentConfig]:
     if args.workers < 1:
         raise fmdp.DomainError("--workers", "at least 1 worker", str(args.workers))
     try:
-        config = agent_config(episodes=episodes, nlearn=nlearn, instruction_prob=args.instruction_prob, instruction_scope=args.instruction_scope, instruction_every=args.instruction_every,
-                              instruction_at=args.instruction_at, salient=args.salient, watch=args.watch, greedy_every=args.greedy_every,
-                              identify=args.identify, likelihood=args.likelihood, forgetting=args.forgetting, unknown=args.unknown)
-        check_instructions(canonical_world().schemas[SCHEMA], config)  # a bad event, period or salient feature: one line here, not in every worker
+        config = agent_config(
+            episodes=episodes,
+            nlearn=nlearn,
+            instruction_prob=args.instruction_prob,
+            instruction_scope=args.instruction_scope,
+            instruction_every=args.instruction_every,
+            instruction_at=args.instruction_at,
+            salient=args.salient,
+            watch=args.watch,
+            greedy_every=args.greedy_every,
+            identify=args.identify,
+            likelihood=args.likelihood,
+            forgetting=args.forgetting,
+            unknown=args.unknown,
+        )
+        check_instructions(
+            canonical_world().schemas[SCHEMA], config
+        )  # a bad event, period or salient feature: one line here, not in every worker
         if config.unknown is not None:  # parameters the option MDP cannot take
             unknown_parameters(canonical_world, SCHEMA, parse_unknown(config.unknown))
     except fmdp.DomainError as exc:  # name the flag, not the field
@@ -104,9 +149,21 @@ def _plan(args: argparse.Namespace) -> Plan:
     room_parameters(args.room, "--room")  # an unknown room: one line here
     room = {} if args.room == DECLARED_ROOM else {"room": args.room}  # the declared room's runs keep their keys
     # IF runs first: they are the long ones (nlearn + episodes game-world episodes), so the pool stays busy
-    return Plan("figure2", output_folder(args.out), tuple(ALGORITHMS), runs, args.seed, {**config.settings(), **room},
-                work="domains.deictic_game.figure2:work", setup="domains.deictic_game.settings:room_kernels", setup_args=(args.room,), first=("IF",), metrics="inference.run_statistics:run_metrics",
-                curve="inference.run_statistics:run_curve", summary="domains.deictic_game.figure2:claim_measures")
+    return Plan(
+        "figure2",
+        output_folder(args.out),
+        tuple(ALGORITHMS),
+        runs,
+        args.seed,
+        {**config.settings(), **room},
+        work="domains.deictic_game.figure2:work",
+        setup="domains.deictic_game.settings:room_kernels",
+        setup_args=(args.room,),
+        first=("IF",),
+        metrics="inference.run_statistics:run_metrics",
+        curve="inference.run_statistics:run_curve",
+        summary="domains.deictic_game.figure2:claim_measures",
+    )
 
 
 def plan(argv: Sequence[str]) -> Plan:
@@ -118,8 +175,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     the_plan = _plan(args)
     config, runs, out = agent_settings(the_plan.settings), the_plan.runs, the_plan.out
-    print(f"figure2: NLEARN {config.nlearn} + {config.episodes} game-world episodes, identify {config.identify}, likelihood {config.likelihood}, "
-          f"room {args.room}", file=sys.stderr)
+    print(
+        f"figure2: NLEARN {config.nlearn} + {config.episodes} game-world episodes, identify {config.identify}, likelihood {config.likelihood}, "
+        f"room {args.room}",
+        file=sys.stderr,
+    )
     if args.quick:
         print(SMOKE_TEST, file=sys.stderr)
     start = time.perf_counter()
@@ -152,17 +212,26 @@ def summarize(results: dict[str, list[dict]], config: AgentConfig, runs: int, ro
         c["text"] = analysis._values(c["value"])
         if "censored" in c:
             c["censored"]["text"] = analysis._values(c["censored"]["value"])
-    return analysis.to_json({"settings": {**config.settings(), "room": room}, "runs": runs,
-                             "identification": analysis.identification_summary(results),
-                             "performance": analysis.performance_summary(results, config.episodes),
-                             "counting units": analysis.counting_units(results, config.episodes, block_length),
-                             "claims": claims})
+    return analysis.to_json(
+        {
+            "settings": {**config.settings(), "room": room},
+            "runs": runs,
+            "identification": analysis.identification_summary(results),
+            "performance": analysis.performance_summary(results, config.episodes),
+            "counting units": analysis.counting_units(results, config.episodes, block_length),
+            "claims": claims,
+        }
+    )
 
 
 def claim_measures(results: dict[str, list[dict]], settings: dict) -> dict[str, analysis.Estimate]:
     """The measures of claims 3 and 4 (the summary's), by name: a setting's row of ``fmdp sweep figure2``'s summary."""
     claims = analysis.claims(results, int(settings["episodes"]), int(results["IF"][0]["role_block"]))
     (falls, below), below_censored = claims[2]["value"], claims[2]["censored"]["value"][1]
-    return {"claim 3: IF retriever updates, first - last quarter": falls, "claim 3: DOS - IF retriever updates (window)": below,
-            "claim 3 censored: DOS - IF (window)": below_censored, "claim 4: IF - DOS return (window)": claims[3]["value"][0],
-            "claim 4: IFgreedy - DOS return (window)": claims[3]["value"][1]}
+    return {
+        "claim 3: IF retriever updates, first - last quarter": falls,
+        "claim 3: DOS - IF retriever updates (window)": below,
+        "claim 3 censored: DOS - IF (window)": below_censored,
+        "claim 4: IF - DOS return (window)": claims[3]["value"][0],
+        "claim 4: IFgreedy - DOS return (window)": claims[3]["value"][1],
+    }

@@ -75,39 +75,72 @@ SALIENT = "held=yes;has=yes:+1"
 WATCH = "retriever:has=yes"
 #: Each arm's instructions (the rest is Figure 2's IF) and the option MDP's CHASE and HOLD it reads:
 #: declared (the common constant), estimated (§7) or exact (the world's).
-ARMS = {"none": {"config": {"instruction_prob": 0.0}}, "index": {"config": {"instruction_prob": 0.1}},
-        "salient": {"config": {"instruction_prob": 0.0, "salient": SALIENT}}, "period": {"config": {"instruction_prob": 0.0, "watch": WATCH}},
-        "all": {"config": {"instruction_prob": 0.1, "salient": SALIENT, "watch": WATCH}},
-        "estimated": {"config": {"instruction_prob": 0.1}, "option": "estimated"}, "exact": {"config": {"instruction_prob": 0.1}, "option": "exact"},
-        "model": {"config": {"instruction_prob": 0.1, "unknown": "OPTION_CHASE"}},
-        "model-estimated": {"config": {"instruction_prob": 0.1, "unknown": "OPTION_CHASE"}, "option": "estimated"}}
+ARMS = {
+    "none": {"config": {"instruction_prob": 0.0}},
+    "index": {"config": {"instruction_prob": 0.1}},
+    "salient": {"config": {"instruction_prob": 0.0, "salient": SALIENT}},
+    "period": {"config": {"instruction_prob": 0.0, "watch": WATCH}},
+    "all": {"config": {"instruction_prob": 0.1, "salient": SALIENT, "watch": WATCH}},
+    "estimated": {"config": {"instruction_prob": 0.1}, "option": "estimated"},
+    "exact": {"config": {"instruction_prob": 0.1}, "option": "exact"},
+    "model": {"config": {"instruction_prob": 0.1, "unknown": "OPTION_CHASE"}},
+    "model-estimated": {"config": {"instruction_prob": 0.1, "unknown": "OPTION_CHASE"}, "option": "estimated"},
+}
 #: What the estimated arms estimate: pooled, from the canonical delayer (adversary 1 of the world the agents relabel) and the hold;
 #: per adversary, from the features it moves (or holds) when it plays each role.
-ESTIMATED = (Estimated("CHASE", "OPTION_CHASE", ("x1", "y1"), {"delayer": ("x1", "y1"), "retriever": ("x2", "y2")}),
-             Estimated("HOLD", "OPTION_HOLD", ("held",), {"delayer": ("held",)}))
+ESTIMATED = (
+    Estimated("CHASE", "OPTION_CHASE", ("x1", "y1"), {"delayer": ("x1", "y1"), "retriever": ("x2", "y2")}),
+    Estimated("HOLD", "OPTION_HOLD", ("held",), {"delayer": ("held",)}),
+)
 PARAMETERS = ("CHASE", "HOLD")
 POINTERS = ("delayer", "retriever")
 N_ADVERSARIES = 8
 DEFAULTS = {"runs": 12, "episodes": 80_000, "estimate_after": 4_000}
 QUICK = {"runs": 3, "episodes": 300, "estimate_after": 100}
-COLORS = {"none": "tab:gray", "index": "tab:blue", "salient": "tab:orange", "period": "tab:green", "all": "tab:red", "estimated": "tab:purple",
-          "exact": "tab:brown", "model": "tab:pink", "model-estimated": "tab:cyan"}
+COLORS = {
+    "none": "tab:gray",
+    "index": "tab:blue",
+    "salient": "tab:orange",
+    "period": "tab:green",
+    "all": "tab:red",
+    "estimated": "tab:purple",
+    "exact": "tab:brown",
+    "model": "tab:pink",
+    "model-estimated": "tab:cyan",
+}
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="fmdp reproduce instructions",
-                description="The instruction kinds of paper §4 (index, salient feature, period) and the CHASE and HOLD estimates of §7: "
-                            "IF in the deictic game with Figure 2's defaults.")
+    p = _Parser(
+        prog="fmdp reproduce instructions",
+        description="The instruction kinds of paper §4 (index, salient feature, period) and the CHASE and HOLD estimates of §7: "
+        "IF in the deictic game with Figure 2's defaults.",
+    )
     p.add_argument("--runs", type=int, default=None, help=f"independent runs per arm (default {DEFAULTS['runs']})")
     p.add_argument("--episodes", type=int, default=None, help=f"game-world episodes of each IF run (default {DEFAULTS['episodes']:,})")
     p.add_argument("--arms", default=",".join(ARMS), help=f"comma-separated arms among {', '.join(ARMS)} (default: all)")
-    p.add_argument("--estimate-after", type=int, default=None,
-                   help=f"estimated: the episodes whose told transitions are the evidence (default {DEFAULTS['estimate_after']:,})")
-    p.add_argument("--chase-range", type=_range, default=None, metavar="LO,HI", help="draw each run's world CHASE uniformly in [LO, HI] (default: 0.8)")
-    p.add_argument("--hold-range", type=_range, default=None, metavar="LO,HI", help="draw each run's world HOLD uniformly in [LO, HI] (default: 0.7)")
-    p.add_argument("--per-adversary", action="store_true", help="with the ranges: each adversary draws its own CHASE and HOLD (default: one per run)")
+    p.add_argument(
+        "--estimate-after",
+        type=int,
+        default=None,
+        help=f"estimated: the episodes whose told transitions are the evidence (default {DEFAULTS['estimate_after']:,})",
+    )
+    p.add_argument(
+        "--chase-range", type=_range, default=None, metavar="LO,HI", help="draw each run's world CHASE uniformly in [LO, HI] (default: 0.8)"
+    )
+    p.add_argument(
+        "--hold-range", type=_range, default=None, metavar="LO,HI", help="draw each run's world HOLD uniformly in [LO, HI] (default: 0.7)"
+    )
+    p.add_argument(
+        "--per-adversary", action="store_true", help="with the ranges: each adversary draws its own CHASE and HOLD (default: one per run)"
+    )
     p.add_argument("--seed", type=int, default=0, help="the experiment seed: run r of arm i uses SeedSequence([seed, r, i]) (default 0)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes; the results do not depend on it (default: the number of cores)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="worker processes; the results do not depend on it (default: the number of cores)",
+    )
     p.add_argument("--out", default="results/instructions", help="output folder (default results/instructions)")
     p.add_argument("--quick", action="store_true", help=f"a small preset {QUICK}: a smoke test of the pipeline, not a measurement")
     return p
@@ -127,8 +160,12 @@ def _arms(text: str) -> tuple[str, ...]:
     arms = tuple(a.strip() for a in text.split(",") if a.strip())
     unknown = [a for a in arms if a not in ARMS]
     if unknown or not arms:
-        raise DomainError("--arms", f"arms among {', '.join(ARMS)}", repr(unknown[0] if unknown else text),
-                          did_you_mean(unknown[0], ARMS) if unknown else None)
+        raise DomainError(
+            "--arms",
+            f"arms among {', '.join(ARMS)}",
+            repr(unknown[0] if unknown else text),
+            did_you_mean(unknown[0], ARMS) if unknown else None,
+        )
     return tuple(dict.fromkeys(arms))
 
 
@@ -144,15 +181,29 @@ def _plan(args: argparse.Namespace) -> Plan:
     configs = {arm: agent_config(episodes=episodes, nlearn=0, **ARMS[arm]["config"]) for arm in arms}
     if any(ARMS[a].get("option") == "estimated" and stage_length(after, configs[a]) >= episodes for a in arms):
         raise DomainError("--estimate-after", f"fewer episodes than the run's {episodes:,} (whole role blocks)", str(after))
-    settings = {"arms": {a: {**c.settings(), "option": ARMS[a].get("option", "declared")} for a, c in configs.items()},
-                "world": {"CHASE": args.chase_range, "HOLD": args.hold_range}, "estimate_after": after}
+    settings = {
+        "arms": {a: {**c.settings(), "option": ARMS[a].get("option", "declared")} for a, c in configs.items()},
+        "world": {"CHASE": args.chase_range, "HOLD": args.hold_range},
+        "estimate_after": after,
+    }
     if args.chase_range or args.hold_range:  # run r of every arm plays the same drawn world: paired comparisons
-        settings["worlds"] = [draw_world(settings["world"], args.seed, r, N_ADVERSARIES if args.per_adversary else None) for r in range(runs)]
+        settings["worlds"] = [
+            draw_world(settings["world"], args.seed, r, N_ADVERSARIES if args.per_adversary else None) for r in range(runs)
+        ]
         settings["per_adversary"] = bool(args.per_adversary)
         settings["run_of_seed"] = {str(run_seed(args.seed, r, i)): r for i in range(len(arms)) for r in range(runs)}
-    return Plan("instructions", output_folder(args.out), arms, runs, args.seed, settings,
-                work="domains.deictic_game.instruction_kinds:work", setup="domains.deictic_game.settings:game_kernels",
-                metrics="inference.run_statistics:run_metrics", curve="inference.run_statistics:run_curve")
+    return Plan(
+        "instructions",
+        output_folder(args.out),
+        arms,
+        runs,
+        args.seed,
+        settings,
+        work="domains.deictic_game.instruction_kinds:work",
+        setup="domains.deictic_game.settings:game_kernels",
+        metrics="inference.run_statistics:run_metrics",
+        curve="inference.run_statistics:run_curve",
+    )
 
 
 def plan(argv: Sequence[str]) -> Plan:
@@ -165,7 +216,10 @@ def draw_world(ranges: dict, seed: int, run: int, adversaries: int | None = None
     game's; with ``adversaries``, one value per adversary (lists)."""
     rng = np.random.default_rng([seed, run])
     size = adversaries or 1
-    drawn = {name: rng.uniform(*ranges[name], size=size) if ranges[name] else np.full(size, float(declared_parameters()[name])) for name in PARAMETERS}
+    drawn = {
+        name: rng.uniform(*ranges[name], size=size) if ranges[name] else np.full(size, float(declared_parameters()[name]))
+        for name in PARAMETERS
+    }
     return {name: [float(v) for v in values] if adversaries else float(values[0]) for name, values in drawn.items()}
 
 
@@ -185,7 +239,9 @@ def work(kernels: AgentKernels, arm: str, seed: int, settings: dict) -> dict[str
     objects = world if settings.get("per_adversary") else None  # per-adversary values: the world's tables follow the role draws
     common = {name: float(np.mean(v)) for name, v in world.items()} if objects else world  # the declared world's (and "exact"'s) values
     if option == "estimated":
-        out = run_if_estimating(canonical_world, {} if objects else world, SCHEMA, config, seed, ESTIMATED, settings["estimate_after"], objects=objects)
+        out = run_if_estimating(
+            canonical_world, {} if objects else world, SCHEMA, config, seed, ESTIMATED, settings["estimate_after"], objects=objects
+        )
     else:
         values = {f"OPTION_{name}": common[name] for name in PARAMETERS} if option == "exact" else {}
         if option == "exact" or (any(settings["world"].values()) and not objects):
@@ -205,7 +261,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     the_plan = _plan(args)
     episodes = next(iter(the_plan.settings["arms"].values()))["episodes"]
-    print(f"instructions: arms {', '.join(the_plan.labels)}; {the_plan.runs} IF runs each over {episodes:,} game-world episodes", file=sys.stderr)
+    print(
+        f"instructions: arms {', '.join(the_plan.labels)}; {the_plan.runs} IF runs each over {episodes:,} game-world episodes",
+        file=sys.stderr,
+    )
     start = time.perf_counter()
     stopped = run_plans([the_plan], LocalExecutor(args.workers))
     if stopped is not None:
@@ -235,26 +294,42 @@ def _pointer_summary(runs: list[dict], pointer: str) -> dict:
     correct = block_table(runs, pointer, "correct").astype(float)
     accuracy = np.array([c[d].mean() if d.any() else np.nan for c, d in zip(correct, decided)])
     updates = nanmean_rows(updates_matrix(runs, pointer))
-    return {"updates to identify": estimate(updates), "accuracy": estimate(accuracy),
-            "told": estimate((how == 2).mean(axis=1)), "never": estimate((how < 0).mean(axis=1)),
-            "updates per block": estimate(block_table(runs, pointer, "block_updates").mean(axis=1))}
+    return {
+        "updates to identify": estimate(updates),
+        "accuracy": estimate(accuracy),
+        "told": estimate((how == 2).mean(axis=1)),
+        "never": estimate((how < 0).mean(axis=1)),
+        "updates per block": estimate(block_table(runs, pointer, "block_updates").mean(axis=1)),
+    }
 
 
 def summarize(results: dict[str, list[dict]]) -> dict:
     """Per arm: returns over all episodes and the last fifth (IF, IFgreedy), per pointer the
     identification figures, and the option MDP's error in CHASE and HOLD (|option − world|)."""
-    return {"runs": len(next(iter(results.values()))), "episodes": len(next(iter(results.values()))[0]["returns"]),
-            "arms": {arm: {"settings": ARMS[arm],
-                           "IF return, all episodes": estimate(returns_matrix(runs, "IF")[0].mean(axis=1)),
-                           "IF return, last fifth": estimate(_last_fifth(runs, "IF")),
-                           "IFgreedy return, last fifth": estimate(_last_fifth(runs, "IFgreedy")),
-                           **{f"{name} error": estimate([abs(float(r[f"option_{name}"]) - float(r[f"truth_{name}"])) for r in runs])
-                              for name in PARAMETERS},
-                           **{f"{name} per-adversary error": estimate([_object_error(r, name) for r in runs])
-                              for name in PARAMETERS if f"object_estimate_{name}" in runs[0]},
-                           **{pointer: _pointer_summary(runs, pointer) for pointer in POINTERS}}
-                     for arm, runs in results.items()},
-            "against index": _against_index(results)}
+    return {
+        "runs": len(next(iter(results.values()))),
+        "episodes": len(next(iter(results.values()))[0]["returns"]),
+        "arms": {
+            arm: {
+                "settings": ARMS[arm],
+                "IF return, all episodes": estimate(returns_matrix(runs, "IF")[0].mean(axis=1)),
+                "IF return, last fifth": estimate(_last_fifth(runs, "IF")),
+                "IFgreedy return, last fifth": estimate(_last_fifth(runs, "IFgreedy")),
+                **{
+                    f"{name} error": estimate([abs(float(r[f"option_{name}"]) - float(r[f"truth_{name}"])) for r in runs])
+                    for name in PARAMETERS
+                },
+                **{
+                    f"{name} per-adversary error": estimate([_object_error(r, name) for r in runs])
+                    for name in PARAMETERS
+                    if f"object_estimate_{name}" in runs[0]
+                },
+                **{pointer: _pointer_summary(runs, pointer) for pointer in POINTERS},
+            }
+            for arm, runs in results.items()
+        },
+        "against index": _against_index(results),
+    }
 
 
 def _object_error(run: dict, name: str) -> float:
@@ -274,22 +349,33 @@ def _against_index(results: dict[str, list[dict]]) -> dict:
 
 
 def format_summary(summary: dict) -> str:
-    lines = [f"Instruction kinds (paper §4) — IF in the deictic game, {summary['runs']} runs per arm, {summary['episodes']:,} episodes each;",
-             "returns: means over all episodes and over the last fifth (IFgreedy: played greedily, uninstructed); errors: |the option MDP's",
-             "value - the world's| after estimation; updates: eq. 3 updates to identify, over the blocks the weights or an event decided;",
-             "told / never: share of blocks; [a, b]: 95% intervals over runs.", "",
-             f"  {'arm':15} {'IF return, all':>24} {'IF return, last fifth':>24} {'IFgreedy return':>24} {'CHASE error':>24} {'HOLD error':>24}"]
+    lines = [
+        f"Instruction kinds (paper §4) — IF in the deictic game, {summary['runs']} runs per arm, {summary['episodes']:,} episodes each;",
+        "returns: means over all episodes and over the last fifth (IFgreedy: played greedily, uninstructed); errors: |the option MDP's",
+        "value - the world's| after estimation; updates: eq. 3 updates to identify, over the blocks the weights or an event decided;",
+        "told / never: share of blocks; [a, b]: 95% intervals over runs.",
+        "",
+        f"  {'arm':15} {'IF return, all':>24} {'IF return, last fifth':>24} {'IFgreedy return':>24} {'CHASE error':>24} {'HOLD error':>24}",
+    ]
     for arm, entry in summary["arms"].items():
-        lines.append(f"  {arm:15} {_cell(entry['IF return, all episodes'], 3):>24} {_cell(entry['IF return, last fifth'], 3):>24} "
-                     f"{_cell(entry['IFgreedy return, last fifth'], 3):>24} {_cell(entry['CHASE error'], 3):>24} {_cell(entry['HOLD error'], 3):>24}")
+        lines.append(
+            f"  {arm:15} {_cell(entry['IF return, all episodes'], 3):>24} {_cell(entry['IF return, last fifth'], 3):>24} "
+            f"{_cell(entry['IFgreedy return, last fifth'], 3):>24} {_cell(entry['CHASE error'], 3):>24} {_cell(entry['HOLD error'], 3):>24}"
+        )
     for pointer in POINTERS:
         lines += ["", f"  {pointer:15} {'updates to identify':>24} {'accuracy':>24} {'told':>6} {'never':>6} {'updates per block':>18}"]
         for arm, entry in summary["arms"].items():
             p = entry[pointer]
-            lines.append(f"  {arm:15} {_cell(p['updates to identify'], 1):>24} {_cell(p['accuracy'], 3):>24} {_mean(p['told']):>6} "
-                         f"{_mean(p['never']):>6} {_mean(p['updates per block'], 0):>18}")
-    per_object = [(arm, name, entry[f"{name} per-adversary error"]) for arm, entry in summary["arms"].items() for name in PARAMETERS
-                  if f"{name} per-adversary error" in entry]
+            lines.append(
+                f"  {arm:15} {_cell(p['updates to identify'], 1):>24} {_cell(p['accuracy'], 3):>24} {_mean(p['told']):>6} "
+                f"{_mean(p['never']):>6} {_mean(p['updates per block'], 0):>18}"
+            )
+    per_object = [
+        (arm, name, entry[f"{name} per-adversary error"])
+        for arm, entry in summary["arms"].items()
+        for name in PARAMETERS
+        if f"{name} per-adversary error" in entry
+    ]
     if per_object:
         lines += ["", "  per-adversary estimates: mean |estimate - value| over the adversaries named at least once:"]
         lines += [f"  {arm:15} {name:6} {_cell(value, 3):>24}" for arm, name, value in per_object]
@@ -348,8 +434,10 @@ def plot(results: dict[str, list[dict]], out: Path) -> list[Path]:
         ax.set_title(f"estimated: posterior mean's error over episodes, mean of {len(runs_)} runs, 95% band", fontsize=9)
         ax.legend(fontsize=8)
 
-    figures = {"instructions-returns.png": [lambda ax: returns_panel(ax, "IFgreedy"), lambda ax: returns_panel(ax, "IF")],
-               "instructions-identification.png": [lambda ax, p=p: identification_panel(ax, p) for p in POINTERS]}
+    figures = {
+        "instructions-returns.png": [lambda ax: returns_panel(ax, "IFgreedy"), lambda ax: returns_panel(ax, "IF")],
+        "instructions-identification.png": [lambda ax, p=p: identification_panel(ax, p) for p in POINTERS],
+    }
     figures["instructions.png"] = figures["instructions-returns.png"] + figures["instructions-identification.png"]
     if "estimated" in results:
         figures["instructions-estimates.png"] = [estimates_panel]
@@ -366,4 +454,3 @@ def plot(results: dict[str, list[dict]], out: Path) -> list[Path]:
             fig.savefig(tmp, format="png")
         paths.append(Path(out) / name)
     return paths
-

@@ -91,7 +91,9 @@ def parse_map(text: str) -> GameMap:
     """Parse and check a map; a DomainError names what is wrong."""
     rows = [r for r in text.strip("\n").split("\n")]
     if not rows or len({len(r) for r in rows}) != 1:
-        raise fmdp.DomainError("MAP", "a rectangle of characters (all rows the same length)", f"row lengths {sorted({len(r) for r in rows})}")
+        raise fmdp.DomainError(
+            "MAP", "a rectangle of characters (all rows the same length)", f"row lengths {sorted({len(r) for r in rows})}"
+        )
     grid = np.array([list(r) for r in rows])
     bad = sorted(set(grid.reshape(-1)) - LEGEND)
     if bad:
@@ -172,8 +174,15 @@ def _y_table(effective: np.ndarray, x: np.ndarray, y: np.ndarray, xcard: int, yc
     return table
 
 
-def _move_probabilities(rows: int, *, chase: float = 0.0, direction: np.ndarray | None = None, open_moves: np.ndarray | None = None,
-                        intended: int | None = None, slip: float = 0.0) -> np.ndarray:
+def _move_probabilities(
+    rows: int,
+    *,
+    chase: float = 0.0,
+    direction: np.ndarray | None = None,
+    open_moves: np.ndarray | None = None,
+    intended: int | None = None,
+    slip: float = 0.0,
+) -> np.ndarray:
     """(rows, 5) intended-move distributions before walls.
 
     A walker picks each of the 5 moves with probability 1/5; a chaser, with probability ``chase``,
@@ -220,7 +229,11 @@ def _direction_table(cards: tuple[int, int, int, int]) -> np.ndarray:
 def direction(child: Variable, parents: Sequence[Variable]) -> np.ndarray:
     """Auxiliary: the signs (sx, sy) of target − self, parents (x, y, target x, target y)."""
     if child.states != DIRECTIONS or len(parents) != 4:
-        raise fmdp.DomainError("direction", f"a child with states {list(DIRECTIONS)} and parents (x, y, tx, ty)", f"{list(child.states)} with {len(parents)} parents")
+        raise fmdp.DomainError(
+            "direction",
+            f"a child with states {list(DIRECTIONS)} and parents (x, y, tx, ty)",
+            f"{list(child.states)} with {len(parents)} parents",
+        )
     return _direction_table(tuple(p.card for p in parents))
 
 
@@ -235,7 +248,9 @@ def _same_cell_table(cards: tuple[int, int, int, int]) -> np.ndarray:
 def same_cell(child: Variable, parents: Sequence[Variable]) -> np.ndarray:
     """Auxiliary {no, yes}: are (x1, y1) and (x2, y2) the same cell? Parents x1, y1, x2, y2."""
     if child.states != ("no", "yes") or len(parents) != 4:
-        raise fmdp.DomainError("same_cell", "a child with states [no, yes] and parents (x1, y1, x2, y2)", f"{list(child.states)} with {len(parents)} parents")
+        raise fmdp.DomainError(
+            "same_cell", "a child with states [no, yes] and parents (x1, y1, x2, y2)", f"{list(child.states)} with {len(parents)} parents"
+        )
     return _same_cell_table(tuple(p.card for p in parents))
 
 
@@ -257,8 +272,11 @@ def theft(child: Variable, parents: Sequence[Variable], rule: str) -> np.ndarray
     "contact", whatever its mode."""
     _check_rule(rule, THEFTS, "rule")
     if child.states != ("no", "yes") or len(parents) != 5 or parents[4].states != MODES:
-        raise fmdp.DomainError("theft", f"a child with states [no, yes] and parents (x1, y1, x2, y2, a mode {list(MODES)})",
-                               f"{list(child.states)} with parents {[p.name for p in parents]}")
+        raise fmdp.DomainError(
+            "theft",
+            f"a child with states [no, yes] and parents (x1, y1, x2, y2, a mode {list(MODES)})",
+            f"{list(child.states)} with parents {[p.name for p in parents]}",
+        )
     table = np.repeat(_same_cell_table(tuple(p.card for p in parents[:4]))[..., None, :], len(MODES), axis=-2)
     if rule == "chasing":
         table[..., [0, 2], :] = (1.0, 0.0)  # walking (benign) or holding: no theft
@@ -315,7 +333,9 @@ def _adversary_tables(map_text: str, chase: float, with_mode: bool, chase_moves:
     open_moves = _open_moves(xs, ys, room)
     probs = np.where(
         (modes == 1)[:, None],
-        _move_probabilities(len(xs), chase=chase, direction=_decode_direction(codes), open_moves=open_moves if chase_moves == "free" else None),
+        _move_probabilities(
+            len(xs), chase=chase, direction=_decode_direction(codes), open_moves=open_moves if chase_moves == "free" else None
+        ),
         _move_probabilities(len(xs)),
     )
     probs[modes == 2] = np.eye(5)[4]  # holding the agent: stay
@@ -333,7 +353,9 @@ def _adversary_parents(parents: Sequence[Variable], game_map: GameMap, with_x: b
     _check_card(parents[0], w, "the room's x")
     _check_card(parents[1], h, "the room's y")
     if n == 4 and (parents[2].states != DIRECTIONS or parents[3].states != MODES):
-        raise fmdp.DomainError("parents", f"a direction {list(DIRECTIONS)} and a mode {list(MODES)}", f"{list(parents[2].states)}, {list(parents[3].states)}")
+        raise fmdp.DomainError(
+            "parents", f"a direction {list(DIRECTIONS)} and a mode {list(MODES)}", f"{list(parents[2].states)}, {list(parents[3].states)}"
+        )
     return n == 4
 
 
@@ -378,8 +400,11 @@ def near(child: Variable, parents: Sequence[Variable], obstacles: str) -> np.nda
     """
     _check_rule(obstacles, OBSTACLE_RULES, "obstacles")
     if child.states != NEAR or len(parents) not in (4, 5) or (len(parents) == 5 and parents[4].states != ("no", "yes")):
-        raise fmdp.DomainError("near", f"a child with states {list(NEAR)} and parents (ax, ay, x, y[, a no/yes feature])",
-                               f"{list(child.states)} with {len(parents)} parents")
+        raise fmdp.DomainError(
+            "near",
+            f"a child with states {list(NEAR)} and parents (ax, ay, x, y[, a no/yes feature])",
+            f"{list(child.states)} with {len(parents)} parents",
+        )
     table = _near_table(tuple(p.card for p in parents[:4]))
     if obstacles == "none":
         table = np.broadcast_to(np.eye(len(NEAR))[0], table.shape)
@@ -393,9 +418,14 @@ def near(child: Variable, parents: Sequence[Variable], obstacles: str) -> np.nda
 def blocked(child: Variable, parents: Sequence[Variable]) -> np.ndarray:
     """Auxiliary: the mask of the agent's blocked directions, from (near,) or (blocked, near)."""
     if child.states != BLOCKED or not (
-            (len(parents) == 1 and parents[0].states == NEAR) or (len(parents) == 2 and parents[0].states == BLOCKED and parents[1].states == NEAR)):
-        raise fmdp.DomainError("blocked", f"a child with states {list(BLOCKED)} and parents (near) or (blocked, near)",
-                               f"{len(child.states)} states with {len(parents)} parents")
+        (len(parents) == 1 and parents[0].states == NEAR)
+        or (len(parents) == 2 and parents[0].states == BLOCKED and parents[1].states == NEAR)
+    ):
+        raise fmdp.DomainError(
+            "blocked",
+            f"a child with states {list(BLOCKED)} and parents (near) or (blocked, near)",
+            f"{len(child.states)} states with {len(parents)} parents",
+        )
     bit = np.array([0, 1, 2, 4, 8])  # per NEAR state
     before = np.arange(16)[:, None] if len(parents) == 2 else np.zeros((1, 1), dtype=np.int64)
     mask = before | bit[None, :]

@@ -53,7 +53,14 @@ def plot_figure2(results: dict, config: AgentConfig, out: Path) -> list[Path]:
         dos, at = returns_matrix(results["DOS"], "DOS")
         learning = np.stack([r["learning_returns"] for r in results["DOS"]]) if config.nlearn else np.zeros((runs, 0))
         axis = np.concatenate([learning, dos], axis=1)
-        _band(ax, np.arange(1, axis.shape[1] + 1), axis, "DOS (option MDP, then game world)", COLORS["DOS"], window=max(1, axis.shape[1] // 60))
+        _band(
+            ax,
+            np.arange(1, axis.shape[1] + 1),
+            axis,
+            "DOS (option MDP, then game world)",
+            COLORS["DOS"],
+            window=max(1, axis.shape[1] // 60),
+        )
         for which in ("IF", "IFgreedy"):
             values, episodes = returns_matrix(results["IF"], which)
             _band(ax, episodes, values, which, COLORS[which], window=max(1, values.shape[1] // 60))
@@ -63,9 +70,11 @@ def plot_figure2(results: dict, config: AgentConfig, out: Path) -> list[Path]:
         ax.legend(loc="upper left")
         learning_line(ax)
 
-    panels = [("figure2a.png", lambda ax: identification_panel(ax, "delayer", "a")),
-              ("figure2b.png", lambda ax: identification_panel(ax, "retriever", "b")),
-              ("figure2c.png", performance_panel)]
+    panels = [
+        ("figure2a.png", lambda ax: identification_panel(ax, "delayer", "a")),
+        ("figure2b.png", lambda ax: identification_panel(ax, "retriever", "b")),
+        ("figure2c.png", performance_panel),
+    ]
     for name, draw in panels:
         fig = Figure(figsize=(7.5, 4.5), dpi=110)
         ax = fig.subplots()

@@ -37,7 +37,9 @@ WALK, CHASE, HOLD = 0, 1, 2
 _NEAR_BIT = np.array([[0, 8, 0], [1, 0, 2], [0, 4, 0]], dtype=np.int64)
 #: Per 4-bit mask of moves: how many, and the k-th move in it.
 _COUNT = np.array([bin(m).count("1") for m in range(16)], dtype=np.int64)
-_KTH = np.array([[[b for b in range(4) if m >> b & 1][k] if k < bin(m).count("1") else 4 for k in range(4)] for m in range(16)], dtype=np.int64)
+_KTH = np.array(
+    [[[b for b in range(4) if m >> b & 1][k] if k < bin(m).count("1") else 4 for k in range(4)] for m in range(16)], dtype=np.int64
+)
 
 
 def open_masks(grid: np.ndarray) -> np.ndarray:
@@ -74,16 +76,40 @@ class GameRules:
         option = world.schemas["fetch"].option_mdp
         n = int(p["N_ADVERSARIES"])
         names = ["ax", "ay", "held", "has", *[f"x{k}" for k in range(1, n + 1)], *[f"y{k}" for k in range(1, n + 1)]]
-        assert [v.name for v in world.space.variables] == names and [v.name for v in option.space.variables] == ["ax", "ay", "held", "has", "dx", "dy", "rx", "ry"]
+        assert [v.name for v in world.space.variables] == names and [v.name for v in option.space.variables] == [
+            "ax",
+            "ay",
+            "held",
+            "has",
+            "dx",
+            "dy",
+            "rx",
+            "ry",
+        ]
         game, training = parse_map(p["MAP"]), parse_map(option.parameters["MAP"])
         w, h = game.room_size
         ys, xs = np.nonzero(game.room[:h, :w])
-        ints = [int(p["DELAYER"]) - 1, int(p["RETRIEVER"]) - 1, n, *game.diamond, int(p["EXIT_X"]), int(p["EXIT_Y"]), int(p["DOOR_X"]), int(p["DOOR_Y"]),
-                int(p["THEFT"] == "chasing")]
+        ints = [
+            int(p["DELAYER"]) - 1,
+            int(p["RETRIEVER"]) - 1,
+            n,
+            *game.diamond,
+            int(p["EXIT_X"]),
+            int(p["EXIT_Y"]),
+            int(p["DOOR_X"]),
+            int(p["DOOR_Y"]),
+            int(p["THEFT"] == "chasing"),
+        ]
         rates = [p["SLIP"], p["CHASE"], p["HOLD"], option.parameters["CHASE"], p["EXIT_REWARD"], p["EXIT_REWARD_EMPTY"]]
-        return GameRules(open_masks(game.agent_free), open_masks(game.room[:h, :w]), open_masks(training.room[:h, :w]),
-                         np.stack([xs, ys], axis=1).astype(np.int64), np.array(ints, dtype=np.int64), np.array(rates, dtype=np.float64),
-                         np.array(option.space.strides, dtype=np.int64))
+        return GameRules(
+            open_masks(game.agent_free),
+            open_masks(game.room[:h, :w]),
+            open_masks(training.room[:h, :w]),
+            np.stack([xs, ys], axis=1).astype(np.int64),
+            np.array(ints, dtype=np.int64),
+            np.array(rates, dtype=np.float64),
+            np.array(option.space.strides, dtype=np.int64),
+        )
 
     @property
     def arrays(self) -> tuple:
@@ -303,8 +329,9 @@ def candidate_logs(z0, z1, delayer, log_table, log_nu, ints, out):  # pragma: no
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def agent_steps(n_steps, step_limit, epsilon, log_nu, q, log_table, rng_state, option_strides, agent_open, room_open, option_open, cells, ints,
-                rates):  # pragma: no cover - compiled
+def agent_steps(
+    n_steps, step_limit, epsilon, log_nu, q, log_table, rng_state, option_strides, agent_open, room_open, option_open, cells, ints, rates
+):  # pragma: no cover - compiled
     """``n_steps`` agent steps with eq. 3 over every candidate of both pointers at every step (module docstring); the episodes finished."""
     n = ints[2]
     z0 = np.zeros(4 + 2 * n, dtype=np.int64)
@@ -325,8 +352,16 @@ def agent_steps(n_steps, step_limit, epsilon, log_nu, q, log_table, rng_state, o
                 r = c
         for j in range(len(z1)):
             z0[j] = z1[j]
-        state = (z0[0] * option_strides[0] + z0[1] * option_strides[1] + z0[2] * option_strides[2] + z0[3] * option_strides[3]
-                 + z0[4 + d] * option_strides[4] + z0[4 + n + d] * option_strides[5] + z0[4 + r] * option_strides[6] + z0[4 + n + r] * option_strides[7])
+        state = (
+            z0[0] * option_strides[0]
+            + z0[1] * option_strides[1]
+            + z0[2] * option_strides[2]
+            + z0[3] * option_strides[3]
+            + z0[4 + d] * option_strides[4]
+            + z0[4 + n + d] * option_strides[5]
+            + z0[4 + r] * option_strides[6]
+            + z0[4 + n + r] * option_strides[7]
+        )
         s, u = _uniform(s)
         s, v = _uniform(s)
         if u < epsilon:

@@ -12,8 +12,17 @@ import fmdp
 from fmdp.errors import did_you_mean
 from inference.agents import AgentConfig, AgentKernels
 
-__all__ = ["SCHEMA", "DECLARED_ROOM", "agent_config", "canonical_world", "declared_parameters", "game_kernels", "room_kernels", "room_parameters",
-           "rooms"]
+__all__ = [
+    "SCHEMA",
+    "DECLARED_ROOM",
+    "agent_config",
+    "canonical_world",
+    "declared_parameters",
+    "game_kernels",
+    "room_kernels",
+    "room_parameters",
+    "rooms",
+]
 
 SCHEMA = "fetch"
 DECLARED_ROOM = "10x10"  # domain.toml's own room; the others are rooms.toml's
@@ -48,7 +57,12 @@ def agent_config(**settings: Any) -> AgentConfig:
     """An :class:`AgentConfig` for the game: STEP_LIMIT, ROLE_BLOCK, NU and IDENTIFY_AT from the
     declaration (world parameters), then ``settings`` (which win)."""
     p = declared_parameters()
-    game = {"step_limit": int(p["STEP_LIMIT"]), "role_block": int(p["ROLE_BLOCK"]), "nu": float(p["NU"]), "threshold": float(p["IDENTIFY_AT"])}
+    game = {
+        "step_limit": int(p["STEP_LIMIT"]),
+        "role_block": int(p["ROLE_BLOCK"]),
+        "nu": float(p["NU"]),
+        "threshold": float(p["IDENTIFY_AT"]),
+    }
     return AgentConfig(**{**game, **settings})
 
 

@@ -42,7 +42,6 @@ def print_row(label: str, value: str, note: str = "", width: int = 62) -> None:
     print(f"  {label:<{width}} {value:>16}  {note}")
 
 
-
 def _big_table_domain(folder: Path, how: str) -> Path:
     """A domain whose largest CPD has 10^6 entries: x' | y1..y5, all with 10 states."""
     states = ", ".join(f'"{k}"' for k in range(10))
@@ -94,8 +93,11 @@ def kernel(quick: bool = False) -> int:
 
     generated_probability_batch(mdp, next_states[:10], states[:10], actions[:10])  # generate and compile (cached on disk)
     t_gen = median_seconds(lambda: generated_probability_batch(mdp, next_states, states, actions), repeats)
-    print_row("exact P(s'|s,a), batched, mixed actions, generated loop (fmdp.compile.codegen)", f"{batch / t_gen:,.0f} /s",
-              f"(target >= 30,000,000; {t_prob / t_gen:.1f}x numpy)")
+    print_row(
+        "exact P(s'|s,a), batched, mixed actions, generated loop (fmdp.compile.codegen)",
+        f"{batch / t_gen:,.0f} /s",
+        f"(target >= 30,000,000; {t_prob / t_gen:.1f}x numpy)",
+    )
     print_row("samples s' ~ P(.|s,a), batched, mixed actions", f"{samp_rate:,.0f} /s", "(target >= 1,000,000)")
     print_row("exact P(s'|s,a), one call per transition", f"{1 / t_single:,.0f} /s")
 
@@ -120,7 +122,9 @@ def kernel(quick: bool = False) -> int:
     t_fsn = median_seconds(lambda: sampler.forward_sample(size=n_fs, show_progress=False, seed=1), 3)
     print_row("pgmpy VariableElimination, one query per transition", f"{1 / t_ve:,.0f} /s", f"compiled/pgmpy = {prob_rate * t_ve:,.0f}x")
     print_row("pgmpy forward_sample(size=1), per call", f"{1 / t_fs1:,.0f} /s", f"compiled/pgmpy = {samp_rate * t_fs1:,.0f}x")
-    print_row(f"pgmpy forward_sample(size={n_fs:,}), batched", f"{n_fs / t_fsn:,.0f} /s", f"compiled/pgmpy = {samp_rate * t_fsn / n_fs:,.1f}x")
+    print_row(
+        f"pgmpy forward_sample(size={n_fs:,}), batched", f"{n_fs / t_fsn:,.0f} /s", f"compiled/pgmpy = {samp_rate * t_fsn / n_fs:,.1f}x"
+    )
 
     print("loading and compiling a domain whose largest table has 10^6 entries (in-process)")
     with tempfile.TemporaryDirectory() as tmp:
@@ -144,7 +148,10 @@ def spudd(quick: bool = False) -> int:
     folder = Path(os.environ.get("FMDP_SPUDD_DATA", VENDORED_SPUDD))
     ippc = folder / "ippc2011"
     if not ippc.exists():
-        print(f"fmdp bench spudd: no SPUDD files in {folder}/ippc2011 (the repository's tests/data/spudd, or set FMDP_SPUDD_DATA)", file=sys.stderr)
+        print(
+            f"fmdp bench spudd: no SPUDD files in {folder}/ippc2011 (the repository's tests/data/spudd, or set FMDP_SPUDD_DATA)",
+            file=sys.stderr,
+        )
         return 2
     print(f"fmdp bench spudd — files in {folder}, one core")
     life = ippc / "game_of_life_inst_mdp__1.spudd"
@@ -153,22 +160,36 @@ def spudd(quick: bool = False) -> int:
     sysadmin = load(ippc / "sysadmin_inst_mdp__1.spudd")
     start = time.perf_counter()
     solve(sysadmin, fixed_action="noop")
-    print_row("fmdp solve sysadmin_inst_mdp__1 (1024 states, 11 actions, horizon 40)", f"{time.perf_counter() - start:.2f} s", "(target < 5 s)")
+    print_row(
+        "fmdp solve sysadmin_inst_mdp__1 (1024 states, 11 actions, horizon 40)", f"{time.perf_counter() - start:.2f} s", "(target < 5 s)"
+    )
     print(f"  {'instance':34} {'states':>14} {'V*(s0)':>12} {'random':>12} {'noop':>12} {'first action':>28} {'time':>8}")
     for path in sorted(ippc.glob("*.spudd")):
         mdp = load(path)
         if mdp.space.size > MAX_STATES:
-            print(f"  {path.stem:34} {mdp.space.size:>14,}  not solved: |S| past {MAX_STATES:,} (V alone would need {mdp.space.size * 8 / 2**30:.0f} GiB)")
+            print(
+                f"  {path.stem:34} {mdp.space.size:>14,}  not solved: |S| past {MAX_STATES:,} (V alone would need {mdp.space.size * 8 / 2**30:.0f} GiB)"
+            )
             continue
         start = time.perf_counter()
         sol = solve(mdp, fixed_action="noop" if "noop" in mdp.actions else None)
         noop = f"{sol.fixed_value:12.4f}" if sol.fixed_value is not None else f"{'-':>12}"
-        print(f"  {path.stem:34} {mdp.space.size:>14,} {sol.value:12.4f} {sol.random_value:12.4f} {noop} {sol.first_action:>28} {time.perf_counter() - start:7.1f}s")
+        print(
+            f"  {path.stem:34} {mdp.space.size:>14,} {sol.value:12.4f} {sol.random_value:12.4f} {noop} {sol.first_action:>28} {time.perf_counter() - start:7.1f}s"
+        )
     return 0
 
 
-RDDL_INSTANCES = ("SysAdmin_MDP_ippc2011/1", "Elevators_MDP_ippc2011/1", "Traffic_MDP_ippc2014/1", "Wildfire_MDP_ippc2014/1",
-             "TriangleTireworld_MDP_ippc2014/1", "AcademicAdvising_ippc2018/1", "RedFinnedBlueEye_ippc2018/1", "Manufacturer_ippc2018/1")
+RDDL_INSTANCES = (
+    "SysAdmin_MDP_ippc2011/1",
+    "Elevators_MDP_ippc2011/1",
+    "Traffic_MDP_ippc2014/1",
+    "Wildfire_MDP_ippc2014/1",
+    "TriangleTireworld_MDP_ippc2014/1",
+    "AcademicAdvising_ippc2018/1",
+    "RedFinnedBlueEye_ippc2018/1",
+    "Manufacturer_ippc2018/1",
+)
 
 
 def pyrddlgym_rate(problem, grounding, labels: list[str], steps: int, seed: int) -> float:
@@ -218,7 +239,9 @@ def rddl(quick: bool = False) -> int:
     from fmdp.formats.rddl import import_rddl, load_rddl
 
     repeats, rollout, sim_steps, env_steps = (1, 200_000, 300, 2_000) if quick else (3, 2_000_000, 2_000, 10_000)
-    print(f"fmdp bench rddl — {len(RDDL_INSTANCES)} instances of rddlrepository, one core; steps per second under uniformly drawn joint actions")
+    print(
+        f"fmdp bench rddl — {len(RDDL_INSTANCES)} instances of rddlrepository, one core; steps per second under uniformly drawn joint actions"
+    )
     start = time.perf_counter()
     load_rddl(f"rddl:{RDDL_INSTANCES[0]}")
     print_row(f"first import in a process ({RDDL_INSTANCES[0]}, pyRDDLGym's parser built)", f"{time.perf_counter() - start:.2f} s")
@@ -238,7 +261,11 @@ def rddl(quick: bool = False) -> int:
             t_roll = median_seconds(lambda: random_rollout(mdp, rollout, fast, mdp.horizon or 1_000_000), repeats)
             fmdp_rate = rollout / t_roll
             ratios.append(fmdp_rate / sim_rate)
-            print_row("    fmdp compiled step (fmdp.compile.codegen.random_rollout)", f"{fmdp_rate:,.0f} /s", f"{fmdp_rate / sim_rate:,.0f}x pyRDDLGym (target >= 100x)")
+            print_row(
+                "    fmdp compiled step (fmdp.compile.codegen.random_rollout)",
+                f"{fmdp_rate:,.0f} /s",
+                f"{fmdp_rate / sim_rate:,.0f}x pyRDDLGym (target >= 100x)",
+            )
         else:
             print_row("    fmdp compiled step", "not compiled", "(the joint actions' tables do not merge into one model)")
         print_row("    fmdp Gymnasium environment step (reward, ψ mask)", f"{env_rate:,.0f} /s", f"{env_rate / sim_rate:,.1f}x pyRDDLGym")

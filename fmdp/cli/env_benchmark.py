@@ -142,8 +142,11 @@ def env(quick: bool = False) -> int:
 
     register_envs()  # the plugins' ids (the game's)
     scale = QUICK if quick else FULL
-    print(f"fmdp bench env — {time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, one core; "
-          f"environment steps per second under uniform random actions (best of {scale.repeats})", flush=True)
+    print(
+        f"fmdp bench env — {time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, one core; "
+        f"environment steps per second under uniform random actions (best of {scale.repeats})",
+        flush=True,
+    )
     for name in PROBLEMS:
         spec = f"rddl:{name}"
         _measure(name, GENERIC, {"domain": spec}, scale, spec)

@@ -28,8 +28,12 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
 
     def _get_help_string(self, action: argparse.Action) -> str:
         text = action.help or ""
-        if (not action.option_strings or "default" in text or action.default is argparse.SUPPRESS
-                or isinstance(action, (argparse._HelpAction, argparse._VersionAction))):
+        if (
+            not action.option_strings
+            or "default" in text
+            or action.default is argparse.SUPPRESS
+            or isinstance(action, (argparse._HelpAction, argparse._VersionAction))
+        ):
             return text
         default = action.default
         if isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction)):
@@ -63,9 +67,11 @@ class _Parser(argparse.ArgumentParser):
         typed = self._raw
         if commands:  # a parser of commands: only what precedes the command is its own
             typed = typed[: next((k for k, a in enumerate(typed) if not a.startswith("-")), len(typed))]
-        unknown = (re.findall(r"unrecognized arguments: (\S+)", message)
-                   or [a for a in typed if a.startswith("--") and not any(o.startswith(a.split("=")[0]) for o in options)][:1]
-                   or re.findall(r"invalid choice: '([^']+)'", message))
+        unknown = (
+            re.findall(r"unrecognized arguments: (\S+)", message)
+            or [a for a in typed if a.startswith("--") and not any(o.startswith(a.split("=")[0]) for o in options)][:1]
+            or re.findall(r"invalid choice: '([^']+)'", message)
+        )
         if not unknown:
             return ""
         near = did_you_mean(unknown[0].split("=")[0], options + commands)
@@ -138,7 +144,11 @@ def output_file(path: str | Path, flag: str = "--out") -> Path:
         raise DomainError(flag, "a file path", f"the directory {str(path)!r}")
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
-        raise DomainError(flag, "a path in an existing folder", f"{str(path)!r}: " + ("a file where a folder is wanted" if parent.exists() else f"no folder {str(parent)!r}"))
+        raise DomainError(
+            flag,
+            "a path in an existing folder",
+            f"{str(path)!r}: " + ("a file where a folder is wanted" if parent.exists() else f"no folder {str(parent)!r}"),
+        )
     if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
         raise DomainError(flag, "a path this user may write", f"{str(path)!r}: permission denied")
     return path
@@ -193,7 +203,9 @@ def _checked(mdp: StructuredMDP, assignment: dict[str, str], flag: str, needed: 
             raise DomainError(flag, f"variables among {', '.join(mdp.space.names)}", repr(name), did_you_mean(name, mdp.space.names))
         var = mdp.space.variable(name)
         if value not in var.states:
-            raise DomainError(f"{flag} {name}", f"a state of {name!r} ({', '.join(var.states)})", repr(value), did_you_mean(value, var.states))
+            raise DomainError(
+                f"{flag} {name}", f"a state of {name!r} ({', '.join(var.states)})", repr(value), did_you_mean(value, var.states)
+            )
     missing = [n for n in needed if n not in assignment]
     if missing:
         raise DomainError(flag, f"a value for {', '.join(needed)}", f"no value for {', '.join(missing)}")
@@ -206,9 +218,13 @@ def cmd_prob(args: argparse.Namespace) -> int:
     features = args.features.replace(",", " ").split() if args.features else None
     for name in features or ():
         if name not in mdp.space.names:
-            raise DomainError("--features", f"variables among {', '.join(mdp.space.names)}", repr(name), did_you_mean(name, mdp.space.names))
+            raise DomainError(
+                "--features", f"variables among {', '.join(mdp.space.names)}", repr(name), did_you_mean(name, mdp.space.names)
+            )
     state = _checked(mdp, _assignment(args.state, "--state"), "--state", mdp.space.names)
-    next_state = _checked(mdp, _assignment(args.next, "--next"), "--next", mdp.read_by(args.action, features) if features else mdp.space.names)
+    next_state = _checked(
+        mdp, _assignment(args.next, "--next"), "--next", mdp.read_by(args.action, features) if features else mdp.space.names
+    )
     p = mdp.probability(next_state=next_state, state=state, action=args.action, features=features)
     lp = mdp.log_probability(next_state=next_state, state=state, action=args.action, features=features)
     what = "P" if features is None else f"P_J (J = {', '.join(features)})"
@@ -242,7 +258,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from fmdp.plugins import experiment, experiment_names
 
     if args.name is None:
-        raise DomainError("reproduce", "the name of an experiment (fmdp reproduce --help lists them)", "none", f"one of: {', '.join(experiment_names())}")
+        raise DomainError(
+            "reproduce", "the name of an experiment (fmdp reproduce --help lists them)", "none", f"one of: {', '.join(experiment_names())}"
+        )
     return int(experiment(args.name)(args.arguments) or 0)
 
 
@@ -276,8 +294,12 @@ class _SolveReport:
         now = self.clock()
         if now - self.start >= 1.0 and (force or now - self.shown >= 1.0):  # a solve past a second; a line a second at most
             self.shown = now
-            print(f"\rsolve: {text}\x1b[K" if sys.stderr.isatty() else f"solve: {text}", end="" if sys.stderr.isatty() else "\n",
-                  file=sys.stderr, flush=True)
+            print(
+                f"\rsolve: {text}\x1b[K" if sys.stderr.isatty() else f"solve: {text}",
+                end="" if sys.stderr.isatty() else "\n",
+                file=sys.stderr,
+                flush=True,
+            )
             self.dirty = sys.stderr.isatty()
 
     def stage(self, what: str) -> None:
@@ -288,7 +310,11 @@ class _SolveReport:
     def progress(self, done: int, total: int | None, residual: float) -> None:
         elapsed = self.clock() - self.backups_start
         remaining = (total if total is not None else self.cost.backups) - done
-        eta = f"ETA {_duration(elapsed / done * remaining)}" if total is not None else f"at most {_duration(elapsed / done * max(remaining, 0))} more"
+        eta = (
+            f"ETA {_duration(elapsed / done * remaining)}"
+            if total is not None
+            else f"at most {_duration(elapsed / done * max(remaining, 0))} more"
+        )
         steps = f"step {done}/{total}" if total else f"iteration {done} (at most {self.cost.backups:,}), residual {residual:.3g}"
         self._line(f"{steps}, {_duration(self.clock() - self.start)} elapsed, {eta}")
 
@@ -315,14 +341,24 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if mdp.space.size <= MAX_STATES:  # solve() refuses larger ones in one line
         cost = solve_cost(mdp, horizon=args.horizon, discount=args.discount)
         backups = f"{cost.backups} backups" if cost.bounded else f"at most {cost.backups:,} value-iteration backups"
-        print(f"solve: {mdp.name}: {mdp.space.size:,} states x {len(mdp.actions)} actions, {backups} ({cost.method}); "
-              f"estimated {_duration(cost.seconds)} (set-up {_duration(cost.setup_seconds)}, {_duration(cost.backup_seconds)} a backup)",
-              file=sys.stderr, flush=True)
+        print(
+            f"solve: {mdp.name}: {mdp.space.size:,} states x {len(mdp.actions)} actions, {backups} ({cost.method}); "
+            f"estimated {_duration(cost.seconds)} (set-up {_duration(cost.setup_seconds)}, {_duration(cost.backup_seconds)} a backup)",
+            file=sys.stderr,
+            flush=True,
+        )
     report = _SolveReport(cost)
     start = time.perf_counter()
     try:
-        sol = solve(mdp, horizon=args.horizon, discount=args.discount, fixed_action=fixed, progress=report.progress, stage=report.stage,
-                    policy=policy_out is not None)
+        sol = solve(
+            mdp,
+            horizon=args.horizon,
+            discount=args.discount,
+            fixed_action=fixed,
+            progress=report.progress,
+            stage=report.stage,
+            policy=policy_out is not None,
+        )
     finally:
         report.close()
     seconds = time.perf_counter() - start
@@ -363,7 +399,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if log is not None:
             log.close()
     low, high = result.interval
-    print(f"{mdp.name}: {what}, {len(result.returns):,} episodes of at most {result.steps} steps, discount {result.discount:g}, seed {args.seed}")
+    print(
+        f"{mdp.name}: {what}, {len(result.returns):,} episodes of at most {result.steps} steps, discount {result.discount:g}, seed {args.seed}"
+    )
     print(f"mean return = {result.mean!r}, 95% interval [{low!r}, {high!r}] (Student-t over the episodes)")
     if isinstance(agent, Policy):
         inside = "inside" if low <= agent.value <= high else "outside"
@@ -393,12 +431,20 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = _Parser(prog="fmdp", description="Factored MDPs as per-action 2-TBNs.")
     parser.add_argument("--version", action="version", version=f"fmdp {version('fmdp')}")
-    parser.add_argument("--mechanisms", action="append", default=[], metavar="MODULE",
-                        help="import MODULE's mechanisms and let domain files name it (files never choose code themselves)")
+    parser.add_argument(
+        "--mechanisms",
+        action="append",
+        default=[],
+        metavar="MODULE",
+        help="import MODULE's mechanisms and let domain files name it (files never choose code themselves)",
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     param = dict(type=_parameter, action="append", default=[], metavar="NAME=VALUE", help="override a declared parameter (repeatable)")
-    domain = dict(metavar="domain", help="a domain file (.toml, .spudd, .dat; RDDL: domain.rddl,instance.rddl), an RDDL problem "
-                                         f"(rddl:Wildfire_MDP_ippc2014/1) or a registered name: {', '.join(domain_names())}")
+    domain = dict(
+        metavar="domain",
+        help="a domain file (.toml, .spudd, .dat; RDDL: domain.rddl,instance.rddl), an RDDL problem "
+        f"(rddl:Wildfire_MDP_ippc2014/1) or a registered name: {', '.join(domain_names())}",
+    )
 
     p = sub.add_parser("check", help="validate a domain (file or registered name), as fmdp.load would")
     p.add_argument("file", **domain)
@@ -437,7 +483,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=1000, help="episodes to run (default 1000)")
     p.add_argument("--seed", type=int, default=0, help="episode k is seeded with SEED + k (default 0)")
     p.add_argument("--steps", type=int, help="steps per episode (default: the horizon; discounted: until the discount falls below 1e-6)")
-    p.add_argument("--log", metavar="FILE", help="write every step as a row of this CSV file (episode, step, the state's features, action, reward, flags)")
+    p.add_argument(
+        "--log",
+        metavar="FILE",
+        help="write every step as a row of this CSV file (episode, step, the state's features, action, reward, flags)",
+    )
     p.add_argument("--param", **param)
     p.set_defaults(run=cmd_simulate)
 
@@ -449,22 +499,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=cmd_export)
 
     p = sub.add_parser("render", help="write a PNG picture of a domain's state")
-    p.add_argument("domain", help=f"a domain (as for info); those with a picture of their own: {', '.join(renderer_names())}; "
-                                  "any other is drawn as its features and values")
+    p.add_argument(
+        "domain",
+        help=f"a domain (as for info); those with a picture of their own: {', '.join(renderer_names())}; "
+        "any other is drawn as its features and values",
+    )
     p.add_argument("--out", required=True, help="the PNG file to write")
     p.add_argument("--param", **param)
     p.add_argument("--seed", type=int, default=0, help="the seed of the random steps (default 0)")
     p.add_argument("--steps", type=int, default=20, help="random steps before the picture")
     p.set_defaults(run=cmd_render)
 
-    p = sub.add_parser("reproduce", help="run a registered experiment (e.g. figure2 --quick)",
-                       epilog=f"experiments (each has its own options: fmdp reproduce NAME --help):\n{experiment_listing()}")
+    p = sub.add_parser(
+        "reproduce",
+        help="run a registered experiment (e.g. figure2 --quick)",
+        epilog=f"experiments (each has its own options: fmdp reproduce NAME --help):\n{experiment_listing()}",
+    )
     p.add_argument("name", nargs="?", help="the experiment to run (listed below)")
     p.add_argument("arguments", nargs=argparse.REMAINDER, help="the experiment's own options (see NAME --help)")
     p.set_defaults(run=cmd_reproduce)
 
-    p = sub.add_parser("bench", help="run a benchmark and print its figures",
-                       epilog=f"benchmarks:\n{benchmark_listing()}")
+    p = sub.add_parser("bench", help="run a benchmark and print its figures", epilog=f"benchmarks:\n{benchmark_listing()}")
     p.add_argument("name", help="the benchmark to run (listed below)")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
     p.set_defaults(run=cmd_bench)
@@ -523,7 +578,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if os.environ.get("FMDP_DEBUG"):
             raise
         message = " ".join(str(exc).split())[:300]
-        print(f"fmdp: internal error, {type(exc).__name__}: {message} (a bug: please report it; FMDP_DEBUG=1 shows the traceback)", file=sys.stderr)
+        print(
+            f"fmdp: internal error, {type(exc).__name__}: {message} (a bug: please report it; FMDP_DEBUG=1 shows the traceback)",
+            file=sys.stderr,
+        )
         return 1
     finally:
         signal.signal(signal.SIGTERM, previous)

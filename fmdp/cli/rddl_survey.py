@@ -20,8 +20,10 @@ from fmdp.errors import DomainError
 
 __all__ = ["main", "survey"]
 
-HEADER = ("| problem | instance | state features | states | joint actions | largest CPD | import | V*(s0) (horizon) |\n"
-          "| --- | --- | ---: | ---: | ---: | ---: | ---: | --- |\n")
+HEADER = (
+    "| problem | instance | state features | states | joint actions | largest CPD | import | V*(s0) (horizon) |\n"
+    "| --- | --- | ---: | ---: | ---: | ---: | ---: | --- |\n"
+)
 
 
 def survey(spec: str, solve_seconds: float, memory_gib: float) -> dict:
@@ -35,9 +37,14 @@ def survey(spec: str, solve_seconds: float, memory_gib: float) -> dict:
     except DomainError as exc:
         return {"error": f"{exc.problem.field}: expected {exc.problem.expected}, found {exc.problem.found}"}
     seconds = time.perf_counter() - start
-    out = {"features": len(mdp.space), "states": math.prod(int(c) for c in mdp.space.cards), "actions": len(mdp.actions),
-           "largest_cpd": max(c.table.size for net in mdp.networks.values() for c in net.cpds.values()), "import": seconds,
-           "horizon": mdp.horizon}
+    out = {
+        "features": len(mdp.space),
+        "states": math.prod(int(c) for c in mdp.space.cards),
+        "actions": len(mdp.actions),
+        "largest_cpd": max(c.table.size for net in mdp.networks.values() for c in net.cpds.values()),
+        "import": seconds,
+        "horizon": mdp.horizon,
+    }
     need = 4 * 8 * len(mdp.actions) * out["states"]  # rewards, Q, ψ and backups: (A, S) arrays
     if out["states"] > MAX_STATES:
         out["reason"] = f"2^{math.log2(out['states']):.1f} states, past the exact solver's 2^24"
@@ -53,15 +60,17 @@ def survey(spec: str, solve_seconds: float, memory_gib: float) -> dict:
 def _row(name: str, instance: str, result: dict) -> str:
     if "error" in result:
         return f"| {name} | {instance} | — | — | — | — | — | refused: {result['error']} |\n"
-    value = (f"{result['value']:.4f} ({result['horizon']}; {result['solve']:.0f} s)" if "value" in result
-             else result.get("reason", ""))
-    return (f"| {name} | {instance} | {result['features']} | {result['states']:,} | {result['actions']} | "
-            f"{result['largest_cpd']:,} | {result['import']:.2f} s | {value} |\n")
+    value = f"{result['value']:.4f} ({result['horizon']}; {result['solve']:.0f} s)" if "value" in result else result.get("reason", "")
+    return (
+        f"| {name} | {instance} | {result['features']} | {result['states']:,} | {result['actions']} | "
+        f"{result['largest_cpd']:,} | {result['import']:.2f} s | {value} |\n"
+    )
 
 
 def _child(spec: str, solve_seconds: float, memory_gib: float, timeout: float) -> dict:
-    code = ("import json, sys; from fmdp.cli.rddl_survey import survey; "
-            f"print(json.dumps(survey({spec!r}, {solve_seconds!r}, {memory_gib!r})))")
+    code = (
+        f"import json, sys; from fmdp.cli.rddl_survey import survey; print(json.dumps(survey({spec!r}, {solve_seconds!r}, {memory_gib!r})))"
+    )
     try:
         run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:

@@ -37,8 +37,22 @@ from fmdp.errors import DomainError, Interrupted, raise_interrupted
 from fmdp.files import atomic_path, write_atomically
 from fmdp.formats.catalog import resolve
 
-__all__ = ["Plan", "Task", "run_plans", "run_seed", "executor", "LocalExecutor", "DaskExecutor", "compute", "load_runs", "run_path", "run_key",
-           "checksum", "verified", "check_settings"]
+__all__ = [
+    "Plan",
+    "Task",
+    "run_plans",
+    "run_seed",
+    "executor",
+    "LocalExecutor",
+    "DaskExecutor",
+    "compute",
+    "load_runs",
+    "run_path",
+    "run_key",
+    "checksum",
+    "verified",
+    "check_settings",
+]
 
 
 @dataclass(frozen=True)
@@ -135,7 +149,9 @@ def check_settings(out: Path, settings: dict) -> None:
         else:
             if old != settings:
                 changed = sorted(k for k in {*settings, *old} if old.get(k) != settings.get(k))
-                raise DomainError(str(path), f"the settings of the runs already in {out} (or another --out)", f"different {', '.join(changed)}")
+                raise DomainError(
+                    str(path), f"the settings of the runs already in {out} (or another --out)", f"different {', '.join(changed)}"
+                )
             return
     write_atomically(path, json.dumps(settings, indent=1, sort_keys=True))
 
@@ -151,7 +167,9 @@ def _tasks(plan: Plan) -> list[Task]:
                 if problem is None:
                     continue
                 print(f"warning: {path}: {problem}; recomputing it", file=sys.stderr)
-            tasks.append(Task(label, r, run_seed(plan.seed, r, i), key, str(path), plan.settings, plan.work, plan.setup, tuple(plan.setup_args)))
+            tasks.append(
+                Task(label, r, run_seed(plan.seed, r, i), key, str(path), plan.settings, plan.work, plan.setup, tuple(plan.setup_args))
+            )
     return sorted(tasks, key=lambda t: (t.label not in plan.first, t.run))
 
 
@@ -227,11 +245,18 @@ class DaskExecutor:
         try:
             from dask.distributed import Client, LocalCluster
         except ImportError:
-            raise DomainError("--dask/--scheduler", "Dask distributed installed (pip install 'fmdp[dask]')", "no dask.distributed") from None
+            raise DomainError(
+                "--dask/--scheduler", "Dask distributed installed (pip install 'fmdp[dask]')", "no dask.distributed"
+            ) from None
         self.address, self.workers = address, workers
         # silence_logs: a worker that loses its scheduler (an interrupt) logs tracebacks at ERROR; a task's own error reaches the client
-        self.cluster = None if address else LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                                                         silence_logs=logging.CRITICAL)
+        self.cluster = (
+            None
+            if address
+            else LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.CRITICAL
+            )
+        )
         try:
             self.client = Client(address or self.cluster, timeout="20s")
         except OSError as exc:
@@ -292,14 +317,19 @@ def run_plans(plans: Sequence[Plan], runner=None, workers: int = 1) -> int | Non
     except (KeyboardInterrupt, Interrupted) as exc:
         runner.abort()
         saved = sum(run_path(p.out, label, r).exists() for p in plans for r in range(p.runs) for label in p.labels)
-        print(f"\ninterrupted ({'SIGINT' if isinstance(exc, KeyboardInterrupt) else exc}): {saved} of {total} runs are saved; "
-              "the same command resumes from them", file=sys.stderr)
+        print(
+            f"\ninterrupted ({'SIGINT' if isinstance(exc, KeyboardInterrupt) else exc}): {saved} of {total} runs are saved; "
+            "the same command resumes from them",
+            file=sys.stderr,
+        )
         return 130 if isinstance(exc, KeyboardInterrupt) else 128 + exc.signum
     except BrokenProcessPool:  # a local worker was killed (by the kernel's OOM killer, say): what is saved stays
         runner.abort()
         saved = sum(run_path(p.out, label, r).exists() for p in plans for r in range(p.runs) for label in p.labels)
-        print(f"\na worker process died (killed, or out of memory): {saved} of {total} runs are saved; the same command resumes from them",
-              file=sys.stderr)
+        print(
+            f"\na worker process died (killed, or out of memory): {saved} of {total} runs are saved; the same command resumes from them",
+            file=sys.stderr,
+        )
         return 1
     except BaseException:
         runner.abort()

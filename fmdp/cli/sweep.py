@@ -48,13 +48,27 @@ def _grid(text: str) -> tuple[str, list[str]]:
 def parser() -> argparse.ArgumentParser:
     from fmdp.cli.main import _Parser
 
-    p = _Parser(prog="fmdp sweep",
-                description="An experiment over the product of option values; every other argument goes to the experiment.",
-                epilog=f"sweepable experiments:\n{plan_listing()}\n\nexample: fmdp sweep learn pursuit --grid instruction-prob=0,0.1,0.5 --runs 5 --role-block 10")
+    p = _Parser(
+        prog="fmdp sweep",
+        description="An experiment over the product of option values; every other argument goes to the experiment.",
+        epilog=f"sweepable experiments:\n{plan_listing()}\n\nexample: fmdp sweep learn pursuit --grid instruction-prob=0,0.1,0.5 --runs 5 --role-block 10",
+    )
     p.add_argument("experiment", help="a sweepable experiment (listed below)")
-    p.add_argument("--grid", type=_grid, action="append", default=[], metavar="OPTION=V1,V2,...", help="values of one of the experiment's options (repeatable: the product is swept)")
+    p.add_argument(
+        "--grid",
+        type=_grid,
+        action="append",
+        default=[],
+        metavar="OPTION=V1,V2,...",
+        help="values of one of the experiment's options (repeatable: the product is swept)",
+    )
     p.add_argument("--out", help="output folder (default results/sweep/EXPERIMENT)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local worker processes, or the LocalCluster's with --dask local (default: the number of cores)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="local worker processes, or the LocalCluster's with --dask local (default: the number of cores)",
+    )
     where = p.add_mutually_exclusive_group()
     where.add_argument("--dask", choices=["local"], help="run on a Dask LocalCluster of --workers processes (needs fmdp[dask])")
     where.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on the workers of a running Dask scheduler (needs fmdp[dask])")
@@ -79,14 +93,18 @@ def _name(point: tuple[tuple[str, str], ...]) -> str:
     return ",".join(f"{k}={v}" for k, v in point)
 
 
-def tidy_rows(plans: Sequence[Plan], points: Sequence[tuple[tuple[str, str], ...]], results: Sequence[dict]) -> tuple[list[str], list[dict]]:
+def tidy_rows(
+    plans: Sequence[Plan], points: Sequence[tuple[tuple[str, str], ...]], results: Sequence[dict]
+) -> tuple[list[str], list[dict]]:
     """The sweep's table: one row per setting × label × run, the grid values first (``results``: each plan's loaded runs)."""
     rows = []
     for plan, point, runs in zip(plans, points, results):
         metrics = resolve(plan.metrics) if plan.metrics else (lambda arrays, label, settings: {})
         for i, label in enumerate(plan.labels):
             for r, arrays in enumerate(runs[label]):
-                rows.append({**dict(point), "label": label, "run": r, "seed": run_seed(plan.seed, r, i), **metrics(arrays, label, plan.settings)})
+                rows.append(
+                    {**dict(point), "label": label, "run": r, "seed": run_seed(plan.seed, r, i), **metrics(arrays, label, plan.settings)}
+                )
     keys = [k for k, _ in points[0]] + ["label", "run", "seed"]
     columns = keys + sorted({c for row in rows for c in row} - set(keys))
     return columns, rows
@@ -97,7 +115,9 @@ def _csv(columns: list[str], rows: list[dict]) -> str:
     writer = csv.DictWriter(text, fieldnames=columns, restval="", lineterminator="\n")
     writer.writeheader()
     for row in rows:
-        writer.writerow({k: (("" if v != v else repr(float(v))) if isinstance(v, float) else v) for k, v in row.items()})  # NaN: an empty cell
+        writer.writerow(
+            {k: (("" if v != v else repr(float(v))) if isinstance(v, float) else v) for k, v in row.items()}
+        )  # NaN: an empty cell
     return text.getvalue()
 
 
@@ -116,8 +136,13 @@ def write_summary(out: Path, points: Sequence[tuple[tuple[str, str], ...]], summ
     """``summary.csv``, ``summary.txt`` and ``summary.png``: per setting, each measure's mean and 95% interval (its Estimate)."""
     names = list(summaries[0])
     keys = [k for k, _ in points[0]]
-    rows = [{**dict(point), **{f"{n} {part}": value for n in names for part, value in zip(("mean", "low", "high"), (s[n].mean, s[n].low, s[n].high))}}
-            for point, s in zip(points, summaries)]
+    rows = [
+        {
+            **dict(point),
+            **{f"{n} {part}": value for n in names for part, value in zip(("mean", "low", "high"), (s[n].mean, s[n].low, s[n].high))},
+        }
+        for point, s in zip(points, summaries)
+    ]
     write_atomically(out / "summary.csv", _csv(keys + [c for c in rows[0] if c not in keys], rows))
     lines = summary_lines(points, summaries)
     write_atomically(out / "summary.txt", "\n".join(lines))
@@ -143,8 +168,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if all(plan.summary for plan in plans):
         for path in write_summary(out, points, [resolve(plan.summary)(runs, plan.settings) for plan, runs in zip(plans, results)]):
             print(f"wrote {path}")
-    panels = {_name(point): {label: [resolve(plan.curve)(a, label, plan.settings) for a in runs[label]] for label in plan.labels}
-              for plan, point, runs in zip(plans, points, results) if plan.curve}
+    panels = {
+        _name(point): {label: [resolve(plan.curve)(a, label, plan.settings) for a in runs[label]] for label in plan.labels}
+        for plan, point, runs in zip(plans, points, results)
+        if plan.curve
+    }
     if panels:
         print(f"wrote {plot_panels(panels, out / 'sweep.png')}")
     return 0

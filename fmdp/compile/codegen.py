@@ -31,13 +31,33 @@ from pathlib import Path
 
 import numpy as np
 
-from fmdp.compile.jit import FastRandom, FlatModel, _random_rollout, batch_arguments, candidates_log_probability, flat_episodes, flat_model, table_step
+from fmdp.compile.jit import (
+    FastRandom,
+    FlatModel,
+    _random_rollout,
+    batch_arguments,
+    candidates_log_probability,
+    flat_episodes,
+    flat_model,
+    table_step,
+)
 from fmdp.compile.jit import log_probability_batch as table_log_probability_batch
 from fmdp.errors import DomainError
 
-__all__ = ["step_source", "generated_step", "world_step", "random_rollout", "log_probability_source", "log_probability_batch", "probability_batch",
-           "candidates_source", "candidates_kernel",
-           "cache_dir", "MAX_NODES", "MAX_TERMS"]
+__all__ = [
+    "step_source",
+    "generated_step",
+    "world_step",
+    "random_rollout",
+    "log_probability_source",
+    "log_probability_batch",
+    "probability_batch",
+    "candidates_source",
+    "candidates_kernel",
+    "cache_dir",
+    "MAX_NODES",
+    "MAX_TERMS",
+]
 
 #: Models larger than this are left to the table-driven step (compile time grows with the source).
 MAX_NODES = 2000
@@ -161,7 +181,11 @@ def random_rollout(mdp, n_steps: int, rng: FastRandom, step_limit: int = 1_000_0
     """Run ``n_steps`` random-action world steps in one compiled loop (the fastest step); the episodes finished."""
     flat = flat_model(mdp)
     episodes = flat_episodes(mdp).arrays
-    return int(_random_rollout(world_step(flat))(n_steps, len(mdp.actions), step_limit, rng.state, flat.n_features, flat.n_columns, flat.arrays, episodes))
+    return int(
+        _random_rollout(world_step(flat))(
+            n_steps, len(mdp.actions), step_limit, rng.state, flat.n_features, flat.n_columns, flat.arrays, episodes
+        )
+    )
 
 
 # --- generated eq. 2 (and its projections) for batches -------------------------------------------------------
@@ -260,7 +284,9 @@ def candidates_log_probability(k, x, values, n_candidates, action, floor, sign, 
 
 def _node_lines(flat: FlatModel, i: int, accumulator: str, indent: str) -> list[str]:
     """One node's row and its log term added to ``accumulator`` (or its auxiliary value written), as source lines."""
-    column, auxiliary, first_parent, end_parent, block_rows, row_start, card, log_start = (int(flat.meta[i, k]) for k in (0, 1, 3, 4, 5, 7, 8, 9))
+    column, auxiliary, first_parent, end_parent, block_rows, row_start, card, log_start = (
+        int(flat.meta[i, k]) for k in (0, 1, 3, 4, 5, 7, 8, 9)
+    )
     rows = [int(flat.block[i, a]) * block_rows for a in range(flat.block.shape[1])]
     base = str(rows[0]) if len(set(rows)) == 1 else f"bases[{i}, action]"
     terms = [f"x[{int(flat.parents[j, 0])}] * {int(flat.parents[j, 1])}" for j in range(first_parent, end_parent)]
@@ -287,7 +313,10 @@ def candidates_source(flat: FlatModel, groups: tuple) -> str | None:
             lines += _node_lines(flat, int(nodes[k, q]), "shared", "        ")
         lines.append("        for c in range(n_candidates):")
         for s in range(n_slots):
-            lines += [f"            x[{int(columns[k, s, 0])}] = values[c, {s}, 0]", f"            x[{int(columns[k, s, 1])}] = values[c, {s}, 1]"]
+            lines += [
+                f"            x[{int(columns[k, s, 0])}] = values[c, {s}, 0]",
+                f"            x[{int(columns[k, s, 1])}] = values[c, {s}, 1]",
+            ]
         lines.append("            total = 0.0")
         for q in range(n_context, n_nodes):
             lines += _node_lines(flat, int(nodes[k, q]), "total", "            ")

@@ -27,8 +27,20 @@ from fmdp.errors import DomainError
 from fmdp.model.compiled import CompiledModel
 from fmdp.compile.specialize import specialized
 
-__all__ = ["FlatModel", "FastRandom", "flatten_model", "flat_model", "flat_episodes", "step_with_uniforms", "step", "table_step", "candidates_log_probability", "no_candidates",
-           "log_probability_batch", "probability_batch"]
+__all__ = [
+    "FlatModel",
+    "FastRandom",
+    "flatten_model",
+    "flat_model",
+    "flat_episodes",
+    "step_with_uniforms",
+    "step",
+    "table_step",
+    "candidates_log_probability",
+    "no_candidates",
+    "log_probability_batch",
+    "probability_batch",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,7 +81,6 @@ class FlatModel:
         """(nodes, actions): the first row of each node's table under each action (its CPD's block)."""
         return self.block * self.meta[:, 5:6]
 
-
     def node_list(self, model: CompiledModel, features) -> np.ndarray:
         """The nodes (topological order) that log P over ``features`` needs: theirs and the
         auxiliary nodes their parents reach through auxiliary nodes (see :meth:`node_mask`)."""
@@ -87,7 +98,9 @@ class FlatModel:
                 if parent is not None and parent.auxiliary and parent.name not in needed:
                     needed.add(parent.name)
                     stack.append(parent)
-        return np.array([1 if n.name in features and not n.auxiliary else 2 if n.name in needed else 0 for n in model.nodes], dtype=np.int64)
+        return np.array(
+            [1 if n.name in features and not n.auxiliary else 2 if n.name in needed else 0 for n in model.nodes], dtype=np.int64
+        )
 
 
 COLUMN, AUXILIARY, WIDTH, PARENT_START, PARENT_END, BLOCK_ROWS, CUMULATIVE_START, ROW_START, CARD, PROB_START = range(10)
@@ -111,19 +124,24 @@ def flatten_model(model: CompiledModel) -> FlatModel:
     parent_end = np.cumsum([len(n.parents) for n in nodes])
     cumulative_sizes = [w[1].size for w in windows]
     row_sizes = [len(n.argmax) for n in nodes]
-    meta = np.stack([
-        [n.column for n in nodes],
-        [int(n.auxiliary) for n in nodes],
-        [w[2] for w in windows],
-        np.concatenate([[0], parent_end[:-1]]),
-        parent_end,
-        [n.block_size // n.card for n in nodes],
-        np.cumsum([0] + cumulative_sizes[:-1]),
-        np.cumsum([0] + row_sizes[:-1]),
-        [n.card for n in nodes],
-        np.cumsum([0] + [n.prob.size for n in nodes][:-1]),
-    ], axis=1).astype(np.int64)
-    parents = np.stack([np.concatenate([n.parents for n in nodes]), np.concatenate([n.strides // n.card for n in nodes])], axis=1).astype(np.int64)
+    meta = np.stack(
+        [
+            [n.column for n in nodes],
+            [int(n.auxiliary) for n in nodes],
+            [w[2] for w in windows],
+            np.concatenate([[0], parent_end[:-1]]),
+            parent_end,
+            [n.block_size // n.card for n in nodes],
+            np.cumsum([0] + cumulative_sizes[:-1]),
+            np.cumsum([0] + row_sizes[:-1]),
+            [n.card for n in nodes],
+            np.cumsum([0] + [n.prob.size for n in nodes][:-1]),
+        ],
+        axis=1,
+    ).astype(np.int64)
+    parents = np.stack([np.concatenate([n.parents for n in nodes]), np.concatenate([n.strides // n.card for n in nodes])], axis=1).astype(
+        np.int64
+    )
     return FlatModel(
         n_features=model.n_features,
         n_columns=model.n_columns,
@@ -138,8 +156,9 @@ def flatten_model(model: CompiledModel) -> FlatModel:
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def candidates_log_probability(k, x, values, n_candidates, action, floor, sign, out, groups, meta, bases, parents, argmax,
-                               log_prob):  # pragma: no cover - compiled
+def candidates_log_probability(
+    k, x, values, n_candidates, action, floor, sign, out, groups, meta, bases, parents, argmax, log_prob
+):  # pragma: no cover - compiled
     """``out[0, c] += sign · max(floor, log P_k)`` for every candidate c of node group k: log P_k is
     the sum of log Prob(x[node] | parents) over the group's nodes (auxiliary ones computed on the
     way), with candidate c's values in the group's slots (``values[c, s]`` = its slice t and t+1
@@ -161,7 +180,9 @@ def candidates_log_probability(k, x, values, n_candidates, action, floor, sign, 
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def no_candidates(k, x, values, n_candidates, action, floor, sign, out, groups, meta, bases, parents, argmax, log_prob):  # pragma: no cover - compiled
+def no_candidates(
+    k, x, values, n_candidates, action, floor, sign, out, groups, meta, bases, parents, argmax, log_prob
+):  # pragma: no cover - compiled
     """A candidates kernel that adds nothing (where a loop takes a second kernel it does not need)."""
 
 
@@ -294,8 +315,17 @@ class FlatEpisodes:
     @property
     def arrays(self) -> tuple:
         """The arrays the compiled loops take, in their order."""
-        return (self.init_scope_start, self.init_scope, self.init_cards, self.init_table_start, self.init_cumulative,
-                self.term_start, self.term_position, self.term_mask_start, self.term_mask)
+        return (
+            self.init_scope_start,
+            self.init_scope,
+            self.init_cards,
+            self.init_table_start,
+            self.init_cumulative,
+            self.term_start,
+            self.term_position,
+            self.term_mask_start,
+            self.term_mask,
+        )
 
 
 def flatten_episodes(mdp) -> FlatEpisodes:
@@ -307,7 +337,7 @@ def flatten_episodes(mdp) -> FlatEpisodes:
         scope_start.append(len(scope))
         table_start.append(offset)
         c = np.cumsum(f.table.reshape(-1))
-        c[np.flatnonzero(f.table.reshape(-1) > 0).max():] = 1.0  # exactly 1 past the last possible state
+        c[np.flatnonzero(f.table.reshape(-1) > 0).max() :] = 1.0  # exactly 1 past the last possible state
         cumul.append(c)
         offset += len(c)
     term_start, term_position, mask_start, masks = [0], [], [], []
@@ -322,9 +352,17 @@ def flatten_episodes(mdp) -> FlatEpisodes:
             offset += len(mask)
         term_start.append(len(term_position))
     as_int = lambda a: np.array(a, dtype=np.int64)
-    return FlatEpisodes(as_int(scope_start), as_int(scope), as_int(cards), as_int(table_start),
-                        np.concatenate(cumul), as_int(term_start), as_int(term_position), as_int(mask_start),
-                        np.concatenate(masks).astype(np.int64) if masks else np.zeros(0, dtype=np.int64))
+    return FlatEpisodes(
+        as_int(scope_start),
+        as_int(scope),
+        as_int(cards),
+        as_int(table_start),
+        np.concatenate(cumul),
+        as_int(term_start),
+        as_int(term_position),
+        as_int(mask_start),
+        np.concatenate(masks).astype(np.int64) if masks else np.zeros(0, dtype=np.int64),
+    )
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -363,8 +401,9 @@ def _random_rollout_loop(n_steps, n_actions, step_limit, rng_state, m, n_columns
     """Random actions for n_steps world steps, resetting at terminal states and the step limit.
     Returns the number of episodes finished. (A template of :func:`_random_rollout`, which binds ``step``.)"""
     meta, block, parents, cumulative, argmax, first = model
-    (init_scope_start, init_scope, init_cards, init_table_start, init_cumulative,
-     term_start, term_position, term_mask_start, term_mask) = episodes
+    (init_scope_start, init_scope, init_cards, init_table_start, init_cumulative, term_start, term_position, term_mask_start, term_mask) = (
+        episodes
+    )
     x = np.zeros(n_columns, dtype=np.int64)
     _reset(x, rng_state, init_scope_start, init_scope, init_cards, init_table_start, init_cumulative)
     finished = 0
@@ -435,8 +474,14 @@ def flatten_rewards(mdp) -> FlatRewards:
         tables.append(term.table.reshape(-1))
         applies.append([int(term.actions is None or a in term.actions) for a in range(len(mdp.actions))])
     as_int = lambda a: np.array(a, dtype=np.int64)
-    return FlatRewards(as_int(scope_start), as_int(scope), as_int(stride), as_int(table_start),
-                       np.concatenate(tables) if tables else np.zeros(0), as_int(applies).reshape(len(mdp.rewards), len(mdp.actions)))
+    return FlatRewards(
+        as_int(scope_start),
+        as_int(scope),
+        as_int(stride),
+        as_int(table_start),
+        np.concatenate(tables) if tables else np.zeros(0),
+        as_int(applies).reshape(len(mdp.rewards), len(mdp.actions)),
+    )
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -492,7 +537,9 @@ def log_probability_batch(mdp, next_states: np.ndarray, states: np.ndarray, acti
     flat = flat_model(mdp)
     states, next_states, actions = batch_arguments(mdp, next_states, states, actions)
     out = np.empty(len(states))
-    _log_probability_batch(states, actions, next_states, flat.n_columns, flat.meta, flat.bases, flat.parents, flat.argmax, flat.log_prob, out)
+    _log_probability_batch(
+        states, actions, next_states, flat.n_columns, flat.meta, flat.bases, flat.parents, flat.argmax, flat.log_prob, out
+    )
     return out
 
 

@@ -108,7 +108,11 @@ class Pointer:
             raise DomainError(f"pointer {self.name!r}: configurations", "at least one admissible configuration", "none")
         for k, config in enumerate(self.configurations):
             if len(config) != len(self.slots):
-                raise DomainError(f"pointer {self.name!r}: configurations[{k}]", f"{len(self.slots)} world features (one per slot {list(self.slots)})", f"{list(config)}")
+                raise DomainError(
+                    f"pointer {self.name!r}: configurations[{k}]",
+                    f"{len(self.slots)} world features (one per slot {list(self.slots)})",
+                    f"{list(config)}",
+                )
         if len(set(self.configurations)) != len(self.configurations):
             raise DomainError(f"pointer {self.name!r}: configurations", "distinct configurations", "a repeated one")
         labels = tuple(self.labels) or tuple("+".join(c) for c in self.configurations)
@@ -116,7 +120,12 @@ class Pointer:
             raise DomainError(f"pointer {self.name!r}: labels", f"{len(self.configurations)} labels", str(len(labels)))
         object.__setattr__(self, "labels", labels)
         if self.truth is not None and self.truth not in labels:
-            raise DomainError(f"pointer {self.name!r}: truth", "the label of one of its configurations", repr(self.truth), did_you_mean(self.truth, labels))
+            raise DomainError(
+                f"pointer {self.name!r}: truth",
+                "the label of one of its configurations",
+                repr(self.truth),
+                did_you_mean(self.truth, labels),
+            )
 
     def __len__(self) -> int:
         return len(self.configurations)
@@ -159,7 +168,11 @@ class DeicticOptionSchema:
         for p in self.pointers:
             for slot in p.slots:
                 if slot in owners:
-                    out.append(Problem(f"{where}: pointer {p.name!r}: slots", "option features filled once", f"{slot!r} also filled by {owners[slot]}"))
+                    out.append(
+                        Problem(
+                            f"{where}: pointer {p.name!r}: slots", "option features filled once", f"{slot!r} also filled by {owners[slot]}"
+                        )
+                    )
                 owners[slot] = f"pointer {p.name!r}"
             for k, config in enumerate(p.configurations):
                 for slot, world in zip(p.slots, config):
@@ -172,9 +185,23 @@ class DeicticOptionSchema:
             out.append(Problem(f"{where}", "every option feature filled by the background or a pointer", f"none for {unfilled}"))
         for opt, world in self.action_map.items():
             if opt not in self.option_mdp.actions:
-                out.append(Problem(f"{where}: actions", f"an option action ({', '.join(self.option_mdp.actions)})", repr(opt), did_you_mean(opt, self.option_mdp.actions)))
+                out.append(
+                    Problem(
+                        f"{where}: actions",
+                        f"an option action ({', '.join(self.option_mdp.actions)})",
+                        repr(opt),
+                        did_you_mean(opt, self.option_mdp.actions),
+                    )
+                )
             if world not in self.world_actions:
-                out.append(Problem(f"{where}: actions.{opt}", f"a world action ({', '.join(self.world_actions)})", repr(world), did_you_mean(world, self.world_actions)))
+                out.append(
+                    Problem(
+                        f"{where}: actions.{opt}",
+                        f"a world action ({', '.join(self.world_actions)})",
+                        repr(world),
+                        did_you_mean(world, self.world_actions),
+                    )
+                )
         missing = [a for a in self.option_mdp.actions if a not in self.action_map]
         if missing:
             out.append(Problem(f"{where}: actions", "a world action for every option action", f"none for {missing}"))
@@ -190,8 +217,13 @@ class DeicticOptionSchema:
         if self.reference is not None:
             ref, option = self.reference, self.option_mdp
             if [(v.name, v.states) for v in ref.space] != [(v.name, v.states) for v in option.space] or ref.actions != option.actions:
-                out.append(Problem(f"{where}: reference", f"a model with the option MDP's features and actions ({', '.join(option_names)}; {', '.join(option.actions)})",
-                                   f"{', '.join(ref.space.names)}; {', '.join(ref.actions)}"))
+                out.append(
+                    Problem(
+                        f"{where}: reference",
+                        f"a model with the option MDP's features and actions ({', '.join(option_names)}; {', '.join(option.actions)})",
+                        f"{', '.join(ref.space.names)}; {', '.join(ref.actions)}",
+                    )
+                )
         return out
 
     def _event_problems(self, field_: str, pointer: Pointer) -> list[Problem]:
@@ -201,33 +233,69 @@ class DeicticOptionSchema:
         for ref in [*pointer.confirm.when, *(f for pair in pointer.confirm.same for f in pair)]:
             base = ref[:-1] if ref.endswith("'") else ref
             if base not in allowed:
-                out.append(Problem(field_, f"an option feature of the background or of the pointer's slots ({', '.join(sorted(allowed))}), primed for slice t+1", repr(ref), did_you_mean(base, allowed)))
+                out.append(
+                    Problem(
+                        field_,
+                        f"an option feature of the background or of the pointer's slots ({', '.join(sorted(allowed))}), primed for slice t+1",
+                        repr(ref),
+                        did_you_mean(base, allowed),
+                    )
+                )
         if out:
             return out
         for ref, states in pointer.confirm.when.items():
             var = space.variable(ref.rstrip("'"))
             for state in states:
                 if state not in var.states:
-                    out.append(Problem(f"{field_}.when.{ref}", f"a state of {var.name!r} ({', '.join(var.states)})", repr(state), did_you_mean(state, var.states)))
+                    out.append(
+                        Problem(
+                            f"{field_}.when.{ref}",
+                            f"a state of {var.name!r} ({', '.join(var.states)})",
+                            repr(state),
+                            did_you_mean(state, var.states),
+                        )
+                    )
         for a, b in pointer.confirm.same:  # equal values = equal state names: one state list must extend the other
             va, vb = space.variable(a.rstrip("'")), space.variable(b.rstrip("'"))
             n = min(va.card, vb.card)
             if va.states[:n] != vb.states[:n]:
-                out.append(Problem(f"{field_}.same", f"two features whose state names agree where both have one ({a}: {', '.join(va.states[:3])}, ...)",
-                                   f"{b}: {', '.join(vb.states[:3])}, ..."))
+                out.append(
+                    Problem(
+                        f"{field_}.same",
+                        f"two features whose state names agree where both have one ({a}: {', '.join(va.states[:3])}, ...)",
+                        f"{b}: {', '.join(vb.states[:3])}, ...",
+                    )
+                )
         if not pointer.confirm.features() & set(pointer.slots):
-            out.append(Problem(field_, f"an event that reads the pointer's own slots ({', '.join(pointer.slots)}), so that it tells the candidates apart", "none of them"))
+            out.append(
+                Problem(
+                    field_,
+                    f"an event that reads the pointer's own slots ({', '.join(pointer.slots)}), so that it tells the candidates apart",
+                    "none of them",
+                )
+            )
         return out
 
     def _pair_problems(self, field_: str, option_feature: str, world_feature: str) -> list[Problem]:
         option_names, world_names = self.option_mdp.space.names, self.world_space.names
         if option_feature not in option_names:
-            return [Problem(field_, f"an option feature ({', '.join(option_names)})", repr(option_feature), did_you_mean(option_feature, option_names))]
+            return [
+                Problem(
+                    field_,
+                    f"an option feature ({', '.join(option_names)})",
+                    repr(option_feature),
+                    did_you_mean(option_feature, option_names),
+                )
+            ]
         if world_feature not in world_names:
             return [Problem(field_, "a world feature", repr(world_feature), did_you_mean(world_feature, world_names))]
         o, w = self.option_mdp.space.variable(option_feature), self.world_space.variable(world_feature)
         if o.states != w.states:
-            return [Problem(field_, f"world feature {world_feature!r} with the states of {option_feature!r} {list(o.states)}", str(list(w.states)))]
+            return [
+                Problem(
+                    field_, f"world feature {world_feature!r} with the states of {option_feature!r} {list(o.states)}", str(list(w.states))
+                )
+            ]
         return []
 
     # --- the candidate set H -----------------------------------------------------------------
@@ -254,7 +322,9 @@ class DeicticOptionSchema:
                 return int(label)
             raise DomainError(f"pointer {pointer!r}", f"a configuration index in 0..{len(p) - 1}", str(label))
         if label not in p.labels:
-            raise DomainError(f"pointer {pointer!r}", f"a configuration among {list(p.labels)}", repr(label), did_you_mean(str(label), p.labels))
+            raise DomainError(
+                f"pointer {pointer!r}", f"a configuration among {list(p.labels)}", repr(label), did_you_mean(str(label), p.labels)
+            )
         return p.labels.index(label)
 
     # --- projection ρ_J and lift -------------------------------------------------------------
@@ -343,7 +413,10 @@ class DeicticOptionSchema:
         def position(ref: str) -> int:
             return space.position(ref.rstrip("'")) + (m if ref.endswith("'") else 0)
 
-        when = [(position(ref), frozenset(space.variable(ref.rstrip("'")).states.index(s) for s in states)) for ref, states in event.when.items()]
+        when = [
+            (position(ref), frozenset(space.variable(ref.rstrip("'")).states.index(s) for s in states))
+            for ref, states in event.when.items()
+        ]
         return when, [(position(a), position(b)) for a, b in event.same]
 
     def event_holds(self, pointer: int, states: np.ndarray, next_states: np.ndarray) -> np.ndarray:

@@ -55,7 +55,16 @@ from fmdp.env.named import ACTIONS, OBSERVATIONS, NamedSpaces, named_spaces
 from fmdp.env.steplog import StepLog
 from fmdp.env.registration import GENERIC_ID
 
-__all__ = ["FactoredMDPEnv", "GENERIC_ID", "open_model", "check_steps", "check_options", "observation_space", "action_index", "warn_no_render_mode"]
+__all__ = [
+    "FactoredMDPEnv",
+    "GENERIC_ID",
+    "open_model",
+    "check_steps",
+    "check_options",
+    "observation_space",
+    "action_index",
+    "warn_no_render_mode",
+]
 MAX_FLAT_STATES = 2**62
 
 
@@ -73,10 +82,21 @@ class FactoredMDPEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
 
-    def __init__(self, domain: str | Path | StructuredMDP, flat: bool = False, render_mode: str | None = None,
-                 invalid_action: str = "noop", invalid_penalty: float = -1.0, info_mask: bool = True, horizon: int | None = None,
-                 objects: Objects = NO_OBJECTS, observation: str | None = None, action: str = "index", step_log: str | Path | None = None,
-                 **parameters: Any) -> None:
+    def __init__(
+        self,
+        domain: str | Path | StructuredMDP,
+        flat: bool = False,
+        render_mode: str | None = None,
+        invalid_action: str = "noop",
+        invalid_penalty: float = -1.0,
+        info_mask: bool = True,
+        horizon: int | None = None,
+        objects: Objects = NO_OBJECTS,
+        observation: str | None = None,
+        action: str = "index",
+        step_log: str | Path | None = None,
+        **parameters: Any,
+    ) -> None:
         check_options(render_mode, self.metadata["render_modes"], invalid_action, invalid_penalty, horizon)
         self.invalid_action, self.invalid_penalty, self.info_mask = invalid_action, float(invalid_penalty), bool(info_mask)
         self.observation = observation_kind(observation, flat)
@@ -85,8 +105,17 @@ class FactoredMDPEnv(gymnasium.Env):
         self.observation_space = self.named.observation_space if self.observation == "dict" else observation_space(self.mdp, self.flat)
         self.action_space = self.named.action_space if action == "dict" else spaces.Discrete(len(self.mdp.actions))
         self.horizon = self.mdp.horizon if horizon is None else int(horizon)
-        self._engine = Engine(self.mdp, 1, self.horizon, invalid_action, self.invalid_penalty, objects, want_mask=self.info_mask, generated=False,
-                              flat=self.flat)
+        self._engine = Engine(
+            self.mdp,
+            1,
+            self.horizon,
+            invalid_action,
+            self.invalid_penalty,
+            objects,
+            want_mask=self.info_mask,
+            generated=False,
+            flat=self.flat,
+        )
         self._copies = self._engine.copies
         self._ones = np.ones(len(self.mdp.actions), dtype=np.int8)
         self._ones.setflags(write=False)
@@ -236,8 +265,11 @@ def open_named(domain, observation: str, action: str, **parameters) -> tuple[Str
     else:
         mdp, grounding = open_model(domain, **parameters), None
     if action == "dict" and grounding is None:
-        raise DomainError("action", "'dict' for an RDDL problem given by its spec (domain='rddl:NAME/INSTANCE' or .rddl files)",
-                          f"{mdp.name}, whose actions are plain names")
+        raise DomainError(
+            "action",
+            "'dict' for an RDDL problem given by its spec (domain='rddl:NAME/INSTANCE' or .rddl files)",
+            f"{mdp.name}, whose actions are plain names",
+        )
     return mdp, named_spaces(mdp, grounding)
 
 
@@ -262,4 +294,6 @@ def action_index(action, space: spaces.Discrete, names) -> int:
 
 def warn_no_render_mode(example: str) -> None:
     """The warning Gymnasium's own environments give when render() is called without a render mode."""
-    gymnasium.logger.warn(f"You are calling render method without specifying any render mode. You can specify the render_mode at initialization, e.g. {example}")
+    gymnasium.logger.warn(
+        f"You are calling render method without specifying any render mode. You can specify the render_mode at initialization, e.g. {example}"
+    )

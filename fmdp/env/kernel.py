@@ -42,8 +42,23 @@ from fmdp.compile.codegen import world_step
 from fmdp.compile.specialize import specialized
 from fmdp.errors import DomainError
 
-__all__ = ["Transition", "Rewards", "Initial", "Terminal", "Admissible", "Objects", "Rules", "EnvModel", "Copies", "EnvCore",
-           "INVALID_RULES", "env_model", "new_copies", "NO_OBJECTS", "Engine"]
+__all__ = [
+    "Transition",
+    "Rewards",
+    "Initial",
+    "Terminal",
+    "Admissible",
+    "Objects",
+    "Rules",
+    "EnvModel",
+    "Copies",
+    "EnvCore",
+    "INVALID_RULES",
+    "env_model",
+    "new_copies",
+    "NO_OBJECTS",
+    "Engine",
+]
 
 #: What a forbidden action does (the environments' ``invalid_action``), as the kernels' codes.
 INVALID_RULES = {"noop": 0, "penalty": 1, "raise": 2}
@@ -180,7 +195,9 @@ def _admissible(mdp) -> Admissible:
     for name in mdp.actions:
         for condition in mdp.admissible.get(name, ()):
             if hasattr(condition, "requirements"):
-                pieces = [((position,), np.isin(np.arange(cards[position]), sorted(allowed))) for position, allowed in condition.requirements]
+                pieces = [
+                    ((position,), np.isin(np.arange(cards[position]), sorted(allowed))) for position, allowed in condition.requirements
+                ]
             else:
                 pieces = [(condition.scope, condition.table)]
             for positions, table in pieces:
@@ -193,23 +210,49 @@ def _admissible(mdp) -> Admissible:
                 tables.append(np.asarray(table, dtype=np.int8).reshape(-1))
         action_start.append(len(table_start))
     ints = lambda values: np.array(values, dtype=np.int64)  # noqa: E731
-    return Admissible(ints(action_start), ints(scope_start), ints(scope), ints(stride), ints(table_start),
-                      np.concatenate(tables) if tables else np.zeros(0, dtype=np.int8))
+    return Admissible(
+        ints(action_start),
+        ints(scope_start),
+        ints(scope),
+        ints(stride),
+        ints(table_start),
+        np.concatenate(tables) if tables else np.zeros(0, dtype=np.int8),
+    )
 
 
-def env_model(mdp, horizon: int | None, invalid: str = "noop", penalty: float = 0.0, objects: Objects = NO_OBJECTS,
-              want_mask: bool = True, flat: bool = False) -> EnvModel:
+def env_model(
+    mdp,
+    horizon: int | None,
+    invalid: str = "noop",
+    penalty: float = 0.0,
+    objects: Objects = NO_OBJECTS,
+    want_mask: bool = True,
+    flat: bool = False,
+) -> EnvModel:
     """The records of ``mdp``'s environment (a model whose actions compile into one network)."""
     if len(mdp.compiled) != 1:
-        raise DomainError("environment", "actions whose 2-TBNs merge into one network (their intra-slice arcs together acyclic)",
-                          f"{mdp.name}: arcs that are cyclic across actions", source=mdp.source or None)
+        raise DomainError(
+            "environment",
+            "actions whose 2-TBNs merge into one network (their intra-slice arcs together acyclic)",
+            f"{mdp.name}: arcs that are cyclic across actions",
+            source=mdp.source or None,
+        )
     flat = flat_model(mdp)
     episodes = flat_episodes(mdp)
     rewards, admissible = _tables(mdp)
     space = mdp.space
     strides = np.array(space.strides, dtype=np.int64) if flat and space.size <= 2**62 else np.zeros(0, dtype=np.int64)
-    rules = Rules(flat.n_features, flat.n_columns, len(mdp.actions), NO_HORIZON if horizon is None else int(horizon),
-                  INVALID_RULES[invalid], float(penalty), bool(mdp.constrained_actions()), bool(want_mask), strides)
+    rules = Rules(
+        flat.n_features,
+        flat.n_columns,
+        len(mdp.actions),
+        NO_HORIZON if horizon is None else int(horizon),
+        INVALID_RULES[invalid],
+        float(penalty),
+        bool(mdp.constrained_actions()),
+        bool(want_mask),
+        strides,
+    )
     return EnvModel(
         Transition(*flat.arrays),
         rewards,
@@ -225,12 +268,23 @@ def new_copies(model: EnvModel, n: int) -> Copies:
     """Buffers for ``n`` copies (states zero until their first reset)."""
     r, features = model.rules, (n, model.rules.n_features)
     flags = lambda: np.zeros(n, dtype=bool)  # noqa: E731
-    return Copies(state=np.zeros(features, dtype=np.int64), t=np.zeros(n, dtype=np.int64), rng=np.ones(n, dtype=np.uint64),
-                  episodes=np.zeros(n, dtype=np.int64), order=np.tile(np.arange(len(model.objects.columns), dtype=np.int64), (n, 1)),
-                  source=np.tile(np.arange(r.n_features, dtype=np.int64), (n, 1)),
-                  obs=np.zeros(features, dtype=np.int64), index=np.zeros(n, dtype=np.int64), reward=np.zeros(n),
-                  terminated=flags(), truncated=flags(), invalid=flags(), mask=np.ones((n, r.n_actions), dtype=np.int8),
-                  work=np.zeros(r.n_columns, dtype=np.int64), stream=np.ones(1, dtype=np.uint64))
+    return Copies(
+        state=np.zeros(features, dtype=np.int64),
+        t=np.zeros(n, dtype=np.int64),
+        rng=np.ones(n, dtype=np.uint64),
+        episodes=np.zeros(n, dtype=np.int64),
+        order=np.tile(np.arange(len(model.objects.columns), dtype=np.int64), (n, 1)),
+        source=np.tile(np.arange(r.n_features, dtype=np.int64), (n, 1)),
+        obs=np.zeros(features, dtype=np.int64),
+        index=np.zeros(n, dtype=np.int64),
+        reward=np.zeros(n),
+        terminated=flags(),
+        truncated=flags(),
+        invalid=flags(),
+        mask=np.ones((n, r.n_actions), dtype=np.int8),
+        work=np.zeros(r.n_columns, dtype=np.int64),
+        stream=np.ones(1, dtype=np.uint64),
+    )
 
 
 @structref.register
@@ -352,7 +406,13 @@ def _steps_template(core, actions, autoreset):  # pragma: no cover - compiled
     w_start, w_scope, w_stride, w_table_start, w_table, w_applies = model.rewards
     e_start, e_position, e_mask_start, e_mask = model.terminal
     action_start, scope_start, scope, stride, table_start, table = model.admissible
-    m, horizon, rule, penalty, n_actions = model.rules.n_features, model.rules.horizon, model.rules.invalid, model.rules.penalty, model.rules.n_actions
+    m, horizon, rule, penalty, n_actions = (
+        model.rules.n_features,
+        model.rules.horizon,
+        model.rules.invalid,
+        model.rules.penalty,
+        model.rules.n_actions,
+    )
     constrained, strides = model.rules.constrained, model.rules.strides
     want_mask = constrained and model.rules.want_mask
     state, t, rng, source = copies.state, copies.t, copies.rng, copies.source
@@ -365,7 +425,11 @@ def _steps_template(core, actions, autoreset):  # pragma: no cover - compiled
                 x[j] = state[i, j]
             if autoreset and (terminated[i] or truncated[i]):  # an ended episode: this step resets it
                 continue
-            if actions[i] >= n_actions or constrained and not _admits(x, actions[i], action_start, scope_start, scope, stride, table_start, table):
+            if (
+                actions[i] >= n_actions
+                or constrained
+                and not _admits(x, actions[i], action_start, scope_start, scope, stride, table_start, table)
+            ):
                 return i
     for i in range(n):
         if autoreset and (terminated[i] or truncated[i]):
@@ -426,8 +490,18 @@ class Engine:
     generated step (one compiled function per domain structure, cached on disk) or, with
     ``generated=False``, to the table-driven step (one compiled function for every domain)."""
 
-    def __init__(self, mdp, n: int, horizon: int | None, invalid: str = "noop", penalty: float = 0.0,
-                 objects: Objects = NO_OBJECTS, want_mask: bool = True, generated: bool = True, flat: bool = False) -> None:
+    def __init__(
+        self,
+        mdp,
+        n: int,
+        horizon: int | None,
+        invalid: str = "noop",
+        penalty: float = 0.0,
+        objects: Objects = NO_OBJECTS,
+        want_mask: bool = True,
+        generated: bool = True,
+        flat: bool = False,
+    ) -> None:
         self.model = env_model(mdp, horizon, invalid, penalty, objects, want_mask, flat)
         self.copies = new_copies(self.model, n)
         self.core = EnvCore(self.model, self.copies)

@@ -81,8 +81,11 @@ class NamedSpaces:
         ``invalid_action="raise"``). A dictionary that is not one of the space's is refused in one line."""
         if not isinstance(named, dict) or set(named) - set(self.action_keys):
             unknown = sorted(set(named) - set(self.action_keys)) if isinstance(named, dict) else None
-            raise DomainError("action", f"a dictionary of the action fluents {', '.join(self.action_keys)}",
-                              f"unknown {unknown}" if unknown else repr(named))
+            raise DomainError(
+                "action",
+                f"a dictionary of the action fluents {', '.join(self.action_keys)}",
+                f"unknown {unknown}" if unknown else repr(named),
+            )
         chosen = []
         for key, values in zip(self.action_keys, self.action_values):
             value = named.get(key, 0)
@@ -91,11 +94,16 @@ class NamedSpaces:
             if value:
                 chosen.append((key, values[int(value)]))
         if len(chosen) > self.max_set:
-            return -1, DomainError("action", f"at most {self.max_set} action fluent(s) set (the problem's max-nondef-actions)",
-                                   f"{len(chosen)}: {', '.join(k for k, _ in chosen)}")
+            return -1, DomainError(
+                "action",
+                f"at most {self.max_set} action fluent(s) set (the problem's max-nondef-actions)",
+                f"{len(chosen)}: {', '.join(k for k, _ in chosen)}",
+            )
         index = self.joint.get(frozenset(chosen))
         if index is None:
-            return -1, DomainError("action", "a combination of action fluents one of the problem's joint actions sets", ", ".join(k for k, _ in chosen))
+            return -1, DomainError(
+                "action", "a combination of action fluents one of the problem's joint actions sets", ", ".join(k for k, _ in chosen)
+            )
         return index, None
 
 
@@ -110,5 +118,11 @@ def named_spaces(mdp: StructuredMDP, grounding=None) -> NamedSpaces:
             if value not in values:
                 values.append(value)
     joint = {frozenset(grounding.actions[label].items()): mdp.actions.index(label) for label in mdp.actions}
-    return NamedSpaces(tuple(grounding.features), tuple(_recode(v) for v in grounding.values), tuple(sorted(fluents)),
-                       tuple(tuple(fluents[k]) for k in sorted(fluents)), joint, max((len(s) for s in grounding.actions.values()), default=0))
+    return NamedSpaces(
+        tuple(grounding.features),
+        tuple(_recode(v) for v in grounding.values),
+        tuple(sorted(fluents)),
+        tuple(tuple(fluents[k]) for k in sorted(fluents)),
+        joint,
+        max((len(s) for s in grounding.actions.values()), default=0),
+    )

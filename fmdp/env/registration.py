@@ -49,8 +49,9 @@ class EnvironmentSpec:
 _DECLARED: dict[str, EnvironmentSpec] = {}
 
 
-def register_environment(env_id: str, entry_point: str, max_episode_steps: int | None = None, vector_entry_point: str | None = None,
-                         **kwargs: Any) -> None:
+def register_environment(
+    env_id: str, entry_point: str, max_episode_steps: int | None = None, vector_entry_point: str | None = None, **kwargs: Any
+) -> None:
     """Declare a Gymnasium id (``"fmdp/NAME-v0"``, entry points ``"module:Class"`` for the single and,
     optionally, the native vector environment), registered with Gymnasium when it loads (at once if it has)."""
     if not env_id.startswith(f"{NAMESPACE}/"):
@@ -77,8 +78,15 @@ def _domain_specs() -> list[EnvironmentSpec]:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
         horizon = data.get("domain", {}).get("horizon")
         horizon = data.get("parameters", {}).get(horizon, horizon) if isinstance(horizon, str) else horizon
-        specs.append(EnvironmentSpec(f"{NAMESPACE}/{name}-v0", GENERIC_ENTRY_POINT, horizon if isinstance(horizon, int) else None, {"domain": name},
-                                     GENERIC_VECTOR_ENTRY_POINT))
+        specs.append(
+            EnvironmentSpec(
+                f"{NAMESPACE}/{name}-v0",
+                GENERIC_ENTRY_POINT,
+                horizon if isinstance(horizon, int) else None,
+                {"domain": name},
+                GENERIC_VECTOR_ENTRY_POINT,
+            )
+        )
     return specs
 
 
@@ -86,8 +94,13 @@ def _register(spec: EnvironmentSpec) -> None:
     import gymnasium
 
     if spec.id not in gymnasium.registry:
-        gymnasium.register(id=spec.id, entry_point=spec.entry_point, max_episode_steps=spec.max_episode_steps, kwargs=dict(spec.kwargs),
-                           vector_entry_point=spec.vector_entry_point)
+        gymnasium.register(
+            id=spec.id,
+            entry_point=spec.entry_point,
+            max_episode_steps=spec.max_episode_steps,
+            kwargs=dict(spec.kwargs),
+            vector_entry_point=spec.vector_entry_point,
+        )
 
 
 def register_envs() -> None:

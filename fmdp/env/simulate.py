@@ -78,16 +78,25 @@ def _chooser(mdp: StructuredMDP, agent: Policy | str, rng: np.random.Generator) 
             raise DomainError("--agent", f"an agent this domain has ({mdp.name} has no action named 'noop')", "'noop'")
         return lambda obs, masks, t: np.full(len(obs), noop, dtype=np.int64)
     if agent == "random":
+
         def uniform_admitted(obs, masks, t):
             counts = masks.sum(axis=1)
             pick = (rng.random(len(masks)) * counts).astype(np.int64)  # the pick-th admitted action
             return np.argmax(np.cumsum(masks, axis=1) > pick[:, None], axis=1).astype(np.int64)
+
         return uniform_admitted
     raise DomainError("--agent", f"one of {', '.join(AGENTS)}, or a policy file", repr(agent))
 
 
-def simulate(mdp: StructuredMDP, agent: Policy | str, episodes: int, seed: int = 0, steps: int | None = None,
-             progress: Callable[[int, int], None] | None = None, log: StepLog | None = None) -> Returns:
+def simulate(
+    mdp: StructuredMDP,
+    agent: Policy | str,
+    episodes: int,
+    seed: int = 0,
+    steps: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    log: StepLog | None = None,
+) -> Returns:
     """``episodes`` returns of ``agent`` on ``mdp`` (module docstring); ``progress(done, total)`` after
     each batch; ``log``: every step's row (:mod:`fmdp.env.steplog`), flushed after each batch."""
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:

@@ -40,25 +40,45 @@ class FactoredMDPVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int, domain: str | Path | StructuredMDP, flat: bool = False, invalid_action: str = "noop",
-                 invalid_penalty: float = -1.0, info_mask: bool = True, horizon: int | None = None, max_episode_steps: int | None = None,
-                 objects: Objects = NO_OBJECTS, render_mode: str | None = None, observation: str | None = None, **parameters: Any) -> None:
+    def __init__(
+        self,
+        num_envs: int,
+        domain: str | Path | StructuredMDP,
+        flat: bool = False,
+        invalid_action: str = "noop",
+        invalid_penalty: float = -1.0,
+        info_mask: bool = True,
+        horizon: int | None = None,
+        max_episode_steps: int | None = None,
+        objects: Objects = NO_OBJECTS,
+        render_mode: str | None = None,
+        observation: str | None = None,
+        **parameters: Any,
+    ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise DomainError("num_envs", "a whole number of copies >= 1", repr(num_envs))
         check_options(render_mode, self.metadata["render_modes"], invalid_action, invalid_penalty, horizon)
         check_steps("max_episode_steps", max_episode_steps)
         self.observation = observation_kind(observation, flat)
         self.mdp, self.named = open_named(domain, self.observation, "index", **parameters)
-        self.num_envs, self.flat, self.info_mask, self.render_mode = int(num_envs), self.observation == "index", bool(info_mask), render_mode
+        self.num_envs, self.flat, self.info_mask, self.render_mode = (
+            int(num_envs),
+            self.observation == "index",
+            bool(info_mask),
+            render_mode,
+        )
         self.invalid_action, self.invalid_penalty = invalid_action, float(invalid_penalty)
         limits = [int(h) for h in (self.mdp.horizon if horizon is None else horizon, max_episode_steps) if h is not None]
         self.horizon = min(limits) if limits else None  # the single environment's own, or the spec's TimeLimit if sooner
-        self.single_observation_space = self.named.observation_space if self.observation == "dict" else observation_space(self.mdp, self.flat)
+        self.single_observation_space = (
+            self.named.observation_space if self.observation == "dict" else observation_space(self.mdp, self.flat)
+        )
         self.single_action_space = spaces.Discrete(len(self.mdp.actions))
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self._engine = Engine(self.mdp, self.num_envs, self.horizon, invalid_action, self.invalid_penalty, objects, want_mask=self.info_mask,
-                              flat=self.flat)
+        self._engine = Engine(
+            self.mdp, self.num_envs, self.horizon, invalid_action, self.invalid_penalty, objects, want_mask=self.info_mask, flat=self.flat
+        )
         self._copies = self._engine.copies
         self._constrained = self._engine.model.rules.constrained
         self._seeded = False
@@ -77,8 +97,11 @@ class FactoredMDPVectorEnv(VectorEnv):
         actions = self._actions(actions)
         refused = self._engine.step_all(actions)
         if refused >= 0:
-            raise DomainError("actions", "actions ψ admits in each copy's state (info['action_mask'])",
-                              f"{self.mdp.actions[int(actions[refused])]!r} in copy {refused}")
+            raise DomainError(
+                "actions",
+                "actions ψ admits in each copy's state (info['action_mask'])",
+                f"{self.mdp.actions[int(actions[refused])]!r} in copy {refused}",
+            )
         c = self._copies
         return self._observations(), c.reward.copy(), c.terminated.copy(), c.truncated.copy(), self._infos()
 
@@ -112,7 +135,9 @@ class FactoredMDPVectorEnv(VectorEnv):
             raise DomainError("actions", f"{self.num_envs} integer actions, one per copy", f"{a.dtype} of shape {a.shape}")
         if a.min() < 0 or a.max() >= len(self.mdp.actions):
             bad = int(np.flatnonzero((a < 0) | (a >= len(self.mdp.actions)))[0])
-            raise DomainError("actions", f"actions in 0..{len(self.mdp.actions) - 1} ({', '.join(self.mdp.actions)})", f"{a[bad]} in copy {bad}")
+            raise DomainError(
+                "actions", f"actions in 0..{len(self.mdp.actions) - 1} ({', '.join(self.mdp.actions)})", f"{a[bad]} in copy {bad}"
+            )
         return np.ascontiguousarray(a, dtype=np.int64)
 
     def _observations(self):

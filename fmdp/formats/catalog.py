@@ -85,7 +85,12 @@ def domain_path(name: str) -> Path:
     try:
         return _DOMAINS[name].path
     except KeyError:
-        raise DomainError("domain", f"a registered domain ({', '.join(sorted(_DOMAINS)) or 'none'}) or a file path", repr(name), did_you_mean(name, _DOMAINS)) from None
+        raise DomainError(
+            "domain",
+            f"a registered domain ({', '.join(sorted(_DOMAINS)) or 'none'}) or a file path",
+            repr(name),
+            did_you_mean(name, _DOMAINS),
+        ) from None
 
 
 def _load_rddl(spec: str, overrides: dict) -> StructuredMDP:

@@ -69,8 +69,21 @@ from fmdp.model.variables import StateSpace, Variable
 
 __all__ = ["load_toml", "parse_domain"]
 
-SECTIONS = ("domain", "parameters", "index", "variables", "auxiliary", "actions", "cpds", "reward", "admissible", "terminal", "initial", "schemas",
-            "picture")
+SECTIONS = (
+    "domain",
+    "parameters",
+    "index",
+    "variables",
+    "auxiliary",
+    "actions",
+    "cpds",
+    "reward",
+    "admissible",
+    "terminal",
+    "initial",
+    "schemas",
+    "picture",
+)
 ENTRY_KEYS = {
     "variables": {"name", "states", "foreach"},
     "auxiliary": {"name", "states", "foreach"},
@@ -81,7 +94,18 @@ ENTRY_KEYS = {
     "terminal": {"when", "foreach", "note"},
     "picture": {"x", "y", "label", "foreach", "note"},
     "initial": {"variable", "variables", "state", "distribution", "table", "mechanism", "args", "foreach"},
-    "schemas": {"name", "option", "option_parameters", "background", "actions", "pointers", "subproblem", "distinct", "reference", "note"},  # no foreach
+    "schemas": {
+        "name",
+        "option",
+        "option_parameters",
+        "background",
+        "actions",
+        "pointers",
+        "subproblem",
+        "distinct",
+        "reference",
+        "note",
+    },  # no foreach
 }
 POINTER_KEYS = {"name", "slots", "configurations", "confirm", "truth", "note"}
 EVENT_KEYS = {"when", "same"}
@@ -110,7 +134,9 @@ class _Collector:
         self.problems.append(Problem(field, expected, found, hint))
 
 
-def load_toml(path: str | Path, _ancestors: tuple[Path, ...] = (), names: Callable[[str], Path] | None = None, /, **overrides: Any) -> StructuredMDP:
+def load_toml(
+    path: str | Path, _ancestors: tuple[Path, ...] = (), names: Callable[[str], Path] | None = None, /, **overrides: Any
+) -> StructuredMDP:
     """Read, validate and compile a domain file; parameters may be overridden by keyword.
 
     ``names`` finds the file of a registered domain name, for schemas whose option MDP is one
@@ -118,7 +144,12 @@ def load_toml(path: str | Path, _ancestors: tuple[Path, ...] = (), names: Callab
     path = Path(path)
     source = str(path)
     if path.resolve() in _ancestors:
-        raise DomainError("schemas.option", "an option MDP that is not one of the files loading it", f"the cycle {' -> '.join(map(str, (*_ancestors, path.resolve())))}", source=source)
+        raise DomainError(
+            "schemas.option",
+            "an option MDP that is not one of the files loading it",
+            f"the cycle {' -> '.join(map(str, (*_ancestors, path.resolve())))}",
+            source=source,
+        )
     text = read_text_file(path, "domain file")
     try:
         data = tomllib.loads(text)
@@ -134,8 +165,13 @@ def load_toml(path: str | Path, _ancestors: tuple[Path, ...] = (), names: Callab
         raise exc.located(source) from None
 
 
-def parse_domain(data: Mapping[str, Any], source: str = "", overrides: Mapping[str, Any] | None = None, base: Path | None = None,
-                 names: Callable[[str], Path] | None = None) -> StructuredMDP:
+def parse_domain(
+    data: Mapping[str, Any],
+    source: str = "",
+    overrides: Mapping[str, Any] | None = None,
+    base: Path | None = None,
+    names: Callable[[str], Path] | None = None,
+) -> StructuredMDP:
     """Build a StructuredMDP from an already parsed declaration (a dict shaped like the TOML).
 
     ``base`` is the folder that ``table_file`` paths are relative to (default: the working directory).
@@ -153,8 +189,14 @@ def _same_kind(declared: Any, value: Any) -> bool:
 
 
 class _Builder:
-    def __init__(self, data: Mapping[str, Any], overrides: Mapping[str, Any], base: Path, ancestors: tuple[Path, ...] = (),
-                 names: Callable[[str], Path] | None = None) -> None:
+    def __init__(
+        self,
+        data: Mapping[str, Any],
+        overrides: Mapping[str, Any],
+        base: Path,
+        ancestors: tuple[Path, ...] = (),
+        names: Callable[[str], Path] | None = None,
+    ) -> None:
         self.data = data
         self.base = base
         self.ancestors = ancestors
@@ -243,7 +285,12 @@ class _Builder:
             field = f"{key}[{k}]"
             for name in entry:
                 if name not in ENTRY_KEYS[key]:
-                    self.out.add(f"{field}.{name}", f"a key among {', '.join(sorted(ENTRY_KEYS[key]))}", repr(name), did_you_mean(name, ENTRY_KEYS[key]))
+                    self.out.add(
+                        f"{field}.{name}",
+                        f"a key among {', '.join(sorted(ENTRY_KEYS[key]))}",
+                        repr(name),
+                        did_you_mean(name, ENTRY_KEYS[key]),
+                    )
             yield field, entry
 
     def _entries(self, key: str) -> Iterator[tuple[str, dict[str, Any]]]:
@@ -268,7 +315,12 @@ class _Builder:
         """A finite number in [low, high], or the value of the parameter a string names."""
         value = self._resolve(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.out.add(field, "a number or the name of a parameter", repr(value), did_you_mean(str(value), self.parameters) if isinstance(value, str) else None)
+            self.out.add(
+                field,
+                "a number or the name of a parameter",
+                repr(value),
+                did_you_mean(str(value), self.parameters) if isinstance(value, str) else None,
+            )
             return 0.0
         try:
             number = float(value)
@@ -305,11 +357,20 @@ class _Builder:
                 self.out.add(f"parameters.{name}", "a finite number", repr(value))
         for name, value in self.overrides.items():
             if name not in params:
-                self.out.add(f"parameter override {name!r}", f"a declared parameter ({', '.join(params) or 'none'})", repr(name), did_you_mean(name, params))
+                self.out.add(
+                    f"parameter override {name!r}",
+                    f"a declared parameter ({', '.join(params) or 'none'})",
+                    repr(name),
+                    did_you_mean(name, params),
+                )
                 continue
             old = params[name]
             if not _same_kind(old, value):
-                self.out.add(f"parameter override {name!r}", f"{KIND_NAMES.get(type(old), type(old).__name__)} like the declared {old!r}", f"{KIND_NAMES.get(type(value), type(value).__name__)} {value!r}")
+                self.out.add(
+                    f"parameter override {name!r}",
+                    f"{KIND_NAMES.get(type(old), type(old).__name__)} like the declared {old!r}",
+                    f"{KIND_NAMES.get(type(value), type(value).__name__)} {value!r}",
+                )
                 continue
             if isinstance(value, float) and not math.isfinite(value):
                 self.out.add(f"parameter override {name!r}", "a finite number", repr(value))
@@ -327,7 +388,12 @@ class _Builder:
                 bounds = [self._resolve(spec[k]) for k in ("from", "to")]
                 for key, b in zip(("from", "to"), bounds):
                     if isinstance(b, bool) or not isinstance(b, int):
-                        raise DomainError(f"{field}.{key}", "an integer or the name of an integer parameter", repr(spec[key]), did_you_mean(str(spec[key]), self.parameters))
+                        raise DomainError(
+                            f"{field}.{key}",
+                            "an integer or the name of an integer parameter",
+                            repr(spec[key]),
+                            did_you_mean(str(spec[key]), self.parameters),
+                        )
                 if bounds[1] < bounds[0]:
                     named = ", ".join(f"{k} = {spec[k]!r} = {b}" for k, b in zip(("from", "to"), bounds) if isinstance(spec[k], str))
                     raise DomainError(field, "'to' at least 'from'", f"{bounds[0]}..{bounds[1]}" + (f" ({named})" if named else ""))
@@ -346,7 +412,9 @@ class _Builder:
                 name = self._required(entry, "name", field, str)
                 states = self._states(self._required(entry, "states", field, (list, Mapping)), f"{field}.states")
                 if name in seen or (key == "auxiliary" and name in self.space.names):
-                    raise DomainError(f"{field}.name", "a name not declared before", f"{name!r} again (first at {seen.get(name, 'variables')})")
+                    raise DomainError(
+                        f"{field}.name", "a name not declared before", f"{name!r} again (first at {seen.get(name, 'variables')})"
+                    )
                 seen[name] = field
                 if len(states) > MAX_STATES:
                     raise DomainError(f"{field}.states", f"at most {MAX_STATES:,} states", f"{len(states):,}")
@@ -369,7 +437,9 @@ class _Builder:
             return spec
         unknown = [k for k in spec if k not in ("count", "prefix")]
         if unknown:
-            raise DomainError(f"{field}.{unknown[0]}", "'count' and an optional 'prefix'", repr(unknown[0]), did_you_mean(unknown[0], ("count", "prefix")))
+            raise DomainError(
+                f"{field}.{unknown[0]}", "'count' and an optional 'prefix'", repr(unknown[0]), did_you_mean(unknown[0], ("count", "prefix"))
+            )
         count = self._resolve(spec.get("count"))
         if isinstance(count, bool) or not isinstance(count, int) or count < 1:
             raise DomainError(f"{field}.count", "a positive integer or integer parameter", repr(spec.get("count")))
@@ -398,7 +468,9 @@ class _Builder:
                 raise DomainError(f"{field}.{key}", "a list of action names", repr(names))
             for a in names:
                 if a not in self.actions:
-                    raise DomainError(f"{field}.{key}", f"a declared action ({', '.join(self.actions)})", repr(a), did_you_mean(str(a), self.actions))
+                    raise DomainError(
+                        f"{field}.{key}", f"a declared action ({', '.join(self.actions)})", repr(a), did_you_mean(str(a), self.actions)
+                    )
         return [a for a in self.actions if a in chosen and a not in excluded]
 
     # --- CPDs and networks -------------------------------------------------------------------
@@ -440,7 +512,11 @@ class _Builder:
         where = f"{field}.{given[0]}" if name == "table" else f"{field}.args"
         entries = math.prod(v.card for v in (*parent_vars, child_var))
         if entries > MAX_CPD_ENTRIES:
-            raise DomainError(f"{field}.parents", f"a CPD of at most {MAX_CPD_ENTRIES:,} entries", f"{entries:,} ({' x '.join(str(v.card) for v in (*parent_vars, child_var))})")
+            raise DomainError(
+                f"{field}.parents",
+                f"a CPD of at most {MAX_CPD_ENTRIES:,} entries",
+                f"{entries:,} ({' x '.join(str(v.card) for v in (*parent_vars, child_var))})",
+            )
         try:
             table = mech(child_var, parent_vars, args, where, tuple(self.parameters))
         except DomainError as exc:
@@ -450,10 +526,18 @@ class _Builder:
         expected = (*(v.card for v in parent_vars), child_var.card)
         if table.shape != expected:
             what = "table" if name == "table" else f"mechanism {name!r} to return a table of"
-            raise DomainError(where if name == "table" else f"{field}.mechanism", f"{what} shape {list(expected)} ([*parents, child])", f"shape {list(table.shape)}")
+            raise DomainError(
+                where if name == "table" else f"{field}.mechanism",
+                f"{what} shape {list(expected)} ([*parents, child])",
+                f"shape {list(table.shape)}",
+            )
         cpd = CPD(child, tuple(parents), table, origin=field)
         if child in {a.name for a in self.auxiliary} and not cpd.is_deterministic:
-            raise DomainError(where if name == "table" else f"{field}.mechanism", "a deterministic table (auxiliary nodes are functions of their parents)", "a row with no entry equal to 1")
+            raise DomainError(
+                where if name == "table" else f"{field}.mechanism",
+                "a deterministic table (auxiliary nodes are functions of their parents)",
+                "a row with no entry equal to 1",
+            )
         return cpd
 
     def _table_file(self, name: Any, field: str) -> np.ndarray:
@@ -475,7 +559,9 @@ class _Builder:
         except ValueError as exc:
             raise DomainError(field, "a numeric .npy array (no pickled objects)", f"{name!r}: {exc}") from None
         if not isinstance(table, np.ndarray) or table.dtype.kind not in "iuf":
-            raise DomainError(field, "an array of real numbers (integer or float dtype)", f"dtype {getattr(table, 'dtype', type(table).__name__)}")
+            raise DomainError(
+                field, "an array of real numbers (integer or float dtype)", f"dtype {getattr(table, 'dtype', type(table).__name__)}"
+            )
         return table.astype(np.float64)
 
     def _networks(self) -> dict[str, TwoSliceTBN]:
@@ -535,7 +621,9 @@ class _Builder:
                             try:
                                 allowed[var.index(str(state))] = 1.0
                             except DomainError as exc:
-                                raise DomainError(f"{field}.when.{name}", exc.problem.expected, exc.problem.found, exc.problem.hint) from None
+                                raise DomainError(
+                                    f"{field}.when.{name}", exc.problem.expected, exc.problem.found, exc.problem.hint
+                                ) from None
                         table = np.multiply.outer(table, allowed)
                     terms.append(RewardTerm(scope, table, actions))
                     continue
@@ -552,7 +640,9 @@ class _Builder:
                     except (ValueError, TypeError):
                         raise DomainError(f"{field}.table", "a rectangular array of numbers", "a ragged or non-numeric list") from None
                     if table.shape != shape:
-                        raise DomainError(f"{field}.table", f"shape {list(shape)} (one axis per scope variable)", f"shape {list(table.shape)}")
+                        raise DomainError(
+                            f"{field}.table", f"shape {list(shape)} (one axis per scope variable)", f"shape {list(table.shape)}"
+                        )
                     if not np.isfinite(table).all():
                         raise DomainError(f"{field}.table", "finite rewards", "NaN or infinity")
                 terms.append(RewardTerm(scope, table, actions))
@@ -574,7 +664,9 @@ class _Builder:
             allowed = []
             for s in states:
                 if str(s) not in var.states:
-                    raise DomainError(f"{field}.{name}", f"a state of {name!r} ({', '.join(var.states)})", repr(s), did_you_mean(str(s), var.states))
+                    raise DomainError(
+                        f"{field}.{name}", f"a state of {name!r} ({', '.join(var.states)})", repr(s), did_you_mean(str(s), var.states)
+                    )
                 allowed.append(var.states.index(str(s)))
             reqs.append((self.space.position(name), frozenset(allowed)))
         return Condition(tuple(reqs))
@@ -617,8 +709,14 @@ class _Builder:
                 name = self._required(entry, "name", field, str)
                 if name in schemas:
                     raise DomainError(f"{field}.name", "distinct schema names", f"{name!r} twice")
-                overrides = self._option_parameters(entry["option_parameters"], f"{field}.option_parameters") if "option_parameters" in entry else {}
-                option = self._option_with(self._required(entry, "option", field, str), f"{field}.option", f"{field}.option_parameters", overrides)
+                overrides = (
+                    self._option_parameters(entry["option_parameters"], f"{field}.option_parameters")
+                    if "option_parameters" in entry
+                    else {}
+                )
+                option = self._option_with(
+                    self._required(entry, "option", field, str), f"{field}.option", f"{field}.option_parameters", overrides
+                )
                 background = self._required(entry, "background", field, Mapping) if "background" in entry else {}
                 actions = self._required(entry, "actions", field, Mapping) if "actions" in entry else {}
                 subproblem = self._required(entry, "subproblem", field, list) if "subproblem" in entry else []
@@ -627,8 +725,9 @@ class _Builder:
                 distinct = self._required(entry, "distinct", field, bool) if "distinct" in entry else True
                 reference = self._reference(entry["reference"], f"{field}.reference") if "reference" in entry else None
                 try:
-                    schemas[name] = DeicticOptionSchema(name, option, self.space, self.actions, tuple(pointers), background, actions, tuple(subproblem),
-                                                        distinct, reference)
+                    schemas[name] = DeicticOptionSchema(
+                        name, option, self.space, self.actions, tuple(pointers), background, actions, tuple(subproblem), distinct, reference
+                    )
                 except DomainError as exc:
                     raise DomainErrors([Problem(f"{field}: {p.field}", p.expected, p.found, p.hint) for p in exc.problems]) from None
         return schemas
@@ -641,7 +740,9 @@ class _Builder:
                 raise DomainError(field, "an option-MDP file inside this file's folder, or a registered domain", repr(target))
             if not path.is_file():
                 raise DomainError(field, "an option-MDP file (relative to this file) or a registered domain", f"no file {target!r}")
-            return load_toml(self.base / target, self.ancestors, self.names, **overrides)  # named as the user spelt it (checked inside above)
+            return load_toml(
+                self.base / target, self.ancestors, self.names, **overrides
+            )  # named as the user spelt it (checked inside above)
         if self.names is None:
             raise DomainError(field, "an option-MDP file (a registered name needs fmdp.load, which knows the names)", repr(target))
         return load_toml(self.names(target), self.ancestors, self.names, **overrides)
@@ -651,7 +752,9 @@ class _Builder:
         this world's parameters (so that ``fmdp.make(world, OPTION_CHASE=0.8)`` reaches the option MDP)."""
         if not isinstance(entry, Mapping):
             raise DomainError(field, "a table {NAME = value or a parameter of this world}", type(entry).__name__)
-        return {name: self.parameters[value] if isinstance(value, str) and value in self.parameters else value for name, value in entry.items()}
+        return {
+            name: self.parameters[value] if isinstance(value, str) and value in self.parameters else value for name, value in entry.items()
+        }
 
     @staticmethod
     def _check_table(entry: Any, field: str, expected: str, keys: set[str]) -> None:
@@ -677,6 +780,7 @@ class _Builder:
         try:
             return self._option_mdp(target, field, **overrides)
         except DomainError as exc:  # the option file loads on its own (as the schema's option): the overrides are this file's mistake
+
             def here(p: Problem) -> Problem:
                 inside = "" if p.field.startswith("parameter override") else f"{Path(p.source).name if p.source else target}: "
                 return Problem(f"{overrides_field}: {inside}{p.field}", p.expected, p.found, p.hint)
@@ -720,8 +824,12 @@ class _Builder:
         if "truth" in entry:  # the label of the true configuration: the teacher's and the scores' (placeholders: integer parameters)
             truth = substitute(self._required(entry, "truth", field, str), {}, self.ranges, f"{field}.truth", self.constants)
             if truth not in labels:
-                raise DomainError(f"{field}.truth", f"the label of one of the pointer's configurations ({', '.join(labels[:8])}{', ...' if len(labels) > 8 else ''})",
-                                  repr(truth), did_you_mean(truth, labels))
+                raise DomainError(
+                    f"{field}.truth",
+                    f"the label of one of the pointer's configurations ({', '.join(labels[:8])}{', ...' if len(labels) > 8 else ''})",
+                    repr(truth),
+                    did_you_mean(truth, labels),
+                )
         return Pointer(name, tuple(slots), tuple(configurations), tuple(labels), confirm, truth)
 
     def _initial(self) -> tuple[InitialFactor, ...] | None:
@@ -738,7 +846,11 @@ class _Builder:
         seen: set[str] = set()
         for field, entry in self._entries("initial"):
             with self.out.attempt():
-                names = [self._required(entry, "variable", field, str)] if "variable" in entry else self._required(entry, "variables", field, list)
+                names = (
+                    [self._required(entry, "variable", field, str)]
+                    if "variable" in entry
+                    else self._required(entry, "variables", field, list)
+                )
                 for name in names:
                     if name not in self.space.names:
                         raise DomainError(f"{field}.variable", "a state variable", repr(name), did_you_mean(str(name), self.space.names))
@@ -746,7 +858,11 @@ class _Builder:
                         raise DomainError(f"{field}.variable", "one [[initial]] entry per variable", f"{name!r} again")
                 seen.update(names)
                 variables = [self.space.variable(n) for n in names]
-                table = self._initial_distribution(variables[0], entry, field) if "variable" in entry else self._initial_joint(variables, entry, field)
+                table = (
+                    self._initial_distribution(variables[0], entry, field)
+                    if "variable" in entry
+                    else self._initial_joint(variables, entry, field)
+                )
                 factors.append(InitialFactor(tuple(self.space.position(n) for n in names), table))
         missing = [n for n in self.space.names if n not in seen]
         if missing and not self.out.problems:
@@ -764,7 +880,11 @@ class _Builder:
         else:
             raise DomainError(field, "a joint 'table' or a 'mechanism' for several variables", "neither")
         if table.shape != shape or not np.isfinite(table).all() or (table < 0).any() or abs(table.sum() - 1.0) > 1e-12:
-            raise DomainError(field, f"a joint distribution of shape {list(shape)} summing to 1", f"shape {list(table.shape)} summing to {float(table.sum())!r}")
+            raise DomainError(
+                field,
+                f"a joint distribution of shape {list(shape)} summing to 1",
+                f"shape {list(table.shape)} summing to {float(table.sum())!r}",
+            )
         return table
 
     def _initial_distribution(self, var: Variable, entry: Mapping[str, Any], field: str) -> np.ndarray:
@@ -786,5 +906,7 @@ class _Builder:
             except DomainError as exc:
                 raise DomainError(f"{field}.distribution", exc.problem.expected, exc.problem.found, exc.problem.hint) from None
         if abs(dist.sum() - 1.0) > 1e-12 or (dist < 0).any():
-            raise DomainError(f"{field}.distribution", "non-negative probabilities summing to 1", f"{dist.tolist()} summing to {float(dist.sum())!r}")
+            raise DomainError(
+                f"{field}.distribution", "non-negative probabilities summing to 1", f"{dist.tolist()} summing to {float(dist.sum())!r}"
+            )
         return dist

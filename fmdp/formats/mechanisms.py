@@ -43,7 +43,17 @@ import numpy as np
 from fmdp.errors import DomainError, did_you_mean
 from fmdp.model.variables import Variable
 
-__all__ = ["mechanism", "get_mechanism", "mechanism_names", "Mechanism", "allow_mechanisms", "require_providers", "PROVIDER_GROUP", "Probability", "Range"]
+__all__ = [
+    "mechanism",
+    "get_mechanism",
+    "mechanism_names",
+    "Mechanism",
+    "allow_mechanisms",
+    "require_providers",
+    "PROVIDER_GROUP",
+    "Probability",
+    "Range",
+]
 
 PROVIDER_GROUP = "fmdp.mechanisms"
 _MODULE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
@@ -78,13 +88,20 @@ class Mechanism:
         hints = get_type_hints(self.fn, include_extras=True)
         for key, value in args.items():
             if key not in accepted:
-                raise DomainError(f"{field}.{key}", f"an argument of mechanism {self.name!r} ({', '.join(accepted) or 'none'})", repr(key), did_you_mean(key, accepted))
+                raise DomainError(
+                    f"{field}.{key}",
+                    f"an argument of mechanism {self.name!r} ({', '.join(accepted) or 'none'})",
+                    repr(key),
+                    did_you_mean(key, accepted),
+                )
             _check_value(value, hints.get(key), f"{field}.{key}", parameters)
         for key, p in accepted.items():
             if p.default is inspect.Parameter.empty and key not in args:
                 raise DomainError(f"{field}", f"argument {key!r} of mechanism {self.name!r}", "none")
 
-    def __call__(self, child: Variable, parents: Sequence[Variable], args: Mapping[str, Any], field: str, parameters: Sequence[str] = ()) -> np.ndarray:
+    def __call__(
+        self, child: Variable, parents: Sequence[Variable], args: Mapping[str, Any], field: str, parameters: Sequence[str] = ()
+    ) -> np.ndarray:
         """The table of this mechanism for ``child`` given ``parents`` (shape checked by the caller).
 
         A DomainError of the mechanism keeps its own field; any other exception is a bug of the
@@ -100,8 +117,11 @@ class Mechanism:
         except (RecursionError, MemoryError) as exc:
             raise DomainError(field, f"mechanism {self.name!r} to build a table of manageable size", type(exc).__name__) from None
         except Exception as exc:
-            raise DomainError(field, f"arguments mechanism {self.name!r} ({self.module}) can build a table from",
-                              f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:300]) from None
+            raise DomainError(
+                field,
+                f"arguments mechanism {self.name!r} ({self.module}) can build a table from",
+                f"{type(exc).__name__}: {' '.join(str(exc).split())}"[:300],
+            ) from None
 
 
 @dataclass(frozen=True)
@@ -187,8 +207,12 @@ def require_providers(names: Any, field: str = "domain.mechanisms") -> frozenset
                 raise DomainError(where, f"the installed provider {module!r} to import", f"{type(exc).__name__}: {exc}") from None
         elif module not in _ALLOWED:
             offered = sorted({*installed, *_ALLOWED}) or ["none"]
-            raise DomainError(where, f"an installed mechanism provider ({', '.join(offered)}) or a module allowed by the caller "
-                              "(fmdp --mechanisms MODULE, fmdp.allow_mechanisms); files never choose the code that runs", repr(name))
+            raise DomainError(
+                where,
+                f"an installed mechanism provider ({', '.join(offered)}) or a module allowed by the caller "
+                "(fmdp --mechanisms MODULE, fmdp.allow_mechanisms); files never choose the code that runs",
+                repr(name),
+            )
         modules.add(module)
     return frozenset(modules)
 
@@ -199,14 +223,20 @@ def get_mechanism(name: str, field: str = "mechanism", providers: frozenset[str]
     if mech is not None and providers is not None and mech.module in installed_providers().values() and mech.module not in providers:
         mech = None
     if mech is None:
-        usable = [n for n in _REGISTRY if providers is None or _REGISTRY[n].module not in installed_providers().values() or _REGISTRY[n].module in providers]
+        usable = [
+            n
+            for n in _REGISTRY
+            if providers is None or _REGISTRY[n].module not in installed_providers().values() or _REGISTRY[n].module in providers
+        ]
         hint = did_you_mean(name, usable)
         if name not in _REGISTRY:  # an installed provider not imported yet may have it: say which (installed code, never the file's choice)
             for module in installed_providers().values():
                 importlib.import_module(module)
         if name in _REGISTRY:
             hint = f"{name!r} is provided by {_REGISTRY[name].module!r}: list it in domain.mechanisms"
-        raise DomainError(field, f"a mechanism of the built-ins or of the providers in domain.mechanisms ({', '.join(sorted(usable))})", repr(name), hint)
+        raise DomainError(
+            field, f"a mechanism of the built-ins or of the providers in domain.mechanisms ({', '.join(sorted(usable))})", repr(name), hint
+        )
     return mech
 
 
@@ -220,7 +250,9 @@ def _shape(child: Variable, parents: Sequence[Variable]) -> tuple[int, ...]:
 
 def _state_index(variable: Variable, state: str, field: str) -> int:
     if state not in variable.states:
-        raise DomainError(field, f"a state of {variable.name!r} ({', '.join(variable.states)})", repr(state), did_you_mean(state, variable.states))
+        raise DomainError(
+            field, f"a state of {variable.name!r} ({', '.join(variable.states)})", repr(state), did_you_mean(state, variable.states)
+        )
     return variable.states.index(state)
 
 

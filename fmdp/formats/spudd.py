@@ -41,8 +41,13 @@ MAX_HORIZON = 10**6
 ONCE = {"init", "reward", "discount", "horizon", "tolerance"}  # said once per file
 MAX_TABLE_ENTRIES = 2**25  # numbers to evaluate one CPT or reward diagram (the IPPC files need 2^16 at most)
 _TOKEN = re.compile(r"//[^\n]*|(?P<tok>\(|\)|\[|\]|[^\s()\[\]]+)|(?P<nl>\n)|\s+")
-REFUSED = {"observations": "a POMDP (observations)", "observe": "a POMDP (observe)", "concurrent": "concurrent actions",
-           "concurrency": "concurrent actions", "actionsets": "concurrent actions"}
+REFUSED = {
+    "observations": "a POMDP (observations)",
+    "observe": "a POMDP (observe)",
+    "concurrent": "concurrent actions",
+    "concurrency": "concurrent actions",
+    "actionsets": "concurrent actions",
+}
 
 
 @dataclass(frozen=True)
@@ -298,7 +303,13 @@ class _Tables:
     def variable(self, ref: str, token: Token) -> Variable:
         base = ref[:-1] if is_next(ref) else ref
         if base not in self.space.names:
-            raise DomainError(f"line {token.line}, column {token.column}", "a declared variable", repr(ref), did_you_mean(base, self.space.names), source=self.source)
+            raise DomainError(
+                f"line {token.line}, column {token.column}",
+                "a declared variable",
+                repr(ref),
+                did_you_mean(base, self.space.names),
+                source=self.source,
+            )
         return self.space.variable(base)
 
     def evaluate(self, node, scope: list[str], width: int, child: str | None = None) -> np.ndarray:
@@ -306,8 +317,11 @@ class _Tables:
         cards = [self.variable(v, _first_token(node)).card for v in scope]
         rows = math.prod(cards)
         if rows * (width + len(scope)) > MAX_TABLE_ENTRIES:  # the table and the assignments that evaluate it
-            raise self.error(_first_token(node), f"a diagram whose table and parent assignments hold at most {MAX_TABLE_ENTRIES:,} numbers",
-                             f"{rows * (width + len(scope)):,} ({len(scope)} variables: {' x '.join(map(str, cards))}; {width} per row)")
+            raise self.error(
+                _first_token(node),
+                f"a diagram whose table and parent assignments hold at most {MAX_TABLE_ENTRIES:,} numbers",
+                f"{rows * (width + len(scope)):,} ({len(scope)} variables: {' x '.join(map(str, cards))}; {width} per row)",
+            )
         assignments = np.stack(np.unravel_index(np.arange(rows), cards), axis=1) if scope else np.zeros((1, 0), dtype=np.int64)
         out = np.full((rows, width), np.nan)
         self._fill(node, np.arange(rows), assignments, scope, out, child)
@@ -368,20 +382,41 @@ def parse_spudd(text: str, source: str = "<spudd>") -> StructuredMDP:
         token = f.action_tokens[action]
         missing = [v.name for v in space if v.name not in cpts]
         if missing:
-            raise DomainError(f"line {token.line}, column {token.column}", f"a CPT for every variable in action {action!r}", f"none for {missing}", source=source)
+            raise DomainError(
+                f"line {token.line}, column {token.column}",
+                f"a CPT for every variable in action {action!r}",
+                f"none for {missing}",
+                source=source,
+            )
         cpds = {}
         for name, (node, key) in cpts.items():
             if name not in space.names:
-                raise DomainError(f"line {key.line}, column {key.column}", "a CPT for a declared variable", repr(name), did_you_mean(name, space.names), source=source)
+                raise DomainError(
+                    f"line {key.line}, column {key.column}",
+                    "a CPT for a declared variable",
+                    repr(name),
+                    did_you_mean(name, space.names),
+                    source=source,
+                )
             child = space.variable(name)
             scope = tables.variables_in(node, name)
             values = tables.evaluate(node, scope, child.card, child=name)
             if np.isnan(values).any():
-                raise DomainError(f"line {key.line}, column {key.column}", f"a distribution over {name}' at every leaf", "a leaf without one", source=source)
+                raise DomainError(
+                    f"line {key.line}, column {key.column}",
+                    f"a distribution over {name}' at every leaf",
+                    "a leaf without one",
+                    source=source,
+                )
             sums = values.sum(axis=1)
             if (np.abs(sums - 1.0) > ROW_SUM_TOLERANCE).any() or (values < 0).any():
                 bad = int(np.argmax(np.abs(sums - 1.0)))
-                raise DomainError(f"line {key.line}, column {key.column}", f"the CPT of {name!r} in {action!r} to sum to 1", f"a row summing to {sums[bad]!r}", source=source)
+                raise DomainError(
+                    f"line {key.line}, column {key.column}",
+                    f"the CPT of {name!r} in {action!r} to sum to 1",
+                    f"a row summing to {sums[bad]!r}",
+                    source=source,
+                )
             table = values.reshape(*[tables.variable(v, key).card for v in scope], child.card)
             signature = (name, tuple(scope), table.tobytes())
             if signature not in shared:
@@ -397,11 +432,23 @@ def parse_spudd(text: str, source: str = "<spudd>") -> StructuredMDP:
     initial = _initial(tables, space, f.init, source) if f.init is not None else None
     parameters = {"tolerance": f.tolerance} if f.tolerance is not None else {}
     try:
-        return StructuredMDP(name=Path(source).stem, space=space, actions=tuple(f.actions), networks=networks, rewards=tuple(rewards),
-                             initial=initial, discount=f.discount, horizon=f.horizon, parameters=parameters, source=source)
+        return StructuredMDP(
+            name=Path(source).stem,
+            space=space,
+            actions=tuple(f.actions),
+            networks=networks,
+            rewards=tuple(rewards),
+            initial=initial,
+            discount=f.discount,
+            horizon=f.horizon,
+            parameters=parameters,
+            source=source,
+        )
     except DomainError as exc:  # a model-level problem: point at the keyword that set it
         problem = exc.problem
-        key = {"discount": "discount", "horizon": "horizon", "reward": "reward"}.get(problem.field, "init" if problem.field.startswith("initial") else None)
+        key = {"discount": "discount", "horizon": "horizon", "reward": "reward"}.get(
+            problem.field, "init" if problem.field.startswith("initial") else None
+        )
         token = f.keywords.get(key) if key else None
         where = f"line {token.line}, column {token.column} ({problem.field})" if token else problem.field
         raise DomainError(where, problem.expected, problem.found, problem.hint, source=source) from None
@@ -453,8 +500,17 @@ def _initial(tables: _Tables, space: StateSpace, node, source: str) -> tuple[Ini
         values = tables.evaluate(factor, scope, 1)[:, 0]
         if (values < 0).any() or abs(values.sum() - 1.0) > 1e-9 or seen.intersection(scope):
             token = _first_token(factor) if scope else Token("init", 0, 0)
-            found = "a variable in two factors" if seen.intersection(scope) else f"values summing to {float(values.sum())!r}" + (" with a negative one" if (values < 0).any() else "")
-            raise DomainError(f"line {token.line}, column {token.column}" if token.line else "init", "init factors that are distributions (non-negative, summing to 1) over disjoint variables", found, source=source)
+            found = (
+                "a variable in two factors"
+                if seen.intersection(scope)
+                else f"values summing to {float(values.sum())!r}" + (" with a negative one" if (values < 0).any() else "")
+            )
+            raise DomainError(
+                f"line {token.line}, column {token.column}" if token.line else "init",
+                "init factors that are distributions (non-negative, summing to 1) over disjoint variables",
+                found,
+                source=source,
+            )
         out.append(InitialFactor(tuple(space.position(v) for v in scope), values.reshape([space.variable(v).card for v in scope])))
         seen.update(scope)
     for v in space:  # variables the init leaves out: uniform
@@ -517,12 +573,15 @@ def write_spudd(mdp: StructuredMDP, path: str | Path | None = None) -> str:
             cpd = cpds_of[action][v.name]
             parents = [(p, mdp.space.variable(p.rstrip("'")).states) for p in cpd.parents]
             if boolean:
+
                 def leaf(assign, cpd=cpd, v=v):
                     branches = " ".join(f"({s} ({_number(cpd.table[assign][k])}))" for k, s in enumerate(v.states))
                     return f"({v.name}' {branches})"
             else:
+
                 def leaf(assign, cpd=cpd):
                     return "(" + " ".join(_number(x) for x in cpd.table[assign]) + ")"
+
             lines.append(f"\t{v.name} " + (_tree(parents, leaf) if parents else leaf(())))
         costs = [t for t in mdp.rewards if t.actions is not None and a in t.actions]
         if costs:
@@ -567,13 +626,15 @@ def _compose(net: TwoSliceTBN, parents: tuple[str, ...], table: np.ndarray, reso
     """(feature parents, table over them) of a table whose parents may be resolved auxiliary nodes."""
     features = []
     for p in parents:
-        for q in (resolved[p][0] if p in resolved else (p,)):
+        for q in resolved[p][0] if p in resolved else (p,):
             if q not in features:
                 features.append(q)
     cards = [net.node_variable(q).card for q in features]
     rows = math.prod(cards)
     if rows * table.shape[-1] > MAX_TABLE_ENTRIES:
-        raise DomainError(field, f"a CPD of {child!r} without auxiliary nodes of at most {MAX_TABLE_ENTRIES:,} numbers", f"{rows * table.shape[-1]:,}")
+        raise DomainError(
+            field, f"a CPD of {child!r} without auxiliary nodes of at most {MAX_TABLE_ENTRIES:,} numbers", f"{rows * table.shape[-1]:,}"
+        )
     grid = np.indices(cards).reshape(len(cards), -1) if features else np.zeros((0, 1), dtype=np.int64)
     index = []
     for p in parents:

@@ -42,7 +42,9 @@ class IndexRange:
         if self.last < self.first:
             raise DomainError(f"index.{self.name}", "'to' at least 'from'", f"{self.first}..{self.last}")
         if self.last - self.first + 1 > MAX_INDEX_VALUES:
-            raise DomainError(f"index.{self.name}", f"a range of at most {MAX_INDEX_VALUES:,} values", f"{self.last - self.first + 1:,} values")
+            raise DomainError(
+                f"index.{self.name}", f"a range of at most {MAX_INDEX_VALUES:,} values", f"{self.last - self.first + 1:,} values"
+            )
 
     def values(self) -> list[int]:
         return [v for v in range(self.first, self.last + 1) if v not in self.skip]
@@ -53,11 +55,15 @@ class IndexRange:
             size = self.last - self.first + 1
             return self.first + (target - self.first) % size
         if not self.first <= target <= self.last:
-            raise DomainError(field, f"{{{self.name}{delta:+d}}} within {self.first}..{self.last} (declare the index cyclic to wrap)", str(target))
+            raise DomainError(
+                field, f"{{{self.name}{delta:+d}}} within {self.first}..{self.last} (declare the index cyclic to wrap)", str(target)
+            )
         return target
 
 
-def substitute(text: str, binding: Mapping[str, int], ranges: Mapping[str, IndexRange], field: str, constants: Mapping[str, int] | None = None) -> str:
+def substitute(
+    text: str, binding: Mapping[str, int], ranges: Mapping[str, IndexRange], field: str, constants: Mapping[str, int] | None = None
+) -> str:
     """Replace every placeholder of ``text`` under ``binding`` (index name → value) and ``constants``."""
     constants = constants or {}
 
@@ -69,22 +75,34 @@ def substitute(text: str, binding: Mapping[str, int], ranges: Mapping[str, Index
         if name in constants:
             return str(constants[name] + delta)
         known = [*binding, *constants]
-        raise DomainError(field, f"a placeholder over this entry's foreach or an integer parameter ({', '.join(known) or 'none'})", f"{{{name}}}", did_you_mean(name, known))
+        raise DomainError(
+            field,
+            f"a placeholder over this entry's foreach or an integer parameter ({', '.join(known) or 'none'})",
+            f"{{{name}}}",
+            did_you_mean(name, known),
+        )
 
     return PLACEHOLDER.sub(replace, text)
 
 
-def _substitute_all(value: Any, binding: Mapping[str, int], ranges: Mapping[str, IndexRange], field: str, constants: Mapping[str, int]) -> Any:
+def _substitute_all(
+    value: Any, binding: Mapping[str, int], ranges: Mapping[str, IndexRange], field: str, constants: Mapping[str, int]
+) -> Any:
     if isinstance(value, str):
         return substitute(value, binding, ranges, field, constants)
     if isinstance(value, list):
         return [_substitute_all(v, binding, ranges, field, constants) for v in value]
     if isinstance(value, dict):
-        return {substitute(k, binding, ranges, field, constants): _substitute_all(v, binding, ranges, field, constants) for k, v in value.items()}
+        return {
+            substitute(k, binding, ranges, field, constants): _substitute_all(v, binding, ranges, field, constants)
+            for k, v in value.items()
+        }
     return value
 
 
-def expand(entry: Mapping[str, Any], ranges: Mapping[str, IndexRange], field: str, constants: Mapping[str, int] | None = None) -> Iterator[tuple[str, dict[str, Any]]]:
+def expand(
+    entry: Mapping[str, Any], ranges: Mapping[str, IndexRange], field: str, constants: Mapping[str, int] | None = None
+) -> Iterator[tuple[str, dict[str, Any]]]:
     """Yield ``(field, entry)`` for each value of the entry's ``foreach`` (once if it has none).
 
     ``constants`` (integer parameters) may appear in placeholders as well.
@@ -95,7 +113,12 @@ def expand(entry: Mapping[str, Any], ranges: Mapping[str, IndexRange], field: st
     names = [foreach] if isinstance(foreach, str) else foreach
     for name in names:
         if not isinstance(name, str) or name not in ranges:
-            raise DomainError(f"{field}.foreach", f"an index declared in [index] ({', '.join(ranges) or 'none'})", repr(name), did_you_mean(str(name), ranges))
+            raise DomainError(
+                f"{field}.foreach",
+                f"an index declared in [index] ({', '.join(ranges) or 'none'})",
+                repr(name),
+                did_you_mean(str(name), ranges),
+            )
     if len(set(names)) != len(names):
         raise DomainError(f"{field}.foreach", "distinct index names", repr(names))
     count = 1

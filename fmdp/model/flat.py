@@ -30,6 +30,7 @@ class EnumerableMDP(Protocol):
 
     def terminal_batch(self, states: np.ndarray) -> np.ndarray: ...
 
+
 _CHUNK_PAIRS = 1 << 20  # transitions evaluated per batched call
 
 

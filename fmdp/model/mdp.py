@@ -23,7 +23,16 @@ from fmdp.model.flat import FlatMDP, flatten
 from fmdp.model.network import TwoSliceTBN
 from fmdp.model.variables import StateSpace
 
-__all__ = ["Condition", "Predicate", "InitialFactor", "RewardTerm", "Marker", "StructuredMDP", "FlatMDP", "FLAT_LIMIT_BYTES"]  # FlatMDP: from fmdp.model.flat
+__all__ = [
+    "Condition",
+    "Predicate",
+    "InitialFactor",
+    "RewardTerm",
+    "Marker",
+    "StructuredMDP",
+    "FlatMDP",
+    "FLAT_LIMIT_BYTES",
+]  # FlatMDP: from fmdp.model.flat
 
 #: Default ceiling on the memory of :meth:`StructuredMDP.to_flat` (P[A,S,S] plus R[S,A]).
 FLAT_LIMIT_BYTES = 2 * 1024**3
@@ -171,9 +180,15 @@ class StructuredMDP:
         foreign = [a for a, net in self.networks.items() if net.space != self.space]
         if foreign:
             raise fail("networks", "2-TBNs over the MDP's state space", f"another state space for {foreign}")
-        if isinstance(self.discount, bool) or not isinstance(self.discount, (int, float, np.floating, np.integer)) or not 0.0 <= self.discount <= 1.0:
+        if (
+            isinstance(self.discount, bool)
+            or not isinstance(self.discount, (int, float, np.floating, np.integer))
+            or not 0.0 <= self.discount <= 1.0
+        ):
             raise fail("discount", "a number in [0, 1]", repr(self.discount))  # NaN fails too
-        if self.horizon is not None and (isinstance(self.horizon, bool) or not isinstance(self.horizon, (int, np.integer)) or self.horizon < 1):
+        if self.horizon is not None and (
+            isinstance(self.horizon, bool) or not isinstance(self.horizon, (int, np.integer)) or self.horizon < 1
+        ):
             raise fail("horizon", "a whole number of steps >= 1", repr(self.horizon))
         for term in self.rewards:
             if not np.isfinite(term.table).all():
@@ -191,7 +206,11 @@ class StructuredMDP:
             names = [self.space.variables[i].name for i in f.scope]
             shape = tuple(int(self.space.cards[i]) for i in f.scope)
             if f.table.shape != shape or not np.isfinite(f.table).all() or (f.table < 0).any() or abs(f.table.sum() - 1.0) > 1e-12:
-                raise fail(f"initial {names}", f"a distribution of shape {list(shape)} summing to 1", f"shape {list(f.table.shape)} summing to {float(f.table.sum())!r}")
+                raise fail(
+                    f"initial {names}",
+                    f"a distribution of shape {list(shape)} summing to 1",
+                    f"shape {list(f.table.shape)} summing to {float(f.table.sum())!r}",
+                )
 
     # --- names and indices ------------------------------------------------------------------
     def action_index(self, action: Action) -> int:
@@ -249,7 +268,12 @@ class StructuredMDP:
 
     def table_bytes(self) -> int:
         """Bytes of all compiled tables, each shared table counted once."""
-        arrays = {id(arr): arr.nbytes for model in self.compiled for node in model.nodes for arr in (node.prob, node.log_prob, node.cumulative, node.argmax)}
+        arrays = {
+            id(arr): arr.nbytes
+            for model in self.compiled
+            for node in model.nodes
+            for arr in (node.prob, node.log_prob, node.cumulative, node.argmax)
+        }
         return sum(arrays.values())
 
     def unique_cpds(self) -> int:
@@ -404,7 +428,9 @@ class StructuredMDP:
         acts = self._action_array(actions, len(states))
         out = np.ones(len(states), dtype=bool)
         for a, conditions in self._conditions_by_action:
-            rows = (np.arange(len(states)) if acts == a else np.zeros(0, dtype=np.int64)) if np.ndim(acts) == 0 else np.flatnonzero(acts == a)
+            rows = (
+                (np.arange(len(states)) if acts == a else np.zeros(0, dtype=np.int64)) if np.ndim(acts) == 0 else np.flatnonzero(acts == a)
+            )
             if len(rows):
                 of_a = states[rows]  # each condition on its own action's rows only
                 for cond in conditions:

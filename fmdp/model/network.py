@@ -98,15 +98,25 @@ class TwoSliceTBN:
                 problems.append(Problem(f"{field_}: parents", f"auxiliary node {base!r} named bare", repr(ref)))
             elif ref not in self._columns:
                 known = [r for r in self._columns]
-                problems.append(Problem(f"{field_}: parents", "a variable, a primed variable or an auxiliary node", repr(ref), did_you_mean(ref, known)))
+                problems.append(
+                    Problem(f"{field_}: parents", "a variable, a primed variable or an auxiliary node", repr(ref), did_you_mean(ref, known))
+                )
             else:
                 cards.append(self.node_variable(ref).card)
         if len(cards) == len(cpd.parents):
             expected = (*cards, self.node_variable(child if child in aux_names else next_name(child)).card)
             if cpd.table.shape != expected:
-                problems.append(Problem(f"{field_}: table", f"shape {list(expected)} ([*parents, child])", f"shape {list(cpd.table.shape)}"))
+                problems.append(
+                    Problem(f"{field_}: table", f"shape {list(expected)} ([*parents, child])", f"shape {list(cpd.table.shape)}")
+                )
         if child in aux_names and not cpd.is_deterministic:
-            problems.append(Problem(f"{field_}: table", "a deterministic table (auxiliary nodes are functions of their parents)", "a row with no entry equal to 1"))
+            problems.append(
+                Problem(
+                    f"{field_}: table",
+                    "a deterministic table (auxiliary nodes are functions of their parents)",
+                    "a row with no entry equal to 1",
+                )
+            )
         return problems
 
     def _cycle(self) -> list[str] | None:

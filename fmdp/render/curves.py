@@ -40,7 +40,9 @@ def mean_band(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return mean, quantile * np.divide(sd, np.sqrt(n), out=np.full_like(mean, np.nan), where=n > 1)
 
 
-def plot_panels(panels: Mapping[str, Mapping[str, Sequence[tuple[np.ndarray, np.ndarray]]]], path: Path, ylabel: str = "return per episode") -> Path:
+def plot_panels(
+    panels: Mapping[str, Mapping[str, Sequence[tuple[np.ndarray, np.ndarray]]]], path: Path, ylabel: str = "return per episode"
+) -> Path:
     """One panel per setting: per label, the mean of its runs' (x, y) curves with a 95% band
     (runs of one label share x), smoothed over about 1% of the axis for display."""
     from matplotlib.figure import Figure  # no pyplot: the caller's backend stays as it is
@@ -64,7 +66,7 @@ def plot_panels(panels: Mapping[str, Mapping[str, Sequence[tuple[np.ndarray, np.
         ax.set_xlabel("episode")
     for ax in axes[:, 0]:
         ax.set_ylabel(ylabel)
-    for ax in list(axes.flat)[len(panels):]:
+    for ax in list(axes.flat)[len(panels) :]:
         ax.set_visible(False)
     axes.flat[0].legend(frameon=False, fontsize=8)
     fig.tight_layout()
@@ -92,7 +94,7 @@ def plot_estimates(settings: Mapping[str, Mapping[str, object]], path: Path) -> 
         ax.axhline(0.0, color="0.5", lw=0.8, ls="--")
         ax.set_xticks(x, list(settings), rotation=20, fontsize=7, ha="right")
         ax.set_title(name, fontsize=9)
-    for ax in axes[len(names):]:
+    for ax in axes[len(names) :]:
         ax.set_visible(False)
     fig.tight_layout()
     with atomic_path(Path(path)) as tmp, open(tmp, "wb") as f:

@@ -31,9 +31,7 @@ def describe(mdp: StructuredMDP) -> str:
     """Variables, actions with the parents of each next-slice node, and table sizes and bytes."""
     lines = [f"{mdp.name}  ({mdp.source})" if mdp.source else mdp.name]
     horizon = f", horizon {mdp.horizon}" if mdp.horizon else ""
-    lines.append(
-        f"  {len(mdp.space)} variables, {mdp.space.size:,} states; {len(mdp.actions)} actions; discount {mdp.discount:g}{horizon}"
-    )
+    lines.append(f"  {len(mdp.space)} variables, {mdp.space.size:,} states; {len(mdp.actions)} actions; discount {mdp.discount:g}{horizon}")
     blocks = {k: v for k, v in mdp.parameters.items() if isinstance(v, str) and "\n" in v.strip("\n")}
     inline = {k: v for k, v in mdp.parameters.items() if k not in blocks}
     if inline:
@@ -58,10 +56,14 @@ def describe(mdp: StructuredMDP) -> str:
     refs = sum(len(net.cpds) for net in mdp.networks.values())
     total_entries = sum(r[4] for r in table)
     layout = "one model, the action as a root" if len(mdp.compiled) == 1 else "one model per action (their arcs together are cyclic)"
-    lines.append(f"CPDs: {len(table)} unique for {refs} (action, node) pairs; {total_entries:,} entries, {_bytes(sum(r[5] for r in table))}")
+    lines.append(
+        f"CPDs: {len(table)} unique for {refs} (action, node) pairs; {total_entries:,} entries, {_bytes(sum(r[5] for r in table))}"
+    )
     lines.append(f"compiled tables: {_bytes(mdp.table_bytes())} with log and cumulative tables ({layout}; shared CPDs counted once)")
     for origin, node, parents, actions, entries, nbytes in sorted(table, key=lambda r: -r[5])[:12]:
-        used = "all actions" if len(actions) == len(mdp.actions) else (", ".join(actions) if len(actions) <= 3 else f"{len(actions)} actions")
+        used = (
+            "all actions" if len(actions) == len(mdp.actions) else (", ".join(actions) if len(actions) <= 3 else f"{len(actions)} actions")
+        )
         lines.append(f"  {origin or node}: P({node} | {', '.join(parents) or '-'})  {entries:,} entries, {_bytes(nbytes)}  [{used}]")
     if len(table) > 12:
         lines.append(f"  ... and {len(table) - 12} smaller")
@@ -78,7 +80,9 @@ def describe(mdp: StructuredMDP) -> str:
 def describe_schema(schema) -> list[str]:
     """A deictic option schema: pointers, their configurations, and the dependency analysis."""
     option = schema.option_mdp
-    lines = [f"schema {schema.name!r} over option MDP {option.name!r} ({option.source or 'in memory'}): |H| = {schema.n_candidates:,} bindings"]
+    lines = [
+        f"schema {schema.name!r} over option MDP {option.name!r} ({option.source or 'in memory'}): |H| = {schema.n_candidates:,} bindings"
+    ]
     if schema.background:
         lines.append("  background: " + ", ".join(f"{o} <- {w}" for o, w in schema.background.items()))
     for p in schema.pointers:
@@ -89,7 +93,9 @@ def describe_schema(schema) -> list[str]:
     lines.append("  distinct bindings: " + ("yes (configurations sharing a world feature exclude each other)" if schema.distinct else "no"))
     if schema.reference is not None:
         changed = {k: v for k, v in schema.reference.parameters.items() if schema.option_mdp.parameters.get(k) != v}
-        lines.append(f"  reference model (ratio likelihood): {schema.reference.name} with {', '.join(f'{k}={v!r}' for k, v in changed.items()) or 'the same parameters'}")
+        lines.append(
+            f"  reference model (ratio likelihood): {schema.reference.name} with {', '.join(f'{k}={v!r}' for k, v in changed.items()) or 'the same parameters'}"
+        )
     lines.append(f"  weight components (L = {len(schema.components)}, from the option MDP's 2-TBNs):")
     for c in schema.components:
         lines.append(f"    {c.describe()}; P^l_O = product of {len(c.features)} CPD(s) per action")

@@ -50,8 +50,9 @@ def draw_network(network: TwoSliceTBN, ax=None, colors: Mapping[str, str] | None
     nx.draw_networkx_nodes(graph, pos, ax=ax, node_color=node_colors, node_size=900, edgecolors="#555555")
     nx.draw_networkx_labels(graph, pos, ax=ax, font_size=9)
     nx.draw_networkx_edges(graph, pos, edgelist=straight, ax=ax, arrows=True, arrowsize=12, edge_color="#777777", node_size=900)
-    nx.draw_networkx_edges(graph, pos, edgelist=intra, ax=ax, arrows=True, arrowsize=12, edge_color="tab:red",
-                           connectionstyle="arc3,rad=0.4", node_size=900)
+    nx.draw_networkx_edges(
+        graph, pos, edgelist=intra, ax=ax, arrows=True, arrowsize=12, edge_color="tab:red", connectionstyle="arc3,rad=0.4", node_size=900
+    )
     ax.set_title(title or f"2-TBN of action {network.action!r} (red: arcs within slice t+1)")
     ax.set_axis_off()
     return ax

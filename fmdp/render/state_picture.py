@@ -25,7 +25,16 @@ __all__ = ["state_picture", "random_state", "render_state_png"]
 
 ROW, SWATCH, MARGIN, PER_COLUMN, CELL = 18, 12, 10, 32, 28
 BACKGROUND, INK, TRUE, FALSE, GRID_LINE = (255, 255, 255), (30, 30, 30), (46, 139, 87), (200, 200, 200), (190, 190, 190)
-MARKER_COLORS = ((31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189), (255, 127, 14), (140, 86, 75), (227, 119, 194), (23, 190, 207))
+MARKER_COLORS = (
+    (31, 119, 180),
+    (214, 39, 40),
+    (44, 160, 44),
+    (148, 103, 189),
+    (255, 127, 14),
+    (140, 86, 75),
+    (227, 119, 194),
+    (23, 190, 207),
+)
 
 
 def _swatch_color(states: tuple[str, ...], index: int) -> tuple[int, int, int]:

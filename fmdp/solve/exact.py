@@ -72,8 +72,14 @@ class SolveCost:
         return self.setup_seconds + self.backups * self.backup_seconds
 
 
-def solve_cost(mdp: StructuredMDP, horizon: int | None = None, discount: float | None = None, tolerance: float = 1e-8,
-               max_bytes: int = FLAT_SOLVER_BYTES, max_iterations: int = 100_000) -> SolveCost:
+def solve_cost(
+    mdp: StructuredMDP,
+    horizon: int | None = None,
+    discount: float | None = None,
+    tolerance: float = 1e-8,
+    max_bytes: int = FLAT_SOLVER_BYTES,
+    max_iterations: int = 100_000,
+) -> SolveCost:
     """The cost of ``solve(mdp, horizon, discount, ...)``, estimated before it runs.
 
     A backup evaluates the optimal, the uniform-random and a fixed policy: 3 expected next values
@@ -170,10 +176,18 @@ def expected_next_value(mdp: StructuredMDP, max_bytes: int = FLAT_LIMIT_BYTES) -
     return _factored_backup(mdp), "factored"
 
 
-def solve(mdp: StructuredMDP, horizon: int | None = None, discount: float | None = None, fixed_action: str | None = None,
-          tolerance: float = 1e-8, max_bytes: int = FLAT_SOLVER_BYTES, max_iterations: int = 100_000,
-          progress: Callable[[int, int | None, float], None] | None = None, stage: Callable[[str], None] | None = None,
-          policy: bool = False) -> Solution:
+def solve(
+    mdp: StructuredMDP,
+    horizon: int | None = None,
+    discount: float | None = None,
+    fixed_action: str | None = None,
+    tolerance: float = 1e-8,
+    max_bytes: int = FLAT_SOLVER_BYTES,
+    max_iterations: int = 100_000,
+    progress: Callable[[int, int | None, float], None] | None = None,
+    stage: Callable[[str], None] | None = None,
+    policy: bool = False,
+) -> Solution:
     """Backward induction over ``horizon`` steps (default: the model's), or value iteration with
     ``discount`` when no horizon applies. Terminal states are absorbing with no reward.
 
@@ -187,8 +201,12 @@ def solve(mdp: StructuredMDP, horizon: int | None = None, discount: float | None
     if mdp.space.size > MAX_STATES:
         raise DomainError(f"solve {mdp.name}", f"at most {MAX_STATES:,} states for exact solution", f"{mdp.space.size:,}")
     if mdp.reward_reads_next_state and mdp.space.size**2 > MAX_EXPECTED_REWARD_PAIRS:
-        raise DomainError(f"solve {mdp.name}", f"a reward R(s, a), or R(s, a, s') over at most {MAX_EXPECTED_REWARD_PAIRS:,} (s, s') pairs "
-                          "(its expectation over s' is enumerated)", f"R(s, a, s') over {mdp.space.size**2:,} pairs")
+        raise DomainError(
+            f"solve {mdp.name}",
+            f"a reward R(s, a), or R(s, a, s') over at most {MAX_EXPECTED_REWARD_PAIRS:,} (s, s') pairs "
+            "(its expectation over s' is enumerated)",
+            f"R(s, a, s') over {mdp.space.size**2:,} pairs",
+        )
     gamma = mdp.discount if discount is None else discount
     h = (mdp.horizon if discount is None else None) if horizon is None else horizon
     if h is None and not gamma < 1:
@@ -206,8 +224,11 @@ def solve(mdp: StructuredMDP, horizon: int | None = None, discount: float | None
     stage("backups")
     fixed = mdp.action_index(fixed_action) if fixed_action is not None else None
     if policy and (h or 1) * len(states) > MAX_POLICY_ENTRIES:
-        raise DomainError(f"solve {mdp.name} --policy", f"a policy of at most {MAX_POLICY_ENTRIES:,} (step, state) entries",
-                          f"{h} steps x {len(states):,} states")
+        raise DomainError(
+            f"solve {mdp.name} --policy",
+            f"a policy of at most {MAX_POLICY_ENTRIES:,} (step, state) entries",
+            f"{h} steps x {len(states):,} states",
+        )
     table = np.zeros(((h or 1), len(states)), dtype=Policy.action_dtype(n_actions)) if policy else None
 
     def q_values(v: np.ndarray) -> np.ndarray:
@@ -238,10 +259,31 @@ def solve(mdp: StructuredMDP, horizon: int | None = None, discount: float | None
     expected_q = np.where(np.isfinite(q), q, 0.0) @ init  # the first action: greedy in expectation over s0
     first = int(np.argmax(np.where(admissible @ init > 0, expected_q, -np.inf)))
     value = float(init @ v_opt)
-    greedy = None if table is None else Policy(mdp.name, tuple(mdp.space.names), tuple(int(c) for c in mdp.space.cards), tuple(mdp.actions),
-                                               table if h is not None else table[0], h, float(gamma), value)
+    greedy = (
+        None
+        if table is None
+        else Policy(
+            mdp.name,
+            tuple(mdp.space.names),
+            tuple(int(c) for c in mdp.space.cards),
+            tuple(mdp.actions),
+            table if h is not None else table[0],
+            h,
+            float(gamma),
+            value,
+        )
+    )
     return Solution(
-        value=value, first_action=mdp.actions[first], random_value=float(init @ v_rand),
-        fixed_action=None if fixed is None else mdp.actions[fixed], fixed_value=None if fixed is None else float(init @ v_fixed),
-        method=method, horizon=h, discount=gamma, iterations=done, values=v_opt, q=q, policy=greedy,
+        value=value,
+        first_action=mdp.actions[first],
+        random_value=float(init @ v_rand),
+        fixed_action=None if fixed is None else mdp.actions[fixed],
+        fixed_value=None if fixed is None else float(init @ v_fixed),
+        method=method,
+        horizon=h,
+        discount=gamma,
+        iterations=done,
+        values=v_opt,
+        q=q,
+        policy=greedy,
     )

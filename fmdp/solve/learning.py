@@ -62,8 +62,16 @@ def row_max(q: np.ndarray, s: int) -> float:
 class QLearner:
     """An ε-greedy tabular Q-learner over flat state indices, owning its Generator."""
 
-    def __init__(self, n_states: int, n_actions: int, alpha: float = 0.2, discount: float = 0.95, epsilon: float = 0.1,
-                 rng: np.random.Generator | None = None, dtype=np.float32) -> None:
+    def __init__(
+        self,
+        n_states: int,
+        n_actions: int,
+        alpha: float = 0.2,
+        discount: float = 0.95,
+        epsilon: float = 0.1,
+        rng: np.random.Generator | None = None,
+        dtype=np.float32,
+    ) -> None:
         for name, value, low in (("alpha", alpha, 0.0), ("discount", discount, 0.0), ("epsilon", epsilon, 0.0)):
             if not low <= value <= 1.0:
                 raise ValueError(f"QLearner: expected {name} in [0, 1], found {value}")
@@ -78,4 +86,6 @@ class QLearner:
 
     def update(self, state: int, action: int, reward: float, next_state: int, terminal: bool, alpha: float | None = None) -> None:
         discount = 0.0 if terminal else self.discount
-        self.q[state, action] = q_learning(float(self.q[state, action]), reward, discount, float(self.q[next_state].max()), self.alpha if alpha is None else alpha)
+        self.q[state, action] = q_learning(
+            float(self.q[state, action]), reward, discount, float(self.q[next_state].max()), self.alpha if alpha is None else alpha
+        )

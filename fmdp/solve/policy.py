@@ -67,17 +67,31 @@ class Policy:
 
     def matches(self, mdp) -> None:
         """Refuse, in one line, a policy solved for another domain than ``mdp``."""
-        if self.features != tuple(mdp.space.names) or self.cards != tuple(int(c) for c in mdp.space.cards) or self.actions != tuple(mdp.actions):
-            raise DomainError("policy", f"a policy for {mdp.name} ({len(mdp.space)} features, {len(mdp.actions)} actions)",
-                              f"one for {self.domain} ({len(self.features)} features, {len(self.actions)} actions)")
+        if (
+            self.features != tuple(mdp.space.names)
+            or self.cards != tuple(int(c) for c in mdp.space.cards)
+            or self.actions != tuple(mdp.actions)
+        ):
+            raise DomainError(
+                "policy",
+                f"a policy for {mdp.name} ({len(mdp.space)} features, {len(mdp.actions)} actions)",
+                f"one for {self.domain} ({len(self.features)} features, {len(self.actions)} actions)",
+            )
 
     # --- files ---------------------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
         """Write the policy as an ``.npz`` archive (atomically: an interrupted write leaves no half file)."""
         path = Path(path)
-        arrays = {"domain": np.array(self.domain), "features": np.array(self.features), "cards": np.array(self.cards, dtype=np.int64),
-                  "actions": np.array(self.actions), "table": self.table, "horizon": np.array(-1 if self.horizon is None else self.horizon),
-                  "discount": np.array(self.discount), "value": np.array(self.value)}
+        arrays = {
+            "domain": np.array(self.domain),
+            "features": np.array(self.features),
+            "cards": np.array(self.cards, dtype=np.int64),
+            "actions": np.array(self.actions),
+            "table": self.table,
+            "horizon": np.array(-1 if self.horizon is None else self.horizon),
+            "discount": np.array(self.discount),
+            "value": np.array(self.value),
+        }
         with atomic_path(path) as tmp:
             with open(tmp, "wb") as handle:
                 np.savez_compressed(handle, **arrays)
@@ -96,12 +110,23 @@ class Policy:
         except DomainError:
             raise
         except (OSError, ValueError, zipfile.BadZipFile, EOFError) as error:
-            raise DomainError("policy file", "an .npz policy written by fmdp solve --policy", f"{type(error).__name__}: {error}".splitlines()[0],
-                              source=source) from None
+            raise DomainError(
+                "policy file",
+                "an .npz policy written by fmdp solve --policy",
+                f"{type(error).__name__}: {error}".splitlines()[0],
+                source=source,
+            ) from None
         horizon = int(fields["horizon"])
         try:
-            return cls(str(fields["domain"]), tuple(str(f) for f in fields["features"]), tuple(int(c) for c in fields["cards"]),
-                       tuple(str(a) for a in fields["actions"]), fields["table"], None if horizon < 0 else horizon,
-                       float(fields["discount"]), float(fields["value"]))
+            return cls(
+                str(fields["domain"]),
+                tuple(str(f) for f in fields["features"]),
+                tuple(int(c) for c in fields["cards"]),
+                tuple(str(a) for a in fields["actions"]),
+                fields["table"],
+                None if horizon < 0 else horizon,
+                float(fields["discount"]),
+                float(fields["value"]),
+            )
         except DomainError as error:
             raise error.located(source) from None

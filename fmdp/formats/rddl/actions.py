@@ -50,10 +50,14 @@ def _truth(a: Interval) -> Interval:
 
 
 def _compare(op: str, a: Interval, b: Interval) -> Interval:
-    definite = {"<=": (a[1] <= b[0], a[0] > b[1]), "<": (a[1] < b[0], a[0] >= b[1]),
-                ">=": (a[0] >= b[1], a[1] < b[0]), ">": (a[0] > b[1], a[1] <= b[0]),
-                "==": (a[0] == a[1] == b[0] == b[1], a[1] < b[0] or b[1] < a[0]),
-                "~=": (a[1] < b[0] or b[1] < a[0], a[0] == a[1] == b[0] == b[1])}[op]
+    definite = {
+        "<=": (a[1] <= b[0], a[0] > b[1]),
+        "<": (a[1] < b[0], a[0] >= b[1]),
+        ">=": (a[0] >= b[1], a[1] < b[0]),
+        ">": (a[0] > b[1], a[1] <= b[0]),
+        "==": (a[0] == a[1] == b[0] == b[1], a[1] < b[0] or b[1] < a[0]),
+        "~=": (a[1] < b[0] or b[1] < a[0], a[0] == a[1] == b[0] == b[1]),
+    }[op]
     return (1.0, 1.0) if definite[0] else (0.0, 0.0) if definite[1] else (0.0, 1.0)
 
 
@@ -113,8 +117,16 @@ def _operator(name: str, parts: list[Interval]) -> Interval:
     return UNKNOWN
 
 
-def search(keys: list[tuple], choices: list[np.ndarray], defaults: list[float], limit: int,
-           exact: list, prune: list, state_bounds: Mapping[tuple, Interval], most: int) -> list[dict[tuple, float]]:
+def search(
+    keys: list[tuple],
+    choices: list[np.ndarray],
+    defaults: list[float],
+    limit: int,
+    exact: list,
+    prune: list,
+    state_bounds: Mapping[tuple, Interval],
+    most: int,
+) -> list[dict[tuple, float]]:
     """Every assignment of ``keys`` (each to one of its ``choices``) with at most ``limit`` values
     off ``defaults`` under which every expression of ``exact`` (reading actions only) holds, in
     order: fewer non-default fluents first.  ``prune`` (reading the state as well) only cuts

@@ -54,8 +54,16 @@ class Texts:
                 return path, text.count("\n", 0, found.start()) + 1
         return None
 
-    def error(self, what: str, expected: str, found: str, pattern: str | None, block: str | None = None, fallback: str | None = None,
-              hint: str | None = None) -> DomainError:
+    def error(
+        self,
+        what: str,
+        expected: str,
+        found: str,
+        pattern: str | None,
+        block: str | None = None,
+        fallback: str | None = None,
+        hint: str | None = None,
+    ) -> DomainError:
         """The refusal of ``what`` at the line of ``pattern`` (in ``block``), else of ``fallback``, else of no line."""
         at = self.line(pattern, block) if pattern else None
         if at is None and fallback:
@@ -119,7 +127,9 @@ def check_parse(ast, texts: Texts) -> None:
             pattern = name_pattern(p.name) + r"\s*(\([^)]*\))?\s*:\s*\{[^}]*default"
             _check_value(p, p.default, f"the default of {p.name}", objects, texts, pattern, r"\bpvariables")
     if non_fluents is not None:
-        _check_block(getattr(non_fluents, "init_non_fluent", None) or [], "non-fluent", r"\bnon-fluents(\s+[\w\-]+)?", declared, objects, texts)
+        _check_block(
+            getattr(non_fluents, "init_non_fluent", None) or [], "non-fluent", r"\bnon-fluents(\s+[\w\-]+)?", declared, objects, texts
+        )
     _check_block(getattr(instance, "init_state", None) or [], "state-fluent", r"\binit-state", declared, objects, texts)
 
 
@@ -163,17 +173,37 @@ def _check_block(entries, kind: str, block: str, declared: dict, objects: dict, 
         if p is None or p.fluent_type != kind:
             same_kind = [n for n, q in declared.items() if q.fluent_type == kind]
             found = f"{name!r}" + (f" (a {p.fluent_type})" if p is not None else "")
-            raise texts.error(f"{where} {name}", f"a {kind} the domain declares ({', '.join(same_kind[:6]) or 'none'})",
-                              found, name_pattern(name), block, hint=did_you_mean(name, same_kind))
+            raise texts.error(
+                f"{where} {name}",
+                f"a {kind} the domain declares ({', '.join(same_kind[:6]) or 'none'})",
+                found,
+                name_pattern(name),
+                block,
+                hint=did_you_mean(name, same_kind),
+            )
         types = p.param_types or []
         given = [str(o).lstrip("@") for o in params or []]
         what = f"{where} {name}({', '.join(given)})" if given else f"{where} {name}"
         if len(given) != len(types):
-            raise texts.error(what, f"{len(types)} object{'s' if len(types) != 1 else ''} ({', '.join(types) or 'none'})", f"{len(given)}", pattern, block, name_pattern(name))
+            raise texts.error(
+                what,
+                f"{len(types)} object{'s' if len(types) != 1 else ''} ({', '.join(types) or 'none'})",
+                f"{len(given)}",
+                pattern,
+                block,
+                name_pattern(name),
+            )
         for obj, type_ in zip(given, types):
             if type_ in objects and obj not in objects[type_]:
-                raise texts.error(what, f"an object of type {type_} ({', '.join(objects[type_][:6])})", repr(obj),
-                                  pattern, block, name_pattern(name), hint=did_you_mean(obj, objects[type_]))
+                raise texts.error(
+                    what,
+                    f"an object of type {type_} ({', '.join(objects[type_][:6])})",
+                    repr(obj),
+                    pattern,
+                    block,
+                    name_pattern(name),
+                    hint=did_you_mean(obj, objects[type_]),
+                )
         _check_value(p, value, what, objects, texts, pattern, block, name_pattern(name))
         key = (name, tuple(given))
         if key in seen and seen[key] != value:

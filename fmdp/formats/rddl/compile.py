@@ -77,8 +77,9 @@ def compile_with_grounding(problem: Problem) -> tuple[StructuredMDP, Grounding]:
             mdp = build.mdp()
         return mdp, build.grounding
     except RecursionError:
-        raise DomainError("cpfs", f"expressions nested less than about {MAX_DEPTH // 2:,} levels deep", "deeper nesting",
-                          source=problem.shown_source) from None
+        raise DomainError(
+            "cpfs", f"expressions nested less than about {MAX_DEPTH // 2:,} levels deep", "deeper nesting", source=problem.shown_source
+        ) from None
     finally:
         sys.setrecursionlimit(limit)
 
@@ -129,19 +130,39 @@ class _Builder:
         m = self.model
         if m.observ_fluents:
             name = next(iter(m.observ_fluents))
-            raise self.error(f"pvariable {name}", rf"\b{re.escape(name)}\s*(\([^)]*\))?\s*:", "an MDP (fmdp reads no POMDPs)", f"the observation fluent {name!r}")
+            raise self.error(
+                f"pvariable {name}",
+                rf"\b{re.escape(name)}\s*(\([^)]*\))?\s*:",
+                "an MDP (fmdp reads no POMDPs)",
+                f"the observation fluent {name!r}",
+            )
         for name, prange in m.state_ranges.items():
             if prange == "real":
-                raise self.error(f"pvariable {name}", rf"\b{re.escape(name)}\s*(\([^)]*\))?\s*:", "a state fluent of range bool, int or an enumerated type", f"the real-valued state fluent {name!r}")
+                raise self.error(
+                    f"pvariable {name}",
+                    rf"\b{re.escape(name)}\s*(\([^)]*\))?\s*:",
+                    "a state fluent of range bool, int or an enumerated type",
+                    f"the real-valued state fluent {name!r}",
+                )
         for name, prange in m.action_ranges.items():
             if prange != "bool" and prange not in self.grounder.objects:
-                raise self.error(f"pvariable {name}", rf"\b{re.escape(name)}\s*(\([^)]*\))?\s*:", "boolean or enum-valued action fluents", f"the {prange}-valued action fluent {name!r}")
+                raise self.error(
+                    f"pvariable {name}",
+                    rf"\b{re.escape(name)}\s*(\([^)]*\))?\s*:",
+                    "boolean or enum-valued action fluents",
+                    f"the {prange}-valued action fluent {name!r}",
+                )
 
     def _check_names(self) -> None:
         seen: dict[str, Key] = {}
         for key, name in self.names.items():
             if name in seen and seen[name] != key:
-                raise self.error("pvariables", None, "ground fluents with distinct names once '-' is written '_'", f"{_show(seen[name])} and {_show(key)} both named {name!r}")
+                raise self.error(
+                    "pvariables",
+                    None,
+                    "ground fluents with distinct names once '-' is written '_'",
+                    f"{_show(seen[name])} and {_show(key)} both named {name!r}",
+                )
             seen[name] = key
 
     def _declared_domain(self, key: Key) -> np.ndarray:
@@ -165,16 +186,33 @@ class _Builder:
         defaults = [self._action_default(k) for k in keys]
         choices = [self._declared_action_values(k) for k in keys]
         limit = min(int(self.model.max_allowed_actions), len(keys))
-        state_bounds = {k: (float(d.min()), float(d.max())) for k, d in self.domains.items()  # an integer's range is not known yet
-                        if self.model.state_ranges[k[0]] != "int"}
+        state_bounds = {
+            k: (float(d.min()), float(d.max()))
+            for k, d in self.domains.items()  # an integer's range is not known yet
+            if self.model.state_ranges[k[0]] != "int"
+        }
         try:
-            return search(keys, choices, defaults, limit, [e for e, _ in action_only], [e for e, _ in state_dependent],
-                          state_bounds, MAX_JOINT_ACTIONS)
+            return search(
+                keys,
+                choices,
+                defaults,
+                limit,
+                [e for e, _ in action_only],
+                [e for e, _ in state_dependent],
+                state_bounds,
+                MAX_JOINT_ACTIONS,
+            )
         except TooMany:
-            raise self.error("max-nondef-actions", r"max-nondef-actions", f"at most {MAX_JOINT_ACTIONS:,} joint actions (one 2-TBN each)",
-                             f"more ({len(keys)} action fluents, max-nondef-actions {limit})") from None
+            raise self.error(
+                "max-nondef-actions",
+                r"max-nondef-actions",
+                f"at most {MAX_JOINT_ACTIONS:,} joint actions (one 2-TBN each)",
+                f"more ({len(keys)} action fluents, max-nondef-actions {limit})",
+            ) from None
         except RDDLValueError as exc:
-            raise self.error("action-preconditions", r"action-preconditions", "preconditions with a meaning on every joint action", str(exc)) from None
+            raise self.error(
+                "action-preconditions", r"action-preconditions", "preconditions with a meaning on every joint action", str(exc)
+            ) from None
 
     def _declared_action_values(self, key: Key) -> np.ndarray:
         prange = self.model.action_ranges[key[0]]
@@ -216,13 +254,18 @@ class _Builder:
     def evaluate_on(self, expr, parents: list[Key], what: str, node_key: Key | None = None, pattern: str | None = None) -> Values:
         """``expr`` on every assignment of ``parents`` (last parent fastest); errors name the CPF of
         ``node_key``, or ``what`` at the line ``pattern`` finds."""
-        fail = (lambda expected, found: self.cpf_error(node_key, expected, found)) if node_key is not None else \
-            (lambda expected, found: self.error(what, pattern, expected, found))
+        fail = (
+            (lambda expected, found: self.cpf_error(node_key, expected, found))
+            if node_key is not None
+            else (lambda expected, found: self.error(what, pattern, expected, found))
+        )
         cards = [len(self.domains[p]) for p in parents]
         rows = math.prod(cards)
         if rows * max(2, len(parents)) > MAX_TABLE_ENTRIES:  # the parents' assignments, before any value
-            raise fail(f"at most {MAX_TABLE_ENTRIES:,} numbers for the assignments of the fluents it reads",
-                       f"{rows:,} assignments of {len(parents)} fluents")
+            raise fail(
+                f"at most {MAX_TABLE_ENTRIES:,} numbers for the assignments of the fluents it reads",
+                f"{rows:,} assignments of {len(parents)} fluents",
+            )
         grid = np.indices(cards).reshape(len(cards), -1) if parents else np.zeros((0, 1), dtype=np.int64)
         env = {p: column(self.domains[p][grid[i]], "") for i, p in enumerate(parents)}
         try:
@@ -230,8 +273,10 @@ class _Builder:
         except RDDLValueError as exc:
             raise fail("an expression with a meaning on every assignment of the fluents it reads", str(exc)) from None
         if not np.isfinite(value.values).all():  # numpy's warnings are silenced (compile_with_grounding): this line says it
-            raise fail("finite values on every assignment of the fluents it reads",
-                       "NaN or infinity (sqrt, ln, pow or a division outside its domain, or an overflow)")
+            raise fail(
+                "finite values on every assignment of the fluents it reads",
+                "NaN or infinity (sqrt, ln, pow or a division outside its domain, or an overflow)",
+            )
         if value.values.size > MAX_TABLE_ENTRIES:
             raise fail(f"a table of at most {MAX_TABLE_ENTRIES:,} entries", f"{value.values.size:,}")
         if value.rows == 1 and rows > 1:
@@ -257,9 +302,20 @@ class _Builder:
         horizon = int(model.horizon) if model.horizon and model.horizon > 0 else None
         parameters = {"max_nondef_actions": int(model.max_allowed_actions), "rddl": self.problem.name}
         name = identifier(self.problem.name.replace("/", "_inst_"))
-        return StructuredMDP(name=name, space=space, actions=tuple(labels), networks=networks, rewards=tuple(rewards),
-                             admissible=admissible, initial=initial, terminal=tuple(terminal), discount=float(model.discount),
-                             horizon=horizon, parameters=parameters, source=self.problem.source)
+        return StructuredMDP(
+            name=name,
+            space=space,
+            actions=tuple(labels),
+            networks=networks,
+            rewards=tuple(rewards),
+            admissible=admissible,
+            initial=initial,
+            terminal=tuple(terminal),
+            discount=float(model.discount),
+            horizon=horizon,
+            parameters=parameters,
+            source=self.problem.source,
+        )
 
     def _settle(self, nodes: list[_Node], joint: list[dict]) -> None:
         """Evaluate every CPF until the integer fluents' reachable values stop growing."""
@@ -268,8 +324,11 @@ class _Builder:
             if not grown:
                 return
         domain = self.domains[grown[0]]
-        raise self.cpf_error((grown[0][0] + "'", grown[0][1]), f"an integer fluent bounded by its CPF (its reachable values settling within {MAX_INT_ROUNDS} steps)",
-                             f"values {domain.min():g}..{domain.max():g} still growing (an unbounded integer)")
+        raise self.cpf_error(
+            (grown[0][0] + "'", grown[0][1]),
+            f"an integer fluent bounded by its CPF (its reachable values settling within {MAX_INT_ROUNDS} steps)",
+            f"values {domain.min():g}..{domain.max():g} still growing (an unbounded integer)",
+        )
 
     def _networks(self, nodes: list[_Node], joint: list[dict], space: StateSpace, pre_state: list, position: dict):
         """({label: 2-TBN}, ψ, the kept joint actions' assignments), fewer non-default fluents first;
@@ -362,7 +421,11 @@ class _Builder:
                         raise self.cpf_error(node.key, f"values of {_show(state)}'s range", f"{outside[0]!r}")
                     merged = np.union1d(domain, outside)
                     if len(merged) > MAX_INT_VALUES:
-                        raise self.cpf_error(node.key, f"an integer fluent bounded by its CPF (at most {MAX_INT_VALUES} reachable values)", "more (an unbounded integer)")
+                        raise self.cpf_error(
+                            node.key,
+                            f"an integer fluent bounded by its CPF (at most {MAX_INT_VALUES} reachable values)",
+                            "more (an unbounded integer)",
+                        )
                     self.domains[state] = merged
                     grew.append(state)
                 self.domains[node.key] = self.domains[state]

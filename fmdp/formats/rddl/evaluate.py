@@ -61,19 +61,46 @@ def _truth(x):
 
 #: name -> (function of float arrays, result kind: "bool", "real", or "same" as the operands)
 OPERATORS: Mapping[str, tuple[Callable, str]] = {
-    "+": (np.add, "same"), "-": (np.subtract, "same"), "*": (np.multiply, "same"), "/": (_divide, "real"),
+    "+": (np.add, "same"),
+    "-": (np.subtract, "same"),
+    "*": (np.multiply, "same"),
+    "/": (_divide, "real"),
     "neg": (np.negative, "same"),
-    "^": (lambda a, b: _truth(a) & _truth(b), "bool"), "|": (lambda a, b: _truth(a) | _truth(b), "bool"),
-    "~": (lambda a: ~_truth(a), "bool"), "=>": (lambda a, b: ~_truth(a) | _truth(b), "bool"),
+    "^": (lambda a, b: _truth(a) & _truth(b), "bool"),
+    "|": (lambda a, b: _truth(a) | _truth(b), "bool"),
+    "~": (lambda a: ~_truth(a), "bool"),
+    "=>": (lambda a, b: ~_truth(a) | _truth(b), "bool"),
     "<=>": (lambda a, b: _truth(a) == _truth(b), "bool"),
-    "==": (np.equal, "bool"), "~=": (np.not_equal, "bool"), "<": (np.less, "bool"), "<=": (np.less_equal, "bool"),
-    ">": (np.greater, "bool"), ">=": (np.greater_equal, "bool"),
-    "abs": (np.abs, "same"), "sgn": (np.sign, "same"), "round": (np.round, "int"), "floor": (np.floor, "int"),
-    "ceil": (np.ceil, "int"), "exp": (np.exp, "real"), "ln": (np.log, "real"), "log": (lambda a, b: np.log(a) / np.log(b), "real"),
-    "sqrt": (np.sqrt, "real"), "pow": (np.power, "real"), "min": (np.minimum, "same"), "max": (np.maximum, "same"),
-    "div": (_integer_divide, "int"), "mod": (_modulo, "int"), "fmod": (np.fmod, "real"), "hypot": (np.hypot, "real"),
-    "cos": (np.cos, "real"), "sin": (np.sin, "real"), "tan": (np.tan, "real"), "acos": (np.arccos, "real"),
-    "asin": (np.arcsin, "real"), "atan": (np.arctan, "real"), "cosh": (np.cosh, "real"), "sinh": (np.sinh, "real"),
+    "==": (np.equal, "bool"),
+    "~=": (np.not_equal, "bool"),
+    "<": (np.less, "bool"),
+    "<=": (np.less_equal, "bool"),
+    ">": (np.greater, "bool"),
+    ">=": (np.greater_equal, "bool"),
+    "abs": (np.abs, "same"),
+    "sgn": (np.sign, "same"),
+    "round": (np.round, "int"),
+    "floor": (np.floor, "int"),
+    "ceil": (np.ceil, "int"),
+    "exp": (np.exp, "real"),
+    "ln": (np.log, "real"),
+    "log": (lambda a, b: np.log(a) / np.log(b), "real"),
+    "sqrt": (np.sqrt, "real"),
+    "pow": (np.power, "real"),
+    "min": (np.minimum, "same"),
+    "max": (np.maximum, "same"),
+    "div": (_integer_divide, "int"),
+    "mod": (_modulo, "int"),
+    "fmod": (np.fmod, "real"),
+    "hypot": (np.hypot, "real"),
+    "cos": (np.cos, "real"),
+    "sin": (np.sin, "real"),
+    "tan": (np.tan, "real"),
+    "acos": (np.arccos, "real"),
+    "asin": (np.arcsin, "real"),
+    "atan": (np.arctan, "real"),
+    "cosh": (np.cosh, "real"),
+    "sinh": (np.sinh, "real"),
     "tanh": (np.tanh, "real"),
 }
 
@@ -166,14 +193,19 @@ def _select(taken: np.ndarray, then, other, env, kind: str) -> Values:
     for rows, branch in ((np.flatnonzero(taken), then), (np.flatnonzero(~taken), other)):
         if len(rows):
             part = evaluate(branch, _restrict(env, rows))
-            parts.append((rows, np.broadcast_to(part.values, (len(rows), part.values.shape[1])),
-                          np.broadcast_to(part.probs, (len(rows), part.probs.shape[1]))))
+            parts.append(
+                (
+                    rows,
+                    np.broadcast_to(part.values, (len(rows), part.values.shape[1])),
+                    np.broadcast_to(part.probs, (len(rows), part.probs.shape[1])),
+                )
+            )
     width = max(v.shape[1] for _, v, _ in parts)
     values = np.zeros((len(taken), width))
     probs = np.zeros((len(taken), width))
     for rows, v, p in parts:
         values[rows, : v.shape[1]] = v
-        values[rows, v.shape[1]:] = v[:, :1]
+        values[rows, v.shape[1] :] = v[:, :1]
         probs[rows, : p.shape[1]] = p
     return Values(values, probs, kind)
 

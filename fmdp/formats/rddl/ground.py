@@ -261,8 +261,16 @@ class Grounder:
 
 def _check_arity(op: str, n: int) -> None:
     unary = {"-", "~"}
-    if op == "~" and n != 1 or op in ("+", "*", "^", "&", "|") and n < 2 or op not in unary | {"+", "*", "^", "&", "|"} and n != 2 \
-            or op == "-" and n not in (1, 2):
+    if (
+        op == "~"
+        and n != 1
+        or op in ("+", "*", "^", "&", "|")
+        and n < 2
+        or op not in unary | {"+", "*", "^", "&", "|"}
+        and n != 2
+        or op == "-"
+        and n not in (1, 2)
+    ):
         raise BadExpression(f"the operator {op!r} with {'one operand' if op == '~' else 'two operands'}", f"{n}")
 
 

@@ -35,7 +35,6 @@ def identifier(text: str) -> str:
     return out if out and not out[0].isdigit() else f"_{out}"
 
 
-
 @dataclass(frozen=True)
 class Grounding:
     """How the model's features and actions name pyRDDLGym's ground fluents.

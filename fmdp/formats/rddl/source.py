@@ -78,7 +78,7 @@ def shown(path: str | Path) -> str:
     absolute path; any other file as given."""
     archive = _archive()
     text = str(path)
-    return "rddlrepository:" + text[len(archive):] if archive and text.startswith(archive) else text
+    return "rddlrepository:" + text[len(archive) :] if archive and text.startswith(archive) else text
 
 
 def is_rddl_spec(target: str | Path) -> bool:
@@ -150,7 +150,7 @@ def _parser():
 
 def _files(spec: str) -> tuple[str, Path, Path | None]:
     """(name, domain file, instance file or None) for a spec."""
-    body = spec[len(PREFIX):] if spec.startswith(PREFIX) else spec
+    body = spec[len(PREFIX) :] if spec.startswith(PREFIX) else spec
     parts = [p.strip() for p in body.split(",")]
     if all(p.endswith(".rddl") for p in parts) and 1 <= len(parts) <= 2:
         domain = Path(parts[0])
@@ -162,7 +162,12 @@ def _files(spec: str) -> tuple[str, Path, Path | None]:
     manager = _manager()
     problems = manager.list_problems()
     if name not in problems:
-        raise DomainError("rddl", f"a problem of rddlrepository ({len(problems)}, e.g. SysAdmin_MDP_ippc2011; README, RDDL)", repr(name), did_you_mean(name, problems))
+        raise DomainError(
+            "rddl",
+            f"a problem of rddlrepository ({len(problems)}, e.g. SysAdmin_MDP_ippc2011; README, RDDL)",
+            repr(name),
+            did_you_mean(name, problems),
+        )
     info = manager.get_problem(name)
     instances = [str(i) for i in info.list_instances()]
     if not instance:
@@ -203,8 +208,14 @@ def read(spec: str) -> Problem:
         raise _pyrddlgym_error(exc, source, files) from None
     if instance is not None and not spec.startswith(PREFIX) or instance is None:
         name = getattr(model.ast.instance, "name", None) or name
-    return Problem(name, model, str(domain), str(instance) if instance is not None else None, domain_text,
-                   instance_text if instance_text is not None else domain_text)
+    return Problem(
+        name,
+        model,
+        str(domain),
+        str(instance) if instance is not None else None,
+        domain_text,
+        instance_text if instance_text is not None else domain_text,
+    )
 
 
 def _parse(files: list[tuple[str, str]]):
@@ -217,13 +228,18 @@ def _parse(files: list[tuple[str, str]]):
     except _StoppedAt as stop:
         raise _syntax_error(stop, files, bare) from None
     except RecursionError:
-        raise DomainError("rddl", "RDDL expressions nested less deeply", "nesting too deep to parse", source=",".join(p for p, _ in files)) from None
+        raise DomainError(
+            "rddl", "RDDL expressions nested less deeply", "nesting too deep to parse", source=",".join(p for p, _ in files)
+        ) from None
     except KeyError as missing:  # the parse holds no such block: pyRDDLGym reads a domain, a non-fluents and an instance block
         block = str(missing.args[0]).replace("_", "-") if missing.args else "?"
-        path, text = files[0] if block == "domain" else files[-1]  # where the block was looked for: the domain file, else the instance file's end
+        path, text = (
+            files[0] if block == "domain" else files[-1]
+        )  # where the block was looked for: the domain file, else the instance file's end
         line = 1 if block == "domain" else text.count("\n") + 1
-        raise DomainError(f"line {line}", "a domain, a non-fluents and an instance block (as pyRDDLGym reads a problem)", f"no {block} block",
-                          source=path) from None
+        raise DomainError(
+            f"line {line}", "a domain, a non-fluents and an instance block (as pyRDDLGym reads a problem)", f"no {block} block", source=path
+        ) from None
     except Exception as exc:  # anything else pyRDDLGym's parser raises on a malformed text
         raise _pyrddlgym_error(exc, ",".join(p for p, _ in files), files) from None
 
@@ -245,23 +261,34 @@ def _syntax_error(stop: _StoppedAt, files: list[tuple[str, str]], bare: list[str
             line = text.count("\n", 0, offset) + 1
             if stop.illegal:
                 return DomainError(f"line {line}", "RDDL text", f"the character {stop.token!r}", source=path)
-            return DomainError(f"line {line}", "RDDL syntax", f"{stop.token!r}",
-                               "where the parser stopped: a missing ';' or ')' just before it is noticed here", source=path)
+            return DomainError(
+                f"line {line}",
+                "RDDL syntax",
+                f"{stop.token!r}",
+                "where the parser stopped: a missing ';' or ')' just before it is noticed here",
+                source=path,
+            )
         offset -= len(text) + 2
     return DomainError("rddl", "RDDL syntax", f"{stop.token!r}", source=",".join(p for p, _ in files))
 
 
 _TOP = re.compile(r"(?<![\w\-])(domain|instance|non-fluents)\s+[\w\-]+\s*\{")
-_SECTION = re.compile(r"(?<![\w\-])(types|pvariables|cpfs|cdfs|action-preconditions|state-invariants|state-action-constraints|termination|"
-                      r"objects|non-fluents|init-state)\s*\{")
+_SECTION = re.compile(
+    r"(?<![\w\-])(types|pvariables|cpfs|cdfs|action-preconditions|state-invariants|state-action-constraints|termination|"
+    r"objects|non-fluents|init-state)\s*\{"
+)
 
 
 def _unbalanced_brace(text: str) -> tuple[int, str, str] | None:
     """(line, expected, found) for the first brace that does not balance: a '}' that closes nothing,
     a block left open where the next section or block begins, or at the end of the file."""
     line = lambda offset: text.count("\n", 0, offset) + 1  # noqa: E731
-    marks = sorted([(m.start(), "top", m) for m in _TOP.finditer(text)] + [(m.start(), "section", m) for m in _SECTION.finditer(text)]
-                   + [(m.start(), m.group(0), m) for m in re.finditer(r"[{}]", text)], key=lambda item: item[0])
+    marks = sorted(
+        [(m.start(), "top", m) for m in _TOP.finditer(text)]
+        + [(m.start(), "section", m) for m in _SECTION.finditer(text)]
+        + [(m.start(), m.group(0), m) for m in re.finditer(r"[{}]", text)],
+        key=lambda item: item[0],
+    )
     stack: list[int] = []  # offsets of the open braces
     skip = set()
     for offset, kind, match in marks:
