@@ -307,3 +307,54 @@ def test_a_model_whose_actions_do_not_merge_is_refused_in_one_line():
             fmdp.DomainError, match=r"cyclic_across_actions.toml: environment: expected actions whose 2-TBNs merge into one network"
         ):
             make()
+
+
+@pytest.mark.parametrize("name", ["door", "game", "sysadmin"])
+@pytest.mark.parametrize("invalid", ["noop", "penalty"])
+def test_the_many_copy_step_equals_the_one_copy_step_across_chunks(door, name, invalid):
+    """The vector environment's chunked, node-by-node step (the generated many-copy step) leaves every
+    copy as the one-copy step does — states, streams, rewards, flags, observations, masks — across
+    several chunks and a partial one, with forbidden actions and "no joint action" among the actions."""
+    from domains.deictic_game.env import game_world
+    from fmdp.env.kernel import LANE_CHUNK, Engine
+
+    if name == "game":
+        mdp, objects, horizon = game_world({"STEP_LIMIT": 30, "ROLE_BLOCK": 2})
+    else:
+        mdp, objects, horizon = fmdp.load(door) if name == "door" else fmdp.make("sysadmin", n=5), None, 12
+    n = 2 * LANE_CHUNK + 37
+    kwargs = {"objects": objects} if objects is not None else {}
+    lanes, one = (Engine(mdp, n, horizon, invalid, -2.5, generated=g, **kwargs) for g in (True, False))
+    assert lanes._all is not lanes._steps and one._all is one._steps  # the many-copy step, against the one-copy one
+    for engine in (lanes, one):
+        for i in range(n):
+            engine.seed(i, np.random.default_rng(100 + i))
+            engine.reset(i)
+    actions = np.random.default_rng(5).integers(0, len(mdp.actions) + 1, size=(60, n))  # n_actions: no joint action
+    for t, a in enumerate(actions):
+        assert lanes.step_all(a) == one.step_all(a) == -1
+        for field in ("state", "rng", "t", "reward", "terminated", "truncated", "invalid", "mask", "order"):
+            np.testing.assert_array_equal(getattr(lanes.copies, field), getattr(one.copies, field), err_msg=f"{field}, step {t}")
+        np.testing.assert_array_equal(lanes.obs, one.obs, err_msg=f"observations, step {t}")
+    assert lanes.copies.invalid.any() or name == "game" or not mdp.constrained_actions()
+
+
+def test_the_returned_observations_are_the_callers_own(door):
+    """Each step hands over its observation buffer and writes the next into a new one: what a caller
+    holds is never written again, and a caller writing into it changes nothing in the environment."""
+    env = FactoredMDPVectorEnv(6, door)
+    first, _ = env.reset(seed=2)
+    kept = first.copy()
+    actions = np.random.default_rng(0).integers(0, env.single_action_space.n, size=(20, 6))
+    seen = env.step(actions[0])[0]
+    for a in actions[1:]:
+        np.testing.assert_array_equal(first, kept)
+        before = seen.copy()
+        seen[:] = 99  # the caller's own array
+        seen = env.step(a)[0]
+        assert seen.max() < 99
+    before = seen.copy()
+    seen[:] = 99
+    mask = np.array([True, False] * 3)
+    again, _ = env.reset(options={"reset_mask": mask})
+    np.testing.assert_array_equal(again[~mask], before[~mask])  # the copies not reset show their own state, not the caller's writes

@@ -111,7 +111,7 @@ class DeicticGameEnv(FactoredMDPEnv):
         return None
 
     def _positions(self) -> tuple[tuple[int, int], list[tuple[int, int]], bool, bool]:
-        obs = self._copies.obs[0]
+        obs = self._engine.obs[0]
         names = self.world.space.names
         agent = (int(obs[names.index("ax")]), int(obs[names.index("ay")]))
         adversaries = [(int(obs[self._x[i]]), int(obs[self._y[i]])) for i in range(self.n_adversaries)]

@@ -487,12 +487,19 @@ def flatten_rewards(mdp) -> FlatRewards:
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def transition_reward(x, action, scope_start, scope, stride, table_start, table, applies):  # pragma: no cover - compiled
     """R(s, a, s') of the transition in the work vector ``x``."""
+    return transition_reward_at(x, 0, action, scope_start, scope, stride, table_start, table, applies)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def transition_reward_at(x, base, action, scope_start, scope, stride, table_start, table, applies):  # pragma: no cover - compiled
+    """R(s, a, s') of the transition whose work vector starts at ``x[base]`` (an offset, not a view:
+    a view costs reference counts on every call)."""
     total = 0.0
     for t in range(len(table_start)):
         if applies[t, action]:
             index = 0
             for j in range(scope_start[t], scope_start[t + 1]):
-                index += x[scope[j]] * stride[j]
+                index += x[base + scope[j]] * stride[j]
             total += table[table_start[t] + index]
     return total
 

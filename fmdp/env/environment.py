@@ -139,7 +139,7 @@ class FactoredMDPEnv(gymnasium.Env):
     def step(self, action):
         if not self._started:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
-        before = self._copies.obs[0].copy() if self._log is not None else None
+        before = self._engine.obs[0].copy() if self._log is not None else None
         why = None
         if self.action_kind == "dict":
             a, why = self.named.action(action)
@@ -201,8 +201,8 @@ class FactoredMDPEnv(gymnasium.Env):
 
     def _observation(self):
         if self.observation == "dict":
-            return self.named.observe(self._copies.obs[0])
-        return int(self._copies.index[0]) if self.flat else self._copies.obs[0].copy()
+            return self.named.observe(self._engine.obs[0])
+        return int(self._copies.index[0]) if self.flat else self._engine.obs[0].copy()
 
     def _info(self) -> dict[str, Any]:
         if not self.info_mask:
@@ -212,12 +212,12 @@ class FactoredMDPEnv(gymnasium.Env):
     # --- rendering ------------------------------------------------------------------------------------
     def render(self):
         if self.render_mode == "ansi":
-            names = self.mdp.space.assignment(self._copies.obs[0])
+            names = self.mdp.space.assignment(self._engine.obs[0])
             return f"t={self.elapsed_steps} " + " ".join(f"{k}={v}" for k, v in names.items()) + "\n"
         if self.render_mode == "rgb_array":
             from fmdp.render.state_picture import state_picture
 
-            return state_picture(self.mdp, self._copies.obs[0], self.mdp.name)
+            return state_picture(self.mdp, self._engine.obs[0], self.mdp.name)
         warn_no_render_mode(f'gymnasium.make("{GENERIC_ID}", domain=..., render_mode="rgb_array")')
         return None
 

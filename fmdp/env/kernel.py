@@ -9,6 +9,16 @@ horizon's truncation, the observation (relabelled, for domains with hidden roles
 for, the ψ mask of the next state.  Nothing is allocated per step: every output lands in the
 copies' buffers (:class:`Copies`).
 
+Two loops do it.  The one-copy loop (:func:`_steps_template`) steps copies one after another with
+the one-copy step (generated, or the table-driven one for a single environment, which then costs a
+new domain no compilation).  The many-copy loop (:func:`_lanes_template`, what a vector
+environment's ``step`` runs) steps a chunk of :data:`LANE_CHUNK` copies at a time with the domain's
+generated many-copy step, one node after another over the whole chunk: a copy's own work is a chain
+of dependent table reads and draws, and interleaving 256 independent chains is what lets the
+processor overlap them (the game's vector step: 2.9 M → see docs/benchmarks.md).  Each copy draws
+from its own stream in the same order either way, so the two loops give the same transitions
+(tested across chunks).
+
 What the compiled loops take are named records (``typing.NamedTuple``: numba passes them like
 tuples, with attribute access), gathered in :class:`EnvModel` (the domain, read only) and
 :class:`Copies` (the per-copy state and outputs), and held together by one :class:`EnvCore` — a
@@ -37,8 +47,8 @@ import numpy as np
 from numba.core import types
 from numba.experimental import structref
 
-from fmdp.compile.jit import _next_uniform, _reset, _terminal, flat_episodes, flat_model, flatten_rewards, table_step, transition_reward
-from fmdp.compile.codegen import world_step
+from fmdp.compile.jit import _next_uniform, _reset, _terminal, flat_episodes, flat_model, flatten_rewards, table_step, transition_reward_at
+from fmdp.compile.codegen import generated_batch_step, world_step
 from fmdp.compile.specialize import specialized
 from fmdp.errors import DomainError
 
@@ -63,6 +73,8 @@ __all__ = [
 #: What a forbidden action does (the environments' ``invalid_action``), as the kernels' codes.
 INVALID_RULES = {"noop": 0, "penalty": 1, "raise": 2}
 NO_HORIZON = -1
+#: Copies the many-copy step takes at a time (their work vectors stay in the core's L2 cache).
+LANE_CHUNK = 256
 
 
 class Transition(NamedTuple):
@@ -164,7 +176,6 @@ class Copies(NamedTuple):
     episodes: np.ndarray  # (N,) episodes begun since seeding
     order: np.ndarray  # (N, K) canonical object shown as object k
     source: np.ndarray  # (N, features) the model's column observation column j shows (``order`` spelled out per column)
-    obs: np.ndarray  # (N, features) the observations
     index: np.ndarray  # (N,) their flat indices (when the space has at most 2^62 states)
     reward: np.ndarray  # (N,)
     terminated: np.ndarray  # (N,) bool
@@ -173,6 +184,10 @@ class Copies(NamedTuple):
     mask: np.ndarray  # (N, actions) int8 ψ masks (ones where the domain is unconstrained)
     work: np.ndarray  # (columns,) scratch: the transition being computed (slice t, slice t+1, auxiliary)
     stream: np.ndarray  # (1,) uint64 scratch: the xorshift state of the copy being stepped
+    lanes: np.ndarray  # (chunk, columns) scratch: the work vectors of a chunk of copies (the many-copy step)
+    lane_cells: np.ndarray  # lanes as one flat vector (the same memory), which the leaves read at an offset
+    lane_actions: np.ndarray  # (chunk,) the chunk's actions
+    saved: np.ndarray  # (chunk,) uint64: the chunk's streams before the step (a copy that did not move takes its own back)
 
 
 # --- building the records ----------------------------------------------------------------------------
@@ -266,6 +281,7 @@ def env_model(
 
 def new_copies(model: EnvModel, n: int) -> Copies:
     """Buffers for ``n`` copies (states zero until their first reset)."""
+    lanes = np.zeros((min(n, LANE_CHUNK), model.rules.n_columns), dtype=np.int64)
     r, features = model.rules, (n, model.rules.n_features)
     flags = lambda: np.zeros(n, dtype=bool)  # noqa: E731
     return Copies(
@@ -275,7 +291,6 @@ def new_copies(model: EnvModel, n: int) -> Copies:
         episodes=np.zeros(n, dtype=np.int64),
         order=np.tile(np.arange(len(model.objects.columns), dtype=np.int64), (n, 1)),
         source=np.tile(np.arange(r.n_features, dtype=np.int64), (n, 1)),
-        obs=np.zeros(features, dtype=np.int64),
         index=np.zeros(n, dtype=np.int64),
         reward=np.zeros(n),
         terminated=flags(),
@@ -284,6 +299,10 @@ def new_copies(model: EnvModel, n: int) -> Copies:
         mask=np.ones((n, r.n_actions), dtype=np.int8),
         work=np.zeros(r.n_columns, dtype=np.int64),
         stream=np.ones(1, dtype=np.uint64),
+        lanes=lanes,
+        lane_cells=lanes.reshape(-1),
+        lane_actions=np.zeros(len(lanes), dtype=np.int64),
+        saved=np.ones(len(lanes), dtype=np.uint64),
     )
 
 
@@ -294,55 +313,76 @@ class EnvCoreType(types.StructRef):
 
 
 class EnvCore(structref.StructRefProxy):
-    """A domain's :class:`EnvModel` and its :class:`Copies`, passed to a kernel as one object."""
+    """A domain's :class:`EnvModel`, its :class:`Copies` and the (N, features) buffer the
+    observations are written to, passed to a kernel as one object.  The buffer alone can be
+    replaced (:func:`set_observations`): a vector environment hands each step's buffer to its
+    caller and gives the kernel a new one, instead of copying it."""
 
-    def __new__(cls, model: EnvModel, copies: Copies):
-        return _new_core(model, copies)  # compiled once and cached (numba's own constructor is not)
+    def __new__(cls, model: EnvModel, copies: Copies, obs: np.ndarray):
+        return _new_core(model, copies, obs)  # compiled once and cached (numba's own constructor is not)
 
 
-structref.define_proxy(EnvCore, EnvCoreType, ["model", "copies"])
+structref.define_proxy(EnvCore, EnvCoreType, ["model", "copies", "obs"])
 
 
 @numba.njit(cache=True)
-def _new_core(model, copies):  # pragma: no cover - compiled
-    return EnvCore(model, copies)
+def _new_core(model, copies, obs):  # pragma: no cover - compiled
+    return EnvCore(model, copies, obs)
+
+
+@numba.njit(cache=True)
+def set_observations(core, obs):  # pragma: no cover - compiled
+    """The buffer the kernels write observations to from now on (same shape and dtype)."""
+    core.obs = obs
 
 
 # --- the kernels --------------------------------------------------------------------------------------
 # The entry kernels (the functions taking ``core``) read every array they need out of the records once,
 # at the top, and the per-copy loop calls leaf functions with arrays only: a record read inside a loop
 # or passed to a function that branches costs reference counting on each of its arrays (numba's
-# pruning leaves those pairs in place), which made a step ten times slower.  Copies are stepped in the
-# scratch ``work``/``stream`` buffers, so no array view is made per copy, and the leaves are inlined
-# (numba's ``inline="always"``): a call passing seven arrays cost more than the leaf's own work.
+# pruning leaves those pairs in place), which made a step ten times slower.  Copies are stepped in
+# scratch buffers (``work``, or a chunk of ``lanes``) that the leaves read at an offset, so no array
+# view is made per copy, and the leaves are inlined (numba's ``inline="always"``): a call passing
+# seven arrays cost more than the leaf's own work.
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _admits(x, action, action_start, scope_start, scope, stride, table_start, table):  # pragma: no cover - compiled
-    """(s, a) ∈ ψ for the state in slice t of ``x``: every predicate of the action holds (:class:`Admissible`)."""
+def _admits(x, base, action, action_start, scope_start, scope, stride, table_start, table):  # pragma: no cover - compiled
+    """(s, a) ∈ ψ for the state at ``x[base:]``: every predicate of the action holds (:class:`Admissible`)."""
     for k in range(action_start[action], action_start[action + 1]):
         index = table_start[k]
         for j in range(scope_start[k], scope_start[k + 1]):
-            index += x[scope[j]] * stride[j]
+            index += x[base + scope[j]] * stride[j]
         if table[index] == 0:
             return False
     return True
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _write_mask(mask, i, x, action_start, scope_start, scope, stride, table_start, table):  # pragma: no cover - compiled
-    """Row i of ``mask``: ψ of the state in slice t of ``x``, for every action."""
+def _write_mask(mask, i, x, base, action_start, scope_start, scope, stride, table_start, table):  # pragma: no cover - compiled
+    """Row i of ``mask``: ψ of the state at ``x[base:]``, for every action."""
     for a in range(mask.shape[1]):
-        mask[i, a] = 1 if _admits(x, a, action_start, scope_start, scope, stride, table_start, table) else 0
+        mask[i, a] = 1 if _admits(x, base, a, action_start, scope_start, scope, stride, table_start, table) else 0
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _observe(obs, index, i, x, source, strides):  # pragma: no cover - compiled
-    """Row i of ``obs`` (column j shows the model's column ``source[i, j]``) and its flat index."""
+def _observe(obs, index, i, x, base, source, strides):  # pragma: no cover - compiled
+    """Row i of ``obs`` from the state at ``x[base:]`` (column j shows the model's column
+    ``source[i, j]``) and its flat index."""
     for j in range(obs.shape[1]):
-        obs[i, j] = x[source[i, j]]
+        obs[i, j] = x[base + source[i, j]]
     flat = 0
     for j in range(len(strides)):  # only when a flat index is wanted
         flat += obs[i, j] * strides[j]
     index[i] = flat
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _forbidden_step(i, t, reward, terminated, truncated, invalid, rule, penalty, horizon):  # pragma: no cover - compiled
+    """Copy i's step under an action ψ forbids (or no joint action): the state stays, the step counts."""
+    t[i] += 1
+    invalid[i] = True
+    reward[i] = penalty if rule == 1 else 0.0
+    terminated[i] = False
+    truncated[i] = horizon != NO_HORIZON and t[i] >= horizon
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -390,75 +430,132 @@ def reset_copy(core, i):  # pragma: no cover - compiled
     copies.terminated[i] = False
     copies.truncated[i] = False
     copies.invalid[i] = False
-    _observe(copies.obs, copies.index, i, x, copies.source, model.rules.strides)
+    _observe(core.obs, copies.index, i, x, 0, copies.source, model.rules.strides)
     if want_mask:
-        _write_mask(copies.mask, i, x, p.action_start, p.scope_start, p.scope, p.stride, p.table_start, p.table)
+        _write_mask(copies.mask, i, x, 0, p.action_start, p.scope_start, p.scope, p.stride, p.table_start, p.table)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def first_refused(core, actions, autoreset):  # pragma: no cover - compiled
+    """-1, or the first copy whose action ψ forbids (or that names no joint action) when the rule is
+    ``invalid = "raise"`` — checked before any copy moves, so that nothing changes then.  A copy
+    whose episode ended and that autoreset will reset is not checked."""
+    model, copies = core.model, core.copies
+    action_start, scope_start, scope, stride, table_start, table = model.admissible
+    if model.rules.invalid != 2:
+        return -1
+    state, x, terminated, truncated = copies.state, copies.work, copies.terminated, copies.truncated
+    for i in range(len(actions)):
+        if autoreset and (terminated[i] or truncated[i]):
+            continue
+        for j in range(state.shape[1]):
+            x[j] = state[i, j]
+        if actions[i] >= model.rules.n_actions or (
+            model.rules.constrained and not _admits(x, 0, actions[i], action_start, scope_start, scope, stride, table_start, table)
+        ):
+            return i
+    return -1
 
 
 def _steps_template(core, actions, autoreset):  # pragma: no cover - compiled
-    """Every copy one step.  With ``autoreset`` (the vector environment: Gymnasium's next-step
-    autoreset) a copy whose episode ended resets and ignores its action.  The action ``n_actions``
-    stands for "no joint action" (a named action no joint action sets): forbidden, like one ψ forbids.  Returns -1, or the first
-    copy whose action ψ forbids under ``invalid = "raise"`` — checked before any copy moves, so that
-    nothing changes then.  A template: :func:`fmdp.compile.specialize.specialized` binds ``step``."""
+    """Every copy one step, one copy after another.  With ``autoreset`` (the vector environment:
+    Gymnasium's next-step autoreset) a copy whose episode ended resets and ignores its action.  The
+    action ``n_actions`` stands for "no joint action" (a named action no joint action sets):
+    forbidden, like one ψ forbids.  Returns -1, or :func:`first_refused`'s copy (nothing moved).  A
+    template: :func:`fmdp.compile.specialize.specialized` binds ``step``."""
+    refused = first_refused(core, actions, autoreset)
+    if refused >= 0:
+        return refused
     model, copies = core.model, core.copies
     meta, block, parents, cumulative, argmax, first = model.transition
     w_start, w_scope, w_stride, w_table_start, w_table, w_applies = model.rewards
     e_start, e_position, e_mask_start, e_mask = model.terminal
     action_start, scope_start, scope, stride, table_start, table = model.admissible
-    m, horizon, rule, penalty, n_actions = (
-        model.rules.n_features,
-        model.rules.horizon,
-        model.rules.invalid,
-        model.rules.penalty,
-        model.rules.n_actions,
-    )
-    constrained, strides = model.rules.constrained, model.rules.strides
+    m, horizon, rule, penalty = model.rules.n_features, model.rules.horizon, model.rules.invalid, model.rules.penalty
+    n_actions, constrained, strides = model.rules.n_actions, model.rules.constrained, model.rules.strides
     want_mask = constrained and model.rules.want_mask
     state, t, rng, source = copies.state, copies.t, copies.rng, copies.source
-    obs, index, reward, terminated, truncated = copies.obs, copies.index, copies.reward, copies.terminated, copies.truncated
+    obs, index, reward, terminated, truncated = core.obs, copies.index, copies.reward, copies.terminated, copies.truncated
     invalid, mask, x, stream = copies.invalid, copies.mask, copies.work, copies.stream
-    n = len(t)
-    if rule == 2:
-        for i in range(n):
-            for j in range(m):
-                x[j] = state[i, j]
-            if autoreset and (terminated[i] or truncated[i]):  # an ended episode: this step resets it
-                continue
-            if (
-                actions[i] >= n_actions
-                or constrained
-                and not _admits(x, actions[i], action_start, scope_start, scope, stride, table_start, table)
-            ):
-                return i
-    for i in range(n):
+    for i in range(len(t)):
         if autoreset and (terminated[i] or truncated[i]):
             reset_copy(core, i)
             continue
         a = actions[i]
         for j in range(m):
             x[j] = state[i, j]
-        if a >= n_actions or constrained and not _admits(x, a, action_start, scope_start, scope, stride, table_start, table):
-            t[i] += 1  # a forbidden action: the state stays, the step counts
-            invalid[i] = True
-            reward[i] = penalty if rule == 1 else 0.0
-            terminated[i] = False
-            truncated[i] = horizon != NO_HORIZON and t[i] >= horizon
-        else:
-            stream[0] = rng[i]
-            step(x, a, stream, meta, block, parents, cumulative, argmax, first)  # noqa: F821 - bound by specialized
-            rng[i] = stream[0]
-            reward[i] = transition_reward(x, a, w_start, w_scope, w_stride, w_table_start, w_table, w_applies)
+        if a >= n_actions or constrained and not _admits(x, 0, a, action_start, scope_start, scope, stride, table_start, table):
+            _forbidden_step(i, t, reward, terminated, truncated, invalid, rule, penalty, horizon)
+            _observe(obs, index, i, x, 0, source, strides)  # unchanged, but every row is written (a new buffer)
+            continue
+        stream[0] = rng[i]
+        step(x, a, stream, meta, block, parents, cumulative, argmax, first)  # noqa: F821 - bound by specialized
+        rng[i] = stream[0]
+        reward[i] = transition_reward_at(x, 0, a, w_start, w_scope, w_stride, w_table_start, w_table, w_applies)
+        for j in range(m):
+            state[i, j] = x[m + j]
+        t[i] += 1
+        invalid[i] = False
+        terminated[i] = _terminal(x, m, e_start, e_position, e_mask_start, e_mask)
+        truncated[i] = not terminated[i] and horizon != NO_HORIZON and t[i] >= horizon
+        _observe(obs, index, i, x, m, source, strides)
+        if want_mask:
+            _write_mask(mask, i, x, m, action_start, scope_start, scope, stride, table_start, table)
+    return -1
+
+
+def _lanes_template(core, actions, autoreset):  # pragma: no cover - compiled
+    """:func:`_steps_template`'s step (the same transitions, draw for draw), with the world stepped a
+    chunk of copies at a time by the domain's generated many-copy step
+    (:func:`fmdp.compile.codegen.batch_step_source`: node by node over the chunk, so the copies'
+    independent work overlaps).  Every copy of the chunk is stepped; a copy that resets or whose
+    action is forbidden then takes back its stream as it was, and its state never left ``state``.
+    A template: :func:`fmdp.compile.specialize.specialized` binds ``batch_step``."""
+    refused = first_refused(core, actions, autoreset)
+    if refused >= 0:
+        return refused
+    model, copies = core.model, core.copies
+    cumulative, argmax, first = model.transition.cumulative, model.transition.argmax, model.transition.first
+    w_start, w_scope, w_stride, w_table_start, w_table, w_applies = model.rewards
+    e_start, e_position, e_mask_start, e_mask = model.terminal
+    action_start, scope_start, scope, stride, table_start, table = model.admissible
+    m, columns, horizon, rule, penalty = model.rules.n_features, model.rules.n_columns, model.rules.horizon, model.rules.invalid, model.rules.penalty
+    n_actions, constrained, strides = model.rules.n_actions, model.rules.constrained, model.rules.strides
+    want_mask = constrained and model.rules.want_mask
+    state, t, rng, source = copies.state, copies.t, copies.rng, copies.source
+    obs, index, reward, terminated, truncated = core.obs, copies.index, copies.reward, copies.terminated, copies.truncated
+    invalid, mask = copies.invalid, copies.mask
+    lanes, cells, lane_actions, saved = copies.lanes, copies.lane_cells, copies.lane_actions, copies.saved
+    n, chunk = len(t), lanes.shape[0]
+    for lo in range(0, n, chunk):
+        width = min(chunk, n - lo)
+        for k in range(width):
+            lane_actions[k] = actions[lo + k]
+            saved[k] = rng[lo + k]
             for j in range(m):
-                x[j] = x[m + j]
-                state[i, j] = x[j]
+                lanes[k, j] = state[lo + k, j]
+        batch_step(lanes, lane_actions, rng, lo, width, cumulative, argmax, first)  # noqa: F821 - bound by specialized
+        for k in range(width):
+            i, base, a = lo + k, k * columns, lane_actions[k]
+            if autoreset and (terminated[i] or truncated[i]):
+                rng[i] = saved[k]
+                reset_copy(core, i)
+                continue
+            if a >= n_actions or constrained and not _admits(cells, base, a, action_start, scope_start, scope, stride, table_start, table):
+                rng[i] = saved[k]
+                _forbidden_step(i, t, reward, terminated, truncated, invalid, rule, penalty, horizon)
+                _observe(obs, index, i, cells, base, source, strides)  # unchanged, but every row is written (a new buffer)
+                continue
+            reward[i] = transition_reward_at(cells, base, a, w_start, w_scope, w_stride, w_table_start, w_table, w_applies)
+            for j in range(m):
+                state[i, j] = lanes[k, m + j]
             t[i] += 1
             invalid[i] = False
-            terminated[i] = _terminal(x, 0, e_start, e_position, e_mask_start, e_mask)
+            terminated[i] = _terminal(cells, base + m, e_start, e_position, e_mask_start, e_mask)
             truncated[i] = not terminated[i] and horizon != NO_HORIZON and t[i] >= horizon
-            _observe(obs, index, i, x, source, strides)
+            _observe(obs, index, i, cells, base + m, source, strides)
             if want_mask:
-                _write_mask(mask, i, x, action_start, scope_start, scope, stride, table_start, table)
+                _write_mask(mask, i, cells, base + m, action_start, scope_start, scope, stride, table_start, table)
     return -1
 
 
@@ -470,9 +567,9 @@ def observe_copy(core, i):  # pragma: no cover - compiled
     x, state = copies.work, copies.state
     for j in range(state.shape[1]):
         x[j] = state[i, j]
-    _observe(copies.obs, copies.index, i, x, copies.source, model.rules.strides)
+    _observe(core.obs, copies.index, i, x, 0, copies.source, model.rules.strides)
     if model.rules.constrained:
-        _write_mask(copies.mask, i, x, p.action_start, p.scope_start, p.scope, p.stride, p.table_start, p.table)
+        _write_mask(copies.mask, i, x, 0, p.action_start, p.scope_start, p.scope, p.stride, p.table_start, p.table)
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -482,7 +579,7 @@ def mask_copy(core, i):  # pragma: no cover - compiled
     x, state = copies.work, copies.state
     for j in range(state.shape[1]):
         x[j] = state[i, j]
-    _write_mask(copies.mask, i, x, p.action_start, p.scope_start, p.scope, p.stride, p.table_start, p.table)
+    _write_mask(copies.mask, i, x, 0, p.action_start, p.scope_start, p.scope, p.stride, p.table_start, p.table)
 
 
 class Engine:
@@ -504,11 +601,16 @@ class Engine:
     ) -> None:
         self.model = env_model(mdp, horizon, invalid, penalty, objects, want_mask, flat)
         self.copies = new_copies(self.model, n)
-        self.core = EnvCore(self.model, self.copies)
+        self.obs = np.zeros((n, self.model.rules.n_features), dtype=np.int64)  # the observations (see :meth:`renew_observations`)
+        self.core = EnvCore(self.model, self.copies, self.obs)
         # the generated step (fastest per step, compiled once per model structure) or the table-driven one
         # (compiled once for every model; the same draws and next states): a single environment's step
         # is dominated by Python, so it takes the table-driven one and a new domain costs no compilation
-        self._steps = specialized(_steps_template, step=world_step(flat_model(mdp)) if generated else table_step)
+        flat_tables = flat_model(mdp)
+        self._steps = specialized(_steps_template, step=world_step(flat_tables) if generated else table_step)
+        # N copies at once: the generated many-copy step where the model is small enough to generate
+        lanes = generated_batch_step(flat_tables) if generated else None
+        self._all = self._steps if lanes is None else specialized(_lanes_template, batch_step=lanes)
         self._one = np.zeros(1, dtype=np.int64)
 
     def seed(self, i: int, rng: np.random.Generator) -> None:
@@ -526,7 +628,19 @@ class Engine:
 
     def step_all(self, actions: np.ndarray, autoreset: bool = True) -> int:
         """One step of every copy; -1, or the first copy refused under ``"raise"`` (nothing changed then)."""
-        return self._steps(self.core, actions, autoreset)
+        return self._all(self.core, actions, autoreset)
+
+    def renew_observations(self) -> np.ndarray:
+        """Give the kernels a new observation buffer, to be filled by the next step (which writes every
+        copy's row); the previous one, returned, is never written again (its holder keeps it)."""
+        previous, self.obs = self.obs, np.empty_like(self.obs)
+        set_observations(self.core, self.obs)
+        return previous
+
+    def restore_observations(self, previous: np.ndarray) -> None:
+        """Undo :meth:`renew_observations` (a step refused before any copy moved wrote nothing)."""
+        self.obs = previous
+        set_observations(self.core, previous)
 
     def mask(self, i: int) -> None:
         mask_copy(self.core, i)

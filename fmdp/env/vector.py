@@ -86,17 +86,23 @@ class FactoredMDPVectorEnv(VectorEnv):
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
         chosen = self._reset_mask(options)
         seeds = self._seeds(seed)
-        for i in np.flatnonzero(chosen):
-            if seeds[i] is not None or not self._seeded:
-                self._engine.seed(i, seeding.np_random(seeds[i])[0])
-            self._engine.reset(int(i))
+        self._engine.renew_observations()  # the caller keeps the last step's observations
+        for i in range(self.num_envs):
+            if not chosen[i]:
+                self._engine.observe(i)
+            else:
+                if seeds[i] is not None or not self._seeded:
+                    self._engine.seed(i, seeding.np_random(seeds[i])[0])
+                self._engine.reset(i)
         self._seeded = True
         return self._observations(), self._infos()
 
     def step(self, actions):
         actions = self._actions(actions)
+        previous = self._engine.renew_observations()  # this step's observations land in a new buffer, handed over whole
         refused = self._engine.step_all(actions)
         if refused >= 0:
+            self._engine.restore_observations(previous)
             raise DomainError(
                 "actions",
                 "actions ψ admits in each copy's state (info['action_mask'])",
@@ -141,9 +147,11 @@ class FactoredMDPVectorEnv(VectorEnv):
         return np.ascontiguousarray(a, dtype=np.int64)
 
     def _observations(self):
+        """The observations just written: the kernel's buffer itself (it writes the next step's into a
+        new one), the flat indices copied, or the named arrays."""
         if self.observation == "dict":
-            return self.named.observe_batch(self._copies.obs)
-        return (self._copies.index if self.flat else self._copies.obs).copy()
+            return self.named.observe_batch(self._engine.obs)
+        return self._copies.index.copy() if self.flat else self._engine.obs
 
     def _infos(self) -> dict[str, Any]:
         c, every = self._copies, np.ones(self.num_envs, dtype=bool)
