@@ -192,17 +192,18 @@ SCALE = 1.0 / 9007199254740992.0
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def batch_step(lanes, actions, streams, lo, width, cumulative, argmax, first):  # pragma: no cover - compiled
-    """The generated step of copies lo .. lo + width at once: row k of ``lanes`` (copies x columns)
-    is copy lo + k's work vector, ``actions[k]`` its action, ``streams[lo + k]`` its xorshift64*
-    state.  Node by node over the copies, each copy drawing its uniforms in the order the one-copy
-    step does, so each lane ends as that step would leave its x."""
+def batch_step(lanes, actions, streams, width, bases, cumulative, argmax, first):  # pragma: no cover - compiled
+    """The generated step of ``width`` copies at once: row k of ``lanes`` (copies x columns) is a
+    copy's work vector, ``actions[k]`` its action, ``streams[k]`` its xorshift64* state, ``bases[i, a]``
+    node i's first row under action a.  Node by node over the copies, each copy drawing its uniforms in
+    the order the one-copy step does, so each lane ends as that step would leave its x."""
 '''
 
 
-def _batch_row_base(bases: list[int]) -> str:
-    """:func:`_row_base` for lane k (the action of its copy)."""
-    return _row_base(bases).replace("action ==", "actions[k] ==")
+def _batch_row_base(node: int, bases: list[int]) -> str:
+    """Node ``node``'s first row for lane k: a literal, or read from the bases table by the copy's
+    action (one load, where a chain of comparisons would cost one per action)."""
+    return str(bases[0]) if len(set(bases)) == 1 else f"bases[{node}, actions[k]]"
 
 
 def batch_step_source(flat: FlatModel) -> str | None:
@@ -215,14 +216,20 @@ def batch_step_source(flat: FlatModel) -> str | None:
     lines = [_BATCH_HEADER.rstrip("\n")]
     for i in range(meta.shape[0]):
         column, auxiliary, width, first_parent, end_parent, block_rows, cumulative_start, row_start = (int(v) for v in meta[i, :8])
-        base = _batch_row_base([int(block[i, a]) * block_rows for a in range(block.shape[1])])
+        base = _batch_row_base(i, [int(block[i, a]) * block_rows for a in range(block.shape[1])])
         terms = [f"lanes[k, {int(parents[j, 0])}] * {int(parents[j, 1])}" for j in range(first_parent, end_parent)]
         lines.append("    for k in range(width):")
         lines.append(f"        r = {' + '.join([base, *terms])}")
         if auxiliary:
             lines.append(f"        lanes[k, {column}] = argmax[numba.uint64({row_start} + r)]")
             continue
-        lines += ["        s = streams[lo + k]", "        s ^= s >> A", "        s ^= s << B", "        s ^= s >> C", "        streams[lo + k] = s"]
+        lines += [
+            "        s = streams[k]",
+            "        s ^= s >> A",
+            "        s ^= s << B",
+            "        s ^= s >> C",
+            "        streams[k] = s",
+        ]
         lines.append("        u = ((s * M) >> S) * SCALE")
         window = width - 1
         if window == 0:

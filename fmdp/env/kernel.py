@@ -78,7 +78,7 @@ LANE_CHUNK = 256
 
 
 class Transition(NamedTuple):
-    """The flat model's sampler arrays (:class:`fmdp.compile.jit.FlatModel`)."""
+    """The flat model's sampler arrays (:class:`fmdp.compile.jit.FlatModel`: its ``arrays``, then its ``bases``)."""
 
     meta: np.ndarray
     block: np.ndarray
@@ -86,6 +86,7 @@ class Transition(NamedTuple):
     cumulative: np.ndarray
     argmax: np.ndarray
     first: np.ndarray
+    bases: np.ndarray  # (nodes, actions): node i's first row under action a (what the many-copy step reads)
 
 
 class Rewards(NamedTuple):
@@ -186,8 +187,9 @@ class Copies(NamedTuple):
     stream: np.ndarray  # (1,) uint64 scratch: the xorshift state of the copy being stepped
     lanes: np.ndarray  # (chunk, columns) scratch: the work vectors of a chunk of copies (the many-copy step)
     lane_cells: np.ndarray  # lanes as one flat vector (the same memory), which the leaves read at an offset
-    lane_actions: np.ndarray  # (chunk,) the chunk's actions
-    saved: np.ndarray  # (chunk,) uint64: the chunk's streams before the step (a copy that did not move takes its own back)
+    lane_copy: np.ndarray  # (chunk,) the copy in each lane
+    lane_actions: np.ndarray  # (chunk,) its action
+    lane_streams: np.ndarray  # (chunk,) uint64: its xorshift state, while it steps
 
 
 # --- building the records ----------------------------------------------------------------------------
@@ -269,7 +271,7 @@ def env_model(
         strides,
     )
     return EnvModel(
-        Transition(*flat.arrays),
+        Transition(*flat.arrays, bases=flat.bases),
         rewards,
         Initial(episodes.init_scope_start, episodes.init_scope, episodes.init_cards, episodes.init_table_start, episodes.init_cumulative),
         Terminal(episodes.term_start, episodes.term_position, episodes.term_mask_start, episodes.term_mask),
@@ -301,8 +303,9 @@ def new_copies(model: EnvModel, n: int) -> Copies:
         stream=np.ones(1, dtype=np.uint64),
         lanes=lanes,
         lane_cells=lanes.reshape(-1),
+        lane_copy=np.zeros(len(lanes), dtype=np.int64),
         lane_actions=np.zeros(len(lanes), dtype=np.int64),
-        saved=np.ones(len(lanes), dtype=np.uint64),
+        lane_streams=np.ones(len(lanes), dtype=np.uint64),
     )
 
 
@@ -467,7 +470,9 @@ def _steps_template(core, actions, autoreset):  # pragma: no cover - compiled
     if refused >= 0:
         return refused
     model, copies = core.model, core.copies
-    meta, block, parents, cumulative, argmax, first = model.transition
+    sampler = model.transition
+    meta, block, parents, cumulative = sampler.meta, sampler.block, sampler.parents, sampler.cumulative
+    argmax, first = sampler.argmax, sampler.first
     w_start, w_scope, w_stride, w_table_start, w_table, w_applies = model.rewards
     e_start, e_position, e_mask_start, e_mask = model.terminal
     action_start, scope_start, scope, stride, table_start, table = model.admissible
@@ -505,57 +510,75 @@ def _steps_template(core, actions, autoreset):  # pragma: no cover - compiled
 
 
 def _lanes_template(core, actions, autoreset):  # pragma: no cover - compiled
-    """:func:`_steps_template`'s step (the same transitions, draw for draw), with the world stepped a
-    chunk of copies at a time by the domain's generated many-copy step
-    (:func:`fmdp.compile.codegen.batch_step_source`: node by node over the chunk, so the copies'
-    independent work overlaps).  Every copy of the chunk is stepped; a copy that resets or whose
-    action is forbidden then takes back its stream as it was, and its state never left ``state``.
-    A template: :func:`fmdp.compile.specialize.specialized` binds ``batch_step``."""
+    """:func:`_steps_template`'s step (the same transitions, draw for draw), with the world stepped
+    by the domain's generated many-copy step (:func:`fmdp.compile.codegen.batch_step_source`: node by
+    node over a chunk of copies, so their independent work overlaps).  Copies are taken in order; one
+    whose episode ended resets and one whose action is forbidden stays, there and then, and the
+    others fill the chunk's lanes, :data:`LANE_CHUNK` at a time, each with its own stream.  A
+    template: :func:`fmdp.compile.specialize.specialized` binds ``batch_step``."""
     refused = first_refused(core, actions, autoreset)
     if refused >= 0:
         return refused
     model, copies = core.model, core.copies
-    cumulative, argmax, first = model.transition.cumulative, model.transition.argmax, model.transition.first
+    sampler = model.transition
+    bases, cumulative, argmax, first = sampler.bases, sampler.cumulative, sampler.argmax, sampler.first
     w_start, w_scope, w_stride, w_table_start, w_table, w_applies = model.rewards
     e_start, e_position, e_mask_start, e_mask = model.terminal
     action_start, scope_start, scope, stride, table_start, table = model.admissible
-    m, columns, horizon, rule, penalty = model.rules.n_features, model.rules.n_columns, model.rules.horizon, model.rules.invalid, model.rules.penalty
+    m, columns, horizon, rule, penalty = (
+        model.rules.n_features,
+        model.rules.n_columns,
+        model.rules.horizon,
+        model.rules.invalid,
+        model.rules.penalty,
+    )
     n_actions, constrained, strides = model.rules.n_actions, model.rules.constrained, model.rules.strides
     want_mask = constrained and model.rules.want_mask
     state, t, rng, source = copies.state, copies.t, copies.rng, copies.source
     obs, index, reward, terminated, truncated = core.obs, copies.index, copies.reward, copies.terminated, copies.truncated
     invalid, mask = copies.invalid, copies.mask
-    lanes, cells, lane_actions, saved = copies.lanes, copies.lane_cells, copies.lane_actions, copies.saved
-    n, chunk = len(t), lanes.shape[0]
-    for lo in range(0, n, chunk):
-        width = min(chunk, n - lo)
-        for k in range(width):
-            lane_actions[k] = actions[lo + k]
-            saved[k] = rng[lo + k]
-            for j in range(m):
-                lanes[k, j] = state[lo + k, j]
-        batch_step(lanes, lane_actions, rng, lo, width, cumulative, argmax, first)  # noqa: F821 - bound by specialized
-        for k in range(width):
-            i, base, a = lo + k, k * columns, lane_actions[k]
+    lanes, cells, lane_copy, lane_actions, lane_streams = (
+        copies.lanes,
+        copies.lane_cells,
+        copies.lane_copy,
+        copies.lane_actions,
+        copies.lane_streams,
+    )
+    n, chunk, i = len(t), lanes.shape[0], 0
+    while i < n:
+        width = 0  # fill the lanes with copies that move
+        while width < chunk and i < n:
+            a, base = actions[i], width * columns
             if autoreset and (terminated[i] or truncated[i]):
-                rng[i] = saved[k]
                 reset_copy(core, i)
-                continue
-            if a >= n_actions or constrained and not _admits(cells, base, a, action_start, scope_start, scope, stride, table_start, table):
-                rng[i] = saved[k]
-                _forbidden_step(i, t, reward, terminated, truncated, invalid, rule, penalty, horizon)
-                _observe(obs, index, i, cells, base, source, strides)  # unchanged, but every row is written (a new buffer)
-                continue
-            reward[i] = transition_reward_at(cells, base, a, w_start, w_scope, w_stride, w_table_start, w_table, w_applies)
+            else:
+                for j in range(m):
+                    lanes[width, j] = state[i, j]
+                if (
+                    a >= n_actions
+                    or constrained
+                    and not _admits(cells, base, a, action_start, scope_start, scope, stride, table_start, table)
+                ):
+                    _forbidden_step(i, t, reward, terminated, truncated, invalid, rule, penalty, horizon)
+                    _observe(obs, index, i, cells, base, source, strides)  # unchanged, but every row is written (a new buffer)
+                else:
+                    lane_copy[width], lane_actions[width], lane_streams[width] = i, a, rng[i]
+                    width += 1
+            i += 1
+        batch_step(lanes, lane_actions, lane_streams, width, bases, cumulative, argmax, first)  # noqa: F821 - bound by specialized
+        for k in range(width):
+            c, base, a = lane_copy[k], k * columns, lane_actions[k]
+            rng[c] = lane_streams[k]
+            reward[c] = transition_reward_at(cells, base, a, w_start, w_scope, w_stride, w_table_start, w_table, w_applies)
             for j in range(m):
-                state[i, j] = lanes[k, m + j]
-            t[i] += 1
-            invalid[i] = False
-            terminated[i] = _terminal(cells, base + m, e_start, e_position, e_mask_start, e_mask)
-            truncated[i] = not terminated[i] and horizon != NO_HORIZON and t[i] >= horizon
-            _observe(obs, index, i, cells, base + m, source, strides)
+                state[c, j] = lanes[k, m + j]
+            t[c] += 1
+            invalid[c] = False
+            terminated[c] = _terminal(cells, base + m, e_start, e_position, e_mask_start, e_mask)
+            truncated[c] = not terminated[c] and horizon != NO_HORIZON and t[c] >= horizon
+            _observe(obs, index, c, cells, base + m, source, strides)
             if want_mask:
-                _write_mask(mask, i, cells, base + m, action_start, scope_start, scope, stride, table_start, table)
+                _write_mask(mask, c, cells, base + m, action_start, scope_start, scope, stride, table_start, table)
     return -1
 
 
