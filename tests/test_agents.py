@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import assert_same_runs, live_processes, run_files
+from helpers import assert_resumes, assert_same_runs, interrupt_when_saved, live_processes, run_files, run_fmdp, wait_until
 from domains.deictic_game.settings import agent_config, game_kernels
 from inference.agents import TransitionBuffer, _world_episode, _world_phase, relabelling, run_dos, run_if
 from fmdp.compile.jit import FastRandom
@@ -270,24 +270,10 @@ def processes_mentioning(text):
 def test_an_interrupted_reproduction_resumes(tmp_path):
     out = tmp_path / "resume"
     command = reproduce(out, "--workers", "1", "--episodes", "60", "--nlearn", "20000")  # ~3 s a DOS run: time to kill between runs
-    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    runs = out / "runs"
-    deadline = time.time() + 120
-    while time.time() < deadline and not (runs.exists() and any(runs.glob("*-000.npz"))):
-        time.sleep(0.05)
-    proc.kill()  # SIGKILL: no chance to clean up; its workers must still not outlive it
-    proc.wait()
-    deadline = time.time() + 10
-    while time.time() < deadline and processes_mentioning(str(out)):
-        time.sleep(0.1)
-    assert not processes_mentioning(str(out)), "a worker outlived the killed reproduction"
-    finished = {p.name: p.stat().st_mtime_ns for p in runs.glob("*.npz")}
-    assert finished, "the first run should have finished before the kill"
-    done = subprocess.run(command, capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    assert f"{len(finished)} runs already done" in done.stderr
-    for name, mtime in finished.items():
-        assert (runs / name).stat().st_mtime_ns == mtime  # kept, not recomputed
+    stopped = interrupt_when_saved(command, out, how=None)  # SIGKILL: no chance to clean up; its workers must still not outlive it
+    assert wait_until(lambda: not processes_mentioning(str(out)), timeout=10), "a worker outlived the killed reproduction"
+    assert stopped.saved, "the first run should have finished before the kill"
+    assert_resumes(command, out, stopped)
     fresh = tmp_path / "fresh"
     assert subprocess.run(reproduce(fresh, "--workers", "2", "--episodes", "60", "--nlearn", "20000"), capture_output=True).returncode == 0
     assert_same_runs(run_files(out), run_files(fresh))
@@ -379,7 +365,7 @@ def test_bad_arguments(tmp_path):
             [sys.executable, "-m", "fmdp", "reproduce", "figure2", flag, value, "--out", str(tmp_path)], capture_output=True, text=True
         )
         assert bad.returncode == 2 and flag in bad.stderr and expected in bad.stderr and "Traceback" not in bad.stderr, bad.stderr
-    bad = subprocess.run([sys.executable, "-m", "fmdp", "reproduce", "figure3"], capture_output=True, text=True)
+    bad = run_fmdp("reproduce", "figure3")
     assert bad.returncode == 2 and "did you mean 'figure2'?" in bad.stderr
 
 

@@ -7,8 +7,8 @@ import ast
 from pathlib import Path
 
 import networkx as nx
+from helpers import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 #: Lower layers first; a module may import its own layer's modules and any layer before it.
 LAYERS = [
     "fmdp.errors",

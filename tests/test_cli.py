@@ -5,20 +5,15 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
 import fmdp
+from helpers import ROOT, run_fmdp
 
-ROOT = Path(__file__).resolve().parents[1]
 COFFEE = ROOT / "domains" / "coffee_robot" / "domain.toml"
 STATE = "huc=no,hrc=yes,w=no,r=yes,u=no,l=office"
 NEXT = "huc=yes,hrc=no,w=no,r=yes,u=no,l=office"
-
-
-def fmdp_cli(*args):
-    return subprocess.run([sys.executable, "-m", "fmdp", *map(str, args)], capture_output=True, text=True, cwd=ROOT)
 
 
 def assert_user_error(run, *fragments):
@@ -31,17 +26,17 @@ def assert_user_error(run, *fragments):
 
 
 def test_check_valid_file():
-    run = fmdp_cli("check", COFFEE)
+    run = run_fmdp("check", COFFEE)
     assert run.returncode == 0, run.stderr
     assert run.stdout.count("\n") == 1 and "ok" in run.stdout and "64 states" in run.stdout and "pgmpy models checked" in run.stdout
 
 
 def test_check_missing_file():
-    assert_user_error(fmdp_cli("check", "nowhere/domain.toml"), "nowhere/domain.toml: file", "readable")
+    assert_user_error(run_fmdp("check", "nowhere/domain.toml"), "nowhere/domain.toml: file", "readable")
 
 
 def test_info_lists_variables_parents_and_bytes():
-    run = fmdp_cli("info", "sysadmin", "--param", "n=3")
+    run = run_fmdp("info", "sysadmin", "--param", "n=3")
     assert run.returncode == 0, run.stderr
     out = run.stdout
     assert "3 variables, 8 states; 4 actions" in out
@@ -51,7 +46,7 @@ def test_info_lists_variables_parents_and_bytes():
 
 
 def test_prob_prints_p_and_log_p():
-    run = fmdp_cli("prob", "coffee_robot", "--state", STATE, "--action", "delc", "--next", NEXT)
+    run = run_fmdp("prob", "coffee_robot", "--state", STATE, "--action", "delc", "--next", NEXT)
     assert run.returncode == 0, run.stderr
     expected = 0.75 * 0.9 * 0.63  # huc' (delivered), hrc' (handed over), r' (rain persists)
     p_line, logp_line = run.stdout.strip().splitlines()
@@ -60,35 +55,35 @@ def test_prob_prints_p_and_log_p():
 
 
 def test_prob_projected_on_features():
-    run = fmdp_cli("prob", COFFEE, "--state", STATE, "--action", "delc", "--next", NEXT, "--features", "huc,hrc")
+    run = run_fmdp("prob", COFFEE, "--state", STATE, "--action", "delc", "--next", NEXT, "--features", "huc,hrc")
     assert run.returncode == 0, run.stderr
     assert float(run.stdout.splitlines()[0].split("=")[-1]) == pytest.approx(0.75 * 0.9, abs=1e-15)
 
 
 def test_prob_bad_state_value_names_the_near_state():
     assert_user_error(
-        fmdp_cli("prob", "coffee_robot", "--state", STATE.replace("office", "offce"), "--action", "delc", "--next", NEXT),
+        run_fmdp("prob", "coffee_robot", "--state", STATE.replace("office", "offce"), "--action", "delc", "--next", NEXT),
         "'offce'",
         "did you mean 'office'?",
     )
 
 
 def test_prob_invalid_action():
-    assert_user_error(fmdp_cli("prob", "coffee_robot", "--state", STATE, "--action", "fly", "--next", NEXT), "action", "'fly'")
+    assert_user_error(run_fmdp("prob", "coffee_robot", "--state", STATE, "--action", "fly", "--next", NEXT), "action", "'fly'")
 
 
 def test_unknown_domain_name():
-    assert_user_error(fmdp_cli("info", "sysadmn"), "did you mean 'sysadmin'?")
+    assert_user_error(run_fmdp("info", "sysadmn"), "did you mean 'sysadmin'?")
 
 
 def test_bad_parameter_argument():
-    assert_user_error(fmdp_cli("info", "sysadmin", "--param", "n"), "NAME=VALUE")
-    assert_user_error(fmdp_cli("info", "sysadmin", "--param", "nn=3"), "did you mean 'n'?")
+    assert_user_error(run_fmdp("info", "sysadmin", "--param", "n"), "NAME=VALUE")
+    assert_user_error(run_fmdp("info", "sysadmin", "--param", "nn=3"), "did you mean 'n'?")
 
 
 def test_unknown_command_and_benchmark():
-    assert fmdp_cli("frobnicate").returncode == 2
-    assert_user_error(fmdp_cli("bench", "kernal"), "did you mean 'kernel'?")
+    assert run_fmdp("frobnicate").returncode == 2
+    assert_user_error(run_fmdp("bench", "kernal"), "did you mean 'kernel'?")
 
 
 @pytest.mark.parametrize("where", ["missing parent", "a directory", "a file as the parent", "read-only folder"])
@@ -104,7 +99,7 @@ def test_bad_out_paths_get_one_line(tmp_path, where, command):
         "read-only folder": tmp_path / "ro" / "x.out",
     }[where]
     try:
-        run = fmdp_cli(*command, "--out", target)
+        run = run_fmdp(*command, "--out", target)
     finally:
         (tmp_path / "ro").chmod(0o700)
     if where == "read-only folder" and run.returncode == 0:  # root ignores permissions: the write must then succeed
@@ -120,7 +115,7 @@ def test_bad_out_folder_for_a_reproduction(tmp_path, where):
     (tmp_path / "ro").chmod(0o500)
     target = tmp_path / "afile" if where == "a file" else tmp_path / "ro" / "new" / "deeper"
     try:
-        run = fmdp_cli("reproduce", "figure2", "--quick", "--out", target)
+        run = run_fmdp("reproduce", "figure2", "--quick", "--out", target)
     finally:
         (tmp_path / "ro").chmod(0o700)
     if where == "read-only parent" and run.returncode == 0:  # running as root: permissions do not apply
@@ -178,13 +173,13 @@ def test_a_long_command_stops_on_a_signal_with_one_line(sig, code):
 
 
 def test_reproduce_and_bench_help_list_their_targets_a_line_each():
-    reproduce = fmdp_cli("reproduce", "--help")
+    reproduce = run_fmdp("reproduce", "--help")
     assert reproduce.returncode == 0 and re.search(r"^\s+figure2\s+Figure 2 of the paper", reproduce.stdout, re.M), reproduce.stdout
-    bench = fmdp_cli("bench", "--help")
+    bench = run_fmdp("bench", "--help")
     assert bench.returncode == 0
     for name in ("agents", "game", "kernel", "spudd", "weights"):
         assert re.search(rf"^\s+{name}\s+\S", bench.stdout, re.M), bench.stdout
-    assert_user_error(fmdp_cli("reproduce"), "the name of an experiment", "figure2")
+    assert_user_error(run_fmdp("reproduce"), "the name of an experiment", "figure2")
 
 
 def _undocumented(parser, where):
@@ -219,20 +214,20 @@ def test_type_errors_name_kinds_in_words(tmp_path):
     path.write_text(
         '[parameters]\nn = 3\n[[variables]]\nname = 1\nstates = ["a"]\n[[actions]]\nname = "go"\n[[cpds]]\nchild = "x"\nmechanism = "uniform"\n'
     )
-    run = fmdp_cli("check", path)
+    run = run_fmdp("check", path)
     assert run.returncode == 2 and "expected a string, found an integer 1" in run.stderr, run.stderr
-    run = fmdp_cli("info", "sysadmin", "--param", "n=2.5")
+    run = run_fmdp("info", "sysadmin", "--param", "n=2.5")
     assert_user_error(run, "an integer like the declared 10", "a number 2.5")
 
 
 def test_prob_errors_name_the_flag_and_features_need_only_what_they_read(tmp_path):
     assert_user_error(
-        fmdp_cli("prob", "coffee_robot", "--state", STATE, "--action", "delc", "--next", "huc=yes"), "--next", "no value for hrc"
+        run_fmdp("prob", "coffee_robot", "--state", STATE, "--action", "delc", "--next", "huc=yes"), "--next", "no value for hrc"
     )
-    run = fmdp_cli("prob", "coffee_robot", "--state", STATE, "--action", "delc", "--next", "huc=yes", "--features", "huc")
+    run = run_fmdp("prob", "coffee_robot", "--state", STATE, "--action", "delc", "--next", "huc=yes", "--features", "huc")
     assert run.returncode == 0 and float(run.stdout.splitlines()[0].split("=")[-1]) == pytest.approx(0.75, abs=1e-15), run.stderr
     assert_user_error(
-        fmdp_cli("prob", "coffee_robot", "--state", STATE, "--action", "delc", "--next", "huc=yes", "--features", "hux"),
+        run_fmdp("prob", "coffee_robot", "--state", STATE, "--action", "delc", "--next", "huc=yes", "--features", "hux"),
         "--features",
         "did you mean 'huc'?",
     )
@@ -241,11 +236,11 @@ def test_prob_errors_name_the_flag_and_features_need_only_what_they_read(tmp_pat
     (tmp_path / "robot.toml").write_text(re.search(r"```toml\n(.*?)```", readme, re.S).group(1))
     robot = tmp_path / "robot.toml"
     assert_user_error(
-        fmdp_cli("prob", robot, "--state", "speed=slow,lane=mid", "--action", "go", "--next", "lane=right", "--features", "lane"),
+        run_fmdp("prob", robot, "--state", "speed=slow,lane=mid", "--action", "go", "--next", "lane=right", "--features", "lane"),
         "--next",
         "no value for speed",
     )
-    run = fmdp_cli(
+    run = run_fmdp(
         "prob", robot, "--state", "speed=slow,lane=mid", "--action", "go", "--next", "lane=right,speed=fast", "--features", "lane"
     )
     assert run.returncode == 0 and float(run.stdout.splitlines()[0].split("=")[-1]) == pytest.approx(0.5, abs=1e-15), run.stderr
@@ -262,9 +257,9 @@ def test_explicit_options_win_over_the_quick_preset():
 
 # --- the command line behaves like the tools people know -----------------------------------------
 def test_version_and_bare_fmdp():
-    version = fmdp_cli("--version")
+    version = run_fmdp("--version")
     assert version.returncode == 0 and version.stdout.strip() == f"fmdp {fmdp.__version__}"
-    bare = fmdp_cli()
+    bare = run_fmdp()
     assert bare.returncode == 2 and bare.stdout == "" and "Traceback" not in bare.stderr
     assert bare.stderr.startswith("usage: fmdp") and "a command is needed" in bare.stderr.splitlines()[-1]
 
@@ -280,11 +275,11 @@ def test_version_and_bare_fmdp():
     ],
 )
 def test_a_mistyped_option_or_command_gets_a_did_you_mean(args, suggestion):
-    assert_user_error(fmdp_cli(*args), suggestion)
+    assert_user_error(run_fmdp(*args), suggestion)
 
 
 def test_a_variable_given_twice_in_state_is_refused():
-    run = fmdp_cli("prob", COFFEE, "--state", STATE + ",w=yes", "--action", "move", "--next", NEXT)
+    run = run_fmdp("prob", COFFEE, "--state", STATE + ",w=yes", "--action", "move", "--next", NEXT)
     assert_user_error(run, "--state: expected each variable once, found 'w' twice (w=no and w=yes)")
 
 
@@ -321,14 +316,14 @@ def _option_lines(help_text: str) -> list[str]:
     ],
 )
 def test_every_option_says_its_default_in_help(command):
-    run = fmdp_cli(*command, "--help")
+    run = run_fmdp(*command, "--help")
     assert run.returncode == 0, run.stderr
     options = _option_lines(run.stdout)
     assert options and [o for o in options if "default" not in o] == [], run.stdout
 
 
 def test_solve_prints_its_size_and_estimate_first_then_an_eta():
-    run = fmdp_cli("solve", ROOT / "tests/data/spudd/ippc2011/sysadmin_inst_mdp__1.spudd")
+    run = run_fmdp("solve", ROOT / "tests/data/spudd/ippc2011/sysadmin_inst_mdp__1.spudd")
     assert run.returncode == 0, run.stderr
     lines = run.stderr.splitlines()
     assert re.match(

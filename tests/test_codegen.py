@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import fmdp
-from conftest import random_mdp
+from helpers import random_mdp
 from fmdp.compile import codegen
 from fmdp.compile.codegen import world_step
 from fmdp.compile.jit import FastRandom, flat_model, table_step

@@ -12,8 +12,8 @@ import pytest
 
 from domains.deictic_game.analysis import format_summary
 from fmdp.cli.sweep import summary_lines
+from helpers import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 FIGURE2 = ROOT / "docs" / "figure2"
 SUMMARIES = sorted(FIGURE2.rglob("summary.json"))
 PANELS = ("figure2.png", "figure2a.png", "figure2b.png", "figure2c.png")

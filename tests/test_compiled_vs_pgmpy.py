@@ -5,7 +5,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import pgmpy_conditional, random_mdp
+from helpers import pgmpy_conditional, random_mdp
 
 
 def assert_matches_pgmpy(mdp, states=None):

@@ -6,7 +6,7 @@ import pytest
 from scipy import stats
 
 import fmdp
-from conftest import pgmpy_local_conditional
+from helpers import pgmpy_local_conditional, run_fmdp
 
 SLIP, CHASE, HOLD = 0.1, 0.8, 0.7
 N = 20_000
@@ -250,10 +250,8 @@ def test_malformed_map_is_reported(tmp_path):
 
 
 def test_fmdp_info_deictic_game_prints_the_dependency_types():
-    import subprocess
-    import sys
 
-    run = subprocess.run([sys.executable, "-m", "fmdp", "info", "deictic_game"], capture_output=True, text=True)
+    run = run_fmdp("info", "deictic_game")
     assert run.returncode == 0, run.stderr
     assert "delayer: independent; J = {dx, dy}" in run.stdout
     assert "retriever: dependent on delayer; J = {rx, ry}" in run.stdout

@@ -1,9 +1,8 @@
 """The project documents itself: its pages link to files that exist and cite nothing outside it."""
 
 import re
-from pathlib import Path
+from helpers import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md", ROOT / "REPRODUCTION.md", *sorted((ROOT / "docs").glob("*.md"))]
 SOURCES = [p for folder in ("fmdp", "inference", "domains", "tests") for p in (ROOT / folder).rglob("*") if p.suffix in (".py", ".toml")]
 # a citation of the design card, a path to the folder beside a clone, or a path built to reach it

@@ -1,8 +1,5 @@
 """The deictic game's Gymnasium environment."""
 
-import subprocess
-import sys
-
 import gymnasium
 import numpy as np
 import pytest
@@ -12,6 +9,7 @@ from scipy import stats
 import domains  # noqa: F401  (registers fmdp/DeicticGame-v0)
 import fmdp
 from domains.deictic_game.env import ENV_ID, DeicticGameEnv
+from helpers import run_fmdp
 
 
 def test_registered_and_passes_the_env_checker():
@@ -114,11 +112,11 @@ def test_render_modes():
 
 def test_cli_render_writes_a_png(tmp_path):
     out = tmp_path / "game.png"
-    run = subprocess.run([sys.executable, "-m", "fmdp", "render", "deictic_game", "--out", str(out)], capture_output=True, text=True)
+    run = run_fmdp("render", "deictic_game", "--out", str(out))
     assert run.returncode == 0, run.stderr
     data = out.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 500
-    bad = subprocess.run([sys.executable, "-m", "fmdp", "render", "deictic_gam", "--out", str(out)], capture_output=True, text=True)
+    bad = run_fmdp("render", "deictic_gam", "--out", str(out))
     assert bad.returncode == 2 and "did you mean 'deictic_game'?" in bad.stderr and "Traceback" not in bad.stderr
 
 

@@ -22,9 +22,8 @@ import pytest
 import domains
 import fmdp
 
-from conftest import SPUDD_DATA
+from helpers import ROOT, SPUDD_DATA
 
-ROOT = Path(__file__).resolve().parents[1]
 TOML_FILES = [
     "sysadmin/domain.toml",
     "coffee_robot/domain.toml",

@@ -1,7 +1,6 @@
 """Any declared domain as a Gymnasium environment (fmdp/FactoredMDP-v0 and fmdp/NAME-v0)."""
 
 import warnings
-from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -11,10 +10,9 @@ from scipy import stats
 
 import domains  # noqa: F401  (registers the fmdp/... ids)
 import fmdp
-from conftest import SPUDD_DATA
+from helpers import DATA, SPUDD_DATA
 from fmdp.env.environment import GENERIC_ID, FactoredMDPEnv
 
-DATA = Path(__file__).resolve().parent / "data"
 SPUDD_FILES = sorted(p for p in SPUDD_DATA.glob("*/*") if p.suffix in (".spudd", ".dat"))
 DOMAIN_IDS = [f"fmdp/{name}-v0" for name in domains.DOMAINS]
 

@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import assert_same_runs, run_files
+from helpers import assert_same_runs, run_files
 
 
 def reproduce(out, *extra):

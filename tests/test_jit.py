@@ -5,7 +5,7 @@ import pytest
 from scipy import stats
 
 import fmdp
-from conftest import random_mdp
+from helpers import random_mdp
 from fmdp.compile.codegen import random_rollout
 from fmdp.compile.jit import FastRandom, flat_model, flatten_model, step, step_with_uniforms
 

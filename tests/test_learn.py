@@ -6,17 +6,13 @@ import json
 import subprocess
 import sys
 
-from conftest import assert_same_runs, run_files
-
-
-def learn(*args):
-    return subprocess.run([sys.executable, "-m", "fmdp", "learn", *map(str, args)], capture_output=True, text=True, timeout=600)
+from helpers import assert_same_runs, run_files, run_fmdp
 
 
 @pytest.mark.slow
 def test_learn_writes_a_summary_and_curves_resumes_and_ignores_the_worker_count(tmp_path):
     common = ["pursuit", "--agent", "dos,if,ifgreedy,q", "--runs", "2", "--episodes", "100", "--nlearn", "200", "--role-block", "10"]
-    first = learn(*common, "--workers", "2", "--out", tmp_path / "a")
+    first = run_fmdp("learn", *common, "--workers", "2", "--out", tmp_path / "a")
     assert first.returncode == 0, first.stderr
     for name in ("summary.txt", "summary.json", "returns.png", "identification.png"):
         assert (tmp_path / "a" / name).exists(), name
@@ -29,9 +25,9 @@ def test_learn_writes_a_summary_and_curves_resumes_and_ignores_the_worker_count(
         == 2 * 10
     )
     assert "return per episode" in first.stdout and "updates to identify" in first.stdout
-    again = learn(*common, "--workers", "2", "--out", tmp_path / "a")
+    again = run_fmdp("learn", *common, "--workers", "2", "--out", tmp_path / "a")
     assert again.returncode == 0 and "6 runs already done" in again.stderr, again.stderr
-    other = learn(*common, "--workers", "1", "--out", tmp_path / "b")
+    other = run_fmdp("learn", *common, "--workers", "1", "--out", tmp_path / "b")
     assert other.returncode == 0, other.stderr
     assert_same_runs(run_files(tmp_path / "a"), run_files(tmp_path / "b"), 6)
 
@@ -47,10 +43,10 @@ def test_learn_refuses_in_one_line(tmp_path):
         (["pursuit", "--param", "K=0"], "K"),
     ]
     for args, expected in cases:
-        done = learn(*args, "--out", tmp_path / "x")
+        done = run_fmdp("learn", *args, "--out", tmp_path / "x")
         assert done.returncode == 2 and expected in done.stderr and "Traceback" not in done.stderr, (args, done.stderr)
         assert len(done.stderr.strip().splitlines()) <= 2, done.stderr
-    assert learn("--help").returncode == 0
+    assert run_fmdp("learn", "--help").returncode == 0
 
 
 @pytest.mark.slow
@@ -61,7 +57,7 @@ def test_a_killed_worker_ends_the_command_in_one_line_and_the_rerun_resumes(tmp_
     import signal
     import time
 
-    from conftest import _descendants
+    from helpers import descendants
 
     out = tmp_path / "killed"
     command = [
@@ -89,7 +85,7 @@ def test_a_killed_worker_ends_the_command_in_one_line_and_the_rerun_resumes(tmp_
     deadline = time.time() + 120
     while time.time() < deadline and not list(out.glob("runs/*.npz")):  # the first run is saved: the others are in flight
         time.sleep(0.05)
-    workers = [pid for pid, _ in _descendants(proc.pid)]  # the pool's processes (forked: the same command line)
+    workers = [pid for pid, _ in descendants(proc.pid)]  # the pool's processes (forked: the same command line)
     assert workers, "the workers should be running"
     os.kill(workers[0], signal.SIGKILL)
     _, err = proc.communicate(timeout=120)

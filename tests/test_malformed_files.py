@@ -7,6 +7,7 @@ import textwrap
 import pytest
 
 import fmdp
+from helpers import run_fmdp
 
 VALID = """
 [parameters]
@@ -239,7 +240,7 @@ def _special(tmp_path, kind, suffix):
 @pytest.mark.parametrize("kind", ["fifo", "directory", "not utf-8", "4301-digit integer", "50 MB number", "deep nesting"])
 def test_special_and_huge_files_get_one_line_fast(tmp_path, kind, suffix):
     path = _special(tmp_path, kind, suffix)
-    run = subprocess.run([sys.executable, "-m", "fmdp", "check", str(path)], capture_output=True, text=True, timeout=20)
+    run = run_fmdp("check", str(path), timeout=20)
     lines = run.stderr.strip().splitlines()
     assert run.returncode == 2 and "Traceback" not in run.stderr and len(lines) == 1 and lines[0].startswith(str(path)), run.stderr
 

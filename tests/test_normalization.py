@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import fmdp
-from conftest import random_mdp
+from helpers import random_mdp
 
 
 @pytest.mark.parametrize("n", [4, 10])

@@ -7,10 +7,7 @@ V*(s0) in its interval (fixed seeds; the 99.9% interval, so that a correct polic
 in a thousand). The random and noop agents are read against the solver's exact values of them.
 """
 
-import subprocess
-import sys
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,12 +17,7 @@ import fmdp
 from fmdp.env.simulate import simulate
 from fmdp.solve import solve
 from fmdp.solve.policy import Policy
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def fmdp_cli(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "fmdp", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+from helpers import run_fmdp
 
 
 def _policy_value(mdp, policy: Policy) -> float:
@@ -145,11 +137,11 @@ def test_the_policy_holds_its_value_in_pyrddlgyms_simulator(spec, episodes):
 
 
 def test_the_commands_write_and_simulate_a_policy(tmp_path):
-    done = fmdp_cli("solve", "sysadmin", "--param", "n=3", "--horizon", "6", "--policy", tmp_path / "p.npz")
+    done = run_fmdp("solve", "sysadmin", "--param", "n=3", "--horizon", "6", "--policy", tmp_path / "p.npz")
     assert done.returncode == 0, done.stderr
     assert f"policy: {tmp_path / 'p.npz'} (one table per step, 6 x 8;" in done.stdout
     value = float(next(line for line in done.stdout.splitlines() if line.startswith("V*(s0) = ")).split(" = ")[1])
-    run = fmdp_cli(
+    run = run_fmdp(
         "simulate",
         "sysadmin",
         "--param",
@@ -183,7 +175,7 @@ def test_the_commands_write_and_simulate_a_policy(tmp_path):
     ],
 )
 def test_simulate_refuses_in_one_line(tmp_path, args, message):
-    run = fmdp_cli("simulate", "coffee_robot" if message is None else "sysadmin", *args, cwd=tmp_path)
+    run = run_fmdp("simulate", "coffee_robot" if message is None else "sysadmin", *args, cwd=tmp_path)
     if message is None:  # coffee_robot has no noop action (and no n parameter: the first problem is said)
         assert run.returncode == 2 and run.stderr.count("\n") == 1 and "Traceback" not in run.stderr
         return

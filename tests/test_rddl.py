@@ -12,8 +12,6 @@
 from __future__ import annotations
 
 import itertools
-import subprocess
-import sys
 import warnings
 from pathlib import Path
 
@@ -26,9 +24,10 @@ from fmdp.errors import DomainError
 from fmdp.formats.rddl import import_rddl, load_rddl
 from fmdp.formats.spudd import load_spudd
 from fmdp.solve.exact import solve
-from conftest import SPUDD_DATA
+from helpers import SPUDD_DATA, run_fmdp
+import helpers
 
-DATA = Path(__file__).parent / "data" / "rddl"
+DATA = helpers.DATA / "rddl"
 TOY = f"{DATA / 'toy_domain.rddl'},{DATA / 'toy_instance.rddl'}"
 
 SPUDD_TWINS = {
@@ -390,22 +389,18 @@ def test_unknown_problems_and_instances():
 
 
 # --- everywhere a domain goes ------------------------------------------------------------------------
-def _fmdp(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "fmdp", *args], capture_output=True, text=True, timeout=300)
-
-
 @pytest.mark.slow
 def test_cli_takes_rddl(tmp_path):
-    run = _fmdp("check", TOY)
+    run = run_fmdp("check", TOY)
     assert run.returncode == 0 and "6 variables, 192 states, 11 actions" in run.stdout
-    run = _fmdp("solve", "rddl:SysAdmin_MDP_ippc2011/1")
+    run = run_fmdp("solve", "rddl:SysAdmin_MDP_ippc2011/1")
     assert run.returncode == 0 and "V*(s0) = 342.68046367996" in run.stdout
     state = "on__c1=true,on__c2=false,on__c3=false,mode=low,count=0,coin=false"
-    run = _fmdp(
+    run = run_fmdp(
         "prob", TOY, "--state", state, "--action", "noop", "--next", state.replace("on__c2=false", "on__c2=true"), "--features", "on__c2"
     )
     assert run.returncode == 0 and "P_J (J = on__c2) = 0.3" in run.stdout
-    run = _fmdp("export", "rddl:Wildfire_MDP_ippc2014/1", "--out", str(tmp_path / "wildfire.spudd"))
+    run = run_fmdp("export", "rddl:Wildfire_MDP_ippc2014/1", "--out", str(tmp_path / "wildfire.spudd"))
     assert run.returncode == 0
     exported, original = fmdp.load(tmp_path / "wildfire.spudd"), load_rddl("rddl:Wildfire_MDP_ippc2014/1")
     rng = np.random.default_rng(0)
@@ -418,7 +413,7 @@ def test_cli_takes_rddl(tmp_path):
             rtol=1e-12,
         )
         np.testing.assert_allclose(exported.reward_batch(x, a), original.reward_batch(x, a), rtol=0, atol=1e-12)
-    run = _fmdp("info", "rddl:SysAdmin_MDP_ipc2011")
+    run = run_fmdp("info", "rddl:SysAdmin_MDP_ipc2011")
     assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1 and "did you mean" in run.stderr
 
 
@@ -438,11 +433,11 @@ def test_gymnasium_environment_of_an_rddl_problem():
 
 
 def test_render_draws_any_domain(tmp_path):
-    run = _fmdp("render", TOY, "--out", str(tmp_path / "toy.png"), "--seed", "3", "--steps", "4")
+    run = run_fmdp("render", TOY, "--out", str(tmp_path / "toy.png"), "--seed", "3", "--steps", "4")
     assert run.returncode == 0, run.stderr
     data = (tmp_path / "toy.png").read_bytes()
     assert data.startswith(b"\x89PNG\r\n\x1a\n") and len(data) > 500
-    run = _fmdp("render", "rddl:Nothing_here", "--out", str(tmp_path / "x.png"))
+    run = run_fmdp("render", "rddl:Nothing_here", "--out", str(tmp_path / "x.png"))
     assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1
 
 

@@ -19,8 +19,9 @@ import pytest
 import fmdp
 from fmdp.errors import DomainError
 from fmdp.formats.rddl import load_rddl
+import helpers
 
-DATA = Path(__file__).parent / "data" / "rddl"
+DATA = helpers.DATA / "rddl"
 
 
 def _repository(name: str) -> tuple[Path, Path]:

@@ -4,10 +4,8 @@ Each case runs in a fresh interpreter: registration happens at import time, whic
 process has long passed.
 """
 
-import subprocess
-import sys
-
 import pytest
+from helpers import run_python
 
 CASES = {
     "no import: Gymnasium's module:id": "import gymnasium; env = gymnasium.make('fmdp:fmdp/sysadmin-v0')",
@@ -20,19 +18,15 @@ CASES = {
 }
 
 
-def _python(code: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-
-
 @pytest.mark.parametrize("code", CASES.values(), ids=CASES.keys())
 def test_an_fmdp_id_is_made_in_a_fresh_interpreter(code):
-    run = _python(code + "; obs, info = env.reset(seed=0); env.step(int(info['action_mask'].argmax())); print(env.spec.id)")
+    run = run_python(code + "; obs, info = env.reset(seed=0); env.step(int(info['action_mask'].argmax())); print(env.spec.id)")
     assert run.returncode == 0, run.stderr[-1500:]
     assert run.stderr == "", run.stderr  # no warning either
 
 
 def test_every_registered_domain_has_an_id_with_its_horizon():
-    run = _python(
+    run = run_python(
         "import gymnasium, fmdp\nfrom fmdp.env.registration import fmdp_ids\n"
         "print(fmdp_ids()); print([(n, gymnasium.spec(f'fmdp/{n}-v0').max_episode_steps, fmdp.make(n).horizon) for n in fmdp.domain_names()])"
     )
@@ -43,10 +37,10 @@ def test_every_registered_domain_has_an_id_with_its_horizon():
 
 
 def test_import_fmdp_does_not_import_gymnasium():
-    run = _python("import sys, fmdp; print('gymnasium' in sys.modules)")
+    run = run_python("import sys, fmdp; print('gymnasium' in sys.modules)")
     assert run.returncode == 0 and run.stdout.strip() == "False", run.stdout + run.stderr
 
 
 def test_an_unknown_fmdp_id_gets_gymnasiums_suggestion():
-    run = _python("import gymnasium; gymnasium.make('fmdp:fmdp/sysadmn-v0')")
+    run = run_python("import gymnasium; gymnasium.make('fmdp:fmdp/sysadmn-v0')")
     assert run.returncode != 0 and "Did you mean: `sysadmin`?" in run.stderr.splitlines()[-1]

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from conftest import random_mdp
+from helpers import random_mdp
 
 
 def chi_square_pvalue(mdp, state, action, samples):

@@ -2,7 +2,6 @@
 
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,9 +10,8 @@ from scipy import stats
 import fmdp
 from fmdp.solve.exact import solve
 from fmdp.formats.spudd import write_spudd
-from conftest import SPUDD_DATA
+from helpers import DATA, SPUDD_DATA, run_fmdp
 
-DATA = Path(__file__).parent / "data"
 SPUDD_FILES = sorted(p for p in SPUDD_DATA.glob("*/*") if p.suffix in (".spudd", ".dat"))
 
 
@@ -105,7 +103,7 @@ def test_malformed_files_name_file_line_and_column(tmp_path, name, mutate, messa
     line = str(err.value)
     assert line.startswith(str(path)) and message in line and "\n" not in line
     assert ": line " in line
-    run = subprocess.run([sys.executable, "-m", "fmdp", "check", str(path)], capture_output=True, text=True)
+    run = run_fmdp("check", str(path))
     assert run.returncode == 2 and "Traceback" not in run.stderr and message in run.stderr
 
 
@@ -202,7 +200,7 @@ def test_ippc_sysadmin_beside_the_toml_sysadmin():
 
 
 def test_cli_solve_and_export(tmp_path):
-    run = subprocess.run([sys.executable, "-m", "fmdp", "solve", str(DATA / "tiny_rddl.spudd")], capture_output=True, text=True)
+    run = run_fmdp("solve", str(DATA / "tiny_rddl.spudd"))
     assert run.returncode == 0, run.stderr
     assert "V*(s0) = " in run.stdout and "first greedy action: " in run.stdout and "uniform-random" in run.stdout
     out = tmp_path / "coffee.dat"
@@ -210,7 +208,7 @@ def test_cli_solve_and_export(tmp_path):
         [sys.executable, "-m", "fmdp", "export", "coffee_robot", "--format", "spudd", "--out", str(out)], capture_output=True, text=True
     )
     assert run.returncode == 0 and out.exists()
-    bad = subprocess.run([sys.executable, "-m", "fmdp", "solve", "coffee_robot", "--horizon", "0"], capture_output=True, text=True)
+    bad = run_fmdp("solve", "coffee_robot", "--horizon", "0")
     assert bad.returncode == 2 and "--horizon" in bad.stderr
 
 
@@ -234,7 +232,7 @@ def test_flat_and_factored_agree_on_the_ippc_sysadmin():
 def test_exact_values_of_ippc_instances(instance, value):
     """V*(s0) of IPPC 2011 instance 1 (horizon 40, no discount) to 4 decimals, as the README tables it."""
     path = SPUDD_DATA / "ippc2011" / f"{instance}_inst_mdp__1.spudd"
-    run = subprocess.run([sys.executable, "-m", "fmdp", "solve", str(path)], capture_output=True, text=True, timeout=300)
+    run = run_fmdp("solve", str(path), timeout=300)
     assert run.returncode == 0, run.stderr
     printed = float(next(line for line in run.stdout.splitlines() if line.startswith("V*(s0) = ")).split("=")[1])
     assert round(printed, 4) == value

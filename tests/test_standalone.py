@@ -10,8 +10,8 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from helpers import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 NOT_COPIED = shutil.ignore_patterns(".venv", ".git", "__pycache__", ".pytest_cache", ".hypothesis", "*.egg-info", "results", "out")
 
 
@@ -21,7 +21,7 @@ def test_a_copy_with_nothing_beside_it_runs_a_spudd_test(tmp_path):
     assert sorted(p.name for p in lonely.parent.iterdir()) == ["fmdp"]
     env = {k: v for k, v in os.environ.items() if k not in ("FMDP_SPUDD_DATA", "PYTHONPATH")}
     where = subprocess.run(
-        [sys.executable, "-c", "import fmdp, conftest; print(fmdp.__file__); print(conftest.SPUDD_DATA)"],
+        [sys.executable, "-c", "import fmdp, helpers; print(fmdp.__file__); print(helpers.SPUDD_DATA)"],
         cwd=lonely,
         env={**env, "PYTHONPATH": str(lonely / "tests")},
         capture_output=True,

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from conftest import assert_same_runs, run_files
+from helpers import assert_resumes, assert_same_runs, interrupt_when_saved, run_files, run_fmdp
 
 SWEEP = [
     "learn",
@@ -32,10 +32,6 @@ SWEEP = [
 ]
 
 
-def sweep(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "fmdp", "sweep", *map(str, args)], capture_output=True, text=True, timeout=timeout)
-
-
 def rows(out: Path) -> list[dict]:
     with open(out / "sweep.csv", newline="") as f:
         return list(csv.DictReader(f))
@@ -44,7 +40,7 @@ def rows(out: Path) -> list[dict]:
 @pytest.mark.slow
 def test_a_sweep_writes_one_row_per_setting_label_and_run_and_resumes(tmp_path):
     out = tmp_path / "local"
-    done = sweep(*SWEEP, "--workers", "2", "--out", out)
+    done = run_fmdp("sweep", *SWEEP, "--workers", "2", "--out", out)
     assert done.returncode == 0, done.stderr
     table = rows(out)
     assert len(table) == 2 * 2 * 2 and {r["instruction-prob"] for r in table} == {"0", "1"}
@@ -54,15 +50,15 @@ def test_a_sweep_writes_one_row_per_setting_label_and_run_and_resumes(tmp_path):
     assert by[("1", "IF", "0")]["chaser updates"] == ""  # every IF block instructed: no block for the weights to decide
     assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (out / "instruction-prob=1" / "settings.json").exists()
-    again = sweep(*SWEEP, "--workers", "2", "--out", out)
+    again = run_fmdp("sweep", *SWEEP, "--workers", "2", "--out", out)
     assert again.returncode == 0 and "8 runs already done" in again.stderr, again.stderr
 
 
 @pytest.mark.slow
 def test_dask_gives_the_same_bytes_as_local_processes(tmp_path):
     local, dask = tmp_path / "local", tmp_path / "dask"
-    assert sweep(*SWEEP, "--workers", "1", "--out", local).returncode == 0
-    done = sweep(*SWEEP, "--workers", "2", "--dask", "local", "--out", dask)
+    assert run_fmdp("sweep", *SWEEP, "--workers", "1", "--out", local).returncode == 0
+    done = run_fmdp("sweep", *SWEEP, "--workers", "2", "--dask", "local", "--out", dask)
     assert done.returncode == 0 and "Dask LocalCluster of 2 workers" in done.stderr, done.stderr
     assert_same_runs(run_files(local), run_files(dask), 8)
     assert (local / "sweep.csv").read_bytes() == (dask / "sweep.csv").read_bytes()
@@ -92,20 +88,13 @@ def test_an_interrupted_dask_sweep_keeps_whole_files_and_resumes(tmp_path):
         "--out",
         str(out),
     ]  # ~2 s a run: the signal comes while runs are in flight
-    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and not list(out.rglob("runs/*.npz")):
-        time.sleep(0.1)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 143 and "the same command resumes" in err and "Traceback" not in err, err
-    saved = list(out.rglob("runs/*.npz"))
-    assert saved and not list(out.rglob("*.tmp*"))
-    for path in saved:  # whole files only
-        with np.load(path) as data:
+    stopped = interrupt_when_saved(command, out, how=signal.SIGTERM)
+    assert stopped.returncode == 143 and "the same command resumes" in stopped.stderr and "Traceback" not in stopped.stderr, stopped.stderr
+    assert stopped.saved and not list(out.rglob("*.tmp*"))
+    for name in stopped.saved:  # whole files only
+        with np.load(out / name) as data:
             assert "checksum" in data.files
-    done = subprocess.run(command, capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0 and f"{len(saved)} runs already done" in done.stderr, done.stderr
+    assert_resumes(command, out, stopped)
 
 
 @pytest.mark.slow
@@ -119,7 +108,7 @@ def test_bad_sweeps_are_refused_in_one_line(tmp_path):
         (["learn", "pursuit", "--grid", "runs=1", "--scheduler", "tcp://127.0.0.1:9"], "--scheduler"),
         (["learn", "pursuit", "--grid", "out=a,b"], "the sweep itself sets --out"),
     ):
-        done = sweep(*args, "--out", tmp_path / "x", timeout=120)
+        done = run_fmdp("sweep", *args, "--out", tmp_path / "x", timeout=120)
         assert done.returncode == 2 and expected in done.stderr and "Traceback" not in done.stderr, (args, done.stderr)
 
 
@@ -127,7 +116,7 @@ def test_bad_sweeps_are_refused_in_one_line(tmp_path):
 def test_a_dask_worker_killed_mid_sweep_costs_nothing(tmp_path):
     """SIGKILL one LocalCluster worker while runs are in flight: Dask restarts it and reruns its
     task; the sweep ends normally with the same run files as an undisturbed local sweep."""
-    from conftest import _descendants
+    from helpers import descendants
 
     args = [*SWEEP[:-6], "--episodes", "200", "--nlearn", "100000", "--role-block", "10", "--agent", "dos,if"]  # ~2 s a run
     out = tmp_path / "killed"
@@ -140,20 +129,20 @@ def test_a_dask_worker_killed_mid_sweep_costs_nothing(tmp_path):
     deadline = time.time() + 120
     victims = []
     while time.time() < deadline and not victims:
-        victims = [pid for pid, command in _descendants(proc.pid) if "spawn_main" in command or "forkserver" in command]
+        victims = [pid for pid, command in descendants(proc.pid) if "spawn_main" in command or "forkserver" in command]
         time.sleep(0.2)
     assert victims, "the cluster's worker processes should be running"
     while time.time() < deadline and not list(out.rglob("runs/*.npz")):  # the workers have taken tasks: one is done
         time.sleep(0.1)
     import os
 
-    alive = [pid for pid, command in _descendants(proc.pid) if pid in victims]
+    alive = [pid for pid, command in descendants(proc.pid) if pid in victims]
     assert alive and len(list(out.rglob("runs/*.npz"))) < 8, "the kill should come while runs are in flight"
     os.kill(alive[-1], signal.SIGKILL)
     _, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err
     reference = tmp_path / "reference"
-    assert sweep(*args, "--workers", "1", "--out", reference).returncode == 0
+    assert run_fmdp("sweep", *args, "--workers", "1", "--out", reference).returncode == 0
     assert_same_runs(run_files(out), run_files(reference), 8)
 
 
@@ -183,7 +172,7 @@ def test_a_sweep_on_a_running_scheduler_as_the_readme_starts_it(tmp_path):
         stderr=subprocess.DEVNULL,
     )
     try:
-        done = sweep(*SWEEP, "--scheduler", address, "--out", tmp_path / "remote")
+        done = run_fmdp("sweep", *SWEEP, "--scheduler", address, "--out", tmp_path / "remote")
         assert done.returncode == 0 and f"Dask scheduler {address}" in done.stderr, done.stderr
     finally:
         for proc in (worker, scheduler):
@@ -194,5 +183,5 @@ def test_a_sweep_on_a_running_scheduler_as_the_readme_starts_it(tmp_path):
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
-    assert sweep(*SWEEP, "--workers", "2", "--out", tmp_path / "local").returncode == 0
+    assert run_fmdp("sweep", *SWEEP, "--workers", "2", "--out", tmp_path / "local").returncode == 0
     assert_same_runs(run_files(tmp_path / "remote"), run_files(tmp_path / "local"), 8)

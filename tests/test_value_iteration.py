@@ -7,7 +7,7 @@ Bellman optimality equations by policy iteration with exact linear solves.
 
 import numpy as np
 
-from conftest import pgmpy_conditional
+from helpers import pgmpy_conditional
 from fmdp.solve.exact import solve
 
 

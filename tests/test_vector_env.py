@@ -9,7 +9,6 @@ the documented draw, rewards, terminals and ψ by the model's own methods.
 """
 
 import warnings
-from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -25,8 +24,7 @@ from fmdp.env.registration import fmdp_ids
 from fmdp.env.vector import FactoredMDPVectorEnv
 
 from test_generic_env import ADMISSIBLE
-
-DATA = Path(__file__).resolve().parent / "data"
+from helpers import DATA
 
 
 @pytest.fixture

@@ -12,10 +12,10 @@ copies' buffers (:class:`Copies`).
 Two loops do it.  The one-copy loop (:func:`_steps_template`) steps copies one after another with
 the one-copy step (generated, or the table-driven one for a single environment, which then costs a
 new domain no compilation).  The many-copy loop (:func:`_lanes_template`, what a vector
-environment's ``step`` runs) steps a chunk of :data:`LANE_CHUNK` copies at a time with the domain's
-generated many-copy step, one node after another over the whole chunk: a copy's own work is a chain
+environment's ``step`` runs) puts the copies that move into lanes, :data:`LANE_CHUNK` at a time,
+and steps them with the domain's generated many-copy step, one node after another over the lanes: a copy's own work is a chain
 of dependent table reads and draws, and interleaving 256 independent chains is what lets the
-processor overlap them (the game's vector step: 2.9 M → see docs/benchmarks.md).  Each copy draws
+processor overlap them (the game's vector step went from 2.9 M to about 4 M steps/s: docs/benchmarks.md).  Each copy draws
 from its own stream in the same order either way, so the two loops give the same transitions
 (tested across chunks).
 
