@@ -16,6 +16,7 @@ disk), in environment steps per second; a vector environment's step counts ``num
 
 from __future__ import annotations
 
+import gc
 import time
 import warnings
 from dataclasses import dataclass
@@ -122,6 +123,8 @@ def _measure(title: str, env_id: str, kwargs: dict, scale: Scale, rddl_spec: str
         sync = gymnasium.make_vec(env_id, num_envs=scale.num_envs, vectorization_mode="sync", **kwargs)
     synced = _vector_rate(sync, scale.sync_calls, scale.repeats)
     sync.close()
+    del sync
+    gc.collect()  # its 4,096 environments' objects would slow every later collection of the timed runs
     native = gymnasium.make_vec(env_id, num_envs=scale.num_envs, vectorization_mode="vector_entry_point", **kwargs)
     vector = _vector_rate(native, scale.vector_calls, scale.repeats)
     bare = _bare_rate(mdp, single.unwrapped.horizon, scale.bare_steps, scale.repeats)
