@@ -15,7 +15,7 @@ new domain no compilation).  The many-copy loop (:func:`_lanes_template`, what a
 environment's ``step`` runs) puts the copies that move into lanes, :data:`LANE_CHUNK` at a time,
 and steps them with the domain's generated many-copy step, one node after another over the lanes: a copy's own work is a chain
 of dependent table reads and draws, and interleaving 256 independent chains is what lets the
-processor overlap them (the game's vector step went from 2.9 M to about 4 M steps/s: docs/benchmarks.md).  Each copy draws
+processor overlap them (on the game, 210–254 against the one-copy loop's 259–371 ns per step, measured alternately).  Each copy draws
 from its own stream in the same order either way, so the two loops give the same transitions
 (tested across chunks).
 
