@@ -551,7 +551,7 @@ def _world_episode_loop(
     unknown = (log_unknown, theta, grid, scratch)
     reference = (groups_r, meta_r, bases_r, parents_r, argmax_r, log_r)
     mo = len(xo) - meta_o.shape[0]
-    threshold = settings[1]
+    threshold = settings.threshold
     n_pointers = len(acted)
     xw = np.zeros(world_columns, dtype=np.int64)
     _reset(xw, rng_state, world_episodes[0], world_episodes[1], world_episodes[2], world_episodes[3], world_episodes[4])

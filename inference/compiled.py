@@ -29,6 +29,7 @@ the table-driven one.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -45,6 +46,7 @@ from .unknown import NODES, UnknownParameter, quadrature, uniform_prior
 __all__ = [
     "CompiledPosterior",
     "CompiledSchema",
+    "UpdateSettings",
     "PosteriorState",
     "bind",
     "bind_core",
@@ -65,8 +67,18 @@ _MODES = {Identification.THRESHOLD: THRESHOLD, Identification.KNOWLEDGE: KNOWLED
 N_CONF, MODE, SLOT_START, SLOT_END, REQ_START, REQ_END, SAME_START, SAME_END = range(8)
 #: Rows of the state's ``status`` table (L columns).
 IDENTIFIED, CAUSE, INSTRUCTED, UPDATES, IDENTIFIED_AFTER, TOP_AT_EVENT, REFUSED, CHOSEN, PINNED = range(9)
-#: Entries of the ``settings`` array (MODEL: 1 when some option parameter is unknown, :mod:`inference.unknown`).
-NU, THRESHOLD_AT, FORGETTING, KEEP_UPDATING, RATIO, MODEL = range(6)
+
+
+class UpdateSettings(NamedTuple):
+    """The posterior's readings as the compiled steps take them (numba passes a NamedTuple like a
+    tuple, with attribute access)."""
+
+    nu: float  # eq. 3's floor ν
+    threshold: float  # the weight that identifies under the threshold rule
+    forgetting: float  # the weights' forgetting factor
+    keep_updating: bool  # an identified pointer's weights keep updating
+    ratio: bool  # the likelihood is the ratio to the reference model
+    model: bool  # some option parameter is unknown (:mod:`inference.unknown`)
 
 
 @dataclass(frozen=True, eq=False)
@@ -441,14 +453,14 @@ def _update_core(marginal: bool):
         if none: no evidence; ``reference`` = the reference model's groups and arrays); with unknown
         parameters the option model's term is :func:`marginal_numerator`.  Returns a bit per component:
         1 if it was updated.  (Inlined into its callers, whose kernels are then direct calls.)"""
-        log_nu = np.log(settings[NU])
+        log_nu = np.log(settings.nu)
         mw = len(world_at)
         mo = len(xo) - meta_o.shape[0]  # columns: 2 M + auxiliary; nodes: M + auxiliary
         _fill_binding(xo, xw, mw, mo, world_at, status, comp, bg, slot_option, config_world)
         oa = option_action
         updated = 0
         for l in range(status.shape[1]):
-            if status[INSTRUCTED, l] >= 0 or (status[IDENTIFIED, l] >= 0 and settings[KEEP_UPDATING] == 0.0):
+            if status[INSTRUCTED, l] >= 0 or (status[IDENTIFIED, l] >= 0 and not settings.keep_updating):
                 continue
             n = comp[N_CONF, l]
             for c in range(n):
@@ -461,13 +473,13 @@ def _update_core(marginal: bool):
                     )
                 else:
                     evidence_o(l, xo, values, n, oa, log_nu, 1.0, work, groups_o, meta_o, bases_o, parents_o, argmax_o, log_o)
-                if settings[RATIO] != 0.0:  # the reference's log P of the same projections
+                if settings.ratio:  # the reference's log P of the same projections
                     for k in range(2 * mo):
                         xr[k] = xo[k]
                     groups_r, meta_r, bases_r, parents_r, argmax_r, log_r = reference
                     evidence_r(l, xr, values, n, oa, log_nu, -1.0, work, groups_r, meta_r, bases_r, parents_r, argmax_r, log_r)
             _fill(xo, xw, mw, mo, world_at, comp, slot_option, config_world, l, status[CHOSEN, l])
-            _weight_step(log_w, l, work, n, excluded, settings[FORGETTING])
+            _weight_step(log_w, l, work, n, excluded, settings.forgetting)
             status[UPDATES, l] += 1
             updated |= 1 << l
         return updated
@@ -631,7 +643,7 @@ def _observe(xw, mw, world_at, action, state, schema, settings):  # pragma: no c
         theta,
     ) = schema
     unknown, reference, at = (log_unknown, theta, grid, scratch), (groups_r, meta_r, bases_r, parents_r, argmax_r, log_r), world_at[:mw]
-    if settings[MODEL] == 0.0:
+    if not settings.model:
         updated = update_core(
             candidates_log_probability,
             candidates_log_probability,
@@ -702,7 +714,7 @@ def _observe(xw, mw, world_at, action, state, schema, settings):  # pragma: no c
         events,
         event_mask,
         len(xo) - meta_o.shape[0],
-        settings[THRESHOLD_AT],
+        settings.threshold,
     )
     return updated
 
@@ -790,7 +802,7 @@ def _scan(states, actions, next_states, state, schema, settings, trajectory):  #
             events,
             event_mask,
             mo,
-            settings[THRESHOLD_AT],
+            settings.threshold,
         )
         for l in range(log_w.shape[0]):
             for c in range(log_w.shape[1]):
@@ -809,15 +821,13 @@ class CompiledPosterior:
         self.posterior = posterior
         self.ratio = posterior.likelihood is Likelihood.RATIO
         self.schema = CompiledSchema.build(posterior.schema, posterior.identification, self.ratio, tuple(unknown))
-        self.settings = np.array(
-            [
-                posterior.nu,
-                posterior.threshold,
-                posterior.forgetting,
-                float(posterior.keep_updating),
-                float(self.ratio),
-                float(bool(unknown)),
-            ]
+        self.settings = UpdateSettings(
+            nu=float(posterior.nu),
+            threshold=float(posterior.threshold),
+            forgetting=float(posterior.forgetting),
+            keep_updating=bool(posterior.keep_updating),
+            ratio=self.ratio,
+            model=bool(unknown),
         )
 
     @staticmethod

@@ -20,7 +20,7 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-from fmdp.compile.jit import WIDTH, flatten_model
+from fmdp.compile.jit import Meta, flatten_model
 from fmdp.errors import DomainError
 from fmdp.model.mdp import StructuredMDP
 
@@ -87,14 +87,14 @@ class ObjectParameters:
 
     def _slices(self, flat) -> dict[int, np.ndarray]:
         """The governed nodes' sampling rows in ``flat`` (same support windows as the canonical world's)."""
-        if not (np.array_equal(flat.meta[:, WIDTH], self.base.meta[:, WIDTH]) and np.array_equal(flat.first, self.base.first)):
+        if not (np.array_equal(flat.meta[:, Meta.WIDTH], self.base.meta[:, Meta.WIDTH]) and np.array_equal(flat.first, self.base.first)):
             raise DomainError("objects", "values that keep every CPD's support (strictly between 0 and 1)", "a narrower support")
         return {i: flat.cumulative[self._range(i)].copy() for i in self.governed}
 
     def _range(self, i: int) -> slice:
         meta = self.base.meta
-        end = int(meta[i + 1, 6]) if i + 1 < len(meta) else len(self.base.cumulative)
-        return slice(int(meta[i, 6]), end)
+        end = int(meta[i + 1, Meta.CUMULATIVE_START]) if i + 1 < len(meta) else len(self.base.cumulative)
+        return slice(int(meta[i, Meta.CUMULATIVE_START]), end)
 
     def arrays(self, order: np.ndarray) -> tuple:
         """The sampler's arrays (:attr:`fmdp.compile.jit.FlatModel.arrays`) when observed object i is the world's ``order[i]``."""

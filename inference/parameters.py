@@ -32,7 +32,7 @@ from collections.abc import Callable, Iterable
 import numpy as np
 from scipy.special import betaln, logsumexp
 
-from fmdp.compile.jit import flat_model
+from fmdp.compile.jit import Meta, flat_model
 from fmdp.errors import DomainError
 from fmdp.model.mdp import StructuredMDP
 
@@ -48,7 +48,7 @@ def governed_nodes(at_zero: StructuredMDP, at_one: StructuredMDP) -> list[int]:
     zero, one = flat_model(at_zero), flat_model(at_one)
     out = []
     for i, node in enumerate(at_zero.compiled[0].nodes):
-        rows = slice(int(zero.meta[i, 9]), int(zero.meta[i, 9]) + node.prob.size)
+        rows = slice(int(zero.meta[i, Meta.LOG_PROB_START]), int(zero.meta[i, Meta.LOG_PROB_START]) + node.prob.size)
         if not node.auxiliary and not np.array_equal(zero.log_prob[rows], one.log_prob[rows]):
             out.append(i)
     return out

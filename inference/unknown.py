@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fmdp.compile.jit import flat_model
+from fmdp.compile.jit import Meta, flat_model
 from fmdp.errors import DomainError
 from fmdp.model.mdp import StructuredMDP
 
@@ -136,17 +136,30 @@ def unknown_parameters(make_world: Callable[..., StructuredMDP], schema: str, na
     return tuple(out)
 
 
+#: The :class:`~fmdp.compile.jit.Meta` columns of a model's structure (not of its rows' support windows).
+STRUCTURE = [
+    Meta.COLUMN,
+    Meta.AUXILIARY,
+    Meta.FIRST_PARENT,
+    Meta.END_PARENT,
+    Meta.BLOCK_ROWS,
+    Meta.ROW_START,
+    Meta.CARD,
+    Meta.LOG_PROB_START,
+]
+
+
 def _check_layout(declared: StructuredMDP, option: StructuredMDP, name: str) -> None:
     """The candidates kernels read the tables at θ with the declared model's structure: refuse a parameter that changes it."""
     a, b = flat_model(declared), flat_model(option)
     same = (
         a.log_prob.shape == b.log_prob.shape
-        and np.array_equal(a.meta[:, [0, 1, 3, 4, 5, 7, 8, 9]], b.meta[:, [0, 1, 3, 4, 5, 7, 8, 9]])
+        and np.array_equal(a.meta[:, STRUCTURE], b.meta[:, STRUCTURE])
         and np.array_equal(a.block, b.block)
         and np.array_equal(a.parents, b.parents)
     )
     for i, node in enumerate(declared.compiled[0].nodes if same else ()):  # the auxiliary nodes' values (the kernels compute them)
-        rows = slice(int(a.meta[i, 7]), int(a.meta[i, 7]) + len(node.argmax))
+        rows = slice(int(a.meta[i, Meta.ROW_START]), int(a.meta[i, Meta.ROW_START]) + len(node.argmax))
         same = same and (not node.auxiliary or np.array_equal(a.argmax[rows], b.argmax[rows]))
     if not same:
         raise DomainError(

@@ -325,3 +325,20 @@ def test_malformed_schema_declarations_get_located_errors(tmp_path, old, new, ex
         fmdp.load(tmp_path / "domain.toml")
     message = str(err.value)
     assert expected in message and "domain.toml" in message and "schemas[0]" in message, message
+
+
+@pytest.mark.parametrize("likelihood", ["projected", "ratio"])
+def test_the_compiled_settings_are_the_posteriors_readings_by_name(likelihood):
+    """The record the compiled steps read (UpdateSettings) holds, field by field, the reference
+    posterior's readings it was built from."""
+    schema = fmdp.make("deictic_game").schemas["fetch"]
+    posterior = FactoredPosterior(schema, likelihood=likelihood, nu=0.02, threshold=0.8, forgetting=0.95, keep_updating=True)
+    settings = CompiledPosterior(posterior).settings
+    assert settings._asdict() == {
+        "nu": 0.02,
+        "threshold": 0.8,
+        "forgetting": 0.95,
+        "keep_updating": True,
+        "ratio": likelihood == "ratio",
+        "model": False,
+    }

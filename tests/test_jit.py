@@ -109,3 +109,26 @@ def test_the_compiled_batch_probability_is_eq2(name, parameters):
     )
     one = log_probability_batch(mdp, next_states, states, 1)
     np.testing.assert_array_equal(one, mdp.log_probability_batch(next_states=next_states, states=states, actions=1))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_each_meta_column_holds_what_its_name_says(seed):
+    """The flat model's meta table, read by its Meta names, against the compiled nodes it was built from."""
+    from fmdp.compile.jit import Meta
+
+    mdp = random_mdp(seed, n_features=4, n_aux=2)
+    model, flat = mdp.compiled[0], flat_model(mdp)
+    rows = cumulative = log_prob = 0
+    for i, node in enumerate(model.nodes):
+        m = {c: int(flat.meta[i, c]) for c in Meta}
+        assert (m[Meta.COLUMN], m[Meta.AUXILIARY], m[Meta.CARD]) == (node.column, int(node.auxiliary), node.card)
+        assert m[Meta.BLOCK_ROWS] == node.block_size // node.card
+        assert list(flat.parents[m[Meta.FIRST_PARENT] : m[Meta.END_PARENT], 0]) == list(node.parents)
+        assert (m[Meta.ROW_START], m[Meta.CUMULATIVE_START], m[Meta.LOG_PROB_START]) == (rows, cumulative, log_prob)
+        table = node.prob.reshape(-1, node.card)
+        first = flat.first[rows : rows + len(table)]
+        nonzero = np.nonzero(table)
+        assert ((nonzero[1] >= first[nonzero[0]]) & (nonzero[1] < first[nonzero[0]] + m[Meta.WIDTH])).all()  # the support window
+        rows += len(node.argmax)
+        cumulative += len(table) * (m[Meta.WIDTH] - 1)
+        log_prob += node.prob.size

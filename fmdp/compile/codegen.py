@@ -34,6 +34,7 @@ import numpy as np
 from fmdp.compile.jit import (
     FastRandom,
     FlatModel,
+    Meta,
     _random_rollout,
     batch_arguments,
     candidates_log_probability,
@@ -60,6 +61,18 @@ __all__ = [
     "MAX_NODES",
     "MAX_TERMS",
 ]
+
+#: The :class:`~fmdp.compile.jit.Meta` columns a generated step reads, in the order its code unpacks them.
+_STEP_META = (
+    Meta.COLUMN,
+    Meta.AUXILIARY,
+    Meta.WIDTH,
+    Meta.FIRST_PARENT,
+    Meta.END_PARENT,
+    Meta.BLOCK_ROWS,
+    Meta.CUMULATIVE_START,
+    Meta.ROW_START,
+)
 
 #: Models larger than this are left to the table-driven step (compile time grows with the source).
 MAX_NODES = 2000
@@ -101,7 +114,7 @@ def step_source(flat: FlatModel) -> str | None:
         return None
     lines = [_HEADER.rstrip("\n")]
     for i in range(meta.shape[0]):
-        column, auxiliary, width, first_parent, end_parent, block_rows, cumulative_start, row_start = (int(v) for v in meta[i, :8])
+        column, auxiliary, width, first_parent, end_parent, block_rows, cumulative_start, row_start = (int(meta[i, c]) for c in _STEP_META)
         base = _row_base([int(block[i, a]) * block_rows for a in range(block.shape[1])])
         terms = [f"x[{int(parents[j, 0])}] * {int(parents[j, 1])}" for j in range(first_parent, end_parent)]
         lines.append(f"    r = {' + '.join([base, *terms])}")
@@ -215,7 +228,7 @@ def batch_step_source(flat: FlatModel) -> str | None:
         return None
     lines = [_BATCH_HEADER.rstrip("\n")]
     for i in range(meta.shape[0]):
-        column, auxiliary, width, first_parent, end_parent, block_rows, cumulative_start, row_start = (int(v) for v in meta[i, :8])
+        column, auxiliary, width, first_parent, end_parent, block_rows, cumulative_start, row_start = (int(meta[i, c]) for c in _STEP_META)
         base = _batch_row_base(i, [int(block[i, a]) * block_rows for a in range(block.shape[1])])
         terms = [f"lanes[k, {int(parents[j, 0])}] * {int(parents[j, 1])}" for j in range(first_parent, end_parent)]
         lines.append("    for k in range(width):")
@@ -361,7 +374,17 @@ def candidates_log_probability(k, x, values, n_candidates, action, floor, sign, 
 def _node_lines(flat: FlatModel, i: int, accumulator: str, indent: str) -> list[str]:
     """One node's row and its log term added to ``accumulator`` (or its auxiliary value written), as source lines."""
     column, auxiliary, first_parent, end_parent, block_rows, row_start, card, log_start = (
-        int(flat.meta[i, k]) for k in (0, 1, 3, 4, 5, 7, 8, 9)
+        int(flat.meta[i, c])
+        for c in (
+            Meta.COLUMN,
+            Meta.AUXILIARY,
+            Meta.FIRST_PARENT,
+            Meta.END_PARENT,
+            Meta.BLOCK_ROWS,
+            Meta.ROW_START,
+            Meta.CARD,
+            Meta.LOG_PROB_START,
+        )
     )
     rows = [int(flat.block[i, a]) * block_rows for a in range(flat.block.shape[1])]
     base = str(rows[0]) if len(set(rows)) == 1 else f"bases[{i}, action]"

@@ -19,6 +19,7 @@ from __future__ import annotations
 import functools
 import weakref
 from dataclasses import dataclass
+from enum import IntEnum
 
 import numba
 import numpy as np
@@ -29,6 +30,7 @@ from fmdp.compile.specialize import specialized
 
 __all__ = [
     "FlatModel",
+    "Meta",
     "FastRandom",
     "flatten_model",
     "flat_model",
@@ -43,12 +45,27 @@ __all__ = [
 ]
 
 
+class Meta(IntEnum):
+    """The columns of :attr:`FlatModel.meta`, one row per node in topological order (numba reads
+    the members as integer constants, so a kernel indexes ``meta[i, Meta.FIRST_PARENT]`` at no cost)."""
+
+    COLUMN = 0  # the node's column in the work vector x
+    AUXILIARY = 1  # 1 for a deterministic auxiliary node
+    WIDTH = 2  # the width of its rows' support window
+    FIRST_PARENT = 3  # its parents are parents[FIRST_PARENT:END_PARENT]
+    END_PARENT = 4
+    BLOCK_ROWS = 5  # rows per CPD block (block[i, a] * BLOCK_ROWS: action a's first row)
+    CUMULATIVE_START = 6  # where its window's cumulative table starts
+    ROW_START = 7  # where its per-row arrays (argmax, first) start
+    CARD = 8  # its number of states
+    LOG_PROB_START = 9  # where its (rows, card) log-probability table starts
+
+
 @dataclass(frozen=True, eq=False)
 class FlatModel:
     """A compiled model as flat arrays for compiled loops.
 
-    ``meta[i]`` = (column, auxiliary, support width, first parent, end of parents, rows per block,
-    start of the cumulative table, start of the per-row arrays) of node i, in topological order;
+    ``meta[i]`` holds node i's :class:`Meta` columns, nodes in topological order;
     ``block[i, a]`` is the block of action a's CPD; ``parents[j]`` = (column, row stride): strides
     count rows, not entries, since sampling only needs the row.  A row's states with non-zero
     probability lie in ``first[row] .. first[row] + width``; the cumulative table covers only that
@@ -69,7 +86,7 @@ class FlatModel:
     @property
     def n_stochastic(self) -> int:
         """Uniforms one step consumes: one per slice t+1 node."""
-        return int((self.meta[:, 1] == 0).sum())
+        return int((self.meta[:, Meta.AUXILIARY] == 0).sum())
 
     @property
     def arrays(self) -> tuple:
@@ -79,7 +96,7 @@ class FlatModel:
     @functools.cached_property
     def bases(self) -> np.ndarray:
         """(nodes, actions): the first row of each node's table under each action (its CPD's block)."""
-        return self.block * self.meta[:, 5:6]
+        return self.block * self.meta[:, Meta.BLOCK_ROWS, None]
 
     def node_list(self, model: CompiledModel, features) -> np.ndarray:
         """The nodes (topological order) that log P over ``features`` needs: theirs and the
@@ -103,9 +120,6 @@ class FlatModel:
         )
 
 
-COLUMN, AUXILIARY, WIDTH, PARENT_START, PARENT_END, BLOCK_ROWS, CUMULATIVE_START, ROW_START, CARD, PROB_START = range(10)
-
-
 def _support_window(node) -> tuple[np.ndarray, np.ndarray, int]:
     """(first, cumulative over the window, width): each row's non-zero states lie in first..first+width."""
     rows = node.prob.reshape(-1, node.card)
@@ -124,21 +138,19 @@ def flatten_model(model: CompiledModel) -> FlatModel:
     parent_end = np.cumsum([len(n.parents) for n in nodes])
     cumulative_sizes = [w[1].size for w in windows]
     row_sizes = [len(n.argmax) for n in nodes]
-    meta = np.stack(
-        [
-            [n.column for n in nodes],
-            [int(n.auxiliary) for n in nodes],
-            [w[2] for w in windows],
-            np.concatenate([[0], parent_end[:-1]]),
-            parent_end,
-            [n.block_size // n.card for n in nodes],
-            np.cumsum([0] + cumulative_sizes[:-1]),
-            np.cumsum([0] + row_sizes[:-1]),
-            [n.card for n in nodes],
-            np.cumsum([0] + [n.prob.size for n in nodes][:-1]),
-        ],
-        axis=1,
-    ).astype(np.int64)
+    columns = {
+        Meta.COLUMN: [n.column for n in nodes],
+        Meta.AUXILIARY: [int(n.auxiliary) for n in nodes],
+        Meta.WIDTH: [w[2] for w in windows],
+        Meta.FIRST_PARENT: np.concatenate([[0], parent_end[:-1]]),
+        Meta.END_PARENT: parent_end,
+        Meta.BLOCK_ROWS: [n.block_size // n.card for n in nodes],
+        Meta.CUMULATIVE_START: np.cumsum([0] + cumulative_sizes[:-1]),
+        Meta.ROW_START: np.cumsum([0] + row_sizes[:-1]),
+        Meta.CARD: [n.card for n in nodes],
+        Meta.LOG_PROB_START: np.cumsum([0] + [n.prob.size for n in nodes][:-1]),
+    }
+    meta = np.stack([columns[c] for c in Meta], axis=1).astype(np.int64)  # filled by name, laid out in Meta's order
     parents = np.stack([np.concatenate([n.parents for n in nodes]), np.concatenate([n.strides // n.card for n in nodes])], axis=1).astype(
         np.int64
     )
@@ -197,12 +209,12 @@ def nodes_log_probability(x, nodes, k, start, stop, action, meta, bases, parents
     for q in range(start, stop):
         i = nodes[k, q]
         row = bases[i, action]
-        for j in range(meta[i, 3], meta[i, 4]):
+        for j in range(meta[i, Meta.FIRST_PARENT], meta[i, Meta.END_PARENT]):
             row += x[parents[j, 0]] * parents[j, 1]
-        if meta[i, 1]:
-            x[meta[i, 0]] = argmax[meta[i, 7] + row]
+        if meta[i, Meta.AUXILIARY]:
+            x[meta[i, Meta.COLUMN]] = argmax[meta[i, Meta.ROW_START] + row]
         else:
-            total += log_prob[meta[i, 9] + row * meta[i, 8] + x[meta[i, 0]]]
+            total += log_prob[meta[i, Meta.LOG_PROB_START] + row * meta[i, Meta.CARD] + x[meta[i, Meta.COLUMN]]]
     return total
 
 
@@ -214,23 +226,23 @@ def _nodes_step(x, action, uniforms, rng_state, meta, block, parents, cumulative
     k = 0
     given = len(uniforms) > 0
     for i in range(meta.shape[0]):
-        row = block[i, action] * meta[i, 5]
-        for j in range(meta[i, 3], meta[i, 4]):
+        row = block[i, action] * meta[i, Meta.BLOCK_ROWS]
+        for j in range(meta[i, Meta.FIRST_PARENT], meta[i, Meta.END_PARENT]):
             row += x[parents[j, 0]] * parents[j, 1]
-        if meta[i, 1]:
-            x[meta[i, 0]] = argmax[meta[i, 7] + row]
+        if meta[i, Meta.AUXILIARY]:
+            x[meta[i, Meta.COLUMN]] = argmax[meta[i, Meta.ROW_START] + row]
             continue
         if given:
             u = uniforms[k]
             k += 1
         else:
             u = _next_uniform(rng_state)
-        width = meta[i, 2] - 1
-        base = meta[i, 6] + row * width
+        width = meta[i, Meta.WIDTH] - 1
+        base = meta[i, Meta.CUMULATIVE_START] + row * width
         step = 0
         for c in range(width):  # cumulative is non-decreasing: count the entries u passes, branch-free
             step += u >= cumulative[base + c]
-        x[meta[i, 0]] = first[meta[i, 7] + row] + step
+        x[meta[i, Meta.COLUMN]] = first[meta[i, Meta.ROW_START] + row] + step
 
 
 _STREAM = np.zeros(0)  # no given uniforms: draw from the stream

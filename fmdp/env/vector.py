@@ -32,7 +32,12 @@ from fmdp.env.environment import check_options, check_steps, observation_kind, o
 from fmdp.env.kernel import NO_OBJECTS, Engine, Objects
 from fmdp.model.mdp import StructuredMDP
 
-__all__ = ["FactoredMDPVectorEnv"]
+__all__ = ["FactoredMDPVectorEnv", "GENERATED_FROM"]
+
+#: From this many copies on, a vector environment steps through the domain's generated many-copy
+#: step (compiled once per domain structure, then cached on disk); fewer copies take the
+#: table-driven one-copy loop, which costs a new domain no compilation — the same transitions.
+GENERATED_FROM = 64
 
 
 class FactoredMDPVectorEnv(VectorEnv):
@@ -77,7 +82,15 @@ class FactoredMDPVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._engine = Engine(
-            self.mdp, self.num_envs, self.horizon, invalid_action, self.invalid_penalty, objects, want_mask=self.info_mask, flat=self.flat
+            self.mdp,
+            self.num_envs,
+            self.horizon,
+            invalid_action,
+            self.invalid_penalty,
+            objects,
+            want_mask=self.info_mask,
+            flat=self.flat,
+            generated=self.num_envs >= GENERATED_FROM,
         )
         self._copies = self._engine.copies
         self._constrained = self._engine.model.rules.constrained
