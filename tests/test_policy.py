@@ -45,7 +45,12 @@ def _policy_value(mdp, policy: Policy) -> float:
 
 
 @pytest.mark.parametrize(
-    "domain, kwargs", [("sysadmin", {"horizon": 8}), ("coffee_robot", {"discount": 0.9}), ("pursuit", {"horizon": 12})]
+    "domain, kwargs",
+    [
+        ("sysadmin", {"horizon": 8}),
+        ("coffee_robot", {"discount": 0.9}),
+        pytest.param("pursuit", {"horizon": 12}, marks=pytest.mark.slow),  # ~30 s on 2 cores: its exact solve and flat evaluation
+    ],
 )
 def test_the_stored_policy_is_optimal_by_exact_evaluation(domain, kwargs):
     mdp = fmdp.make(domain, **({"n": 4} if domain == "sysadmin" else {}))

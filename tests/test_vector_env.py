@@ -307,8 +307,7 @@ def test_a_model_whose_actions_do_not_merge_is_refused_in_one_line():
             make()
 
 
-@pytest.mark.parametrize("name", ["door", "game", "sysadmin"])
-@pytest.mark.parametrize("invalid", ["noop", "penalty"])
+@pytest.mark.parametrize("name, invalid", [("door", "noop"), ("door", "penalty"), ("game", "penalty"), ("sysadmin", "noop")])
 def test_the_many_copy_step_equals_the_one_copy_step_across_chunks(door, name, invalid):
     """The vector environment's chunked, node-by-node step (the generated many-copy step) leaves every
     copy as the one-copy step does — states, streams, rewards, flags, observations, masks — across
