@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fmdp.compile.jit import Meta, flat_model
+from fmdp.compile.jit import STRUCTURE_META, Meta, flat_model
 from fmdp.errors import DomainError
 from fmdp.model.mdp import StructuredMDP
 
@@ -136,25 +136,12 @@ def unknown_parameters(make_world: Callable[..., StructuredMDP], schema: str, na
     return tuple(out)
 
 
-#: The :class:`~fmdp.compile.jit.Meta` columns of a model's structure (not of its rows' support windows).
-STRUCTURE = [
-    Meta.COLUMN,
-    Meta.AUXILIARY,
-    Meta.FIRST_PARENT,
-    Meta.END_PARENT,
-    Meta.BLOCK_ROWS,
-    Meta.ROW_START,
-    Meta.CARD,
-    Meta.LOG_PROB_START,
-]
-
-
 def _check_layout(declared: StructuredMDP, option: StructuredMDP, name: str) -> None:
     """The candidates kernels read the tables at θ with the declared model's structure: refuse a parameter that changes it."""
     a, b = flat_model(declared), flat_model(option)
     same = (
         a.log_prob.shape == b.log_prob.shape
-        and np.array_equal(a.meta[:, STRUCTURE], b.meta[:, STRUCTURE])
+        and np.array_equal(a.meta[:, list(STRUCTURE_META)], b.meta[:, list(STRUCTURE_META)])
         and np.array_equal(a.block, b.block)
         and np.array_equal(a.parents, b.parents)
     )

@@ -31,6 +31,7 @@ from fmdp.compile.specialize import specialized
 __all__ = [
     "FlatModel",
     "Meta",
+    "STRUCTURE_META",
     "FastRandom",
     "flatten_model",
     "flat_model",
@@ -59,6 +60,20 @@ class Meta(IntEnum):
     ROW_START = 7  # where its per-row arrays (argmax, first) start
     CARD = 8  # its number of states
     LOG_PROB_START = 9  # where its (rows, card) log-probability table starts
+
+
+#: The :class:`Meta` columns of a model's structure: all but its rows' support windows (WIDTH,
+#: CUMULATIVE_START), which its probabilities decide — what the log-probability kernels read.
+STRUCTURE_META = (
+    Meta.COLUMN,
+    Meta.AUXILIARY,
+    Meta.FIRST_PARENT,
+    Meta.END_PARENT,
+    Meta.BLOCK_ROWS,
+    Meta.ROW_START,
+    Meta.CARD,
+    Meta.LOG_PROB_START,
+)
 
 
 @dataclass(frozen=True, eq=False)
