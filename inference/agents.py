@@ -524,32 +524,11 @@ def _world_episode_loop(
     meta, block, parents, cumulative, argmax, first = world_model
     scope_start, scope, stride, table_start, table, applies = world_rewards
     log_w, status, excluded, work, values, xo, xr, grid, scratch = post
-    (
-        comp,
-        bg,
-        slot_option,
-        config_world,
-        conflict,
-        events,
-        event_mask,
-        option_action_of,
-        groups_o,
-        meta_o,
-        bases_o,
-        parents_o,
-        argmax_o,
-        log_o,
-        groups_r,
-        meta_r,
-        bases_r,
-        parents_r,
-        argmax_r,
-        log_r,
-        log_unknown,
-        theta,
-    ) = schema
+    comp, bg, slot_option, config_world = schema.comp, schema.bg, schema.slot_option, schema.config_world
+    conflict, events, event_mask, option_action_of = schema.conflict, schema.events, schema.event_mask, schema.option_action_of
+    o, reference, log_unknown, theta = schema.option, schema.reference, schema.log_unknown, schema.theta
+    groups_o, meta_o, bases_o, parents_o, argmax_o, log_o = o.groups, o.meta, o.bases, o.parents, o.argmax, o.log_prob
     unknown = (log_unknown, theta, grid, scratch)
-    reference = (groups_r, meta_r, bases_r, parents_r, argmax_r, log_r)
     mo = len(xo) - meta_o.shape[0]
     threshold = settings.threshold
     n_pointers = len(acted)

@@ -46,6 +46,8 @@ from .unknown import NODES, UnknownParameter, quadrature, uniform_prior
 __all__ = [
     "CompiledPosterior",
     "CompiledSchema",
+    "SchemaArrays",
+    "CandidateTables",
     "UpdateSettings",
     "PosteriorState",
     "bind",
@@ -81,32 +83,61 @@ class UpdateSettings(NamedTuple):
     model: bool  # some option parameter is unknown (:mod:`inference.unknown`)
 
 
+class CandidateTables(NamedTuple):
+    """What a candidates kernel reads of one model: the node groups of the schema's components,
+    then the flat model's tables (:class:`fmdp.compile.jit.FlatModel`)."""
+
+    groups: tuple  # the kernel's node groups (:func:`_node_groups`)
+    meta: np.ndarray
+    bases: np.ndarray
+    parents: np.ndarray
+    argmax: np.ndarray
+    log_prob: np.ndarray
+
+    @staticmethod
+    def of(groups: tuple, flat) -> CandidateTables:
+        return CandidateTables(groups, flat.meta, flat.bases, flat.parents, flat.argmax, flat.log_prob)
+
+
+class SchemaArrays(NamedTuple):
+    """A schema as the compiled steps read it (:class:`CompiledSchema`'s ``arrays``)."""
+
+    comp: np.ndarray  # per component, the rows this module's constants name (N_CONF, MODE, ...)
+    bg: np.ndarray  # (2, B): the background's option and world positions
+    slot_option: np.ndarray  # the slots' option positions, component after component
+    config_world: np.ndarray  # (L, D, S): each configuration's world position per slot
+    conflict: np.ndarray  # (L, L, D, D): configurations two components may not both bind
+    events: np.ndarray  # the confirming events' requirements, then their equal pairs
+    event_mask: np.ndarray
+    option_action_of: np.ndarray  # the option action each world action lifts to (-1: none)
+    option: CandidateTables  # the option MDP's
+    reference: CandidateTables  # the reference model's (the option MDP's when the likelihood is not the ratio)
+    log_unknown: np.ndarray  # (P, 2, ·): the option model's log tables with parameter p at 0 and 1
+    theta: np.ndarray  # the quadrature nodes of the per-candidate posteriors
+
+
 @dataclass(frozen=True, eq=False)
 class CompiledSchema:
     """A schema's projection, conflicts, events and likelihood tables as packed arrays (component order).
 
-    ``arrays`` = (comp, bg, slot_option, config_world, conflict, events, event_mask,
-    option_action_of, groups_o, *option model arrays, groups_r, *reference model arrays,
-    log_unknown, theta):
-    ``comp`` holds per component the rows named by this module's constants; ``bg`` the
-    background's option and world positions (2, B); ``events`` the event requirements
-    ``(position, mask offset, reads only the background)`` then the equal pairs ``(a, b, -1)``;
-    ``groups_*`` the node groups of the candidates kernels (one per component: the nodes of its
-    log P^l, those that do not read the candidate's slots first); the model arrays are
-    (meta, bases, parents, argmax, log_prob).  ``kernels`` = the option and reference models'
-    generated candidates kernels, for the agents' loops (:func:`fmdp.compile.jit.no_candidates` for
-    the reference when the likelihood is not the ratio: never called).
+    ``arrays`` is a :class:`SchemaArrays`: ``comp`` holds per component the rows named by this
+        module's constants; ``events`` the event requirements ``(position, mask offset, reads only the
+        background)`` then the equal pairs ``(a, b, -1)``; ``option.groups`` and ``reference.groups``
+        the node groups of the candidates kernels (one per component: the nodes of its log P^l, those
+        that do not read the candidate's slots first).  ``kernels`` = the option and reference models'
+        generated candidates kernels, for the agents' loops (:func:`fmdp.compile.jit.no_candidates` for
+        the reference when the likelihood is not the ratio: never called).
 
-    With P unknown parameters (:mod:`inference.unknown`), ``groups_o`` has after the L components'
-    groups, per component l, the group of its features no unknown parameter governs (row
-    L + l (P + 1)) and the group of those parameter p governs (row L + l (P + 1) + 1 + p);
-    ``log_unknown[p, v]`` is the option model's log table with parameter p at v = 0, 1 (same layout),
-    ``theta`` the quadrature nodes of the per-candidate posteriors.
+        With P unknown parameters (:mod:`inference.unknown`), ``option.groups`` has after the L components'
+        groups, per component l, the group of its features no unknown parameter governs (row
+        L + l (P + 1)) and the group of those parameter p governs (row L + l (P + 1) + 1 + p);
+        ``log_unknown[p, v]`` is the option model's log table with parameter p at v = 0, 1 (same layout),
+        ``theta`` the quadrature nodes of the per-candidate posteriors.
     """
 
     n_pointers: int
     pointer: np.ndarray  # (L,) schema index of the pointer of component l
-    arrays: tuple
+    arrays: SchemaArrays
     kernels: tuple
     option_columns: int
     reference_columns: int
@@ -168,31 +199,24 @@ class CompiledSchema:
         log_unknown = np.zeros((len(unknown), 2, len(flat_o.log_prob)))
         for p, u in enumerate(unknown):
             log_unknown[p] = flat_model(u.at_zero).log_prob, flat_model(u.at_one).log_prob
-        arrays = (
-            comp,
-            bg,
-            slot_option,
-            config_world,
-            conflict,
-            events,
-            event_mask,
-            schema.option_action_of.astype(np.int64),
-            groups_o,
-            *_model_arrays(flat_o),
-            groups_r,
-            *_model_arrays(flat_r),
-            log_unknown,
-            quadrature(NODES)[0],
+        arrays = SchemaArrays(
+            comp=comp,
+            bg=bg,
+            slot_option=slot_option,
+            config_world=config_world,
+            conflict=conflict,
+            events=events,
+            event_mask=event_mask,
+            option_action_of=schema.option_action_of.astype(np.int64),
+            option=CandidateTables.of(groups_o, flat_o),
+            reference=CandidateTables.of(groups_r, flat_r),
+            log_unknown=log_unknown,
+            theta=quadrature(NODES)[0],
         )
         kernels = (candidates_kernel(flat_o, groups_o), candidates_kernel(flat_r, groups_r) if ratio else no_candidates)
         return CompiledSchema(
             n, np.array(order, dtype=np.int64), arrays, kernels, flat_o.n_columns, flat_r.n_columns, s_max, d_max, len(unknown)
         )
-
-
-def _model_arrays(flat) -> tuple:
-    """The arrays of a candidates kernel after its node groups."""
-    return (flat.meta, flat.bases, flat.parents, flat.argmax, flat.log_prob)
 
 
 def _node_groups(flat, model, features: list, slots: list[set[int]], mo: int, columns: np.ndarray, n_slots: np.ndarray) -> tuple:
@@ -256,7 +280,7 @@ class PosteriorState:
 
     def __init__(self, compiled: CompiledSchema) -> None:
         n, d_max = compiled.n_pointers, compiled.max_configurations
-        self.n_conf = compiled.arrays[0][N_CONF]
+        self.n_conf = compiled.arrays.comp[N_CONF]
         self.log_w = np.full((n, d_max), -np.inf)
         self.status = np.zeros((9, n), dtype=np.int64)
         self.excluded = np.zeros((n, d_max), dtype=np.uint8)
@@ -618,31 +642,11 @@ def _observe(xw, mw, world_at, action, state, schema, settings):  # pragma: no c
     table-driven kernels: cached on disk, no compilation per process).  Returns a bit per
     component: 1 if it was updated."""
     log_w, status, excluded, work, values, xo, xr, grid, scratch = state
-    (
-        comp,
-        bg,
-        slot_option,
-        config_world,
-        conflict,
-        events,
-        event_mask,
-        option_action_of,
-        groups_o,
-        meta_o,
-        bases_o,
-        parents_o,
-        argmax_o,
-        log_o,
-        groups_r,
-        meta_r,
-        bases_r,
-        parents_r,
-        argmax_r,
-        log_r,
-        log_unknown,
-        theta,
-    ) = schema
-    unknown, reference, at = (log_unknown, theta, grid, scratch), (groups_r, meta_r, bases_r, parents_r, argmax_r, log_r), world_at[:mw]
+    comp, bg, slot_option, config_world = schema.comp, schema.bg, schema.slot_option, schema.config_world
+    conflict, events, event_mask, option_action_of = schema.conflict, schema.events, schema.event_mask, schema.option_action_of
+    o, reference, log_unknown, theta = schema.option, schema.reference, schema.log_unknown, schema.theta
+    groups_o, meta_o, bases_o, parents_o, argmax_o, log_o = o.groups, o.meta, o.bases, o.parents, o.argmax, o.log_prob
+    unknown, at = (log_unknown, theta, grid, scratch), world_at[:mw]
     if not settings.model:
         updated = update_core(
             candidates_log_probability,
@@ -726,30 +730,10 @@ def _scan(states, actions, next_states, state, schema, settings, trajectory):  #
     disk: a batch call costs no compilation in a new process (the agents' loops, compiled per
     process anyway, take the generated kernels)."""
     log_w, status, excluded, work, values, xo, xr, grid, scratch = state
-    (
-        comp,
-        bg,
-        slot_option,
-        config_world,
-        conflict,
-        events,
-        event_mask,
-        option_action_of,
-        groups_o,
-        meta_o,
-        bases_o,
-        parents_o,
-        argmax_o,
-        log_o,
-        groups_r,
-        meta_r,
-        bases_r,
-        parents_r,
-        argmax_r,
-        log_r,
-        log_unknown,
-        theta,
-    ) = schema
+    comp, bg, slot_option, config_world = schema.comp, schema.bg, schema.slot_option, schema.config_world
+    conflict, events, event_mask, option_action_of = schema.conflict, schema.events, schema.event_mask, schema.option_action_of
+    o, reference, log_unknown, theta = schema.option, schema.reference, schema.log_unknown, schema.theta
+    groups_o, meta_o, bases_o, parents_o, argmax_o, log_o = o.groups, o.meta, o.bases, o.parents, o.argmax, o.log_prob
     m = states.shape[1]
     mo = len(xo) - meta_o.shape[0]
     xw = np.zeros(2 * m, dtype=np.int64)
@@ -784,7 +768,7 @@ def _scan(states, actions, next_states, state, schema, settings, trajectory):  #
             parents_o,
             argmax_o,
             log_o,
-            (groups_r, meta_r, bases_r, parents_r, argmax_r, log_r),
+            reference,
             settings,
         )
         identify_core(
@@ -893,5 +877,5 @@ class CompiledPosterior:
             trajectory,
         )
         self.store(state, sub)
-        n_conf = self.schema.arrays[0][N_CONF]
+        n_conf = self.schema.arrays.comp[N_CONF]
         return [trajectory[:, l, : n_conf[l]].copy() if touched >> l & 1 else None for l in range(self.schema.n_pointers)]

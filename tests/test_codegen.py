@@ -113,8 +113,8 @@ def test_the_generated_candidates_kernel_equals_the_table_kernel(name, schema_na
     compiled = CompiledSchema.build(schema, Identification.KNOWLEDGE, ratio)
     kernel, model = (compiled.kernels[1], schema.reference) if ratio else (compiled.kernels[0], schema.option_mdp)
     assert kernel is not candidates_log_probability  # generated
-    groups, flat = compiled.arrays[14] if ratio else compiled.arrays[8], flat_model(model)
-    arrays = (groups, flat.meta, flat.bases, flat.parents, flat.argmax, flat.log_prob)
+    arrays, flat = compiled.arrays.reference if ratio else compiled.arrays.option, flat_model(model)
+    groups = arrays.groups
     rng = np.random.default_rng(1)
     cards = model.space.cards
     for trial in range(300):

@@ -342,3 +342,23 @@ def test_the_compiled_settings_are_the_posteriors_readings_by_name(likelihood):
         "ratio": likelihood == "ratio",
         "model": False,
     }
+
+
+@pytest.mark.parametrize("ratio", [False, True])
+def test_the_compiled_schema_arrays_are_what_their_names_say(ratio):
+    """SchemaArrays and CandidateTables, read by name, against the schema and models they were built from."""
+    from fmdp.compile.jit import flat_model
+    from inference.compiled import N_CONF, CompiledSchema
+    from inference.readings import Identification
+
+    schema = fmdp.make("deictic_game").schemas["fetch"]
+    arrays = CompiledSchema.build(schema, Identification.KNOWLEDGE, ratio).arrays
+    order = [schema.pointer_index(c.pointers[0]) for c in schema.components]
+    for tables, model in ((arrays.option, schema.option_mdp), (arrays.reference, schema.reference if ratio else schema.option_mdp)):
+        flat = flat_model(model)
+        for name in ("meta", "bases", "parents", "argmax", "log_prob"):
+            np.testing.assert_array_equal(getattr(tables, name), getattr(flat, name), err_msg=name)
+    assert list(arrays.comp[N_CONF]) == [len(schema.pointers[i]) for i in order]
+    np.testing.assert_array_equal(arrays.slot_option, np.concatenate([schema.slot_positions[i] for i in order]))
+    np.testing.assert_array_equal(arrays.option_action_of, schema.option_action_of)
+    assert arrays.bg.shape[0] == 2 and arrays.bg.shape[1] == len(schema.background)
