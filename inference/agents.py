@@ -78,7 +78,16 @@ from fmdp.deixis.schema import DeicticOptionSchema
 from fmdp.errors import DomainError
 from fmdp.compile.codegen import world_step
 from fmdp.compile.specialize import specialized
-from fmdp.compile.jit import FastRandom, _next_uniform, _reset, _terminal, flat_episodes, flat_model, flatten_rewards, transition_reward
+from fmdp.compile.jit import (
+    FastRandom,
+    next_uniform,
+    sample_initial_state,
+    terminal_at,
+    flat_episodes,
+    flat_model,
+    flatten_rewards,
+    transition_reward,
+)
 from fmdp.solve.learning import greedy_in_row, q_learning, row_max
 from fmdp.model.mdp import StructuredMDP
 
@@ -389,9 +398,9 @@ class AgentKernels:
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _epsilon_greedy(q, s, epsilon, rng_state):  # pragma: no cover - compiled
     """ε-greedy on row s of Q (in place: no row view)."""
-    if _next_uniform(rng_state) < epsilon:
-        return int(_next_uniform(rng_state) * q.shape[1])
-    return greedy_in_row(q, s, _next_uniform(rng_state))
+    if next_uniform(rng_state) < epsilon:
+        return int(next_uniform(rng_state) * q.shape[1])
+    return greedy_in_row(q, s, next_uniform(rng_state))
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -417,17 +426,17 @@ def _q_episodes_loop(
     m = len(strides)
     x = np.zeros(n_columns, dtype=np.int64)
     for e in range(n_episodes):
-        _reset(x, rng_state, episodes[0], episodes[1], episodes[2], episodes[3], episodes[4])
+        sample_initial_state(x, rng_state, episodes[0], episodes[1], episodes[2], episodes[3], episodes[4])
         s = _index(x, 0, strides)
         total = 0.0
-        limit = 0 if _terminal(x, 0, episodes[5], episodes[6], episodes[7], episodes[8]) else step_limit  # over before it starts
+        limit = 0 if terminal_at(x, 0, episodes[5], episodes[6], episodes[7], episodes[8]) else step_limit  # over before it starts
         t = 0
         while t < limit:
             a = _epsilon_greedy(q, s, epsilon, rng_state)
             step(x, lift[a], rng_state, meta, block, parents, cumulative, argmax, first)  # noqa: F821 - bound by specialized
             r = transition_reward(x, lift[a], scope_start, scope, stride, table_start, table, applies)
             s_next = _index(x, m, strides)
-            done = _terminal(x, m, episodes[5], episodes[6], episodes[7], episodes[8])
+            done = terminal_at(x, m, episodes[5], episodes[6], episodes[7], episodes[8])
             q[s, a] = q_learning(q[s, a], r, 0.0 if done else gamma, row_max(q, s_next), alpha)
             total += r
             t += 1
@@ -533,7 +542,7 @@ def _world_episode_loop(
     threshold = settings.threshold
     n_pointers = len(acted)
     xw = np.zeros(world_columns, dtype=np.int64)
-    _reset(xw, rng_state, world_episodes[0], world_episodes[1], world_episodes[2], world_episodes[3], world_episodes[4])
+    sample_initial_state(xw, rng_state, world_episodes[0], world_episodes[1], world_episodes[2], world_episodes[3], world_episodes[4])
     total = 0.0
     steps = 0
     told = 0.0  # the teacher spoke at an event of this episode
@@ -542,7 +551,7 @@ def _world_episode_loop(
         if watch_span[1, l] > watch_span[0, l]:
             watching = True
     keeping = kept.shape[0] > 0
-    limit = 0 if _terminal(xw, 0, world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8]) else step_limit
+    limit = 0 if terminal_at(xw, 0, world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8]) else step_limit
     for t in range(limit):  # an episode that starts in a terminal state is over before it starts
         weighing = False  # some pointer still unknown: the posterior binds and observes
         for l in range(n_pointers):
@@ -556,11 +565,11 @@ def _world_episode_loop(
             for l in range(n_pointers):
                 acted[l] = status[INSTRUCTED, l] if status[INSTRUCTED, l] >= 0 else status[IDENTIFIED, l]
         s = _option_index(xw, 0, world_at, acted, comp, bg, slot_option, config_world, option_strides)
-        a = greedy_in_row(q, s, _next_uniform(rng_state)) if greedy else _epsilon_greedy(q, s, epsilon, rng_state)
+        a = greedy_in_row(q, s, next_uniform(rng_state)) if greedy else _epsilon_greedy(q, s, epsilon, rng_state)
         w = lift[a]
         step(xw, w, rng_state, meta, block, parents, cumulative, argmax, first)  # noqa: F821 - bound by specialized
         reward = transition_reward(xw, w, scope_start, scope, stride, table_start, table, applies)
-        done = _terminal(xw, mw, world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8])
+        done = terminal_at(xw, mw, world_episodes[5], world_episodes[6], world_episodes[7], world_episodes[8])
         if (
             keeping and kept_count[0] < kept.shape[0] and _all_instructed(status)
         ):  # a transition whose roles the teacher named: kept for estimation

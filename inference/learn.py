@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 import fmdp
-from fmdp.cli.main import _Parser, _parameter, output_folder
+from fmdp.cli.main import CommandParser, parse_parameter, output_folder
 from fmdp.errors import DomainError
 from fmdp.files import atomic_path, write_atomically
 from fmdp.formats.catalog import open_domain
@@ -54,14 +54,14 @@ def _agents(text: str) -> list[str]:
 
 def _parser() -> argparse.ArgumentParser:
     d = AgentConfig()
-    p = _Parser(prog="fmdp learn", description="DOS, IF, IFgreedy and plain Q-learning on any world with a deictic option schema.")
+    p = CommandParser(prog="fmdp learn", description="DOS, IF, IFgreedy and plain Q-learning on any world with a deictic option schema.")
     p.add_argument("world", help="a registered domain or a domain file with a [[schemas]] section")
     p.add_argument(
         "--agent", type=_agents, default=["dos", "if"], help=f"comma-separated agents among {', '.join(AGENTS)} (default dos,if)"
     )
     p.add_argument("--schema", help="the schema to use (default: the world's first)")
     p.add_argument(
-        "--param", type=_parameter, action="append", default=[], metavar="NAME=VALUE", help="override a world parameter (repeatable)"
+        "--param", type=parse_parameter, action="append", default=[], metavar="NAME=VALUE", help="override a world parameter (repeatable)"
     )
     p.add_argument("--runs", type=int, help=f"independent runs per agent (default {DEFAULTS['runs']})")
     p.add_argument(

@@ -117,3 +117,23 @@ def runtime_imports_all(path: Path) -> set[str]:
         elif isinstance(node, ast.ImportFrom) and node.module:
             names.add(node.module.split(".")[0])
     return names
+
+
+def test_no_module_imports_a_private_name_of_another_package():
+    """A leading underscore means "this package's own": another package imports only public names
+    (``from pkg.mod import public as _alias`` is a public name)."""
+    found = []
+    for name, path in modules().items():
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if (
+                isinstance(node, ast.ImportFrom)
+                and node.module
+                and not node.level
+                and node.module.split(".")[0] in ("fmdp", "inference", "domains")
+            ):
+                source = node.module if (ROOT / node.module.replace(".", "/") / "__init__.py").exists() else node.module.rpartition(".")[0]
+                private = [a.name for a in node.names if a.name.startswith("_")]
+                if private and source != package:
+                    found.append(f"{name} imports {', '.join(private)} from {node.module}")
+    assert found == []

@@ -50,10 +50,10 @@ def game(quick: bool = False) -> int:
         f"{steps / t_reference:,.0f} /s",
         f"fmdp/reference = {t_reference / t_jit:.2f}",
     )
-    from fmdp.compile.jit import _random_rollout, flat_episodes, flat_model, table_step
+    from fmdp.compile.jit import rollout_kernel, flat_episodes, flat_model, table_step
 
     flat = flat_model(world)
-    table = lambda: _random_rollout(table_step)(
+    table = lambda: rollout_kernel(table_step)(
         steps, len(world.actions), 1000, fast.state, flat.n_features, flat.n_columns, flat.arrays, flat_episodes(world).arrays
     )
     table()

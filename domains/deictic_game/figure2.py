@@ -25,7 +25,7 @@ from collections.abc import Sequence
 import numpy as np
 
 import fmdp
-from fmdp.cli.main import _Parser, output_folder
+from fmdp.cli.main import CommandParser, output_folder
 from fmdp.files import write_atomically
 from fmdp.cli.runs import LocalExecutor, Plan, load_runs, run_plans
 from inference.agents import AgentConfig, AgentKernels, check_instructions, run_dos, run_if
@@ -49,7 +49,7 @@ SMOKE_TEST = (
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(
+    p = CommandParser(
         prog="fmdp reproduce figure2", description="Reproduce Figure 2 of Korupolu & Ravindran (DOS vs IF) on the paper's episode axis."
     )
     p.add_argument("--runs", type=int, default=None, help=f"independent runs per algorithm (default {DEFAULTS['runs']})")

@@ -56,7 +56,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmdp.cli.main import _Parser, output_folder
+from fmdp.cli.main import CommandParser, output_folder
 from fmdp.cli.runs import LocalExecutor, Plan, load_runs, run_plans, run_seed
 from fmdp.errors import DomainError, did_you_mean
 from fmdp.files import atomic_path, write_atomically
@@ -111,7 +111,7 @@ COLORS = {
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(
+    p = CommandParser(
         prog="fmdp reproduce instructions",
         description="The instruction kinds of paper §4 (index, salient feature, period) and the CHASE and HOLD estimates of §7: "
         "IF in the deictic game with Figure 2's defaults.",

@@ -45,7 +45,7 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
         return f"{text} (default: {shown})" if text else f"default: {shown}"
 
 
-class _Parser(argparse.ArgumentParser):
+class CommandParser(argparse.ArgumentParser):
     """argparse with a one-line error and exit 2; a mistyped option or command gets a did-you-mean."""
 
     def __init__(self, *args, **kwargs) -> None:
@@ -88,7 +88,7 @@ class _Parser(argparse.ArgumentParser):
             parser.error(f"unrecognized arguments: {' '.join(extras)}")
         return namespace
 
-    def _chosen_subparser(self, namespace) -> "_Parser | None":
+    def _chosen_subparser(self, namespace) -> "CommandParser | None":
         for action in self._actions:
             if isinstance(action, argparse._SubParsersAction):
                 chosen = getattr(namespace, action.dest, None)
@@ -96,7 +96,7 @@ class _Parser(argparse.ArgumentParser):
         return None
 
 
-def _parameter(text: str) -> tuple[str, object]:
+def parse_parameter(text: str) -> tuple[str, object]:
     name, sep, value = text.partition("=")
     if not sep or not name:
         raise argparse.ArgumentTypeError(f"expected NAME=VALUE, found {text!r}")
@@ -429,7 +429,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     from importlib.metadata import version
 
-    parser = _Parser(prog="fmdp", description="Factored MDPs as per-action 2-TBNs.")
+    parser = CommandParser(prog="fmdp", description="Factored MDPs as per-action 2-TBNs.")
     parser.add_argument("--version", action="version", version=f"fmdp {version('fmdp')}")
     parser.add_argument(
         "--mechanisms",
@@ -438,8 +438,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="MODULE",
         help="import MODULE's mechanisms and let domain files name it (files never choose code themselves)",
     )
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    param = dict(type=_parameter, action="append", default=[], metavar="NAME=VALUE", help="override a declared parameter (repeatable)")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=CommandParser)
+    param = dict(type=parse_parameter, action="append", default=[], metavar="NAME=VALUE", help="override a declared parameter (repeatable)")
     domain = dict(
         metavar="domain",
         help="a domain file (.toml, .spudd, .dat; RDDL: domain.rddl,instance.rddl), an RDDL problem "

@@ -83,9 +83,9 @@ def _child(spec: str, solve_seconds: float, memory_gib: float, timeout: float) -
 
 
 def _problems() -> list[tuple[str, str]]:
-    from fmdp.formats.rddl.source import _manager
+    from fmdp.formats.rddl.source import repository_manager
 
-    manager = _manager()
+    manager = repository_manager()
     out = []
     for name in sorted(manager.list_problems()):
         instances = [str(i) for i in manager.get_problem(name).list_instances()]
@@ -94,10 +94,10 @@ def _problems() -> list[tuple[str, str]]:
 
 
 def main(argv: list[str]) -> int:
-    from fmdp.cli.main import _Parser
+    from fmdp.cli.main import CommandParser
 
-    parser = _Parser(prog="fmdp rddl", description="RDDL problems of rddlrepository: list them, or import every one and tabulate.")
-    sub = parser.add_subparsers(dest="what", required=True, parser_class=_Parser)
+    parser = CommandParser(prog="fmdp rddl", description="RDDL problems of rddlrepository: list them, or import every one and tabulate.")
+    sub = parser.add_subparsers(dest="what", required=True, parser_class=CommandParser)
     sub.add_parser("list", help="every problem and its instances")
     table = sub.add_parser("table", help="import (and solve where it fits) instance 1 of every problem; Markdown rows")
     table.add_argument("--out", help="the Markdown file to write (default: standard output)")
@@ -106,10 +106,10 @@ def main(argv: list[str]) -> int:
     table.add_argument("--problems", nargs="*", help="only these problems (default: all)")
     args = parser.parse_args(argv)
     if args.what == "list":
-        from fmdp.formats.rddl.source import _manager
+        from fmdp.formats.rddl.source import repository_manager
 
         for name, _ in _problems():
-            print(f"{name}: instances {', '.join(map(str, _manager().get_problem(name).list_instances()))}")
+            print(f"{name}: instances {', '.join(map(str, repository_manager().get_problem(name).list_instances()))}")
         return 0
     if args.timeout <= 0 or args.memory_gib <= 0:
         raise DomainError("--timeout/--memory-gib", "positive numbers", f"{args.timeout}, {args.memory_gib}")

@@ -46,9 +46,9 @@ def _grid(text: str) -> tuple[str, list[str]]:
 
 
 def parser() -> argparse.ArgumentParser:
-    from fmdp.cli.main import _Parser
+    from fmdp.cli.main import CommandParser
 
-    p = _Parser(
+    p = CommandParser(
         prog="fmdp sweep",
         description="An experiment over the product of option values; every other argument goes to the experiment.",
         epilog=f"sweepable experiments:\n{plan_listing()}\n\nexample: fmdp sweep learn pursuit --grid instruction-prob=0,0.1,0.5 --runs 5 --role-block 10",

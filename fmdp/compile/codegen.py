@@ -36,7 +36,7 @@ from fmdp.compile.jit import (
     FlatModel,
     STRUCTURE_META,
     Meta,
-    _random_rollout,
+    rollout_kernel,
     batch_arguments,
     candidates_log_probability,
     flat_episodes,
@@ -79,7 +79,7 @@ _STEP_META = (
 MAX_NODES = 2000
 MAX_TERMS = 40_000
 
-#: The xorshift64* constants of :func:`fmdp.compile.jit._next_uniform`, as the generated modules spell them.
+#: The xorshift64* constants of :func:`fmdp.compile.jit.next_uniform`, as the generated modules spell them.
 _XORSHIFT = """import numba
 
 A = numba.uint64(12)
@@ -99,7 +99,7 @@ _HEADER = (
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def step(x, action, rng_state, meta, block, parents, cumulative, argmax, first):  # pragma: no cover - compiled
     """fmdp.compile.jit.table_step, specialized: slice t+1 and the auxiliary columns of x from slice t
-    (the xorshift64* stream of fmdp.compile.jit._next_uniform, its state held in a register)."""
+    (the xorshift64* stream of fmdp.compile.jit.next_uniform, its state held in a register)."""
     s = rng_state[0]
 '''
 )
@@ -275,7 +275,7 @@ def random_rollout(mdp, n_steps: int, rng: FastRandom, step_limit: int = 1_000_0
     flat = flat_model(mdp)
     episodes = flat_episodes(mdp).arrays
     return int(
-        _random_rollout(world_step(flat))(
+        rollout_kernel(world_step(flat))(
             n_steps, len(mdp.actions), step_limit, rng.state, flat.n_features, flat.n_columns, flat.arrays, episodes
         )
     )

@@ -251,7 +251,7 @@ def _nodes_step(x, action, uniforms, rng_state, meta, block, parents, cumulative
             u = uniforms[k]
             k += 1
         else:
-            u = _next_uniform(rng_state)
+            u = next_uniform(rng_state)
         width = meta[i, Meta.WIDTH] - 1
         base = meta[i, Meta.CUMULATIVE_START] + row * width
         step = 0
@@ -278,7 +278,7 @@ def table_step(x, action, rng_state, meta, block, parents, cumulative, argmax, f
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _next_uniform(rng_state):  # pragma: no cover - compiled
+def next_uniform(rng_state):  # pragma: no cover - compiled
     """xorshift64* (Vigna 2016): the top 53 bits as a double in [0, 1)."""
     s = rng_state[0]
     s ^= s >> numba.uint64(12)
@@ -291,7 +291,7 @@ def _next_uniform(rng_state):  # pragma: no cover - compiled
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _fill_uniforms(uniforms, rng_state):  # pragma: no cover - compiled
     for k in range(len(uniforms)):
-        uniforms[k] = _next_uniform(rng_state)
+        uniforms[k] = next_uniform(rng_state)
 
 
 class FastRandom:
@@ -393,9 +393,9 @@ def flatten_episodes(mdp) -> FlatEpisodes:
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _reset(x, rng_state, init_scope_start, init_scope, init_cards, init_table_start, init_cumulative):  # pragma: no cover
+def sample_initial_state(x, rng_state, init_scope_start, init_scope, init_cards, init_table_start, init_cumulative):  # pragma: no cover
     for f in range(len(init_table_start)):
-        u = _next_uniform(rng_state)
+        u = next_uniform(rng_state)
         flat = 0
         while u >= init_cumulative[init_table_start[f] + flat]:
             flat += 1
@@ -405,7 +405,7 @@ def _reset(x, rng_state, init_scope_start, init_scope, init_cards, init_table_st
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _terminal(x, offset, term_start, term_position, term_mask_start, term_mask):  # pragma: no cover
+def terminal_at(x, offset, term_start, term_position, term_mask_start, term_mask):  # pragma: no cover
     """Does the state at ``x[offset:]`` meet a terminal condition? (An offset, not a slice: a view
     costs reference counts on every call.)"""
     for c in range(len(term_start) - 1):
@@ -419,32 +419,32 @@ def _terminal(x, offset, term_start, term_position, term_mask_start, term_mask):
     return False
 
 
-def _random_rollout(step):
+def rollout_kernel(step):
     """The compiled loop of :func:`_random_rollout_loop` for a model's ``step`` (cached on disk: :mod:`fmdp.compile.specialize`)."""
     return specialized(_random_rollout_loop, step=step)
 
 
 def _random_rollout_loop(n_steps, n_actions, step_limit, rng_state, m, n_columns, model, episodes):  # pragma: no cover
     """Random actions for n_steps world steps, resetting at terminal states and the step limit.
-    Returns the number of episodes finished. (A template of :func:`_random_rollout`, which binds ``step``.)"""
+    Returns the number of episodes finished. (A template of :func:`rollout_kernel`, which binds ``step``.)"""
     meta, block, parents, cumulative, argmax, first = model
     (init_scope_start, init_scope, init_cards, init_table_start, init_cumulative, term_start, term_position, term_mask_start, term_mask) = (
         episodes
     )
     x = np.zeros(n_columns, dtype=np.int64)
-    _reset(x, rng_state, init_scope_start, init_scope, init_cards, init_table_start, init_cumulative)
+    sample_initial_state(x, rng_state, init_scope_start, init_scope, init_cards, init_table_start, init_cumulative)
     finished = 0
     t = 0
     for _ in range(n_steps):
-        action = int(_next_uniform(rng_state) * n_actions)
+        action = int(next_uniform(rng_state) * n_actions)
         step(x, action, rng_state, meta, block, parents, cumulative, argmax, first)
         for j in range(m):
             x[j] = x[m + j]
         t += 1
-        if t >= step_limit or _terminal(x, 0, term_start, term_position, term_mask_start, term_mask):
+        if t >= step_limit or terminal_at(x, 0, term_start, term_position, term_mask_start, term_mask):
             finished += 1
             t = 0
-            _reset(x, rng_state, init_scope_start, init_scope, init_cards, init_table_start, init_cumulative)
+            sample_initial_state(x, rng_state, init_scope_start, init_scope, init_cards, init_table_start, init_cumulative)
     return finished
 
 

@@ -25,7 +25,7 @@ tuples, with attribute access), gathered in :class:`EnvModel` (the domain, read 
 numba ``structref``, so that a call unboxes one object, not the thirty arrays inside it (about 1 µs
 against 10 µs per call: what makes a single environment's step cheap).
 
-Randomness: each copy owns a xorshift64* state (:func:`fmdp.compile.jit._next_uniform`), seeded from
+Randomness: each copy owns a xorshift64* state (:func:`fmdp.compile.jit.next_uniform`), seeded from
 the environment's ``numpy.random.Generator``; initial states, role draws and transitions all come from
 it, in a fixed order, so the same seed gives the same episode whatever the number of copies.
 
@@ -47,7 +47,16 @@ import numpy as np
 from numba.core import types
 from numba.experimental import structref
 
-from fmdp.compile.jit import _next_uniform, _reset, _terminal, flat_episodes, flat_model, flatten_rewards, table_step, transition_reward_at
+from fmdp.compile.jit import (
+    next_uniform,
+    sample_initial_state,
+    terminal_at,
+    flat_episodes,
+    flat_model,
+    flatten_rewards,
+    table_step,
+    transition_reward_at,
+)
 from fmdp.compile.codegen import generated_batch_step, world_step
 from fmdp.compile.specialize import specialized
 from fmdp.errors import DomainError
@@ -396,7 +405,7 @@ def _draw_roles(order, source, i, columns, roles, stream):  # pragma: no cover -
     for k in range(n):
         order[i, k] = -1
     for role in range(roles):
-        pick = int(_next_uniform(stream) * (n - role))
+        pick = int(next_uniform(stream) * (n - role))
         for k in range(n):  # the pick-th free slot
             if order[i, k] < 0:
                 if pick == 0:
@@ -424,7 +433,7 @@ def reset_copy(core, i):  # pragma: no cover - compiled
     if objects.roles > 0 and copies.episodes[i] % objects.block == 0:
         _draw_roles(copies.order, copies.source, i, objects.columns, objects.roles, stream)
     copies.episodes[i] += 1
-    _reset(x, stream, start.scope_start, start.scope, start.cards, start.table_start, start.cumulative)
+    sample_initial_state(x, stream, start.scope_start, start.scope, start.cards, start.table_start, start.cumulative)
     for j in range(state.shape[1]):
         state[i, j] = x[j]
     copies.rng[i] = stream[0]
@@ -501,7 +510,7 @@ def _steps_template(core, actions, autoreset):  # pragma: no cover - compiled
             state[i, j] = x[m + j]
         t[i] += 1
         invalid[i] = False
-        terminated[i] = _terminal(x, m, e_start, e_position, e_mask_start, e_mask)
+        terminated[i] = terminal_at(x, m, e_start, e_position, e_mask_start, e_mask)
         truncated[i] = not terminated[i] and horizon != NO_HORIZON and t[i] >= horizon
         _observe(obs, index, i, x, m, source, strides)
         if want_mask:
@@ -574,7 +583,7 @@ def _lanes_template(core, actions, autoreset):  # pragma: no cover - compiled
                 state[c, j] = lanes[k, m + j]
             t[c] += 1
             invalid[c] = False
-            terminated[c] = _terminal(cells, base + m, e_start, e_position, e_mask_start, e_mask)
+            terminated[c] = terminal_at(cells, base + m, e_start, e_position, e_mask_start, e_mask)
             truncated[c] = not terminated[c] and horizon != NO_HORIZON and t[c] >= horizon
             _observe(obs, index, c, cells, base + m, source, strides)
             if want_mask:

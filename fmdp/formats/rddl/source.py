@@ -95,7 +95,7 @@ def _require() -> None:
 
 
 @lru_cache(maxsize=1)
-def _manager():
+def repository_manager():
     _require()
     from rddlrepository.core.manager import RDDLRepoManager
 
@@ -105,7 +105,7 @@ def _manager():
 
 def repository_problems() -> list[str]:
     """Every problem name of rddlrepository."""
-    return sorted(_manager().list_problems())
+    return sorted(repository_manager().list_problems())
 
 
 @contextlib.contextmanager
@@ -159,7 +159,7 @@ def _files(spec: str) -> tuple[str, Path, Path | None]:
     if len(parts) != 1:
         raise DomainError("rddl", "rddl:Problem/instance, domain.rddl,instance.rddl or one .rddl file", repr(spec))
     name, _, instance = body.partition("/")
-    manager = _manager()
+    manager = repository_manager()
     problems = manager.list_problems()
     if name not in problems:
         raise DomainError(
